@@ -1,0 +1,22 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>palm_bringup</name>
+  <version>0.1.0</version>
+  <description>Bringup for palm pickup: starts the node graph of a scenario as child processes, records a bag, runs a trial and prints its summary.</description>
+  <maintainer email="maintainers@palm-pickup.dev">Palm pickup maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
+  <exec_depend>sim_bridge</exec_depend>
+  <exec_depend>palm_planner</exec_depend>
+  <exec_depend>refining_policy</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

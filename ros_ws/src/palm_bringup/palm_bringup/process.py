@@ -1,0 +1,113 @@
+"""Child node processes started the way `ros2 run` would, and stopped cleanly.
+
+Used by the bringup script and by the tests, so both start and stop nodes the same way.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ament_index_python.packages import get_package_prefix
+
+
+def executable_path(package: str, executable: str) -> Path:
+    """Where `ros2 run <package> <executable>` finds the executable: <prefix>/lib/<package>/<exe>."""
+    path = Path(get_package_prefix(package)) / "lib" / package / executable
+    if not path.is_file() or not os.access(path, os.X_OK):
+        raise FileNotFoundError(f"no executable '{executable}' in package '{package}' ({path})")
+    return path
+
+
+def isolated_environment(domain_id: int | None = None, base: dict | None = None) -> dict:
+    """Environment for ROS children: localhost-only discovery and an optional ROS_DOMAIN_ID."""
+    env = dict(os.environ if base is None else base)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env.setdefault("PYTHONUNBUFFERED", "1")
+    if domain_id is not None:
+        if not 0 <= domain_id <= 232:
+            raise ValueError(f"ROS_DOMAIN_ID must be in [0, 232], got {domain_id}")
+        env["ROS_DOMAIN_ID"] = str(domain_id)
+    return env
+
+
+@dataclass
+class NodeProcess:
+    """One node run as a child process, with its parameters file and extra ROS arguments."""
+
+    package: str
+    executable: str
+    name: str | None = None
+    params_file: Path | None = None
+    parameters: dict = field(default_factory=dict)
+    arguments: list[str] = field(default_factory=list)
+    env: dict | None = None
+    log_path: Path | None = None
+    process: subprocess.Popen | None = None
+
+    @property
+    def label(self) -> str:
+        return self.name or self.executable
+
+    def command(self) -> list[str]:
+        cmd = [str(executable_path(self.package, self.executable)), *self.arguments, "--ros-args"]
+        if self.name:
+            cmd += ["-r", f"__node:={self.name}"]
+        if self.params_file:
+            cmd += ["--params-file", str(self.params_file)]
+        for key, value in self.parameters.items():
+            cmd += ["-p", f"{key}:={_param_literal(value)}"]
+        return cmd
+
+    def start(self) -> "NodeProcess":
+        stdout = None
+        if self.log_path is not None:
+            self.log_path.parent.mkdir(parents=True, exist_ok=True)
+            stdout = open(self.log_path, "wb")  # noqa: SIM115 - owned by the child for its life
+        # A new session: Ctrl-C at the terminal reaches only the parent, which forwards it.
+        self.process = subprocess.Popen(
+            self.command(), env=self.env, stdout=stdout, stderr=subprocess.STDOUT if stdout else None,
+            start_new_session=True)
+        return self
+
+    def poll(self) -> int | None:
+        return None if self.process is None else self.process.poll()
+
+    def stop(self, timeout: float = 10.0) -> int | None:
+        """SIGINT (rclpy's clean shutdown), then SIGTERM, then SIGKILL, each with a bounded wait."""
+        if self.process is None:
+            return None
+        for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, 3.0), (signal.SIGKILL, 3.0)):
+            if self.process.poll() is not None:
+                break
+            try:
+                self.process.send_signal(sig)
+            except ProcessLookupError:
+                break
+            try:
+                self.process.wait(wait)
+            except subprocess.TimeoutExpired:
+                continue
+        return self.process.poll()
+
+
+def _param_literal(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (list, tuple)):
+        return "[" + ",".join(_param_literal(v) for v in value) + "]"
+    return str(value)
+
+
+def wait_until(predicate, timeout: float, period: float = 0.05) -> bool:
+    """Poll `predicate` until it is true or `timeout` seconds pass; returns its last value."""
+    deadline = time.monotonic() + timeout
+    while True:
+        if predicate():
+            return True
+        if time.monotonic() >= deadline:
+            return False
+        time.sleep(period)

@@ -1,0 +1,32 @@
+"""ament_python package sim_bridge."""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "sim_bridge"
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
+        ("share/" + PACKAGE, ["package.xml"]),
+        ("share/" + PACKAGE + "/urdf", glob("urdf/*.urdf")),
+        ("share/" + PACKAGE + "/config", glob("config/*.yaml")),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="Palm pickup maintainers",
+    maintainer_email="maintainers@palm-pickup.dev",
+    description="PyBullet hardware emulation of the palm pickup robots over standard ROS 2 topics, and MCAP bag record/play/info tools compatible with rosbag2.",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "sim_bridge = sim_bridge.sim_node:main",
+            "bag_record = sim_bridge.bag_record:main",
+            "bag_play = sim_bridge.bag_play:main",
+            "bag_info = sim_bridge.bag_info:main",
+        ],
+    },
+)

@@ -1,0 +1,47 @@
+#!/usr/bin/env bash
+# Idempotent set-up: Python 3.11 venv with the pinned dependencies, then a colcon build of ros_ws.
+# Source it (". scripts/setup.sh") to get the environment; each step is skipped when nothing changed.
+set -euo pipefail
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+VENV="$ROOT/.venv"
+STAMPS="$ROOT/.stamps"
+mkdir -p "$STAMPS"
+
+python_bin="${PYTHON:-python3.11}"
+if ! command -v "$python_bin" >/dev/null 2>&1; then
+  echo "setup: $python_bin not found; ROS 2 Jazzy wheels need CPython 3.11 (set PYTHON=/path/to/python3.11)" >&2
+  exit 1
+fi
+if [ ! -x "$VENV/bin/python" ]; then
+  echo "setup: creating $VENV"
+  "$python_bin" -m venv "$VENV"
+fi
+
+lock_hash=$(sha256sum "$ROOT/requirements.lock" | cut -d' ' -f1)
+if [ "$(cat "$STAMPS/requirements" 2>/dev/null)" != "$lock_hash" ]; then
+  echo "setup: installing pinned dependencies (requirements.lock)"
+  "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check -r "$ROOT/requirements.lock"
+  echo "$lock_hash" > "$STAMPS/requirements"
+fi
+
+# Rebuild when any package manifest, setup file or installed data file changed; Python modules
+# are symlinked (--symlink-install), so editing them needs no rebuild.
+src_hash=$(cd "$ROOT/ros_ws/src" && find . -type f \( -name package.xml -o -name setup.py -o -name setup.cfg \
+  -o -path '*/resource/*' -o -path '*/config/*' -o -path '*/urdf/*' \) -print0 | sort -z | xargs -0 sha256sum | sha256sum | cut -d' ' -f1)
+if [ "$(cat "$STAMPS/build" 2>/dev/null)" != "$src_hash" ] || [ ! -f "$ROOT/ros_ws/install/setup.bash" ]; then
+  echo "setup: colcon build"
+  (cd "$ROOT/ros_ws" && PATH="$VENV/bin:$PATH" "$VENV/bin/colcon" build --symlink-install \
+     --event-handlers console_direct- --cmake-args >/dev/null 2>"$STAMPS/build.log" \
+   || { cat "$STAMPS/build.log" >&2; echo "setup: colcon build failed" >&2; exit 1; })
+  echo "$src_hash" > "$STAMPS/build"
+fi
+
+export PATH="$VENV/bin:$PATH"
+export VIRTUAL_ENV="$VENV"
+# colcon's setup scripts reference unset variables; relax -u while sourcing them.
+set +u
+# shellcheck disable=SC1091
+. "$ROOT/ros_ws/install/setup.bash"
+set -u
+export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
+export PALM_PICKUP_ROOT="$ROOT"
