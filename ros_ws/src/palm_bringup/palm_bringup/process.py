@@ -41,7 +41,7 @@ class NodeProcess:
     package: str
     executable: str
     name: str | None = None
-    params_file: Path | None = None
+    params_files: list[Path] = field(default_factory=list)
     parameters: dict = field(default_factory=dict)
     arguments: list[str] = field(default_factory=list)
     env: dict | None = None
@@ -56,8 +56,8 @@ class NodeProcess:
         cmd = [str(executable_path(self.package, self.executable)), *self.arguments, "--ros-args"]
         if self.name:
             cmd += ["-r", f"__node:={self.name}"]
-        if self.params_file:
-            cmd += ["--params-file", str(self.params_file)]
+        for params_file in self.params_files:
+            cmd += ["--params-file", str(params_file)]
         for key, value in self.parameters.items():
             cmd += ["-p", f"{key}:={_param_literal(value)}"]
         return cmd

@@ -1,0 +1,318 @@
+"""Bringup: the node graph of a scenario as child processes, a recorded bag, and a trial.
+
+`launch` is not available from PyPI, so this script does its job: it starts each node with the
+scenario's parameters file, waits until each is up (its topics or services are visible), records
+every topic to an MCAP bag, optionally runs one trial through `/refining_policy/start` and prints
+its summary, and always stops every child: on completion, on Ctrl-C / SIGTERM, and when any child
+dies (then it names the node and its exit code and exits non-zero).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import yaml
+from ament_index_python.packages import get_package_share_directory
+
+from palm_bringup.process import NodeProcess, isolated_environment
+
+SCENARIOS = ("corner", "platform")
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """A node of the graph and what proves it is up (topics it publishes, services it serves)."""
+
+    key: str
+    package: str
+    executable: str
+    name: str
+    ready_topics: tuple[str, ...] = ()
+    ready_services: tuple[str, ...] = ()
+
+
+def load_graph(scenario: str) -> list[NodeSpec]:
+    """The nodes of a scenario, in start order, from palm_bringup/config/graph.yaml."""
+    if scenario not in SCENARIOS:
+        raise ValueError(f"unknown scenario '{scenario}' (choose from {', '.join(SCENARIOS)})")
+    config_dir = Path(get_package_share_directory("palm_bringup")) / "config"
+    graph = yaml.safe_load((config_dir / "graph.yaml").read_text())
+    specs = []
+    for key in graph["scenarios"][scenario]:
+        entry = graph["nodes"][key]
+        specs.append(NodeSpec(
+            key=key, package=entry["package"], executable=entry["executable"], name=entry["name"],
+            ready_topics=tuple(entry.get("ready_topics", ())),
+            ready_services=tuple(entry.get("ready_services", ()))))
+    return specs
+
+
+def parameter_files(package: str, scenario: str) -> list[Path]:
+    """The package's own scenario defaults (if it ships them), then the shared scenario file."""
+    files = [Path(get_package_share_directory(package)) / "config" / f"{scenario}.yaml",
+             Path(get_package_share_directory("palm_bringup")) / "config" / f"{scenario}.yaml"]
+    return [path for path in files if path.is_file()]
+
+
+class ChildDied(RuntimeError):
+    """A child node exited while the graph was supposed to be running."""
+
+    def __init__(self, label: str, code: int):
+        super().__init__(f"node '{label}' exited with code {code}")
+        self.label = label
+        self.code = code
+
+
+class Graph:
+    """Started children, in start order; stops them in reverse order."""
+
+    def __init__(self, env: dict, log_dir: Path):
+        self.env = env
+        self.log_dir = log_dir
+        self.children: list[NodeProcess] = []
+
+    def start(self, spec: NodeSpec, params_files: list[Path], arguments: list[str] | None = None,
+              parameters: dict | None = None) -> NodeProcess:
+        child = NodeProcess(
+            package=spec.package, executable=spec.executable, name=spec.name,
+            params_files=params_files, parameters=parameters or {}, arguments=arguments or [],
+            env=self.env, log_path=self.log_dir / f"{spec.name}.log")
+        self.children.append(child.start())
+        return child
+
+    def check_alive(self) -> None:
+        for child in self.children:
+            code = child.poll()
+            if code is not None:
+                raise ChildDied(child.label, code)
+
+    def stop(self) -> None:
+        for child in reversed(self.children):
+            child.stop()
+
+
+class GraphProbe:
+    """A small rclpy node in the bringup process that watches the graph and drives the trial."""
+
+    def __init__(self):
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+        from std_msgs.msg import String
+
+        rclpy.init(signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+        self.rclpy = rclpy
+        self.node = rclpy.create_node("bringup")
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
+        self.result: str | None = None
+        self.states: list[str] = []
+        latched = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.node.create_subscription(String, "/refining_policy/result", self._on_result, latched)
+        self.node.create_subscription(String, "/refining_policy/state", self._on_state, latched)
+
+    def _on_result(self, msg) -> None:
+        self.result = msg.data
+
+    def _on_state(self, msg) -> None:
+        if not self.states or self.states[-1] != msg.data:
+            self.states.append(msg.data)
+            print(f"[bringup] state: {msg.data}", flush=True)
+
+    def spin_for(self, seconds: float) -> None:
+        self.executor.spin_once(timeout_sec=seconds)
+
+    def is_up(self, spec: NodeSpec) -> bool:
+        topics = {name for name, _ in self.node.get_topic_names_and_types()}
+        services = {name for name, _ in self.node.get_service_names_and_types()}
+        published = all(t in topics and self.node.count_publishers(t) > 0 for t in spec.ready_topics)
+        return published and all(s in services for s in spec.ready_services)
+
+    def call_trigger(self, service: str, timeout: float) -> tuple[bool, str]:
+        from std_srvs.srv import Trigger
+
+        client = self.node.create_client(Trigger, service)
+        try:
+            if not client.wait_for_service(timeout_sec=timeout):
+                return False, f"service {service} not available after {timeout:.0f} s"
+            future = client.call_async(Trigger.Request())
+            deadline = time.monotonic() + timeout
+            while not future.done() and time.monotonic() < deadline:
+                self.executor.spin_once(timeout_sec=0.1)
+            if not future.done():
+                return False, f"service {service} did not answer within {timeout:.0f} s"
+            answer = future.result()
+            return answer.success, answer.message
+        finally:
+            self.node.destroy_client(client)
+
+    def close(self) -> None:
+        self.node.destroy_node()
+        self.rclpy.try_shutdown()
+
+
+def wait_up(probe: GraphProbe, graph: Graph, spec: NodeSpec, timeout: float) -> None:
+    deadline = time.monotonic() + timeout
+    while not probe.is_up(spec):
+        graph.check_alive()
+        if time.monotonic() > deadline:
+            raise TimeoutError(
+                f"node '{spec.name}' not up after {timeout:.0f} s (waiting for topics "
+                f"{list(spec.ready_topics)} and services {list(spec.ready_services)})")
+        probe.spin_for(0.1)
+    print(f"[bringup] {spec.name} is up", flush=True)
+
+
+def parse_args(argv: list[str]) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(
+        prog="bringup", description="Start the palm pickup node graph of a scenario, record a bag, "
+        "optionally run one trial, and stop everything cleanly.")
+    parser.add_argument("--scenario", default="corner", choices=SCENARIOS)
+    parser.add_argument("--nodes", default=None,
+                        help="comma-separated subset of the scenario's nodes to start "
+                        "(default: all of them; see config/graph.yaml)")
+    parser.add_argument("--domain-id", type=int, default=None,
+                        help="ROS_DOMAIN_ID for every node (default: inherited)")
+    parser.add_argument("--seed", type=int, default=None, help="simulator seed (trial start pose)")
+    parser.add_argument("--real-time-factor", type=float, default=None,
+                        help="simulator real-time factor (0 = as fast as possible)")
+    parser.add_argument("--gui", action="store_true", help="PyBullet GUI instead of DIRECT")
+    parser.add_argument("--trial", action="store_true",
+                        help="start one trial and stop when its result arrives")
+    parser.add_argument("--trial-timeout", type=float, default=600.0,
+                        help="wall-clock seconds to wait for the trial result")
+    parser.add_argument("--duration", type=float, default=None,
+                        help="without --trial: stop after this many wall-clock seconds")
+    parser.add_argument("--no-record", action="store_true", help="do not record a bag")
+    parser.add_argument("--output", type=Path, default=Path("runs"),
+                        help="folder for this run's bag, logs and summary")
+    parser.add_argument("--startup-timeout", type=float, default=60.0)
+    return parser.parse_args(argv)
+
+
+def run(args: argparse.Namespace) -> int:
+    specs = load_graph(args.scenario)
+    if args.nodes:
+        chosen = [key.strip() for key in args.nodes.split(",") if key.strip()]
+        unknown = sorted(set(chosen) - {spec.key for spec in specs})
+        if unknown:
+            raise ValueError(f"unknown node(s) {unknown} for scenario '{args.scenario}' "
+                             f"(choose from {[spec.key for spec in specs]})")
+        specs = [spec for spec in specs if spec.key in chosen]
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    run_dir = (args.output / f"{args.scenario}-{stamp}").resolve()
+    run_dir.mkdir(parents=True, exist_ok=True)
+    env = isolated_environment(args.domain_id)
+    os.environ.update({k: env[k] for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID") if k in env})
+    graph = Graph(env, run_dir / "logs")
+
+    stopping = {"signal": None}
+
+    def on_signal(signum, _frame):
+        stopping["signal"] = signum
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+
+    probe = GraphProbe()
+    bag_dir = run_dir / "bag"
+    summary: dict = {"scenario": args.scenario, "run_dir": str(run_dir)}
+    try:
+        if not args.no_record:
+            recorder = NodeSpec("recorder", "sim_bridge", "bag_record", "bag_recorder")
+            graph.start(recorder, [], arguments=["-o", str(bag_dir), "--all", "--use-sim-time"])
+        for spec in specs:
+            overrides = {}
+            if spec.key == "sim":
+                if args.seed is not None:
+                    overrides["seed"] = args.seed
+                if args.real_time_factor is not None:
+                    overrides["real_time_factor"] = args.real_time_factor
+                if args.gui:
+                    overrides["gui"] = True
+            graph.start(spec, parameter_files(spec.package, args.scenario), parameters=overrides)
+            wait_up(probe, graph, spec, args.startup_timeout)
+        print(f"[bringup] scenario '{args.scenario}' is up; logs in {graph.log_dir}", flush=True)
+
+        if args.trial:
+            ok, message = probe.call_trigger("/refining_policy/start", timeout=30.0)
+            if not ok:
+                raise RuntimeError(f"/refining_policy/start refused: {message}")
+            deadline = time.monotonic() + args.trial_timeout
+            while probe.result is None:
+                graph.check_alive()
+                if time.monotonic() > deadline:
+                    raise TimeoutError(f"no trial result after {args.trial_timeout:.0f} s")
+                probe.spin_for(0.1)
+            summary["result"] = json.loads(probe.result)
+            summary["states"] = probe.states
+        else:
+            deadline = None if args.duration is None else time.monotonic() + args.duration
+            while deadline is None or time.monotonic() < deadline:
+                graph.check_alive()
+                probe.spin_for(0.1)
+        code = 0 if summary.get("result", {}).get("success", True) else 1
+    except ChildDied as died:
+        print(f"[bringup] error: {died}; stopping the other nodes "
+              f"(see {graph.log_dir / (died.label + '.log')})", file=sys.stderr, flush=True)
+        summary["error"] = str(died)
+        code = died.code if died.code > 0 else 1
+    except KeyboardInterrupt:
+        name = signal.Signals(stopping["signal"]).name if stopping["signal"] else "SIGINT"
+        print(f"[bringup] {name}: stopping all nodes", flush=True)
+        summary["error"] = f"interrupted by {name}"
+        code = 130
+    except (TimeoutError, RuntimeError) as error:
+        print(f"[bringup] error: {error}", file=sys.stderr, flush=True)
+        summary["error"] = str(error)
+        code = 1
+    finally:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        graph.stop()
+        probe.close()
+
+    if not args.no_record and bag_dir.exists():
+        summary["bag"] = str(bag_dir)
+    (run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
+    print_summary(summary)
+    return code
+
+
+def print_summary(summary: dict) -> None:
+    """The run's outcome in a few lines a person reads at the end of the main job."""
+    print("=" * 72)
+    print(f"scenario: {summary['scenario']}")
+    result = summary.get("result")
+    if result is not None:
+        verdict = "SUCCESS" if result.get("success") else f"FAILED in {result.get('failure_state')}"
+        print(f"trial:    {verdict}" + (f" ({result['reason']})" if result.get("reason") else ""))
+        for state, seconds in result.get("durations", {}).items():
+            print(f"  {state:<24} {seconds:8.2f} s sim time")
+    if "error" in summary:
+        print(f"error:    {summary['error']}")
+    if "bag" in summary:
+        print(f"bag:      {summary['bag']}  (inspect: ros2 run sim_bridge bag_info {summary['bag']})")
+    print(f"summary:  {summary['run_dir']}/summary.json")
+    print("=" * 72, flush=True)
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = parse_args(sys.argv[1:] if argv is None else argv)
+    try:
+        sys.exit(run(args))
+    except ValueError as error:
+        print(f"bringup: {error}", file=sys.stderr)
+        sys.exit(2)
+
+
+if __name__ == "__main__":
+    main()

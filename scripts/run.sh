@@ -1,0 +1,9 @@
+#!/usr/bin/env bash
+# Set up everything (idempotent) and run the main job: one full trial of a scenario with a
+# recorded MCAP bag and a printed summary. Extra arguments go to the bringup (see --help).
+set -euo pipefail
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+# shellcheck disable=SC1091
+. "$ROOT/scripts/setup.sh"
+cd "$ROOT"
+exec "$ROOT/ros_ws/install/palm_bringup/lib/palm_bringup/bringup" --trial --output "$ROOT/runs" "$@"
