@@ -64,7 +64,9 @@ class ChildDied(RuntimeError):
     """A child node exited while the graph was supposed to be running."""
 
     def __init__(self, label: str, code: int):
-        super().__init__(f"node '{label}' exited with code {code}")
+        how = (f"was killed by {signal.Signals(-code).name}" if code < 0
+               else f"exited with code {code}")
+        super().__init__(f"node '{label}' {how}")
         self.label = label
         self.code = code
 
@@ -84,6 +86,7 @@ class Graph:
             params_files=params_files, parameters=parameters or {}, arguments=arguments or [],
             env=self.env, log_path=self.log_dir / f"{spec.name}.log")
         self.children.append(child.start())
+        print(f"[bringup] started {spec.name} (pid {child.process.pid})", flush=True)
         return child
 
     def check_alive(self) -> None:

@@ -1,0 +1,109 @@
+"""The bringup starts a scenario's nodes, stops them all on Ctrl-C, and fails loudly when one dies."""
+from __future__ import annotations
+
+import json
+import os
+import re
+import signal
+import subprocess
+import threading
+from pathlib import Path
+
+import pytest
+
+from palm_bringup.process import executable_path, isolated_environment, wait_until
+
+pytestmark = pytest.mark.ros
+
+
+class Bringup:
+    """The bringup as a child process, with its output collected line by line."""
+
+    def __init__(self, args: list[str], output: Path):
+        self.lines: list[str] = []
+        env = isolated_environment(int(os.environ["ROS_DOMAIN_ID"]))
+        self.process = subprocess.Popen(
+            [str(executable_path("palm_bringup", "bringup")), "--output", str(output), *args],
+            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+            start_new_session=True)
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self) -> None:
+        for line in self.process.stdout:
+            self.lines.append(line.rstrip())
+
+    @property
+    def text(self) -> str:
+        return "\n".join(self.lines)
+
+    def child_pids(self) -> dict[str, int]:
+        return {m[1]: int(m[2]) for m in re.finditer(r"started (\S+) \(pid (\d+)\)", self.text)}
+
+    def wait_for(self, pattern: str, timeout: float) -> bool:
+        return wait_until(lambda: re.search(pattern, self.text) is not None
+                          or self.process.poll() is not None, timeout) and \
+            re.search(pattern, self.text) is not None
+
+    def finish(self, timeout: float = 60.0) -> int:
+        try:
+            return self.process.wait(timeout)
+        finally:
+            if self.process.poll() is None:
+                os.killpg(self.process.pid, signal.SIGKILL)
+                self.process.wait(5)
+            self._reader.join(5)
+
+
+def alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    # A zombie counts as gone: it has exited and only waits for its parent.
+    stat = Path(f"/proc/{pid}/stat")
+    return stat.exists() and stat.read_text().split()[2] != "Z"
+
+
+def test_ctrl_c_stops_every_child_and_closes_the_bag(tmp_path):
+    bringup = Bringup(["--scenario", "platform", "--nodes", "sim", "--real-time-factor", "1"],
+                      tmp_path)
+    try:
+        assert bringup.wait_for(r"scenario 'platform' is up", 90), bringup.text
+        pids = bringup.child_pids()
+        assert set(pids) == {"bag_recorder", "sim_bridge"}, bringup.text
+        bringup.process.send_signal(signal.SIGINT)
+        assert bringup.finish() == 130, bringup.text
+    finally:
+        bringup.finish()
+    assert all(not alive(pid) for pid in pids.values()), bringup.text
+    (run_dir,) = tmp_path.iterdir()
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert summary["error"] == "interrupted by SIGINT"
+    bag = Path(summary["bag"])
+    assert (bag / "metadata.yaml").is_file(), sorted(p.name for p in bag.iterdir())
+    info = subprocess.run([str(executable_path("sim_bridge", "bag_info")), str(bag)],
+                          capture_output=True, text=True, timeout=60)
+    assert info.returncode == 0, info.stderr
+    assert "/joint_states" in info.stdout and "/clock" in info.stdout
+
+
+def test_a_dying_node_stops_the_others_and_is_named(tmp_path):
+    bringup = Bringup(["--scenario", "corner", "--nodes", "sim", "--real-time-factor", "1"],
+                      tmp_path)
+    try:
+        assert bringup.wait_for(r"scenario 'corner' is up", 90), bringup.text
+        pids = bringup.child_pids()
+        os.kill(pids["sim_bridge"], signal.SIGKILL)
+        code = bringup.finish()
+    finally:
+        bringup.finish()
+    assert code != 0
+    assert "node 'sim_bridge' was killed by SIGKILL" in bringup.text
+    assert not alive(pids["bag_recorder"]), "the recorder was left running"
+
+
+def test_unknown_node_subset_is_refused(tmp_path):
+    bringup = Bringup(["--scenario", "platform", "--nodes", "sim,planner"], tmp_path)
+    assert bringup.finish(30) == 2
+    assert "unknown node(s) ['planner']" in bringup.text
