@@ -1,0 +1,267 @@
+"""Robot configuration -> palm pose -> box pose and contacts, in the paper's plane.
+
+The plane is the robot's sagittal plane seen from the robot's left side (+y of base_link):
+plane x = distance from the wall towards the robot, plane y = world z (gravity -y). The wall
+is the line x = 0 on the left, the floor y = 0. A positive rotation about world +y is CCW in the
+plane, so the palm joint (axis -y, positive tips up) turns the palm CW in the plane.
+
+With the box touching the wall and the floor it has one degree of freedom, its tilt psi: the box
+is turned CCW by psi, its top-left corner on the wall and its bottom-left corner on the floor, its
+right side raised. The palm holds the raised side; the box rests at the smallest tilt at which it
+touches the palm, which is where gravity (pulling it back flat) leaves it. That tilt is unique;
+configurations where the palm cannot hold the box that way (no touch, or penetration of the palm
+or robot into the box, floor or wall) are invalid.
+"""
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import brentq
+
+from .contact import Contact
+
+GRAVITY = 9.81
+
+
+@dataclass(frozen=True)
+class RobotGeometry:
+    """Corner robot dimensions (base_link frame, metres); defaults equal corner_robot.urdf."""
+
+    shoulder_x: float = 0.12
+    shoulder_z: float = 0.22
+    arm_length: float = 0.30
+    palm_length: float = 0.24
+    palm_thickness: float = 0.012
+    base_front: float = 0.18
+    base_bottom: float = 0.03
+    base_top: float = 0.15
+    arm_limits: tuple[float, float] = (-1.05, 1.05)
+    palm_limits: tuple[float, float] = (-1.57, 1.57)
+
+
+@dataclass(frozen=True)
+class Task:
+    """The box and the frictions of the corner task (box width along the robot's x)."""
+
+    width: float = 0.12
+    height: float = 0.16
+    mass: float = 0.5
+    mu_wall: float = 0.3
+    mu_floor: float = 0.5
+    mu_palm: float = 0.6
+
+    @property
+    def weight(self) -> float:
+        return self.mass * GRAVITY
+
+
+@dataclass(frozen=True, order=True)
+class RobotConfig:
+    """Distance from the wall to base_link's origin, arm angle, absolute palm angle (rad)."""
+
+    distance: float
+    arm: float
+    palm: float
+
+    def as_array(self) -> np.ndarray:
+        return np.array([self.distance, self.arm, self.palm])
+
+
+class PalmContactType(enum.Enum):
+    """The paper's three palm/object contact types (Fig. 2)."""
+
+    PALM_FACE_OBJECT_EDGE = "palm face / object edge"
+    PALM_EDGE_OBJECT_FACE = "palm edge / object face"
+    PALM_FACE_OBJECT_FACE = "palm face / object face"
+
+
+@dataclass(frozen=True)
+class PalmPose:
+    """The palm plate in the plane: pivot (heel, on the palm face) and absolute angle."""
+
+    pivot: np.ndarray
+    angle: float
+    length: float
+    thickness: float
+
+    @property
+    def direction(self) -> np.ndarray:
+        """Unit vector heel -> tips (towards the wall)."""
+        return np.array([-math.cos(self.angle), math.sin(self.angle)])
+
+    @property
+    def normal(self) -> np.ndarray:
+        """Unit outward normal of the palm face (the direction the palm pushes)."""
+        return np.array([math.sin(self.angle), math.cos(self.angle)])
+
+    @property
+    def tip(self) -> np.ndarray:
+        return self.pivot + self.length * self.direction
+
+    def polygon(self) -> np.ndarray:
+        """Plate corners CCW-agnostic: heel top, tip top, tip bottom, heel bottom."""
+        down = -self.thickness * self.normal
+        return np.array([self.pivot, self.tip, self.tip + down, self.pivot + down])
+
+    def velocity_at(self, point: np.ndarray, config_rate: np.ndarray, geometry: RobotGeometry,
+                    arm: float) -> np.ndarray:
+        """Velocity of the palm's material point at `point` for d(distance, arm, palm)/dt."""
+        d_dist, d_arm, d_palm = config_rate
+        v = np.array([d_dist, 0.0])
+        v += d_arm * geometry.arm_length * np.array([math.sin(arm), math.cos(arm)])
+        r = point - self.pivot
+        omega = -d_palm  # tips up is CW in the plane
+        v += omega * np.array([-r[1], r[0]])
+        return v
+
+
+def palm_pose(config: RobotConfig, geometry: RobotGeometry) -> PalmPose:
+    """Forward kinematics of the parallel-arm palm in the plane."""
+    pivot = np.array([
+        config.distance - geometry.shoulder_x - geometry.arm_length * math.cos(config.arm),
+        geometry.shoulder_z + geometry.arm_length * math.sin(config.arm)])
+    return PalmPose(pivot, config.palm, geometry.palm_length, geometry.palm_thickness)
+
+
+def box_polygon(task: Task, tilt: float) -> np.ndarray:
+    """Box corners (bottom-left, bottom-right, top-right, top-left) at tilt `tilt` in the corner."""
+    u = np.array([math.cos(tilt), math.sin(tilt)])
+    v = np.array([-math.sin(tilt), math.cos(tilt)])
+    bl = np.array([task.height * math.sin(tilt), 0.0])
+    return np.array([bl, bl + task.width * u, bl + task.width * u + task.height * v,
+                     bl + task.height * v])
+
+
+def box_com(task: Task, tilt: float) -> np.ndarray:
+    return box_polygon(task, tilt).mean(axis=0)
+
+
+def separation(a: np.ndarray, b: np.ndarray) -> float:
+    """Separating-axis gap of two convex polygons: > 0 apart, 0 touching, < 0 overlap depth."""
+    best = -math.inf
+    for poly in (a, b):
+        edges = np.roll(poly, -1, axis=0) - poly
+        normals = np.stack([edges[:, 1], -edges[:, 0]], axis=1)
+        normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+        pa, pb = a @ normals.T, b @ normals.T
+        gap = np.maximum(pb.min(axis=0) - pa.max(axis=0), pa.min(axis=0) - pb.max(axis=0))
+        best = max(best, float(gap.max()))
+    return best
+
+
+def base_polygons(config: RobotConfig, geometry: RobotGeometry) -> list[np.ndarray]:
+    """The chassis front in the plane (the part that can hit the box or the wall)."""
+    x0 = config.distance - geometry.base_front
+    return [np.array([[x0, geometry.base_bottom], [x0 + 2 * geometry.base_front, geometry.base_bottom],
+                      [x0 + 2 * geometry.base_front, geometry.base_top], [x0, geometry.base_top]])]
+
+
+@dataclass(frozen=True)
+class State:
+    """A valid configuration: palm, box tilt, the contacts (wall, floor, palm...) and the COM."""
+
+    config: RobotConfig
+    palm: PalmPose
+    tilt: float
+    box: np.ndarray
+    com: np.ndarray
+    contacts: tuple[Contact, ...]
+    palm_type: PalmContactType
+    palm_indices: tuple[int, ...] = field(default=(2,))
+
+
+@dataclass(frozen=True)
+class Solver:
+    """Solves configurations of one task with one robot; tolerances are in metres/radians."""
+
+    task: Task
+    geometry: RobotGeometry = RobotGeometry()
+    min_tilt: float = math.radians(1.0)
+    max_tilt: float = math.radians(80.0)
+    scan_step: float = math.radians(2.0)
+    touch_tol: float = 1e-6
+    flush_tol: float = math.radians(0.05)
+
+    def gap(self, palm: PalmPose, tilt: float) -> float:
+        return separation(box_polygon(self.task, tilt), palm.polygon())
+
+    def tilt_for(self, palm: PalmPose) -> float | None:
+        """Smallest tilt at which the box touches the palm, None if it never does first."""
+        if self.gap(palm, self.min_tilt) <= 0.0:
+            return None
+        lo = self.min_tilt
+        for hi in np.arange(self.min_tilt + self.scan_step, self.max_tilt + 1e-12, self.scan_step):
+            if self.gap(palm, hi) <= 0.0:
+                return brentq(lambda t: self.gap(palm, t), lo, hi, xtol=1e-10)
+            lo = hi
+        return None
+
+    def environment_clear(self, config: RobotConfig, palm: PalmPose, box: np.ndarray) -> bool:
+        """Palm above the floor and off the wall; chassis clear of the box and the wall."""
+        plate = palm.polygon()
+        if plate[:, 1].min() < -1e-9 or plate[:, 0].min() < -1e-9:
+            return False
+        lo_a, hi_a = self.geometry.arm_limits
+        lo_p, hi_p = self.geometry.palm_limits
+        if not (lo_a <= config.arm <= hi_a and lo_p <= config.palm <= hi_p):
+            return False
+        for chassis in base_polygons(config, self.geometry):
+            if chassis[:, 0].min() <= 0.0 or separation(box, chassis) <= 0.0:
+                return False
+        return True
+
+    def solve(self, config: RobotConfig) -> State | None:
+        """The unique box pose and contacts for `config`, or None when it is invalid."""
+        palm = palm_pose(config, self.geometry)
+        tilt = self.tilt_for(palm)
+        if tilt is None:
+            return None
+        box = box_polygon(self.task, tilt)
+        if not self.environment_clear(config, palm, box):
+            return None
+        return self.state_at(config, palm, tilt)
+
+    def state_at(self, config: RobotConfig, palm: PalmPose, tilt: float) -> State | None:
+        """Contacts of the box at `tilt` held by `palm` (the palm must touch the box)."""
+        task = self.task
+        box = box_polygon(task, tilt)
+        bl, _, _, tl = box
+        wall = Contact(tl, np.array([1.0, 0.0]), task.mu_wall, "wall")
+        floor = Contact(bl, np.array([0.0, 1.0]), task.mu_floor, "floor")
+        palm_contacts, kind = self._palm_contacts(palm, box)
+        if not palm_contacts:
+            return None
+        contacts = (wall, floor, *palm_contacts)
+        return State(config, palm, tilt, box, box.mean(axis=0), contacts, kind,
+                     tuple(range(2, len(contacts))))
+
+    def _palm_contacts(self, palm: PalmPose, box: np.ndarray) -> tuple[list[Contact], PalmContactType]:
+        mu = self.task.mu_palm
+        n, d = palm.normal, palm.direction
+        rel = box - palm.pivot
+        height, along = rel @ n, rel @ d
+        on_face = [i for i in range(4)
+                   if abs(height[i]) < 1e-5 and -1e-9 <= along[i] <= palm.length + 1e-9]
+        if len(on_face) == 2:
+            pts = [box[i] for i in on_face]
+            return ([Contact(p, n.copy(), mu, f"palm_{k}") for k, p in enumerate(pts)],
+                    PalmContactType.PALM_FACE_OBJECT_FACE)
+        if len(on_face) == 1:
+            return [Contact(box[on_face[0]], n.copy(), mu, "palm")], PalmContactType.PALM_FACE_OBJECT_EDGE
+        # palm tip (or heel) corner on a box face: the normal is the face's inward normal
+        centre = box.mean(axis=0)
+        for corner in (palm.tip, palm.pivot, *palm.polygon()[2:]):
+            for i in range(4):
+                a, b = box[i], box[(i + 1) % 4]
+                e = (b - a) / np.linalg.norm(b - a)
+                inward = np.array([-e[1], e[0]])
+                if inward @ (centre - a) < 0:
+                    inward = -inward
+                off = (corner - a) @ inward
+                t = (corner - a) @ e
+                if abs(off) < 1e-5 and 0.0 <= t <= np.linalg.norm(b - a):
+                    return [Contact(corner.copy(), inward, mu, "palm")], PalmContactType.PALM_EDGE_OBJECT_FACE
+        return [], PalmContactType.PALM_FACE_OBJECT_EDGE

@@ -1,0 +1,325 @@
+"""Facade of the palm paper's quasistatic multi-contact mechanics, as the planner uses it.
+
+* `consistent_modes`: kinematically consistent mode tuples (Reuleaux's method, `reuleaux`), each
+  with its exact velocity-centre regions (sections 2.2-2.3).
+* `is_stable` / `stability_margin`: quasistatic equilibrium under a mode tuple by force duals
+  (`force_dual`, section 2.4.1).
+* `object_motion`: the velocity centre(s) and, when determined, the twist of a mode (2.4.2).
+* `analyze`: all of the above for one configuration.
+* `allowed_palm_velocities`: the palm velocities that keep a mode (section 3.1).
+
+Conventions (frames, normals, mode names, signs) are in `palm_planner.contact`. The palm is one
+of the contacts, named by its index; its velocity is the palm's material point velocity at the
+contact (2D, m/s). The palm's angular rate is not an input: instantaneously the contact mode
+depends only on that point velocity.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .contact import MODES, Contact, Mode, cross2, rot90
+from .force_dual import DUAL_TOL, stability_margin as _force_dual_margin
+from .reuleaux import CentreRegion, contact_rows, label_regions
+
+#: angular tolerance (rad) of palm-velocity cone membership
+CONE_TOL = 1e-9
+
+
+@dataclass(frozen=True)
+class ModeRegion:
+    """A kinematically consistent mode tuple (contact order) and its velocity-centre regions."""
+
+    modes: tuple[Mode, ...]
+    regions: tuple[CentreRegion, ...]
+
+    @property
+    def unique(self) -> bool:
+        """One velocity centre (or one translation direction, or rest)."""
+        return len(self.regions) == 1 and self.regions[0].dim == 0
+
+    @property
+    def at_rest(self) -> bool:
+        return any(r.kind == "rest" for r in self.regions)
+
+
+@dataclass(frozen=True)
+class Motion:
+    """The object's instantaneous motion under a mode tuple.
+
+    regions: the consistent velocity-centre regions (empty if the modes are inconsistent);
+    unique: a single centre; twist (vx, vy, omega): the motion itself when unique and the palm
+    velocity fixes its scale (None otherwise); stable: the modes are in quasistatic equilibrium.
+    """
+
+    modes: tuple[Mode, ...]
+    regions: tuple[CentreRegion, ...]
+    unique: bool
+    twist: np.ndarray | None
+    stable: bool
+
+    @property
+    def consistent(self) -> bool:
+        return len(self.regions) > 0
+
+    @property
+    def centre(self) -> np.ndarray | None:
+        """The velocity centre of a unique rotation."""
+        if self.unique and self.regions[0].kind == "rotation":
+            return self.regions[0].example
+        return None
+
+
+@dataclass(frozen=True)
+class Analysis:
+    """Full mode analysis of one configuration: consistent modes, the stable ones, the motion
+    (of the single stable mode, None when none or several are stable)."""
+
+    consistent: list[ModeRegion]
+    stable: list[tuple[Mode, ...]]
+    motion: Motion | None
+
+
+@dataclass(frozen=True)
+class PalmVelocityCone:
+    """Palm velocities (at the contact) that keep a mode, up to the motion's scale (3.1).
+
+    kind: "cone" (open positive hull of `rays`, the paper's interior), "halfplane" (v . normal
+    < 0), "all", "zero" (only v = 0) or "empty". stable: whether the mode is in equilibrium.
+    """
+
+    modes: tuple[Mode, ...]
+    kind: str
+    rays: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    normal: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    stable: bool = False
+
+    def contains(self, v: np.ndarray) -> bool:
+        v = _vector(v, "palm velocity")
+        speed = float(np.hypot(v[0], v[1]))
+        if self.kind == "empty":
+            return False
+        if self.kind == "zero":
+            return speed <= 1e-12
+        if speed <= 1e-12:
+            return False
+        if self.kind == "all":
+            return True
+        if self.kind == "halfplane":
+            return float(v @ self.normal) / speed < -CONE_TOL
+        return _in_open_cone(self.rays, v / speed)
+
+
+def _in_open_cone(rays: np.ndarray, u: np.ndarray) -> bool:
+    """u (unit) in the relative interior of the positive hull of unit rays."""
+    first = rays[0]
+    if np.all(np.abs(cross2(first, rays)) <= CONE_TOL):
+        if abs(float(cross2(first, u))) > CONE_TOL:
+            return False
+        if np.all(rays @ first > 0):
+            return float(u @ first) > 0  # a ray
+        return True  # a line
+    ang = np.sort(np.mod(np.arctan2(rays[:, 1], rays[:, 0]), 2 * np.pi))
+    gaps = np.diff(np.concatenate([ang, [ang[0] + 2 * np.pi]]))
+    k = int(np.argmax(gaps))
+    if gaps[k] < np.pi - CONE_TOL:
+        return True  # the whole plane
+    start = ang[(k + 1) % len(ang)]
+    span = 2 * np.pi - gaps[k]
+    rel = np.mod(np.arctan2(u[1], u[0]) - start, 2 * np.pi)
+    return CONE_TOL < rel < span - CONE_TOL
+
+
+def _vector(value: object, what: str) -> np.ndarray:
+    arr = np.asarray(value, dtype=float).reshape(-1)
+    if arr.shape != (2,) or not np.all(np.isfinite(arr)):
+        raise ValueError(f"{what} must be a finite 2-vector, got {value!r}")
+    return arr
+
+
+def _check_contacts(contacts: list[Contact], palm_index: int | None) -> None:
+    if len(contacts) == 0:
+        raise ValueError("the object needs at least one contact")
+    for c in contacts:
+        if not isinstance(c, Contact):
+            raise ValueError(f"contacts must be Contact objects, got {type(c).__name__}")
+    if palm_index is not None and not (0 <= palm_index < len(contacts)):
+        raise ValueError(f"palm_index {palm_index} is out of range for {len(contacts)} contacts")
+
+
+def _check_modes(contacts: list[Contact], modes: tuple[Mode, ...]) -> tuple[Mode, ...]:
+    if len(modes) != len(contacts):
+        raise ValueError(f"{len(modes)} modes given for {len(contacts)} contacts")
+    try:
+        return tuple(Mode(m) for m in modes)
+    except ValueError as exc:
+        raise ValueError(f"unknown contact mode in {modes!r}; use ST, SL, SR or BR") from exc
+
+
+def _velocities(contacts: list[Contact], palm_index: int | None, palm_velocity) -> np.ndarray:
+    _check_contacts(contacts, palm_index)
+    vel = np.zeros((len(contacts), 2))
+    if palm_velocity is not None:
+        if palm_index is None:
+            raise ValueError("a palm velocity needs the palm's contact index (palm_index)")
+        vel[palm_index] = _vector(palm_velocity, "palm velocity")
+    return vel
+
+
+def consistent_modes(contacts: list[Contact], palm_index: int | None = None,
+                     palm_velocity: np.ndarray | None = None) -> list[ModeRegion]:
+    """Kinematically consistent mode tuples with their exact velocity-centre regions.
+
+    Without a palm velocity every contact is fixed (a palm at rest is a fixed contact).
+    """
+    vel = _velocities(contacts, palm_index, palm_velocity)
+    grouped: dict[tuple[Mode, ...], list[CentreRegion]] = {}
+    for modes, region in label_regions(contacts, vel):
+        grouped.setdefault(modes, []).append(region)
+    return [ModeRegion(m, tuple(r)) for m, r in grouped.items()]
+
+
+def stability_margin(contacts: list[Contact], modes: tuple[Mode, ...], com: np.ndarray,
+                     weight: float = 1.0) -> float:
+    """Force-dual equilibrium margin (dual-plane units of the normalised scene; > 0 stable)."""
+    _check_contacts(contacts, None)
+    return _force_dual_margin(contacts, _check_modes(contacts, modes), _vector(com, "centre of mass"), weight)
+
+
+def is_stable(contacts: list[Contact], modes: tuple[Mode, ...], com: np.ndarray, weight: float = 1.0) -> bool:
+    """Quasistatic equilibrium of the object under gravity with the forces the modes allow."""
+    return stability_margin(contacts, modes, com, weight) >= -DUAL_TOL
+
+
+def _scaled_twist(region: CentreRegion, contact: Contact, mode: Mode, v: np.ndarray) -> np.ndarray | None:
+    """The twist of a unique motion whose scale the palm velocity v fixes (None if it does not)."""
+    if region.kind == "rest":
+        return np.zeros(3)
+    xi = region.twist()
+    p = contact.point
+    w = xi[:2] + xi[2] * np.array([-p[1], p[0]])
+    if float(np.hypot(v[0], v[1])) <= 1e-12 or mode is Mode.BR:
+        return None
+    if mode is Mode.ST:
+        return xi * float(w @ v) / float(w @ w) if float(w @ w) > 1e-24 else None
+    d = contact.tangent if mode is Mode.SL else -contact.tangent
+    a = np.column_stack([w, -d])
+    if abs(np.linalg.det(a)) < 1e-12:
+        return None
+    scale, _ = np.linalg.solve(a, v)
+    return xi * scale
+
+
+def _motion(contacts, modes, regions, com, weight, palm_index, palm_velocity) -> Motion:
+    unique = len(regions) == 1 and regions[0].dim == 0
+    twist = None
+    if unique and palm_index is not None and palm_velocity is not None:
+        twist = _scaled_twist(regions[0], contacts[palm_index], modes[palm_index], palm_velocity)
+    elif unique and regions[0].kind == "rest":
+        twist = np.zeros(3)
+    return Motion(modes, regions, unique, twist, is_stable(contacts, modes, com, weight))
+
+
+def object_motion(contacts: list[Contact], modes: tuple[Mode, ...], com: np.ndarray,
+                  palm_index: int | None = None, palm_velocity: np.ndarray | None = None,
+                  weight: float = 1.0) -> Motion:
+    """Velocity centre(s) of the object under `modes` given the palm velocity; `unique` flags a
+    single centre (section 2.4.2: all-sliding/breaking modes may have a set of centres)."""
+    modes = _check_modes(contacts, modes)
+    found = [r for r in consistent_modes(contacts, palm_index, palm_velocity) if r.modes == modes]
+    regions = found[0].regions if found else ()
+    vel = None if palm_velocity is None else _vector(palm_velocity, "palm velocity")
+    return _motion(contacts, modes, regions, _vector(com, "centre of mass"), weight, palm_index, vel)
+
+
+def analyze(contacts: list[Contact], com: np.ndarray, weight: float = 1.0, palm_index: int | None = None,
+            palm_velocity: np.ndarray | None = None) -> Analysis:
+    """Consistent modes, the stable ones, and the motion of the single stable mode."""
+    com = _vector(com, "centre of mass")
+    consistent = consistent_modes(contacts, palm_index, palm_velocity)
+    margins: dict[tuple, bool] = {}
+    stable = []
+    for region in consistent:
+        # the forces depend only on which contacts stick, slide which way, or break
+        if region.modes not in margins:
+            margins[region.modes] = is_stable(contacts, region.modes, com, weight)
+        if margins[region.modes]:
+            stable.append(region)
+    motion = None
+    if len(stable) == 1:
+        vel = None if palm_velocity is None else _vector(palm_velocity, "palm velocity")
+        motion = _motion(contacts, stable[0].modes, stable[0].regions, com, weight, palm_index, vel)
+    return Analysis(consistent, [r.modes for r in stable], motion)
+
+
+def _cone_rays(pos: np.ndarray, zero: np.ndarray) -> np.ndarray | None:
+    """Generators of the closed twist cone {P xi >= 0, Z xi = 0} (None if it is {0})."""
+    if len(zero):
+        _, s, vt = np.linalg.svd(zero / np.linalg.norm(zero, axis=1, keepdims=True))
+        basis = vt[int(np.sum(s > 1e-9)):]
+    else:
+        basis = np.eye(3)
+    if len(basis) == 0:
+        return None
+    # candidate generators: the subspace basis, the rows' projections, pairwise intersections
+    proj = pos @ basis.T @ basis if len(pos) else np.zeros((0, 3))
+    cand = [basis, proj]
+    for q in range(len(proj)):
+        cand.append(np.cross(proj[q], basis))
+        for r in range(q + 1, len(proj)):
+            cand.append(np.cross(proj[q], proj[r])[None, :])
+    cand = np.concatenate(cand)
+    if len(basis) == 2:  # keep candidates in the plane
+        normal = np.cross(basis[0], basis[1])
+        cand = np.concatenate([cand, np.cross(normal, cand)])
+        cand = cand - np.outer(cand @ normal, normal)
+    elif len(basis) == 1:
+        cand = np.outer(cand @ basis[0], basis[0])
+    cand = np.concatenate([cand, -cand])
+    norms = np.linalg.norm(cand, axis=1)
+    cand = cand[norms > 1e-9] / norms[norms > 1e-9, None]
+    if len(pos):
+        unit = pos / np.linalg.norm(pos, axis=1, keepdims=True)
+        cand = cand[np.all(cand @ unit.T >= -1e-9, axis=1)]
+    return cand if len(cand) else None
+
+
+def allowed_palm_velocities(contacts: list[Contact], modes: tuple[Mode, ...], com: np.ndarray,
+                            palm_index: int, weight: float = 1.0) -> PalmVelocityCone:
+    """Palm velocities keeping `modes` (section 3.1): with w the object's contact point velocity
+    allowed by the fixed contacts' modes, ST needs v = w; SL/SR need v inside the cone of w and
+    the negated sliding direction; BR needs the palm to leave (or the point to move away)."""
+    _check_contacts(contacts, palm_index)
+    modes = _check_modes(contacts, modes)
+    stable = is_stable(contacts, modes, com, weight)
+    fixed = [c for i, c in enumerate(contacts) if i != palm_index]
+    fixed_modes = tuple(m for i, m in enumerate(modes) if i != palm_index)
+    palm, mode = contacts[palm_index], modes[palm_index]
+    if fixed:
+        feasible = [r for r in consistent_modes(fixed) if r.modes == fixed_modes]
+        if not feasible:
+            return PalmVelocityCone(modes, "empty", stable=stable)
+        labels = contact_rows(np.array([c.point for c in fixed]), np.array([c.normal for c in fixed]),
+                              np.zeros((len(fixed), 2)))
+        idx = [MODES.index(m) for m in fixed_modes]
+        pos = np.concatenate([labels[j][m][0] for j, m in enumerate(idx)])
+        zer = np.concatenate([labels[j][m][1] for j, m in enumerate(idx)])
+        rays = _cone_rays(pos, zer)
+    else:
+        rays = _cone_rays(np.zeros((0, 3)), np.zeros((0, 3)))
+    p = palm.point
+    w = np.zeros((0, 2)) if rays is None else rays[:, :2] + rays[:, 2:] * np.array([-p[1], p[0]])
+    w = w[np.hypot(w[:, 0], w[:, 1]) > 1e-12] if len(w) else w
+    w = w / np.hypot(w[:, 0], w[:, 1])[:, None] if len(w) else w
+    if mode is Mode.BR:
+        if len(w) and np.any(w @ palm.normal > CONE_TOL):
+            return PalmVelocityCone(modes, "all", stable=stable)
+        return PalmVelocityCone(modes, "halfplane", normal=palm.normal.copy(), stable=stable)
+    if mode is Mode.ST:
+        if len(w) == 0:
+            return PalmVelocityCone(modes, "zero", stable=stable)
+        return PalmVelocityCone(modes, "cone", rays=w, stable=stable)
+    d = palm.tangent if mode is Mode.SL else -palm.tangent
+    gens = np.concatenate([w, -d[None, :]]) if len(w) else -d[None, :]
+    return PalmVelocityCone(modes, "cone", rays=gens, stable=stable)

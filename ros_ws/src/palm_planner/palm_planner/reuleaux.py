@@ -1,0 +1,267 @@
+"""Kinematic analysis by Reuleaux's method (palm paper, sections 2.2-2.3).
+
+Every instantaneous planar motion of the object is a rotation about a velocity centre with a sign
+(+1 CCW, -1 CW), a translation (a centre at infinity, given by its direction) or rest. Each
+contact labels the plane with the rotation signs that do not violate it; a point labelled
+consistently by every contact is a possible velocity centre, and each contact's mode can be read
+off it (ST at the contact point, SL/SR on its normal line, BR elsewhere).
+
+Exact representation: the label of a contact in a given mode is a conjunction of sign conditions
+on linear functions of the twist xi = sign * (c_y, -c_x, 1) (or (u, 0)), i.e. open half-planes
+and lines in the plane of centres. The region of centres of one sign for a tuple of modes is
+therefore the relatively open convex set {c : P xi(c) > 0, Z xi(c) = 0}, kept as those rows.
+Which regions are non-empty is decided on the arrangement of all the rows' lines: every face of
+that arrangement (vertex, edge piece, cell) has constant labels, so one representative point per
+face reads off every consistent mode tuple; translations are handled the same way on the circle
+of directions.
+
+A contact may belong to a moving body (the palm): its point velocity v at the contact is given and
+the object's contact point velocity is mu * w for the motion's free scale mu > 0. Then
+ST: mu w = v; SL/SR: mu w = v + s d (s > 0, d = +t / -t), the cone of Fig. 4; BR:
+(mu w - v) . n > 0, which holds for every w when the palm moves away (v . n < 0). At most one
+contact may move, so that the motion's scale is free to match it. The palm's own rotation rate
+does not enter: instantaneously only its material point velocity at the contact matters.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .contact import MODES, Contact, Mode, cross2, rot90
+
+#: sign tolerance on unit twists against unit rows (geometry normalised to unit size)
+SIGN_TOL = 1e-9
+#: speeds below this are zero; a palm velocity within this angle (rad) of the tangent is tangent
+SPEED_TOL = 1e-12
+#: arrangement vertices farther than this (in units of the contacts' spread) count as parallel
+FAR = 1e6
+
+
+@dataclass(frozen=True, eq=False)
+class CentreRegion:
+    """The velocity centres of one kind that realise one tuple of contact modes, exactly.
+
+    kind: "rotation" (sign +1 CCW / -1 CW), "translation" (sign 0, centres at infinity) or "rest".
+    positive, zero: twist rows that are > 0, = 0 on the region (for rotations of sign s the twist
+    of the centre c is s * (c_y, -c_x, 1), for translations (u, 0)).
+    dim: 2 (open polygon), 1 (open segment/ray/line, or arc of directions), 0 (one centre or one
+    direction). example: a centre (rotation), a unit direction (translation), empty (rest).
+    """
+
+    kind: str
+    sign: int
+    positive: np.ndarray
+    zero: np.ndarray
+    dim: int
+    example: np.ndarray
+
+    def twist(self, point: np.ndarray | None = None) -> np.ndarray:
+        """Unit-rate twist of a centre (default: the example); zeros for rest."""
+        if self.kind == "rest":
+            return np.zeros(3)
+        p = self.example if point is None else np.asarray(point, dtype=float)
+        if self.kind == "translation":
+            return np.array([p[0], p[1], 0.0]) / np.hypot(p[0], p[1])
+        return self.sign * np.array([p[1], -p[0], 1.0])
+
+    def contains(self, point: np.ndarray, tol: float = 1e-9) -> bool:
+        """Whether a centre (rotation) or direction (translation) lies in the region."""
+        xi = self.twist(point)
+        xi = xi / max(np.linalg.norm(xi), 1e-300)
+        pos = self.positive / np.linalg.norm(self.positive, axis=1, keepdims=True) if len(self.positive) else self.positive
+        zer = self.zero / np.linalg.norm(self.zero, axis=1, keepdims=True) if len(self.zero) else self.zero
+        return bool(np.all(pos @ xi > tol) and np.all(np.abs(zer @ xi) <= tol))
+
+
+def _mode_rows(p: np.ndarray, n: np.ndarray, v: np.ndarray) -> list[tuple[list, list]]:
+    """For one contact, per mode in MODES order: (rows > 0, rows = 0) on the object twist."""
+    t = rot90(n)
+
+    def row(a: np.ndarray) -> np.ndarray:
+        return np.array([a[0], a[1], p[0] * a[1] - p[1] * a[0]])
+
+    speed = float(np.hypot(v[0], v[1]))
+    moving = speed > SPEED_TOL
+    vh = v / speed if moving else np.zeros(2)
+    out = []
+    for mode in MODES:
+        if mode is Mode.BR:
+            away = moving and float(vh @ n) < -SIGN_TOL
+            out.append(([], []) if away else ([row(n)], []))
+        elif mode is Mode.ST:
+            out.append(([row(vh)], [row(rot90(vh))]) if moving else ([], [row(n), row(t)]))
+        else:
+            d = t if mode is Mode.SL else -t
+            c = float(cross2(vh, d))
+            if abs(c) <= SIGN_TOL:  # palm at rest or moving along the tangent
+                out.append(([row(d)], [row(n)]) if float(vh @ d) >= 0.0 else ([], [row(n)]))
+            else:
+                sgn = 1.0 if c > 0 else -1.0
+                out.append(([sgn * row(rot90(vh)), -sgn * row(rot90(d))], []))
+    return out
+
+
+def rest_mode(contact: Contact, velocity: np.ndarray) -> Mode | None:
+    """Mode of a contact when the object is at rest and the other body moves with `velocity`;
+    None if that velocity pushes into the object (rest is then impossible)."""
+    r = -np.asarray(velocity, dtype=float)
+    speed = float(np.hypot(r[0], r[1]))
+    if speed <= SPEED_TOL:
+        return Mode.ST
+    rn, rt = float(r @ contact.normal) / speed, float(r @ contact.tangent) / speed
+    if rn > SIGN_TOL:
+        return Mode.BR
+    if rn < -SIGN_TOL:
+        return None
+    return Mode.SL if rt > 0 else Mode.SR
+
+
+def contact_rows(points: np.ndarray, normals: np.ndarray, velocities: np.ndarray) -> list[list[tuple[np.ndarray, np.ndarray]]]:
+    """Exact labels: per contact, per mode (MODES order), the (positive, zero) twist rows."""
+    out = []
+    for p, nrm, v in zip(points, normals, velocities):
+        out.append([(np.array(pos).reshape(-1, 3), np.array(zer).reshape(-1, 3))
+                    for pos, zer in _mode_rows(p, nrm, v)])
+    return out
+
+
+def _arrangement_points(lines: np.ndarray, extra: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """One point on every face of the arrangement of the rows' centre lines, with face dims.
+
+    `lines`: twist rows whose zero sets are arrangement lines; `extra`: points that split lines
+    (the contact points, where a row that only matters on another row's line changes sign).
+    """
+    a = np.stack([-lines[:, 1], lines[:, 0]], axis=1)
+    norm = np.hypot(a[:, 0], a[:, 1])
+    a, b = a / norm[:, None], lines[:, 2] / norm
+    flip = (a[:, 0] < -1e-12) | ((np.abs(a[:, 0]) <= 1e-12) & (a[:, 1] < 0))
+    a[flip], b[flip] = -a[flip], -b[flip]
+    _, first = np.unique(np.round(np.column_stack([a, b]), 9), axis=0, return_index=True)
+    first = np.sort(first)
+    a, b = a[first], b[first]
+    m = len(a)
+    i, j = np.triu_indices(m, 1)
+    det = a[i, 0] * a[j, 1] - a[i, 1] * a[j, 0]
+    ok = np.abs(det) > 1e-9
+    i, j, det = i[ok], j[ok], det[ok]
+    verts = np.column_stack([(-b[i] * a[j, 1] + b[j] * a[i, 1]) / det,
+                             (-a[i, 0] * b[j] + a[j, 0] * b[i]) / det])
+    verts = np.concatenate([verts[np.hypot(verts[:, 0], verts[:, 1]) < FAR], extra])
+    on_line = np.abs(verts @ a.T + b) < 1e-9
+    edges, edge_line = [], []
+    for k in range(m):
+        base, d = -b[k] * a[k], rot90(a[k])
+        s = np.unique(np.round((verts[on_line[:, k]] - base) @ d, 12))
+        if len(s) == 0:
+            params = np.zeros(1)
+        else:
+            span = max(1.0, float(s[-1] - s[0]))
+            params = np.concatenate([[s[0] - span], 0.5 * (s[:-1] + s[1:]), [s[-1] + span]])
+        edges.append(base + params[:, None] * d)
+        edge_line.append(np.full(len(params), k))
+    edges = np.concatenate(edges)
+    edge_line = np.concatenate(edge_line)
+    dist = np.abs(edges @ a.T + b)
+    dist[np.arange(len(edges)), edge_line] = np.inf
+    eps = 0.5 * np.min(dist, axis=1)
+    eps = np.where(np.isfinite(eps), eps, 1.0)[:, None]
+    cells = np.concatenate([edges + eps * a[edge_line], edges - eps * a[edge_line]])
+    points = np.concatenate([cells, edges, verts])
+    dims = np.concatenate([np.full(len(cells), 2), np.full(len(edges), 1), np.full(len(verts), 0)])
+    return points, dims
+
+
+def _circle_directions(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """One direction on every face (arc or boundary direction) of the translation circle."""
+    a = np.stack([-rows[:, 1], rows[:, 0]], axis=1)
+    a = a[np.hypot(a[:, 0], a[:, 1]) > 1e-12]
+    ang = np.unique(np.round(np.mod(np.concatenate([np.arctan2(a[:, 1], a[:, 0]),
+                                                   np.arctan2(-a[:, 1], -a[:, 0])]), 2 * np.pi), 12))
+    if len(ang) == 0:
+        ang = np.zeros(1)
+    nxt = np.concatenate([ang[1:], [ang[0] + 2 * np.pi]])
+    mids = 0.5 * (ang + nxt)
+    all_ang = np.concatenate([mids, ang])
+    dims = np.concatenate([np.ones(len(mids), int), np.zeros(len(ang), int)])
+    return np.column_stack([np.cos(all_ang), np.sin(all_ang)]), dims
+
+
+def label_regions(contacts: list[Contact], velocities: np.ndarray) -> list[tuple[tuple[Mode, ...], CentreRegion]]:
+    """All non-empty (mode tuple, centre region) pairs, including rest, by Reuleaux's method.
+
+    `velocities` (n, 2): the other body's point velocity at each contact (zero for fixed ones;
+    at most one non-zero).
+    """
+    n = len(contacts)
+    if n == 0:
+        raise ValueError("the object needs at least one contact")
+    velocities = np.asarray(velocities, dtype=float).reshape(n, 2)
+    if np.count_nonzero(np.hypot(velocities[:, 0], velocities[:, 1]) > SPEED_TOL) > 1:
+        raise ValueError("at most one contact (the palm) may move")
+    points = np.array([c.point for c in contacts])
+    normals = np.array([c.normal for c in contacts])
+    origin = points.mean(axis=0)
+    scale = float(np.max(np.hypot(*(points - origin).T)))
+    scale = scale if scale > 1e-12 else 1.0
+    local = (points - origin) / scale
+    labels = contact_rows(local, normals, velocities)
+    blocks, index, lines = [], [], []
+    start = 0
+    for per_mode in labels:
+        idx = []
+        for pos, zer in per_mode:
+            blocks += [pos, zer]
+            idx.append((np.arange(start, start + len(pos)), np.arange(start + len(pos), start + len(pos) + len(zer))))
+            start += len(pos) + len(zer)
+            # a positive row only matters on a zero row's line when it has one (there it splits
+            # the line at the contact point, an explicit vertex), else its line is a boundary
+            lines.append(zer if len(zer) else pos)
+        index.append(idx)
+    rows = np.concatenate(blocks)
+    rows = rows / np.linalg.norm(rows, axis=1, keepdims=True)
+
+    centres, cdims = _arrangement_points(np.concatenate(lines), local)
+    dirs, ddims = _circle_directions(rows)
+    xi_c = np.column_stack([centres[:, 1], -centres[:, 0], np.ones(len(centres))])
+    xi_c /= np.linalg.norm(xi_c, axis=1, keepdims=True)
+    xi = np.concatenate([xi_c, -xi_c, np.column_stack([dirs, np.zeros(len(dirs))])])
+    kind = np.concatenate([np.ones(len(centres), int), -np.ones(len(centres), int), np.zeros(len(dirs), int)])
+    dim = np.concatenate([cdims, cdims, ddims])
+    where = np.concatenate([origin + scale * centres, origin + scale * centres, dirs])
+    order = np.argsort(-dim, kind="stable")
+    xi, kind, dim, where = xi[order], kind[order], dim[order], where[order]
+    vals = xi @ rows.T
+    sgn = (vals > SIGN_TOL).astype(np.int8) - (vals < -SIGN_TOL).astype(np.int8)
+
+    cand = np.arange(len(xi))
+    code = np.zeros(len(xi), dtype=np.int64)
+    for j in range(n):
+        new_c, new_code = [], []
+        s = sgn[cand]
+        for m in range(4):
+            pos, zer = index[j][m]
+            ok = np.all(s[:, pos] == 1, axis=1) & np.all(s[:, zer] == 0, axis=1)
+            new_c.append(cand[ok])
+            new_code.append(code[ok] + m * 4 ** j)
+        cand, code = np.concatenate(new_c), np.concatenate(new_code)
+    key = code * 3 + (kind[cand] + 1)
+    _, first = np.unique(key, return_index=True)
+
+    true_labels = contact_rows(points, normals, velocities)
+    out = []
+    for f in sorted(first, key=lambda q: cand[q]):
+        c = cand[f]
+        mode_idx = [int(code[f] // 4 ** j) % 4 for j in range(n)]
+        modes = tuple(MODES[m] for m in mode_idx)
+        pos = np.concatenate([true_labels[j][m][0] for j, m in enumerate(mode_idx)])
+        zer = np.concatenate([true_labels[j][m][1] for j, m in enumerate(mode_idx)])
+        if kind[c] == 0:
+            region = CentreRegion("translation", 0, pos, zer, int(dim[c]), where[c].copy())
+        else:
+            region = CentreRegion("rotation", int(kind[c]), pos, zer, int(dim[c]), where[c].copy())
+        out.append((modes, region))
+    rest = [rest_mode(c, v) for c, v in zip(contacts, velocities)]
+    if all(m is not None for m in rest):
+        out.append((tuple(rest), CentreRegion("rest", 0, np.zeros((0, 3)), np.zeros((0, 3)), 0, np.zeros(0))))
+    return out

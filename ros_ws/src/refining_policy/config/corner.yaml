@@ -1,0 +1,12 @@
+# refining_policy node, corner scenario (bringup loads this, then palm_bringup's corner.yaml).
+refining_policy:
+  ros__parameters:
+    scenario: corner
+    region_radius: 2.5
+    standoff: 0.75
+    reach_radius: 0.9
+    front_angle: 3.141592653589793
+    robot_half_width: 0.25
+    box_size_x: 0.20
+    box_size_y: 0.25
+    box_size_z: 0.30

@@ -1,0 +1,13 @@
+# refining_policy node, platform scenario (bringup loads this, then palm_bringup's platform.yaml).
+refining_policy:
+  ros__parameters:
+    scenario: platform
+    # The simulator's floor obstacles lie 1.2-2.0 m from the box, inside the paper's 2.5 m: the
+    # obstacle-aware approach_region runs until 1.6 m, so turn-drive-turn (which ignores
+    # obstacles) only covers the clear stretch in front of the box.
+    region_radius: 1.6
+    via_distance: 1.5
+    far_radius: 1.8
+    standoff: 0.6
+    front_angle: 3.141592653589793
+    robot_half_width: 0.35

@@ -1,0 +1,177 @@
+"""Base controllers of section II.A: path following by PD toward a via point, and turn-drive-turn.
+
+Both produce a differential-drive command (v, w) within speed and acceleration limits from a
+planar pose (x, y, yaw) in `odom`.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def wrap(angle: float) -> float:
+    """Angle in (-pi, pi]."""
+    return float(np.arctan2(np.sin(angle), np.cos(angle)))
+
+
+@dataclass(frozen=True)
+class BaseLimits:
+    max_linear: float = 0.5        # m/s
+    max_angular: float = 1.0       # rad/s
+    max_linear_acc: float = 1.0    # m/s^2
+    max_angular_acc: float = 3.0   # rad/s^2
+
+
+@dataclass(frozen=True)
+class BaseCommand:
+    v: float
+    w: float
+    converged: bool
+    distance_error: float
+    heading_error: float
+
+
+def limit(v: float, w: float, previous: tuple[float, float], limits: BaseLimits, dt: float) -> tuple[float, float]:
+    """Clamp (v, w) to the speed limits and to the acceleration limits from the last command."""
+    v = float(np.clip(v, -limits.max_linear, limits.max_linear))
+    w = float(np.clip(w, -limits.max_angular, limits.max_angular))
+    v = float(np.clip(v, previous[0] - limits.max_linear_acc * dt, previous[0] + limits.max_linear_acc * dt))
+    w = float(np.clip(w, previous[1] - limits.max_angular_acc * dt, previous[1] + limits.max_angular_acc * dt))
+    return v, w
+
+
+@dataclass(frozen=True)
+class PathGains:
+    lookahead: float = 0.4      # m, via point ahead of the projection
+    linear_gain: float = 1.0    # 1/s on the distance to the via point
+    heading_gain: float = 2.0   # 1/s
+    heading_d_gain: float = 0.1  # s
+    goal_tolerance: float = 0.10  # m
+
+
+class PathFollower:
+    """PD on position and heading toward a via point `lookahead` ahead along the path.
+
+    The robot is projected onto the path; progress along it never goes back, so a path that
+    passes near itself is still followed in order.
+    """
+
+    def __init__(self, gains: PathGains) -> None:
+        self.gains = gains
+        self.points = np.zeros((0, 2))
+        self.progress = 0.0
+        self._last_heading_error: float | None = None
+
+    def reset(self, points: np.ndarray) -> None:
+        self.points = np.asarray(points, float).reshape(-1, 2)
+        seg = np.diff(self.points, axis=0)
+        self._cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(seg, axis=1))])
+        self.progress = 0.0
+        self._last_heading_error = None
+
+    @property
+    def length(self) -> float:
+        return float(self._cum[-1]) if len(self.points) else 0.0
+
+    def _project(self, p: np.ndarray) -> float:
+        """Arc length of the closest point on the path at or after the current progress."""
+        best, best_s = np.inf, self.progress
+        for i in range(len(self.points) - 1):
+            a, b = self.points[i], self.points[i + 1]
+            d = b - a
+            ln2 = float(d @ d)
+            t = 0.0 if ln2 == 0.0 else float(np.clip((p - a) @ d / ln2, 0.0, 1.0))
+            s = self._cum[i] + t * np.sqrt(ln2)
+            if s < self.progress:
+                continue
+            dist = float(np.linalg.norm(a + t * d - p))
+            if dist < best:
+                best, best_s = dist, s
+        return best_s
+
+    def _at(self, s: float) -> np.ndarray:
+        i = int(np.clip(np.searchsorted(self._cum, s) - 1, 0, len(self.points) - 2))
+        seg = self._cum[i + 1] - self._cum[i]
+        t = 0.0 if seg == 0.0 else (s - self._cum[i]) / seg
+        return self.points[i] + np.clip(t, 0.0, 1.0) * (self.points[i + 1] - self.points[i])
+
+    def step(self, pose: tuple[float, float, float], dt: float) -> BaseCommand:
+        g = self.gains
+        if len(self.points) < 2:
+            raise ValueError("path needs at least two points")
+        p = np.array(pose[:2])
+        self.progress = self._project(p)
+        goal = self.points[-1]
+        to_goal = float(np.linalg.norm(goal - p))
+        if to_goal < g.goal_tolerance and self.length - self.progress < g.goal_tolerance + g.lookahead:
+            return BaseCommand(0.0, 0.0, True, to_goal, 0.0)
+        via = self._at(min(self.progress + g.lookahead, self.length))
+        d = via - p
+        heading_error = wrap(float(np.arctan2(d[1], d[0])) - pose[2])
+        rate = 0.0 if self._last_heading_error is None else wrap(heading_error - self._last_heading_error) / dt
+        self._last_heading_error = heading_error
+        v = g.linear_gain * float(np.linalg.norm(d)) * max(0.0, np.cos(heading_error))
+        w = g.heading_gain * heading_error + g.heading_d_gain * rate
+        return BaseCommand(v, w, False, to_goal, heading_error)
+
+
+@dataclass(frozen=True)
+class TurnDriveTurnGains:
+    linear_gain: float = 1.0     # 1/s
+    angular_gain: float = 2.0    # 1/s
+    position_tolerance: float = 0.02   # m
+    angle_tolerance: float = np.deg2rad(2.0)  # rad
+    drive_heading_tolerance: float = np.deg2rad(10.0)  # turn first if pointing further off
+    min_linear: float = 0.02     # m/s, so the last centimetres do not take forever
+    min_angular: float = 0.05    # rad/s
+
+
+class TurnDriveTurn:
+    """Table I: turn toward the goal (state 1), drive to it (state 2), turn to its yaw (state 3).
+
+    State variables of eq. 1: r (distance to the goal), beta (bearing of the goal), alpha (yaw
+    error). Position is latched once within half the tolerance, so the final turn's small drift
+    does not restart the drive unless the robot leaves the tolerance.
+    """
+
+    def __init__(self, gains: TurnDriveTurnGains) -> None:
+        self.gains = gains
+        self.goal = (0.0, 0.0, 0.0)
+        self.state = 1
+        self.at_position = False
+
+    def reset(self, goal: tuple[float, float, float]) -> None:
+        self.goal, self.state, self.at_position = goal, 1, False
+
+    def step(self, pose: tuple[float, float, float]) -> BaseCommand:
+        g = self.gains
+        dx, dy = self.goal[0] - pose[0], self.goal[1] - pose[1]
+        r = float(np.hypot(dx, dy))
+        alpha = wrap(self.goal[2] - pose[2])
+        if r < 0.5 * g.position_tolerance:
+            self.at_position = True
+        elif r > g.position_tolerance:
+            self.at_position = False
+        if self.at_position:
+            self.state = 3
+            if abs(alpha) < g.angle_tolerance:
+                return BaseCommand(0.0, 0.0, r < g.position_tolerance, r, alpha)
+            return BaseCommand(0.0, _at_least(g.angular_gain * alpha, g.min_angular), False, r, alpha)
+        beta = wrap(float(np.arctan2(dy, dx)) - pose[2])
+        # Close to the goal and past it: back up onto it rather than turning around.
+        if r < 5 * g.position_tolerance and abs(beta) > np.pi / 2:
+            bearing, direction = wrap(beta + np.pi), -1.0
+        else:
+            bearing, direction = beta, 1.0
+        if self.state != 2 and abs(bearing) > g.drive_heading_tolerance / 2 or abs(bearing) > g.drive_heading_tolerance:
+            self.state = 1
+            return BaseCommand(0.0, _at_least(g.angular_gain * bearing, g.min_angular), False, r, alpha)
+        self.state = 2
+        v = direction * max(g.linear_gain * r * np.cos(bearing), g.min_linear)
+        return BaseCommand(float(v), g.angular_gain * bearing, False, r, alpha)
+
+
+def _at_least(value: float, minimum: float) -> float:
+    """Keep a nonzero command at least `minimum` in magnitude (overcomes base friction)."""
+    return float(np.sign(value) * max(abs(value), minimum))

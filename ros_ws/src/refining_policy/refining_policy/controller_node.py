@@ -1,0 +1,234 @@
+"""The `controller` node: thin rclpy glue around `controllers_loop.ControlLoop`.
+
+Decodes the policy's and the simulator's messages into the loop, runs one cycle per timer tick
+(sim time), and publishes /joint_command (position targets by name), /cmd_vel and
+/controller/status. Run it with `use_sim_time:=true` when the simulator runs.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import rclpy
+import rclpy.executors
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped, Twist, WrenchStamped
+from nav_msgs.msg import Odometry, Path
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+from trajectory_msgs.msg import JointTrajectory
+
+from refining_policy.controllers_loop import ControlLoop, LoopSettings
+
+SENSOR_QOS = QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT)
+COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+# name: (settings group or None for top level, field, description, low, high)
+PARAMETERS = {
+    "control_rate": (None, None, "control cycles per second of sim time (Hz)", 1.0, 1000.0),
+    "status_rate": (None, None, "/controller/status messages per second of sim time (Hz)", 0.1, 200.0),
+    "input_timeout": (None, "input_timeout", "joint_states / wrench / odom older than this stop the robot (s)", 0.01, 10.0),
+    "reach_standoff": (None, "reach_standoff", "reach: palm face distance outside the box side (m)", 0.0, 0.5),
+    "box_half_width": (None, "box_half_width", "half-width of the box along the squeeze axis (m)", 0.01, 1.0),
+    "max_joint_lead": (None, "max_joint_lead", "max lead of commanded over measured joint position (rad)", 0.001, 1.0),
+    "position_gain": ("arm", "position_gain", "pi_p gain (1/s)", 0.0, 20.0),
+    "max_speed": ("arm", "max_speed", "pi_p speed limit per control point (m/s)", 0.001, 1.0),
+    "orientation_gain": ("arm", "orientation_gain", "pi_r gain (1/s)", 0.0, 20.0),
+    "max_rate": ("arm", "max_rate", "pi_r rate limit (rad/s)", 0.001, 5.0),
+    "force_gain": ("arm", "force_gain", "pi_f admittance (m/s per N)", 0.0, 0.1),
+    "max_force_speed": ("arm", "max_force_speed", "pi_f speed limit (m/s)", 0.001, 0.5),
+    "comply_rotation_gain": ("arm", "comply_rotation_gain", "comply: palm turn rate per N of heel/tips imbalance (rad/s/N)", 0.0, 1.0),
+    "damping": ("arm", "damping", "damped least-squares factor", 1e-6, 1.0),
+    "contact_threshold": ("arm", "contact_threshold", "normal force above which a sensor is in contact (N)", 0.01, 50.0),
+    "guarded_force": ("arm", "guarded_force", "guarded move: force reference once touching (N)", 0.01, 50.0),
+    "guarded_speed": ("arm", "guarded_speed", "guarded move: approach speed (m/s)", 0.001, 0.5),
+    "guarded_overshoot": ("arm", "guarded_overshoot", "guarded move: pi_p goal depth inside the box face (m)", 0.0, 0.2),
+    "comply_force": ("arm", "comply_force", "comply: pressing force per palm (N)", 0.1, 200.0),
+    "lift_force": ("arm", "lift_force", "lift: inward squeezing force per palm (N)", 0.1, 300.0),
+    "lift_tolerance": ("arm", "lift_tolerance", "lift: converged within this of the goal (m)", 0.001, 0.2),
+    "reach_position_tolerance": ("arm", "reach_position_tolerance", "reach: converged within (m)", 0.001, 0.2),
+    "reach_angle_tolerance": ("arm", "reach_angle_tolerance", "reach: converged within (rad)", 0.001, 0.5),
+    "max_linear": ("base", "max_linear", "base speed limit (m/s)", 0.01, 3.0),
+    "max_angular": ("base", "max_angular", "base turn-rate limit (rad/s)", 0.01, 6.0),
+    "max_linear_acc": ("base", "max_linear_acc", "base acceleration limit (m/s^2)", 0.01, 20.0),
+    "max_angular_acc": ("base", "max_angular_acc", "base angular acceleration limit (rad/s^2)", 0.01, 50.0),
+    "lookahead": ("path", "lookahead", "follow_path: via point distance ahead on the path (m)", 0.05, 5.0),
+    "path_linear_gain": ("path", "linear_gain", "follow_path: P gain on via-point distance (1/s)", 0.0, 20.0),
+    "path_heading_gain": ("path", "heading_gain", "follow_path: P gain on heading (1/s)", 0.0, 20.0),
+    "path_heading_d_gain": ("path", "heading_d_gain", "follow_path: D gain on heading (s)", 0.0, 5.0),
+    "path_goal_tolerance": ("path", "goal_tolerance", "follow_path: converged within (m)", 0.005, 2.0),
+    "tdt_linear_gain": ("tdt", "linear_gain", "turn_drive_turn: drive gain (1/s)", 0.0, 20.0),
+    "tdt_angular_gain": ("tdt", "angular_gain", "turn_drive_turn: turn gain (1/s)", 0.0, 20.0),
+    "tdt_position_tolerance": ("tdt", "position_tolerance", "turn_drive_turn: converged within (m)", 0.002, 1.0),
+    "tdt_angle_tolerance": ("tdt", "angle_tolerance", "turn_drive_turn: converged within (rad)", 0.002, 1.0),
+    "tdt_drive_heading_tolerance": ("tdt", "drive_heading_tolerance", "turn_drive_turn: turn first if the goal bearing exceeds (rad)", 0.01, 1.5),
+    "plan_base_speed": ("plan", "base_speed", "execute_plan: PUSH/PULL speed (m/s)", 0.001, 0.5),
+    "plan_joint_speed": ("plan", "joint_speed", "execute_plan: LIFT/LOWER/TILT speed (rad/s)", 0.001, 2.0),
+    "plan_force": ("plan", "force_reference", "execute_plan: palm normal force to keep (N)", 0.0, 100.0),
+    "plan_force_gain": ("plan", "force_gain", "execute_plan: base admittance (m/s per N)", 0.0, 0.1),
+    "plan_max_force_offset": ("plan", "max_force_offset", "execute_plan: max base offset for force (m)", 0.0, 0.2),
+}
+
+
+def _defaults() -> dict[str, float]:
+    s = LoopSettings()
+    out = {"control_rate": 100.0, "status_rate": 20.0}
+    for name, (group, fld, *_rest) in PARAMETERS.items():
+        if fld is not None:
+            out[name] = float(getattr(getattr(s, group) if group else s, fld))
+    return out
+
+
+def settings_from(values: dict[str, float]) -> LoopSettings:
+    """LoopSettings from a full set of parameter values."""
+    base = LoopSettings()
+    groups: dict[str, dict] = {"arm": {}, "base": {}, "path": {}, "tdt": {}, "plan": {}}
+    top = {}
+    for name, (group, fld, *_rest) in PARAMETERS.items():
+        if fld is None:
+            continue
+        (groups[group] if group else top)[fld] = values[name]
+    return dataclasses.replace(base, **top, **{g: dataclasses.replace(getattr(base, g), **kw)
+                                               for g, kw in groups.items()})
+
+
+def yaw_of(q) -> float:
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+class ControllerNode(Node):
+    def __init__(self) -> None:
+        super().__init__("controller")
+        for name, value in _defaults().items():
+            _, _, text, lo, hi = PARAMETERS[name]
+            self.declare_parameter(name, value, ParameterDescriptor(
+                description=text, floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi)]))
+        self.values = {n: self.get_parameter(n).value for n in PARAMETERS}
+        self.loop = ControlLoop(settings_from(self.values))
+        self.add_on_set_parameters_callback(self._check_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
+
+        self.joint_pub = self.create_publisher(JointState, "/joint_command", COMMAND_QOS)
+        self.cmd_pub = self.create_publisher(Twist, "/cmd_vel", COMMAND_QOS)
+        self.status_pub = self.create_publisher(DiagnosticStatus, "/controller/status", COMMAND_QOS)
+        self.create_subscription(String, "/controller/mode", lambda m: self.loop.set_mode(m.data), COMMAND_QOS)
+        self.create_subscription(PoseStamped, "/controller/target", self._on_target, COMMAND_QOS)
+        self.create_subscription(Path, "/controller/path", self._on_path, COMMAND_QOS)
+        self.create_subscription(JointTrajectory, "/palm_planner/plan", self._on_plan, LATCHED_QOS)
+        self.create_subscription(String, "/robot_description", self._on_description, LATCHED_QOS)
+        self.create_subscription(JointState, "/joint_states", self._on_joints, SENSOR_QOS)
+        self.create_subscription(Odometry, "/odom", self._on_odom, SENSOR_QOS)
+        self.wrench_subs: dict[str, object] = {}
+        self.timer = None
+        self.last_status = -math.inf
+        self._start_timer()
+
+    # --- parameters ----------------------------------------------------------------------------
+    def _check_parameters(self, params) -> SetParametersResult:
+        values = dict(self.values)
+        for p in params:
+            if p.name in PARAMETERS:
+                if not isinstance(p.value, float) or not math.isfinite(p.value):
+                    return SetParametersResult(successful=False, reason=f"{p.name} must be a finite float")
+                values[p.name] = p.value
+        if values["status_rate"] > values["control_rate"]:
+            return SetParametersResult(successful=False, reason="status_rate must not exceed control_rate")
+        if values["guarded_force"] <= values["contact_threshold"]:
+            return SetParametersResult(successful=False, reason="guarded_force must exceed contact_threshold")
+        return SetParametersResult(successful=True)
+
+    def _apply_parameters(self, params) -> None:
+        old_rate = self.values["control_rate"]
+        self.values.update({p.name: p.value for p in params if p.name in PARAMETERS})
+        self.loop.configure(settings_from(self.values))
+        if self.values["control_rate"] != old_rate:
+            self._start_timer()
+
+    def _start_timer(self) -> None:
+        if self.timer is not None:
+            self.destroy_timer(self.timer)
+        self.timer = self.create_timer(1.0 / self.values["control_rate"], self._tick)
+
+    # --- inputs --------------------------------------------------------------------------------
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _on_target(self, msg: PoseStamped) -> None:
+        p, q = msg.pose.position, msg.pose.orientation
+        self.loop.set_target(msg.header.frame_id, (p.x, p.y, p.z), (q.x, q.y, q.z, q.w))
+
+    def _on_path(self, msg: Path) -> None:
+        self.loop.set_path([(ps.pose.position.x, ps.pose.position.y) for ps in msg.poses], msg.header.frame_id)
+
+    def _on_plan(self, msg: JointTrajectory) -> None:
+        self.loop.set_plan(list(msg.joint_names), [list(pt.positions) for pt in msg.points])
+
+    def _on_description(self, msg: String) -> None:
+        try:
+            self.loop.set_robot(msg.data)
+        except (ValueError, RuntimeError) as exc:
+            self.get_logger().error(f"robot_description refused: {exc}")
+            return
+        for palm in self.loop.kin.palms:
+            for sensor in ("heel", "tips"):
+                topic = f"/{palm.name}/{sensor}/wrench"
+                if topic not in self.wrench_subs:
+                    self.wrench_subs[topic] = self.create_subscription(
+                        WrenchStamped, topic,
+                        lambda m, pn=palm.name, sn=sensor: self.loop.on_wrench(pn, sn, m.wrench.force.z, self._now()),
+                        SENSOR_QOS)
+        self.get_logger().info(f"robot: {self.loop.kin.dof} arm joints, palms "
+                               f"{', '.join(p.name for p in self.loop.kin.palms) or 'none'}")
+
+    def _on_joints(self, msg: JointState) -> None:
+        self.loop.on_joint_state(list(msg.name), list(msg.position), self._now())
+
+    def _on_odom(self, msg: Odometry) -> None:
+        p = msg.pose.pose.position
+        self.loop.on_odom(p.x, p.y, yaw_of(msg.pose.pose.orientation), self._now())
+
+    # --- the cycle -----------------------------------------------------------------------------
+    def _tick(self) -> None:
+        now = self._now()
+        out = self.loop.step(now, 1.0 / self.values["control_rate"])
+        stamp = self.get_clock().now().to_msg()
+        if out.joint_names:
+            js = JointState()
+            js.header.stamp = stamp
+            js.name = list(out.joint_names)
+            js.position = [float(x) for x in out.joint_positions]
+            self.joint_pub.publish(js)
+        tw = Twist()
+        tw.linear.x, tw.angular.z = out.v, out.w
+        self.cmd_pub.publish(tw)
+        if now - self.last_status >= 1.0 / self.values["status_rate"] - 1e-9 or now < self.last_status:
+            self.last_status = now
+            st = DiagnosticStatus(level=bytes([out.level]), name="controller", message=out.message,
+                                  hardware_id="palm_pickup")
+            st.values = [KeyValue(key=k, value=_text(v)) for k, v in out.values.items()]
+            self.status_pub.publish(st)
+
+
+def _text(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return f"{value:.6g}"
+    return str(value)
+
+
+def main(args=None) -> None:
+    rclpy.init(args=args)
+    node = ControllerNode()
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()

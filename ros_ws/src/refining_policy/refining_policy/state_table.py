@@ -1,0 +1,275 @@
+"""The refining state table (refinement paper, Table III) as data, its structural checks and a
+run-time monitor.
+
+A state is a condition over the robot's situation (the domain of the controller it runs) and the
+goal region that controller delivers the robot to. The table is a *refining sequence* when
+(1) domains are nested, D(pi_k+1) subset of D(pi_k), and (2) each controller prepares the next,
+g(pi_k) subset of D(pi_k+1). Both are checked on the data, so a table (or a parameter update that
+rebuilds one) that breaks them is refused with the reason. At run time the robot's state is the
+deepest state whose condition holds (the smallest domain containing the configuration, section IV)
+and the monitor reports every return to a state already left: the refinement property says that
+never happens, so a violation is reported, not ignored.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+from typing import Iterable
+
+
+@dataclass(frozen=True)
+class Situation:
+    """What the policy knows of the robot relative to the object, each cycle.
+
+    Distances in metres, angles in radians; booleans are contact states with hysteresis applied
+    by the caller. `pose_error`/`heading_error` measure the base against the approach-object goal
+    pose (directly in front of the object); `lift_height` is how far the palms rose since the lift
+    began; `plan_ready`/`plan_progress` are the corner scenario's palm plan (0..1 executed).
+    """
+
+    d_base: float = math.inf
+    pose_error: float = math.inf
+    heading_error: float = math.inf
+    d_palms: float = math.inf
+    c_palms: bool = False
+    c_heel: bool = False
+    c_tips: bool = False
+    lift_height: float = 0.0
+    plan_ready: bool = False
+    plan_progress: float = 0.0
+
+
+_VARIABLES = {f.name for f in fields(Situation)}
+
+
+@dataclass(frozen=True)
+class Predicate:
+    """`variable op value` with op one of '<', '>', '=='; booleans use '=='."""
+
+    variable: str
+    op: str
+    value: float | bool
+
+    def __post_init__(self) -> None:
+        if self.variable not in _VARIABLES:
+            raise ValueError(f"unknown situation variable '{self.variable}'")
+        if self.op not in ("<", ">", "=="):
+            raise ValueError(f"unknown comparison '{self.op}'")
+
+    def holds(self, situation: Situation) -> bool:
+        x = getattr(situation, self.variable)
+        if self.op == "<":
+            return x < self.value
+        if self.op == ">":
+            return x > self.value
+        return x == self.value
+
+    def implies(self, other: "Predicate") -> bool:
+        """True when every situation satisfying self satisfies other (same variable, tighter)."""
+        if self.variable != other.variable or self.op != other.op:
+            return False
+        if self.op == "<":
+            return self.value <= other.value
+        if self.op == ">":
+            return self.value >= other.value
+        return self.value == other.value
+
+    def __str__(self) -> str:
+        return f"{self.variable} {self.op} {self.value}"
+
+
+def _implies_all(premises: Iterable[Predicate], conclusions: Iterable[Predicate]) -> list[Predicate]:
+    """The conclusions not implied by any single premise (empty: the conjunction implies them)."""
+    premises = list(premises)
+    return [c for c in conclusions if not any(p.implies(c) for p in premises)]
+
+
+@dataclass(frozen=True)
+class State:
+    """One row of the table: its domain (condition), controller, and the controller's goal."""
+
+    name: str
+    controller: str
+    condition: tuple[Predicate, ...]
+    goal: tuple[Predicate, ...]
+    description: str = ""
+
+    def holds(self, situation: Situation) -> bool:
+        return all(p.holds(situation) for p in self.condition)
+
+    def goal_reached(self, situation: Situation) -> bool:
+        return self.holds(situation) and all(p.holds(situation) for p in self.goal)
+
+
+@dataclass(frozen=True)
+class RefiningTable:
+    """An ordered refining sequence of states, coarse to fine."""
+
+    name: str
+    states: tuple[State, ...]
+
+    def problems(self) -> list[str]:
+        """Every way the table fails to be a refining sequence; empty when it is one."""
+        out: list[str] = []
+        if not self.states:
+            return ["the table has no states"]
+        names = [s.name for s in self.states]
+        if len(set(names)) != len(names):
+            out.append(f"state names are not unique: {names}")
+        for a, b in zip(self.states, self.states[1:]):
+            for c in _implies_all(b.condition, a.condition):
+                out.append(f"domains not nested: '{b.name}' does not imply '{a.name}' condition {c}")
+            for c in _implies_all(a.goal + a.condition, b.condition):
+                out.append(f"'{a.name}' does not prepare '{b.name}': its goal does not imply {c}")
+        if not self.states[-1].goal:
+            out.append(f"the last state '{self.states[-1].name}' has no goal (no success condition)")
+        return out
+
+    def check(self) -> "RefiningTable":
+        """Raise ValueError naming every structural problem; returns self for chaining."""
+        problems = self.problems()
+        if problems:
+            raise ValueError(f"table '{self.name}' is not a refining sequence: " + "; ".join(problems))
+        return self
+
+    def classify(self, situation: Situation) -> int:
+        """Index of the deepest state whose domain contains the situation (0 is the whole space)."""
+        index = 0
+        for i, state in enumerate(self.states):
+            if state.holds(situation):
+                index = i
+        return index
+
+    def succeeded(self, situation: Situation) -> bool:
+        return self.states[-1].goal_reached(situation)
+
+    def index(self, name: str) -> int:
+        return [s.name for s in self.states].index(name)
+
+
+def _cumulative(rows: list[tuple[str, str, list[Predicate], list[Predicate], str]]) -> tuple[State, ...]:
+    """Build states whose conditions add to the previous state's (Table III's column two)."""
+    states, condition = [], []
+    for name, controller, added, goal, description in rows:
+        condition = condition + added
+        states.append(State(name, controller, tuple(condition), tuple(goal), description))
+    return tuple(states)
+
+
+@dataclass(frozen=True)
+class Thresholds:
+    """Table III's numbers, as ROS parameters set them (metres, radians)."""
+
+    region_radius: float = 2.5
+    reach_radius: float = 0.7
+    palm_radius: float = 0.2
+    pose_tolerance: float = 0.08
+    heading_tolerance: float = 0.1
+    lift_height: float = 0.10
+    standoff: float = 0.6
+
+
+def platform_table(t: Thresholds = Thresholds()) -> RefiningTable:
+    """Table III for the two-palm robot: approach region ... lift.
+
+    State 3 adds to the paper's r < 0.7 m that the base is at the approach-object goal pose, so the
+    reach does not start while the base is still turning or driving through 0.7 m.
+    """
+    at_pose = [Predicate("pose_error", "<", t.pose_tolerance),
+               Predicate("heading_error", "<", t.heading_tolerance)]
+    rows = [
+        ("approach_region", "follow_path", [], [Predicate("d_base", "<", t.region_radius)],
+         "NURBS path through the grown occupancy grid to the region around the object"),
+        ("approach_object", "turn_drive_turn", [Predicate("d_base", "<", t.region_radius)],
+         [Predicate("d_base", "<", t.standoff + t.pose_tolerance)] + at_pose,
+         "Table II: three turn-drive-turns to the pose directly in front of the object"),
+        ("reach", "reach", [Predicate("d_base", "<", t.reach_radius)] + at_pose,
+         [Predicate("d_palms", "<", t.palm_radius)], "palms to poses beside the box (eq. 2)"),
+        ("guarded_move", "guarded_move", [Predicate("d_palms", "<", t.palm_radius)],
+         [Predicate("c_palms", "==", True)], "palms onto the box sides, stop at contact (eq. 3)"),
+        ("comply", "comply", [Predicate("c_palms", "==", True)],
+         [Predicate("c_heel", "==", True), Predicate("c_tips", "==", True)],
+         "press palms flat: heel and tips in contact (eq. 4)"),
+        ("lift", "lift", [Predicate("c_heel", "==", True), Predicate("c_tips", "==", True)],
+         [Predicate("lift_height", ">", t.lift_height)], "lift with an inward squeeze (eq. 5)"),
+    ]
+    return RefiningTable("platform", _cumulative(rows))
+
+
+def corner_table(t: Thresholds = Thresholds()) -> RefiningTable:
+    """The corner task's refining sequence: the fine stages are the palm planner's plan.
+
+    guarded_move brings the palm onto the box; `plan_pickup` (a service call, the robot held)
+    plans from that contact; `execute_plan` runs the plan until its last segment is done.
+    """
+    at_pose = [Predicate("pose_error", "<", t.pose_tolerance),
+               Predicate("heading_error", "<", t.heading_tolerance)]
+    rows = [
+        ("approach_region", "follow_path", [], [Predicate("d_base", "<", t.region_radius)],
+         "NURBS path through the grown occupancy grid to the region around the box"),
+        ("approach_object", "turn_drive_turn", [Predicate("d_base", "<", t.region_radius)],
+         [Predicate("d_base", "<", t.standoff + t.pose_tolerance)] + at_pose,
+         "Table II: three turn-drive-turns to the pose directly in front of the box"),
+        ("guarded_move", "guarded_move", [Predicate("d_base", "<", t.reach_radius)] + at_pose,
+         [Predicate("c_palms", "==", True)], "palm onto the box face, stop at contact"),
+        ("plan_pickup", "hold", [Predicate("c_palms", "==", True)],
+         [Predicate("plan_ready", "==", True)], "call /plan_pickup with the robot held"),
+        ("execute_plan", "execute_plan", [Predicate("plan_ready", "==", True)],
+         [Predicate("plan_progress", ">", 0.999)], "track the palm plan keeping palm contact"),
+    ]
+    return RefiningTable("corner", _cumulative(rows))
+
+
+TABLES = {"platform": platform_table, "corner": corner_table}
+
+
+@dataclass(frozen=True)
+class Violation:
+    """A return to a state already left: the refinement property broken at time `time`."""
+
+    time: float
+    state: str
+    left: str
+
+    def __str__(self) -> str:
+        return f"re-entered '{self.state}' from '{self.left}' at t={self.time:.2f} s"
+
+
+@dataclass
+class RefinementMonitor:
+    """Follows the sequence of states at run time: order, durations, re-entries."""
+
+    table: RefiningTable
+    current: int | None = None
+    entered_at: float = 0.0
+    visited: list[str] = field(default_factory=list)
+    durations: dict[str, float] = field(default_factory=dict)
+    violations: list[Violation] = field(default_factory=list)
+
+    def observe(self, index: int, time: float) -> Violation | None:
+        """Record that the robot is in state `index` at `time`; returns a violation if re-entered."""
+        if index == self.current:
+            return None
+        violation = None
+        name = self.table.states[index].name
+        if self.current is not None:
+            left = self.table.states[self.current].name
+            self.durations[left] = self.durations.get(left, 0.0) + time - self.entered_at
+            if name in self.visited:
+                violation = Violation(time, name, left)
+                self.violations.append(violation)
+        self.visited.append(name)
+        self.current, self.entered_at = index, time
+        return violation
+
+    def close(self, time: float) -> None:
+        """Account the time spent in the current state up to the end of the trial."""
+        if self.current is not None:
+            name = self.table.states[self.current].name
+            self.durations[name] = self.durations.get(name, 0.0) + time - self.entered_at
+            self.entered_at = time
+
+    def in_table_order(self) -> bool:
+        """True when the states visited appear in table order (skipping allowed, no going back)."""
+        order = [self.table.index(n) for n in self.visited]
+        return all(a < b for a, b in zip(order, order[1:]))

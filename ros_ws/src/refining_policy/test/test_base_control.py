@@ -1,0 +1,84 @@
+"""Base controllers on a unicycle plant: path following and turn-drive-turn (Table I)."""
+import numpy as np
+import pytest
+
+from refining_policy.base_control import (
+    BaseLimits, PathFollower, PathGains, TurnDriveTurn, TurnDriveTurnGains, limit, wrap)
+
+DT = 0.01
+LIMITS = BaseLimits()
+
+
+def drive(pose, v, w):
+    x, y, yaw = pose
+    return (x + v * np.cos(yaw) * DT, y + v * np.sin(yaw) * DT, wrap(yaw + w * DT))
+
+
+def distance_to_polyline(p, pts):
+    best = np.inf
+    for a, b in zip(pts[:-1], pts[1:]):
+        d = b - a
+        t = np.clip((p - a) @ d / (d @ d), 0, 1)
+        best = min(best, np.linalg.norm(a + t * d - p))
+    return best
+
+
+def test_follows_a_curved_path_within_5cm():
+    s = np.linspace(0, np.pi, 60)
+    pts = np.column_stack([1.5 * np.sin(s), 1.5 * (1 - np.cos(s))])   # half circle, r = 1.5 m
+    follower = PathFollower(PathGains())
+    follower.reset(pts)
+    pose, prev, worst = (0.0, 0.0, 0.0), (0.0, 0.0), 0.0
+    for _ in range(3000):
+        cmd = follower.step(pose, DT)
+        if cmd.converged:
+            break
+        prev = limit(cmd.v, cmd.w, prev, LIMITS, DT)
+        pose = drive(pose, *prev)
+        worst = max(worst, distance_to_polyline(np.array(pose[:2]), pts))
+    assert cmd.converged
+    assert np.linalg.norm(np.array(pose[:2]) - pts[-1]) < PathGains().goal_tolerance
+    assert worst < 0.05
+
+
+def test_path_progress_never_goes_back_on_a_self_approaching_path():
+    pts = np.array([[0, 0], [2, 0], [2, 0.3], [0, 0.3]], float)  # hairpin: the return leg is 30 cm away
+    follower = PathFollower(PathGains(lookahead=0.2))
+    follower.reset(pts)
+    pose, prev, last = (0.0, 0.0, 0.0), (0.0, 0.0), 0.0
+    for _ in range(4000):
+        cmd = follower.step(pose, DT)
+        assert follower.progress >= last
+        last = follower.progress
+        if cmd.converged:
+            break
+        prev = limit(cmd.v, cmd.w, prev, LIMITS, DT)
+        pose = drive(pose, *prev)
+    assert cmd.converged and np.linalg.norm(np.array(pose[:2]) - pts[-1]) < 0.1
+
+
+@pytest.mark.parametrize("goal", [(1.0, 0.5, np.pi / 2), (-0.8, 0.3, -2.5), (0.0, 0.0, 1.0), (0.05, -1.2, 0.0)])
+def test_turn_drive_turn_ends_within_2cm_2deg(goal):
+    tdt = TurnDriveTurn(TurnDriveTurnGains())
+    tdt.reset(goal)
+    pose, prev, states = (0.0, 0.0, 0.0), (0.0, 0.0), []
+    for _ in range(4000):
+        cmd = tdt.step(pose)
+        states.append(tdt.state)
+        if cmd.converged:
+            break
+        prev = limit(cmd.v, cmd.w, prev, LIMITS, DT)
+        pose = drive(pose, *prev)
+    assert cmd.converged
+    assert np.hypot(pose[0] - goal[0], pose[1] - goal[1]) < 0.02
+    assert abs(np.degrees(wrap(pose[2] - goal[2]))) < 2.0
+    if np.hypot(*goal[:2]) > 0.5:   # a real trip: turn, then drive, then the final turn
+        first = [states.index(k) for k in (1, 2, 3)]
+        assert first == sorted(first)
+
+
+def test_limit_clamps_speed_and_acceleration():
+    v, w = limit(5.0, -5.0, (0.0, 0.0), LIMITS, DT)
+    assert v == pytest.approx(LIMITS.max_linear_acc * DT) and w == pytest.approx(-LIMITS.max_angular_acc * DT)
+    v, w = limit(5.0, 0.0, (0.5, 0.0), LIMITS, DT)
+    assert v == LIMITS.max_linear

@@ -1,0 +1,109 @@
+"""The refining state table: structure checks on the data, classification, run-time monitor."""
+import dataclasses
+
+import pytest
+
+from refining_policy.state_table import (Predicate, RefinementMonitor, RefiningTable, Situation, State,
+                                         Thresholds, corner_table, platform_table)
+
+
+@pytest.mark.parametrize("build", [platform_table, corner_table])
+def test_shipped_tables_are_refining_sequences(build):
+    table = build()
+    assert table.problems() == []
+    assert table.check() is table
+
+
+def test_platform_table_is_table_three():
+    table = platform_table()
+    assert [s.name for s in table.states] == [
+        "approach_region", "approach_object", "reach", "guarded_move", "comply", "lift"]
+    assert [s.controller for s in table.states] == [
+        "follow_path", "turn_drive_turn", "reach", "guarded_move", "comply", "lift"]
+
+
+def test_corner_table_fine_stages_are_the_palm_plan():
+    names = [s.name for s in corner_table().states]
+    assert names[-3:] == ["guarded_move", "plan_pickup", "execute_plan"]
+
+
+def test_later_conditions_add_to_earlier_ones():
+    states = platform_table().states
+    for a, b in zip(states, states[1:]):
+        assert set(a.condition) <= set(b.condition)
+
+
+def test_nesting_violation_is_reported():
+    good = platform_table()
+    states = list(good.states)
+    # 'comply' that forgets the guarded move's palm distance: its domain is no longer nested.
+    states[4] = dataclasses.replace(states[4], condition=tuple(
+        p for p in states[4].condition if p.variable != "d_palms"))
+    problems = RefiningTable("broken", tuple(states)).problems()
+    assert any("not nested" in p and "d_palms" in p for p in problems)
+    with pytest.raises(ValueError, match="not a refining sequence"):
+        RefiningTable("broken", tuple(states)).check()
+
+
+def test_prepares_violation_is_reported_for_inconsistent_thresholds():
+    # Standing off 0.7 m cannot deliver the base inside r < 0.7 m.
+    table = platform_table(Thresholds(standoff=0.7))
+    assert any("does not prepare 'reach'" in p for p in table.problems())
+
+
+def test_predicates_refuse_unknown_variables():
+    with pytest.raises(ValueError):
+        Predicate("speed", "<", 1.0)
+    with pytest.raises(ValueError):
+        Predicate("d_base", "<=", 1.0)
+
+
+def test_classify_picks_smallest_domain():
+    table = platform_table()
+    far = Situation(d_base=3.0)
+    assert table.states[table.classify(far)].name == "approach_region"
+    mid = Situation(d_base=2.2)
+    assert table.states[table.classify(mid)].name == "approach_object"
+    # Near but not at the approach pose: still approach_object (the base is still driving).
+    assert table.states[table.classify(Situation(d_base=0.65))].name == "approach_object"
+    at_pose = Situation(d_base=0.62, pose_error=0.02, heading_error=0.02, d_palms=0.5)
+    assert table.states[table.classify(at_pose)].name == "reach"
+    touching = dataclasses.replace(at_pose, d_palms=0.01, c_palms=True)
+    assert table.states[table.classify(touching)].name == "comply"
+    flat = dataclasses.replace(touching, c_heel=True, c_tips=True)
+    assert table.states[table.classify(flat)].name == "lift"
+    assert not table.succeeded(flat)
+    assert table.succeeded(dataclasses.replace(flat, lift_height=0.12))
+
+
+def test_contact_alone_does_not_skip_the_domain_chain():
+    # Contact without the base at the object is not state 5: conditions are cumulative.
+    table = platform_table()
+    assert table.classify(Situation(d_base=2.0, c_palms=True, c_heel=True, c_tips=True)) == 1
+
+
+def test_monitor_records_order_durations_and_reentry():
+    table = platform_table()
+    monitor = RefinementMonitor(table)
+    for t, i in [(0.0, 1), (1.0, 1), (5.0, 2), (6.0, 3)]:
+        assert monitor.observe(i, t) is None
+    violation = monitor.observe(2, 7.5)
+    assert violation is not None and violation.state == "reach" and violation.left == "guarded_move"
+    monitor.close(9.0)
+    assert monitor.visited == ["approach_object", "reach", "guarded_move", "reach"]
+    assert monitor.durations == pytest.approx({"approach_object": 5.0, "reach": 2.5, "guarded_move": 1.5})
+    assert not monitor.in_table_order()
+    assert "re-entered 'reach'" in str(monitor.violations[0])
+
+
+def test_monitor_accepts_skipped_states():
+    monitor = RefinementMonitor(platform_table())
+    for t, i in enumerate([1, 2, 4, 5]):
+        assert monitor.observe(i, float(t)) is None
+    assert monitor.in_table_order() and monitor.violations == []
+
+
+def test_empty_table_and_goal_less_last_state_are_problems():
+    assert RefiningTable("empty", ()).problems() == ["the table has no states"]
+    only = State("a", "hold", (), ())
+    assert any("no goal" in p for p in RefiningTable("t", (only,)).problems())

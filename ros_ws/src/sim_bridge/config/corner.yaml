@@ -1,0 +1,25 @@
+# sim_bridge parameters for the corner scenario (palm paper). Every parameter, its range and
+# meaning: docs/simulator.md. Geometry, friction and start-pose values apply at /sim/reset.
+sim_bridge:
+  ros__parameters:
+    scenario: corner
+    seed: 0
+    real_time_factor: 5.0
+    clock_rate: 100.0
+    joint_state_rate: 100.0
+    odom_rate: 50.0
+    scan_rate: 10.0
+    detection_rate: 5.0
+    wrench_rate: 50.0
+    ground_truth_rate: 50.0
+    wall_x: 2.5
+    box_size_x: 0.20
+    box_size_y: 0.25
+    box_size_z: 0.30
+    box_mass: 0.5
+    box_wall_gap: 0.0
+    box_tilt: 0.0
+    wall_friction: 0.3
+    floor_friction: 0.5
+    palm_friction: 0.8
+    start_distance: 2.25

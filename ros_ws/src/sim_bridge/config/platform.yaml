@@ -1,0 +1,25 @@
+# sim_bridge parameters for the platform scenario (refinement paper). Every parameter, its range
+# and meaning: docs/simulator.md. Geometry, friction and start-pose values apply at /sim/reset.
+sim_bridge:
+  ros__parameters:
+    scenario: platform
+    seed: 0
+    real_time_factor: 5.0
+    clock_rate: 100.0
+    joint_state_rate: 100.0
+    odom_rate: 50.0
+    scan_rate: 10.0
+    detection_rate: 5.0
+    wrench_rate: 50.0
+    ground_truth_rate: 50.0
+    box_size_x: 0.2032
+    box_size_y: 0.2032
+    box_size_z: 0.2794
+    box_mass: 1.0
+    platform_x: 2.5
+    platform_height: 0.75
+    box_edge_offset: 0.15
+    obstacle_count: 3
+    platform_friction: 0.5
+    palm_friction: 0.8
+    start_distance: 2.25

@@ -1,0 +1,254 @@
+"""PyBullet robot model: joints, diff-drive base, joint commands, wheel odometry (no rclpy).
+
+Every call passes the instance's physicsClientId, so several simulators can live in one process.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pybullet as p
+
+DT = 1.0 / 240.0  # fixed physics step [s]
+ROBOT_GROUP = 4  # collision filter group of the robot's links; rays and vision skip it
+WORLD_MASK = 1 | 2  # Bullet's default groups of dynamic and static bodies
+
+
+def connect(gui: bool = False) -> int:
+    """A new physics client (DIRECT unless gui), with gravity and the fixed step."""
+    client = p.connect(p.GUI if gui else p.DIRECT)
+    if client < 0:
+        raise RuntimeError("could not connect to PyBullet")
+    return client
+
+
+def configure(client: int) -> None:
+    """Gravity, fixed step and deterministic pair ordering, after every resetSimulation."""
+    p.setGravity(0.0, 0.0, -9.81, physicsClientId=client)
+    p.setTimeStep(DT, physicsClientId=client)
+    p.setPhysicsEngineParameter(deterministicOverlappingPairs=1, physicsClientId=client)
+
+
+def yaw_quaternion(yaw: float) -> tuple[float, float, float, float]:
+    return (0.0, 0.0, math.sin(yaw / 2.0), math.cos(yaw / 2.0))
+
+
+def quaternion_yaw(q) -> float:
+    x, y, z, w = q
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def link_frame(client: int, body: int, link: int) -> tuple[tuple, tuple]:
+    """World pose of a link's URDF frame (PyBullet reports the base by its centre of mass)."""
+    if link >= 0:
+        state = p.getLinkState(body, link, computeForwardKinematics=True, physicsClientId=client)
+        return state[4], state[5]
+    com_pos, com_orn = p.getBasePositionAndOrientation(body, physicsClientId=client)
+    local_pos, local_orn = p.getDynamicsInfo(body, -1, physicsClientId=client)[3:5]
+    inv_pos, inv_orn = p.invertTransform(local_pos, local_orn)
+    return p.multiplyTransforms(com_pos, com_orn, inv_pos, inv_orn)
+
+
+@dataclass(frozen=True)
+class Joint:
+    """A movable joint of the URDF, with its limits."""
+
+    index: int
+    name: str
+    lower: float
+    upper: float
+    effort: float
+    velocity: float
+
+
+class WheelOdometry:
+    """Pose in `odom` integrated from wheel angle increments, with scale error and noise (drift)."""
+
+    def __init__(self, wheel_radius: float, wheel_separation: float, rng: np.random.Generator):
+        self.radius = wheel_radius
+        self.separation = wheel_separation
+        self.rng = rng
+        self.x = self.y = self.yaw = 0.0
+        self.linear = self.angular = 0.0
+
+    def update(self, d_left: float, d_right: float, dt: float, params: dict) -> None:
+        """Integrate one step of wheel rotation [rad] as the odometry (wrongly) believes it."""
+        noise = params["odom_noise"]
+        if noise > 0.0:
+            d_left += noise * math.sqrt(abs(d_left)) * self.rng.standard_normal()
+            d_right += noise * math.sqrt(abs(d_right)) * self.rng.standard_normal()
+        s_left = d_left * self.radius * (1.0 + params["odom_scale_error_left"])
+        s_right = d_right * self.radius * (1.0 + params["odom_scale_error_right"])
+        ds = 0.5 * (s_left + s_right)
+        dyaw = (s_right - s_left) / self.separation
+        mid = self.yaw + 0.5 * dyaw
+        self.x += ds * math.cos(mid)
+        self.y += ds * math.sin(mid)
+        self.yaw = math.atan2(math.sin(self.yaw + dyaw), math.cos(self.yaw + dyaw))
+        self.linear, self.angular = ds / dt, dyaw / dt
+
+
+def ramp(current: float, target: float, max_step: float) -> float:
+    """Move `current` toward `target` by at most `max_step` (acceleration limit)."""
+    return current + max(-max_step, min(max_step, target - current))
+
+
+class Robot:
+    """A URDF robot on a differential-drive base, with commandable arm joints.
+
+    `mimic` maps a joint to (leader, multiplier): a stiff motor makes it follow every step.
+    """
+
+    WHEELS = ("left_wheel_joint", "right_wheel_joint")
+
+    def __init__(self, client: int, urdf_path: str, pose: tuple[float, float, float],
+                 home: dict[str, float], mimic: dict[str, tuple[str, float]],
+                 wheel_radius: float, wheel_separation: float, rng: np.random.Generator):
+        self.client = client
+        x, y, yaw = pose
+        self.body = p.loadURDF(urdf_path, [x, y, 0.0], yaw_quaternion(yaw),
+                               flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=client)
+        self.links: dict[str, int] = {}
+        self.joints: dict[str, Joint] = {}
+        for index in range(p.getNumJoints(self.body, physicsClientId=client)):
+            info = p.getJointInfo(self.body, index, physicsClientId=client)
+            self.links[info[12].decode()] = index
+            if info[2] in (p.JOINT_REVOLUTE, p.JOINT_PRISMATIC):
+                self.joints[info[1].decode()] = Joint(index, info[1].decode(), info[8], info[9],
+                                                      info[10], info[11])
+        self.links[p.getBodyInfo(self.body, physicsClientId=client)[0].decode()] = -1
+        for link in self.links.values():
+            p.setCollisionFilterGroupMask(self.body, link, ROBOT_GROUP, -1, physicsClientId=client)
+        self.mimic = mimic
+        self.commandable = tuple(n for n in self.joints if n not in self.WHEELS and n not in mimic)
+        self.names = tuple(self.joints)
+        self.indices = [j.index for j in self.joints.values()]
+        for name, value in home.items():
+            p.resetJointState(self.body, self.joints[name].index, value, physicsClientId=client)
+        for follower, (leader, multiplier) in mimic.items():
+            p.resetJointState(self.body, self.joints[follower].index,
+                              multiplier * home.get(leader, 0.0), physicsClientId=client)
+        self.modes: dict[str, tuple[str, float]] = {}
+        self.hold({n: home.get(n, 0.0) for n in self.commandable})
+        self.wheel_radius = wheel_radius
+        self.wheel_separation = wheel_separation
+        self.target_twist = (0.0, 0.0)
+        self.twist = (0.0, 0.0)
+        self.odometry = WheelOdometry(wheel_radius, wheel_separation, rng)
+        self._wheel_angles = self._read_wheels()
+
+    # -- commands ---------------------------------------------------------------------------
+    def command_base(self, linear: float, angular: float) -> None:
+        """Target base twist (limited to the speed and acceleration limits while stepping)."""
+        self.target_twist = (float(linear), float(angular))
+
+    def hold(self, positions: dict[str, float]) -> None:
+        for name, value in positions.items():
+            self._set_mode(name, "position", value)
+
+    def command_joints(self, names, positions=(), velocities=(), efforts=()) -> str | None:
+        """Apply position, velocity or effort targets by name (docs/conventions.md).
+
+        Returns the reason the whole command is refused (targets then unchanged), or None.
+        """
+        names = list(names)
+        if not names:
+            return "no joint names"
+        if len(set(names)) != len(names):
+            return "duplicate joint names"
+        for label, values in (("position", positions), ("velocity", velocities), ("effort", efforts)):
+            if len(values) and len(values) != len(names):
+                return f"{len(names)} names but {len(values)} {label} values"
+        if len(positions):
+            mode, values = "position", positions
+        elif len(velocities):
+            mode, values = "velocity", velocities
+        elif len(efforts):
+            mode, values = "effort", efforts
+        else:
+            return "no position, velocity or effort values"
+        for name, value in zip(names, values):
+            if name not in self.joints:
+                return f"unknown joint '{name}'"
+            if name not in self.commandable:
+                why = "driven by /cmd_vel" if name in self.WHEELS else f"mimics {self.mimic[name][0]}"
+                return f"joint '{name}' is not commandable ({why})"
+            if not math.isfinite(value):
+                return f"{mode} of '{name}' is not finite ({value})"
+            joint = self.joints[name]
+            if mode == "position" and not joint.lower <= value <= joint.upper:
+                return f"position {value:.4g} of '{name}' outside [{joint.lower:.4g}, {joint.upper:.4g}]"
+            if mode == "velocity" and abs(value) > joint.velocity:
+                return f"velocity {value:.4g} of '{name}' beyond its limit {joint.velocity:.4g}"
+            if mode == "effort" and abs(value) > joint.effort:
+                return f"effort {value:.4g} of '{name}' beyond its limit {joint.effort:.4g}"
+        for name, value in zip(names, values):
+            self._set_mode(name, mode, float(value))
+        return None
+
+    def _set_mode(self, name: str, mode: str, value: float) -> None:
+        joint = self.joints[name]
+        kw = dict(physicsClientId=self.client)
+        if mode == "position":
+            p.setJointMotorControl2(self.body, joint.index, p.POSITION_CONTROL, targetPosition=value,
+                                    force=joint.effort, maxVelocity=joint.velocity, **kw)
+        elif mode == "velocity":
+            p.setJointMotorControl2(self.body, joint.index, p.VELOCITY_CONTROL, targetVelocity=value,
+                                    force=joint.effort, **kw)
+        else:  # torque control needs the default velocity motor off
+            p.setJointMotorControl2(self.body, joint.index, p.VELOCITY_CONTROL, force=0.0, **kw)
+        self.modes[name] = (mode, value)
+
+    # -- stepping ---------------------------------------------------------------------------
+    def before_step(self, params: dict) -> None:
+        """Wheel speeds from the (limited) twist, torque targets, mimic joints."""
+        v_target = max(-params["max_linear_speed"], min(params["max_linear_speed"], self.target_twist[0]))
+        w_target = max(-params["max_angular_speed"], min(params["max_angular_speed"], self.target_twist[1]))
+        v = ramp(self.twist[0], v_target, params["max_linear_accel"] * DT)
+        w = ramp(self.twist[1], w_target, params["max_angular_accel"] * DT)
+        self.twist = (v, w)
+        half = 0.5 * self.wheel_separation * w
+        left, right = (self.joints[n] for n in self.WHEELS)
+        p.setJointMotorControlArray(
+            self.body, [left.index, right.index], p.VELOCITY_CONTROL,
+            targetVelocities=[(v - half) / self.wheel_radius, (v + half) / self.wheel_radius],
+            forces=[left.effort, right.effort], physicsClientId=self.client)
+        for name, (mode, value) in self.modes.items():
+            if mode == "effort":
+                p.setJointMotorControl2(self.body, self.joints[name].index, p.TORQUE_CONTROL,
+                                        force=value, physicsClientId=self.client)
+        for follower, (leader, multiplier) in self.mimic.items():
+            q, qd = p.getJointState(self.body, self.joints[leader].index, physicsClientId=self.client)[:2]
+            joint = self.joints[follower]
+            p.setJointMotorControl2(self.body, joint.index, p.POSITION_CONTROL,
+                                    targetPosition=multiplier * q, targetVelocity=multiplier * qd,
+                                    positionGain=1.0, velocityGain=1.0, force=10.0 * joint.effort,
+                                    physicsClientId=self.client)
+
+    def after_step(self, params: dict) -> None:
+        """Odometry from the measured wheel rotation of this step."""
+        angles = self._read_wheels()
+        self.odometry.update(angles[0] - self._wheel_angles[0], angles[1] - self._wheel_angles[1], DT, params)
+        self._wheel_angles = angles
+
+    def _read_wheels(self) -> tuple[float, float]:
+        states = p.getJointStates(self.body, [self.joints[n].index for n in self.WHEELS],
+                                  physicsClientId=self.client)
+        return states[0][0], states[1][0]
+
+    # -- readings ---------------------------------------------------------------------------
+    def joint_states(self) -> tuple[tuple[str, ...], list[float], list[float], list[float]]:
+        """Names, positions, velocities and applied motor efforts of every movable joint."""
+        states = p.getJointStates(self.body, self.indices, physicsClientId=self.client)
+        return self.names, [s[0] for s in states], [s[1] for s in states], [s[3] for s in states]
+
+    def base_pose(self) -> tuple[tuple, tuple]:
+        return link_frame(self.client, self.body, -1)
+
+    def set_base_pose(self, x: float, y: float, yaw: float) -> None:
+        """Teleport the base (base_link frame on the ground) and zero its velocity."""
+        local_pos, local_orn = p.getDynamicsInfo(self.body, -1, physicsClientId=self.client)[3:5]
+        pos, orn = p.multiplyTransforms([x, y, 0.0], yaw_quaternion(yaw), local_pos, local_orn)
+        p.resetBasePositionAndOrientation(self.body, pos, orn, physicsClientId=self.client)
+        p.resetBaseVelocity(self.body, [0, 0, 0], [0, 0, 0], physicsClientId=self.client)

@@ -1,0 +1,292 @@
+"""sim_bridge node: the PyBullet worlds (sim_bridge.worlds) emulated as robot hardware over ROS 2.
+
+A thin wrapper: the main thread steps physics at the fixed 240 Hz step, paced in wall time for
+`real_time_factor`, and publishes each stream at its own sim-time rate; an executor thread serves
+commands, services and parameter updates. Every stamp is sim time.
+"""
+from __future__ import annotations
+
+import math
+import threading
+import time
+
+import rclpy
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, Twist, WrenchStamped
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState, LaserScan
+from std_msgs.msg import String
+from std_srvs.srv import Trigger
+
+from sim_bridge import world_params
+from sim_bridge.physics import yaw_quaternion
+from sim_bridge.sensors import scan_angles
+from sim_bridge.world_params import ParamSpec, float_param
+from sim_bridge.worlds import make_world, urdf_path
+
+NODE_PARAMETERS: tuple[ParamSpec, ...] = (
+    ParamSpec("scenario", "corner", "World and robot: corner (palm paper) or platform (refinement paper)",
+              choices=world_params.SCENARIOS, read_only=True),
+    ParamSpec("gui", False, "Open the PyBullet GUI instead of running headless (DIRECT)", read_only=True),
+    float_param("real_time_factor", 5.0, 0.0, 100.0, "Sim seconds per wall second; 0 runs as fast as possible"),
+    float_param("clock_rate", 100.0, 1.0, 240.0, "/clock rate [Hz sim time]"),
+    float_param("joint_state_rate", 100.0, 1.0, 240.0, "/joint_states rate [Hz sim time]"),
+    float_param("odom_rate", 50.0, 1.0, 240.0, "/odom rate [Hz sim time]"),
+    float_param("scan_rate", 10.0, 0.5, 60.0, "/scan rate [Hz sim time]"),
+    float_param("detection_rate", 5.0, 0.5, 60.0, "/object/detection rate [Hz sim time]"),
+    float_param("wrench_rate", 50.0, 1.0, 240.0, "Palm wrench rate, each sensor [Hz sim time]"),
+    float_param("ground_truth_rate", 50.0, 1.0, 240.0, "/sim/ground_truth/* rate [Hz sim time]"),
+    float_param("cmd_vel_timeout", 0.5, 0.05, 10.0, "The base stops when /cmd_vel is older than this [s sim time]"),
+)
+NODE_SPECS = {spec.name: spec for spec in NODE_PARAMETERS}
+STREAMS = ("clock", "joint_state", "odom", "scan", "detection", "wrench", "ground_truth")
+
+STREAM_QOS = QoSProfile(depth=20, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
+                        durability=DurabilityPolicy.VOLATILE)
+COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def descriptor(spec: ParamSpec) -> ParameterDescriptor:
+    """ROS descriptor (description, range, read-only) of a parameter spec."""
+    desc = ParameterDescriptor(description=spec.description, read_only=spec.read_only)
+    if spec.choices:
+        desc.additional_constraints = "one of: " + ", ".join(spec.choices)
+    if isinstance(spec.default, float) and spec.low is not None:
+        desc.floating_point_range = [FloatingPointRange(from_value=spec.low, to_value=spec.high, step=0.0)]
+    elif isinstance(spec.default, int) and not isinstance(spec.default, bool) and spec.low is not None:
+        desc.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=1)]
+    if not spec.live:
+        desc.description += " (applied at the next /sim/reset)"
+    return desc
+
+
+def stamp(t: float) -> Time:
+    sec = math.floor(t)
+    return Time(sec=int(sec), nanosec=int(round((t - sec) * 1e9)) % 1_000_000_000)
+
+
+def pose_stamped(t: float, frame: str, pose) -> PoseStamped:
+    msg = PoseStamped()
+    msg.header.stamp, msg.header.frame_id = stamp(t), frame
+    (msg.pose.position.x, msg.pose.position.y, msg.pose.position.z) = (float(v) for v in pose[0])
+    o = msg.pose.orientation
+    o.x, o.y, o.z, o.w = (float(v) for v in pose[1])
+    return msg
+
+
+class SimBridge(Node):
+    """Publishes the sensors of a sim_bridge world and applies /cmd_vel and /joint_command."""
+
+    def __init__(self) -> None:
+        super().__init__("sim_bridge")
+        scenario_spec = NODE_SPECS["scenario"]
+        scenario = self.declare_parameter("scenario", scenario_spec.default, descriptor(scenario_spec)).value
+        if scenario_spec.check(scenario):
+            raise ValueError(scenario_spec.check(scenario))
+        for spec in NODE_PARAMETERS[1:] + world_params.WORLD_PARAMETERS:
+            self.declare_parameter(spec.name, spec.default_for(scenario), descriptor(spec))
+        self.settings = {s.name: self.get_parameter(s.name).value for s in NODE_PARAMETERS}
+        for name, value in self.settings.items():
+            reason = NODE_SPECS[name].check(value)
+            if reason:
+                raise ValueError(reason)
+        world_values = {s.name: self.get_parameter(s.name).value for s in world_params.WORLD_PARAMETERS}
+        self.lock = threading.Lock()
+        self.world = make_world(scenario, world_values, gui=self.settings["gui"])
+        self.paused = False
+        self.last_cmd_vel = -math.inf
+        self.next_due = dict.fromkeys(STREAMS, 0.0)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        pub = self.create_publisher
+        self.clock_pub = pub(Clock, "/clock", STREAM_QOS)
+        self.joint_pub = pub(JointState, "/joint_states", STREAM_QOS)
+        self.odom_pub = pub(Odometry, "/odom", STREAM_QOS)
+        self.scan_pub = pub(LaserScan, "/scan", STREAM_QOS)
+        self.detection_pub = pub(PoseWithCovarianceStamped, "/object/detection", STREAM_QOS)
+        self.wrench_pubs = {name: pub(WrenchStamped, f"/{name}/wrench", STREAM_QOS)
+                            for name in self.world.wrench_sensors}
+        self.truth_pubs = {name: pub(PoseStamped, f"/sim/ground_truth/{name}", STREAM_QOS)
+                           for name in self.world.ground_truth()}
+        description = pub(String, "/robot_description", LATCHED_QOS)
+        description.publish(String(data=urdf_path(self.world.urdf).read_text()))
+        self.create_subscription(Twist, "/cmd_vel", self._on_cmd_vel, COMMAND_QOS)
+        self.create_subscription(JointState, "/joint_command", self._on_joint_command, COMMAND_QOS)
+        self.create_service(Trigger, "/sim/reset", self._on_reset)
+        self.create_service(Trigger, "/sim/pause", self._on_pause)
+        self.create_service(Trigger, "/sim/resume", self._on_resume)
+        self.get_logger().info(f"scenario '{scenario}', seed {world_values['seed']}, "
+                               f"real_time_factor {self.settings['real_time_factor']}")
+
+    # -- inputs -----------------------------------------------------------------------------
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        node_changes, world_changes = {}, {}
+        for param in params:
+            if param.name in NODE_SPECS:
+                reason = NODE_SPECS[param.name].check(param.value)
+                if reason:
+                    return SetParametersResult(successful=False, reason=reason)
+                node_changes[param.name] = param.value
+            elif param.name in world_params.SPECS:
+                world_changes[param.name] = param.value
+        with self.lock:
+            reason = self.world.update_params(world_changes) if world_changes else None
+        if reason:
+            return SetParametersResult(successful=False, reason=reason)
+        self.settings.update(node_changes)
+        return SetParametersResult(successful=True)
+
+    def _on_cmd_vel(self, msg: Twist) -> None:
+        if not (math.isfinite(msg.linear.x) and math.isfinite(msg.angular.z)):
+            self.get_logger().warning("refused /cmd_vel: not finite", throttle_duration_sec=1.0)
+            return
+        with self.lock:
+            self.world.command_base(msg.linear.x, msg.angular.z)
+            self.last_cmd_vel = self.world.time
+
+    def _on_joint_command(self, msg: JointState) -> None:
+        with self.lock:
+            reason = self.world.command_joints(msg.name, msg.position, msg.velocity, msg.effort)
+        if reason:
+            self.get_logger().warning(f"refused /joint_command: {reason}", throttle_duration_sec=1.0)
+
+    def _on_reset(self, request, response):
+        with self.lock:
+            try:
+                self.world.reset()
+            except ValueError as error:
+                response.success, response.message = False, str(error)
+                return response
+            self.last_cmd_vel = -math.inf
+            self.next_due = dict.fromkeys(STREAMS, self.world.time)
+            (x, y, _), orn = self.world.ground_truth()["base"]
+            yaw = 2.0 * math.atan2(orn[2], orn[3])
+        response.success = True
+        response.message = f"trial seed {self.world.params['seed']}: robot at x {x:.3f} y {y:.3f} yaw {yaw:.3f}"
+        self.get_logger().info(response.message)
+        return response
+
+    def _on_pause(self, request, response):
+        self.paused = True
+        response.success, response.message = True, f"paused at t = {self.world.time:.3f} s"
+        return response
+
+    def _on_resume(self, request, response):
+        was = self.paused
+        self.paused = False
+        response.success, response.message = True, "resumed" if was else "was not paused"
+        return response
+
+    # -- loop -------------------------------------------------------------------------------
+    def run(self) -> None:
+        """Step and publish until shutdown, paced to real_time_factor in wall time."""
+        anchor_wall, anchor_sim, anchor_rtf = time.monotonic(), self.world.time, None
+        while rclpy.ok():
+            if self.paused:
+                time.sleep(0.01)
+                anchor_rtf = None
+                continue
+            with self.lock:
+                if self.world.time - self.last_cmd_vel > self.settings["cmd_vel_timeout"]:
+                    self.world.command_base(0.0, 0.0)
+                self.world.step()
+                self._publish_due()
+                now_sim = self.world.time
+            rtf = self.settings["real_time_factor"]
+            if rtf != anchor_rtf:
+                anchor_wall, anchor_sim, anchor_rtf = time.monotonic(), now_sim, rtf
+            if rtf > 0.0:
+                delay = anchor_wall + (now_sim - anchor_sim) / rtf - time.monotonic()
+                if delay > 0.0:
+                    time.sleep(delay)
+                elif delay < -0.25:  # fell behind (load): carry on from here, no burst
+                    anchor_rtf = None
+
+    def _due(self, stream: str, rate: float) -> bool:
+        t = self.world.time
+        if t + 1e-9 < self.next_due[stream]:
+            return False
+        self.next_due[stream] = max(self.next_due[stream] + 1.0 / rate, t)
+        return True
+
+    def _publish_due(self) -> None:
+        s, t = self.settings, self.world.time
+        if self._due("clock", s["clock_rate"]):
+            self.clock_pub.publish(Clock(clock=stamp(t)))
+        if self._due("joint_state", s["joint_state_rate"]):
+            names, q, qd, effort = self.world.joint_states()
+            msg = JointState(name=list(names), position=q, velocity=qd, effort=effort)
+            msg.header.stamp = stamp(t)
+            self.joint_pub.publish(msg)
+        if self._due("odom", s["odom_rate"]):
+            self.odom_pub.publish(self._odometry(t))
+        if self._due("scan", s["scan_rate"]):
+            self.scan_pub.publish(self._scan(t, s["scan_rate"]))
+        if self._due("detection", s["detection_rate"]):
+            detection = self.world.detect()
+            if detection is not None:
+                msg = PoseWithCovarianceStamped()
+                msg.header.stamp, msg.header.frame_id = stamp(t), "base_link"
+                msg.pose.pose = pose_stamped(t, "", (detection.position, detection.orientation)).pose
+                msg.pose.covariance = detection.covariance.flatten().tolist()
+                self.detection_pub.publish(msg)
+        if self._due("wrench", s["wrench_rate"]):
+            for name, wrench in self.world.palm_wrenches().items():
+                msg = WrenchStamped()
+                msg.header.stamp, msg.header.frame_id = stamp(t), name.split("/")[0] + "_link"
+                f, tq = msg.wrench.force, msg.wrench.torque
+                f.x, f.y, f.z, tq.x, tq.y, tq.z = (float(v) for v in wrench)
+                self.wrench_pubs[name].publish(msg)
+        if self._due("ground_truth", s["ground_truth_rate"]):
+            for name, pose in self.world.ground_truth().items():
+                self.truth_pubs[name].publish(pose_stamped(t, "world", pose))
+
+    def _odometry(self, t: float) -> Odometry:
+        odo = self.world.robot.odometry
+        msg = Odometry()
+        msg.header.stamp, msg.header.frame_id, msg.child_frame_id = stamp(t), "odom", "base_link"
+        msg.pose.pose.position.x, msg.pose.pose.position.y = odo.x, odo.y
+        o = msg.pose.pose.orientation
+        o.x, o.y, o.z, o.w = yaw_quaternion(odo.yaw)
+        msg.twist.twist.linear.x, msg.twist.twist.angular.z = odo.linear, odo.angular
+        return msg
+
+    def _scan(self, t: float, rate: float) -> LaserScan:
+        prm = self.world.params
+        angles = scan_angles(prm)
+        msg = LaserScan()
+        msg.header.stamp, msg.header.frame_id = stamp(t), "laser_link"
+        msg.angle_min, msg.angle_max = float(angles[0]), float(angles[-1])
+        msg.angle_increment = float(angles[1] - angles[0])
+        msg.scan_time = 1.0 / rate
+        msg.range_min, msg.range_max = prm["scan_range_min"], prm["scan_range_max"]
+        msg.ranges = self.world.scan().astype(float).tolist()
+        return msg
+
+
+def main(args=None) -> None:
+    # Ctrl-C raises KeyboardInterrupt in the stepping thread, which then stops cleanly.
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    node = None
+    executor = SingleThreadedExecutor()
+    try:
+        node = SimBridge()
+        executor.add_node(node)
+        threading.Thread(target=executor.spin, daemon=True).start()
+        node.run()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        executor.shutdown()
+        if node is not None:
+            node.world.close()
+            node.destroy_node()
+        rclpy.try_shutdown()

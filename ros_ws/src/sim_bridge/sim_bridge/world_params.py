@@ -1,0 +1,136 @@
+"""The simulator's parameters: one table of names, defaults, ranges and meanings.
+
+The physics core reads its settings from a plain dict checked by `validate`; the ROS node
+declares its parameters (descriptors, ranges) from the same table and refuses updates with the
+same check, so a range lives in exactly one place.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+SCENARIOS = ("corner", "platform")
+Value = float | int | str | bool
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One parameter: default (optionally per scenario), valid range or choices, and meaning."""
+
+    name: str
+    default: Value
+    description: str
+    low: float | None = None
+    high: float | None = None
+    choices: tuple[str, ...] = ()
+    per_scenario: dict[str, Value] = field(default_factory=dict)
+    live: bool = True  # False: takes effect at the next reset (geometry, friction, start pose)
+    read_only: bool = False
+
+    def default_for(self, scenario: str) -> Value:
+        return self.per_scenario.get(scenario, self.default)
+
+    def check(self, value: Value) -> str | None:
+        """Reason the value is invalid, or None."""
+        kind = type(self.default)
+        if kind is float and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        if type(value) is not kind:
+            return f"{self.name}: expected {kind.__name__}, got {type(value).__name__}"
+        if kind is float and not math.isfinite(value):
+            return f"{self.name}: must be finite, got {value}"
+        if self.choices and value not in self.choices:
+            return f"{self.name}: must be one of {', '.join(self.choices)}, got '{value}'"
+        if self.low is not None and value < self.low:
+            return f"{self.name}: {value} is below the minimum {self.low}"
+        if self.high is not None and value > self.high:
+            return f"{self.name}: {value} is above the maximum {self.high}"
+        return None
+
+
+def float_param(name: str, default: float, low: float, high: float, description: str,
+                live: bool = True, **per_scenario: float) -> ParamSpec:
+    """A float parameter; keyword arguments give per-scenario defaults."""
+    return ParamSpec(name, float(default), description, float(low), float(high),
+                     per_scenario={k: float(v) for k, v in per_scenario.items()}, live=live)
+
+
+def int_param(name: str, default: int, low: int, high: int, description: str, live: bool = True) -> ParamSpec:
+    return ParamSpec(name, int(default), description, low, high, live=live)
+
+
+WORLD_PARAMETERS: tuple[ParamSpec, ...] = (
+    int_param("seed", 0, 0, 2**31 - 1, "Trial seed: start pose, obstacles, sensor noise (used at reset)", live=False),
+    # start pose: a distance from the box, a bearing around it, a heading error towards it
+    float_param("start_distance", 2.25, 0.5, 5.0, "Nominal start distance, base_link origin to box centre [m]", live=False),
+    float_param("start_distance_spread", 0.1, 0.0, 1.0, "Half-width of the uniform start distance spread [m]", live=False),
+    float_param("start_bearing_spread", 0.35, 0.0, 1.2, "Half-width of the start position's bearing around the box [rad]", live=False),
+    float_param("start_heading_spread", 0.52, 0.0, 1.2, "Half-width of the start heading error from facing the box [rad]", live=False),
+    # box and world geometry
+    float_param("box_size_x", 0.20, 0.05, 0.6, "Box size along world x [m]", live=False, platform=0.2032),
+    float_param("box_size_y", 0.25, 0.05, 0.6, "Box size along world y [m]", live=False, platform=0.2032),
+    float_param("box_size_z", 0.30, 0.05, 0.6, "Box height [m]", live=False, platform=0.2794),
+    float_param("box_mass", 0.5, 0.05, 5.0, "Box mass [kg]", live=False, platform=1.0),
+    float_param("wall_x", 2.5, 1.0, 10.0, "corner: world x of the wall plane facing the robot [m]", live=False),
+    float_param("box_wall_gap", 0.0, 0.0, 1.0, "corner: gap between the wall and the box's nearest point [m]", live=False),
+    float_param("box_tilt", 0.0, -0.8, 0.8, "corner: box start rotation about world y (positive leans its top to the wall) [rad]", live=False),
+    float_param("platform_x", 2.5, 1.5, 6.0, "platform: world x of the platform's robot-facing edge [m]", live=False),
+    float_param("platform_height", 0.75, 0.3, 1.0, "platform: height of the platform top [m]", live=False),
+    float_param("box_edge_offset", 0.15, 0.05, 0.6, "platform: box centre's distance in from the platform edge [m]", live=False),
+    int_param("obstacle_count", 3, 2, 4, "platform: number of floor obstacles between start and platform", live=False),
+    # friction (PyBullet multiplies the two bodies' coefficients; the box has 1.0, so these are pairwise)
+    float_param("floor_friction", 0.5, 0.0, 2.0, "Box-floor friction coefficient", live=False),
+    float_param("wall_friction", 0.3, 0.0, 2.0, "corner: box-wall friction coefficient", live=False),
+    float_param("palm_friction", 0.8, 0.0, 2.0, "Box-palm friction coefficient", live=False),
+    float_param("platform_friction", 0.5, 0.0, 2.0, "platform: box-platform friction coefficient", live=False),
+    # base drive
+    float_param("max_linear_speed", 0.5, 0.05, 2.0, "Base forward speed limit [m/s]"),
+    float_param("max_angular_speed", 1.5, 0.1, 4.0, "Base turn rate limit [rad/s]"),
+    float_param("max_linear_accel", 1.0, 0.1, 5.0, "Base forward acceleration limit [m/s^2]"),
+    float_param("max_angular_accel", 3.0, 0.1, 10.0, "Base angular acceleration limit [rad/s^2]"),
+    # odometry drift
+    float_param("odom_scale_error_left", 0.01, -0.1, 0.1, "Left wheel radius error seen by odometry (fraction)"),
+    float_param("odom_scale_error_right", -0.005, -0.1, 0.1, "Right wheel radius error seen by odometry (fraction)"),
+    float_param("odom_noise", 0.01, 0.0, 0.2, "Odometry wheel-angle noise [rad per sqrt(rad) of wheel rotation]"),
+    # laser
+    int_param("scan_rays", 181, 3, 1081, "Laser rays per scan"),
+    float_param("scan_fov", 4.712389, 0.1, 6.283185, "Laser field of view, centred ahead [rad]"),
+    float_param("scan_range_min", 0.05, 0.0, 1.0, "Laser minimum range [m]"),
+    float_param("scan_range_max", 10.0, 0.5, 30.0, "Laser maximum range [m]"),
+    float_param("scan_noise", 0.005, 0.0, 0.5, "Laser range noise std [m]"),
+    # vision
+    float_param("detection_range", 6.0, 0.5, 20.0, "Camera's maximum detection distance [m]"),
+    float_param("detection_fov", 2.4, 0.1, 6.283185, "Camera's horizontal field of view [rad]"),
+    float_param("detection_noise_base", 0.005, 0.0, 0.5, "Detection position noise std at zero distance [m]"),
+    float_param("detection_noise_per_metre", 0.02, 0.0, 0.5, "Growth of the position noise std with distance [m/m]"),
+    float_param("detection_angle_noise_base", 0.01, 0.0, 1.0, "Detection orientation noise std at zero distance [rad]"),
+    float_param("detection_angle_noise_per_metre", 0.02, 0.0, 1.0, "Growth of the orientation noise std with distance [rad/m]"),
+    # contact sensors
+    float_param("wrench_noise", 0.05, 0.0, 5.0, "Palm force noise std per axis [N]"),
+)
+
+
+def defaults(scenario: str, specs: tuple[ParamSpec, ...] = WORLD_PARAMETERS) -> dict[str, Value]:
+    """The default values of `specs` for a scenario."""
+    if scenario not in SCENARIOS:
+        raise ValueError(f"unknown scenario '{scenario}' (one of {', '.join(SCENARIOS)})")
+    return {spec.name: spec.default_for(scenario) for spec in specs}
+
+
+SPECS = {spec.name: spec for spec in WORLD_PARAMETERS}
+
+
+def validate(values: dict[str, Value], scenario: str) -> str | None:
+    """Reason a complete set of a scenario's world parameters is invalid, or None."""
+    for name, value in values.items():
+        spec = SPECS.get(name)
+        if spec is None:
+            return f"unknown parameter '{name}'"
+        reason = spec.check(value)
+        if reason:
+            return reason
+    if values["scan_range_min"] >= values["scan_range_max"]:
+        return "scan_range_min must be below scan_range_max"
+    if scenario == "platform" and values["box_edge_offset"] < values["box_size_x"] / 2 + 0.01:
+        return "box_edge_offset must leave the whole box on the platform (>= box_size_x / 2 + 0.01)"
+    return None

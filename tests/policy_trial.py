@@ -1,0 +1,136 @@
+"""Helpers for the refining-policy system tests: start sim + controller (+ planner) + policy as
+child processes, and an rclpy probe that starts trials and records states, results, ground truth
+and /cmd_vel. Ground truth is read here for evaluation only."""
+from __future__ import annotations
+
+import json
+import math
+import os
+import threading
+import time
+from contextlib import contextmanager
+from pathlib import Path
+
+import rclpy
+from geometry_msgs.msg import PoseStamped, Twist
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import String
+from std_srvs.srv import Trigger
+
+from ament_index_python.packages import get_package_share_directory
+from palm_bringup.process import NodeProcess, isolated_environment, wait_until
+
+LATCHED = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+STREAM = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def policy_params_file(scenario: str) -> Path:
+    return Path(get_package_share_directory("refining_policy")) / "config" / f"{scenario}.yaml"
+
+
+@contextmanager
+def running_graph(scenario: str, log_dir: Path, sim: dict | None = None, policy: dict | None = None,
+                  planner: bool = False):
+    """Start the scenario's nodes; yields {label: NodeProcess}; always stops them."""
+    env = isolated_environment(int(os.environ["ROS_DOMAIN_ID"]))
+    nodes = {
+        "sim": NodeProcess("sim_bridge", "sim_bridge", name="sim_bridge", env=env, log_path=log_dir / "sim.log",
+                           parameters={"scenario": scenario, "use_sim_time": True, **(sim or {})}),
+        "controller": NodeProcess("refining_policy", "controller", name="controller", env=env,
+                                  log_path=log_dir / "controller.log", parameters={"use_sim_time": True}),
+        "policy": NodeProcess("refining_policy", "refining_policy", name="refining_policy", env=env,
+                              log_path=log_dir / "policy.log", params_files=[policy_params_file(scenario)],
+                              parameters={"use_sim_time": True, **(policy or {})}),
+    }
+    if planner:
+        nodes["planner"] = NodeProcess("palm_planner", "palm_planner", name="palm_planner", env=env,
+                                       log_path=log_dir / "planner.log", parameters={"use_sim_time": True})
+    try:
+        for node in nodes.values():
+            node.start()
+        yield nodes
+    finally:
+        for node in reversed(list(nodes.values())):
+            node.stop()
+
+
+class Probe:
+    """A test-side node: trial services, state/result recording, ground truth and /cmd_vel."""
+
+    def __init__(self) -> None:
+        if not rclpy.ok():
+            rclpy.init()
+        self.node = rclpy.create_node("policy_test_probe")
+        self.states: list[str] = []
+        self.result: dict | None = None
+        self.truth: dict[str, list[tuple[float, float, float]]] = {}
+        self.cmd_vel: list[tuple[float, float, float]] = []  # (wall time, linear, angular)
+        n = self.node
+        n.create_subscription(String, "/refining_policy/state", self._on_state, LATCHED)
+        n.create_subscription(String, "/refining_policy/result", self._on_result, LATCHED)
+        for name in ("base", "box"):
+            n.create_subscription(PoseStamped, f"/sim/ground_truth/{name}",
+                                  lambda m, k=name: self._on_truth(k, m), STREAM)
+        n.create_subscription(Twist, "/cmd_vel", self._on_cmd, STREAM)
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(n)
+        self._spin = threading.Thread(target=self.executor.spin, daemon=True)
+        self._spin.start()
+
+    def _on_state(self, msg: String) -> None:
+        if not self.states or self.states[-1] != msg.data:
+            self.states.append(msg.data)
+
+    def _on_result(self, msg: String) -> None:
+        self.result = json.loads(msg.data)
+
+    def _on_truth(self, key: str, msg: PoseStamped) -> None:
+        p = msg.pose.position
+        self.truth.setdefault(key, []).append((p.x, p.y, p.z))
+
+    def _on_cmd(self, msg: Twist) -> None:
+        self.cmd_vel.append((time.monotonic(), msg.linear.x, msg.angular.z))
+
+    def call(self, service: str, timeout: float = 10.0) -> tuple[bool, str]:
+        client = self.node.create_client(Trigger, service)
+        try:
+            if not client.wait_for_service(timeout_sec=timeout):
+                return False, f"{service} not available"
+            future = client.call_async(Trigger.Request())
+            if not wait_until(future.done, timeout):
+                return False, f"{service} did not answer"
+            return future.result().success, future.result().message
+        finally:
+            self.node.destroy_client(client)
+
+    def start_trial(self, timeout: float = 60.0) -> str:
+        """Call start until the policy accepts (it refuses until sensors and controller flow)."""
+        deadline = time.monotonic() + timeout
+        message = ""
+        while time.monotonic() < deadline:
+            ok, message = self.call("/refining_policy/start")
+            if ok:
+                return message
+            time.sleep(0.5)
+        raise AssertionError(f"policy never accepted start: {message}")
+
+    def wait_result(self, timeout: float) -> dict:
+        assert wait_until(lambda: self.result is not None, timeout, 0.2), \
+            f"no trial result within {timeout} s; states {self.states}"
+        return self.result
+
+    def base_speed_after(self, t0: float) -> float:
+        """Largest |cmd_vel| commanded after wall time t0 (both linear and angular)."""
+        after = [max(abs(v), abs(w)) for t, v, w in self.cmd_vel if t > t0]
+        return max(after, default=0.0)
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+
+
+def box_lift(truth: dict) -> float:
+    """Rise of the box's ground-truth centre from its first to its last sample."""
+    box = truth.get("box", [])
+    return box[-1][2] - box[0][2] if box else -math.inf
