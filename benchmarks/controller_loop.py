@@ -21,6 +21,7 @@ DT = 0.01
 def measure(urdf: str, mode: str, cycles: int, setup) -> np.ndarray:
     loop = ControlLoop(LoopSettings())
     loop.set_robot(urdf)
+    loop.on_odom(0.0, 0.0, 0.0, 0.0)
     setup(loop)
     loop.set_mode(mode)
     q = np.zeros(loop.kin.dof)

@@ -7,10 +7,11 @@ plane, so the palm joint (axis -y, positive tips up) turns the palm CW in the pl
 
 With the box touching the wall and the floor it has one degree of freedom, its tilt psi: the box
 is turned CCW by psi, its top-left corner on the wall and its bottom-left corner on the floor, its
-right side raised. The palm holds the raised side; the box rests at the smallest tilt at which it
-touches the palm, which is where gravity (pulling it back flat) leaves it. That tilt is unique;
-configurations where the palm cannot hold the box that way (no touch, or penetration of the palm
-or robot into the box, floor or wall) are invalid.
+right side raised. The palm holds the raised side: the box rests at the lowest tilt at which it
+clears the palm, which is where gravity (turning it back flat) leaves it; that makes the pose
+unique. Configurations where the box could lie flat (the palm is not needed), where it cannot be
+cleared below the tilt limit, or where the palm or chassis penetrates floor, wall or box, are
+invalid.
 """
 from __future__ import annotations
 
@@ -189,12 +190,16 @@ class Solver:
         return separation(box_polygon(self.task, tilt), palm.polygon())
 
     def tilt_for(self, palm: PalmPose) -> float | None:
-        """Smallest tilt at which the box touches the palm, None if it never does first."""
-        if self.gap(palm, self.min_tilt) <= 0.0:
+        """Lowest tilt the palm holds the box at, None if the box could lie flat (palm not needed).
+
+        Gravity turns the box back towards flat; the palm holds it where lowering the tilt any
+        further would push the box into the palm: the lowest tilt at which the overlap ends.
+        """
+        if self.gap(palm, self.min_tilt) >= 0.0:
             return None
         lo = self.min_tilt
         for hi in np.arange(self.min_tilt + self.scan_step, self.max_tilt + 1e-12, self.scan_step):
-            if self.gap(palm, hi) <= 0.0:
+            if self.gap(palm, hi) >= 0.0:
                 return brentq(lambda t: self.gap(palm, t), lo, hi, xtol=1e-10)
             lo = hi
         return None

@@ -46,80 +46,90 @@ def force_duals(forces: np.ndarray, points: np.ndarray, origin: np.ndarray) -> t
     return duals, sign
 
 
-def contact_forces(contacts: list[Contact], modes: tuple[Mode, ...]) -> tuple[np.ndarray, np.ndarray]:
-    """Generators (forces (k, 2), points (k, 2)) of the contact wrenches allowed by the modes:
-    ST its whole cone (both edges), SL the edge n - mu t, SR n + mu t, BR nothing."""
-    if len(modes) != len(contacts):
-        raise ValueError(f"{len(modes)} modes given for {len(contacts)} contacts")
-    forces, points = [], []
-    for c, m in zip(contacts, modes):
-        plus, minus = c.friction_edges()
-        m = Mode(m)
-        chosen = {Mode.ST: (plus, minus), Mode.SL: (minus,), Mode.SR: (plus,), Mode.BR: ()}[m]
-        forces += list(chosen)
-        points += [c.point] * len(chosen)
-    return np.array(forces).reshape(-1, 2), np.array(points).reshape(-1, 2)
+#: which friction-cone edges (+: n + mu t, -: n - mu t) each mode lets act
+EDGES = {Mode.ST: (True, True), Mode.SL: (False, True), Mode.SR: (True, False), Mode.BR: (False, False)}
 
 
-def hull_margin(duals: np.ndarray, sign: np.ndarray, target: np.ndarray, target_sign: int) -> float:
-    """Signed margin of `target` in the sign-`target_sign` part of the signed convex hull.
+def edge_forces(contacts: list[Contact]) -> tuple[np.ndarray, np.ndarray]:
+    """Every contact's two friction-cone edges (forces (2n, 2), points (2n, 2)); contact i has
+    rows 2i = n + mu t and 2i + 1 = n - mu t."""
+    pts = np.array([c.point for c in contacts])
+    nrm = np.array([c.normal for c in contacts])
+    mu = np.array([c.mu for c in contacts])[:, None]
+    tan = np.column_stack([-nrm[:, 1], nrm[:, 0]])
+    return np.stack([nrm + mu * tan, nrm - mu * tan], axis=1).reshape(-1, 2), np.repeat(pts, 2, axis=0)
 
-    > 0 strictly inside, < 0 outside (minus the distance to the worst supporting line), in
-    dual-plane units; -inf when no dual has the target's sign; +inf when that part is the plane.
+
+def edge_use(modes_list: list[tuple[Mode, ...]]) -> np.ndarray:
+    """(M, 2n) mask of the edges each mode tuple lets act (the rules of `EDGES`)."""
+    return np.array([[e for m in modes for e in EDGES[Mode(m)]] for modes in modes_list], dtype=bool)
+
+
+def signed_hull(duals: np.ndarray, sign: np.ndarray, target_sign: int, use: np.ndarray):
+    """Supporting half-planes of the sign-`target_sign` part of the signed convex hull of the
+    duals selected by each row of `use` (M, k).
+
+    Returns (normals (C, 2) unit, valid (M, C), support (M, C), any_same (M,)): for subset m the
+    part is {x : a . x >= support[m, c] for every valid c}; any_same[m] says whether it has a
+    dual of the target's sign at all (else the part is empty).
     """
-    same = duals[sign == target_sign]
-    if len(same) == 0:
-        return -np.inf
-    opposite = duals[sign == -target_sign]
-    at_inf = target_sign * duals[sign == 0]
-    rec = np.concatenate([(same[:, None, :] - opposite[None, :, :]).reshape(-1, 2), at_inf])
-    rec = rec[np.hypot(rec[:, 0], rec[:, 1]) > DUAL_TOL]
-    ii, jj = np.triu_indices(len(same), 1)
-    diffs = np.concatenate([same[jj] - same[ii], rec])
-    cand = np.concatenate([np.eye(2), -np.eye(2), diffs, -diffs, rot90(diffs), -rot90(diffs)])
+    k = len(duals)
+    same, opp, inf = sign == target_sign, sign == -target_sign, sign == 0
+    ii, jj = np.triu_indices(k, 1)
+    pair = same[ii] & same[jj]
+    pi, qi = np.nonzero(same[:, None] & opp[None, :])
+    rec = np.concatenate([duals[pi] - duals[qi], target_sign * duals[inf]])
+    rec_use = np.concatenate([use[:, pi] & use[:, qi], use[:, inf]], axis=1)
+    base = np.concatenate([duals[jj[pair]] - duals[ii[pair]], rec])
+    base_use = np.concatenate([use[:, ii[pair]] & use[:, jj[pair]], rec_use], axis=1)
+    cand = np.concatenate([np.eye(2), -np.eye(2), base, -base, rot90(base), -rot90(base)])
+    valid = np.concatenate([np.ones((len(use), 4), bool)] + [base_use] * 4, axis=1)
     length = np.hypot(cand[:, 0], cand[:, 1])
-    cand = cand[length > DUAL_TOL] / length[length > DUAL_TOL, None]
-    if len(rec):
-        rec_unit = rec / np.hypot(rec[:, 0], rec[:, 1])[:, None]
-        valid = np.all(cand @ rec_unit.T >= -DUAL_TOL, axis=1)
-        cand = cand[valid]
-    if len(cand) == 0:
-        return np.inf
-    support = np.min(cand @ same.T, axis=1)
-    return float(np.min(cand @ np.asarray(target, dtype=float) - support))
+    ok = length > DUAL_TOL
+    cand, valid = cand[ok] / length[ok, None], valid[:, ok]
+    rl = np.hypot(rec[:, 0], rec[:, 1])
+    rec_ok = rl > DUAL_TOL
+    if np.any(rec_ok):
+        # a normal is valid only if every recession direction of the subset is on its inner side
+        bad = (cand @ (rec[rec_ok] / rl[rec_ok, None]).T) < -DUAL_TOL
+        valid &= (rec_use[:, rec_ok].astype(np.int32) @ bad.T.astype(np.int32)) == 0
+    same_use = use[:, same]
+    vals = cand @ duals[same].T
+    support = np.min(np.where(same_use[:, None, :], vals[None, :, :], np.inf), axis=2)
+    return cand, valid, support, np.any(same_use, axis=1)
 
 
-def equilibrium_margin(forces: np.ndarray, points: np.ndarray, target_force: np.ndarray,
-                       target_point: np.ndarray, origin: np.ndarray) -> float:
-    """Force-dual margin of the target wrench (a force at a point) in the positive hull of the
-    generator wrenches, dualised about `origin` (which must not lie on the target's line)."""
-    target_dual, target_sign = force_duals(target_force, target_point, origin)
-    if target_sign[0] == 0:
-        raise ValueError("the force-dual origin lies on the target force's line; choose another")
-    duals, sign = force_duals(forces, points, origin)
-    return hull_margin(duals, sign, target_dual[0], int(target_sign[0]))
+def margins(contacts: list[Contact], modes_list: list[tuple[Mode, ...]], com: np.ndarray,
+            weight: float = 1.0) -> np.ndarray:
+    """Force-dual equilibrium margins (> 0 stable) of several mode tuples of one configuration.
 
-
-def gravity_origin(com: np.ndarray, scale: float) -> np.ndarray:
-    """A dualisation origin one scene size to the left of the centre of mass, so that the
-    negated gravity wrench has positive torque and a finite dual at (-1/scale, 0)."""
-    return np.asarray(com, dtype=float) - np.array([scale, 0.0])
-
-
-def stability_margin(contacts: list[Contact], modes: tuple[Mode, ...], com: np.ndarray,
-                     weight: float = 1.0) -> float:
-    """Force-dual margin of quasistatic equilibrium under the modes (> 0 stable)."""
+    The duals are taken about an origin one scene size left of the centre of mass, with lengths
+    normalised by the scene size: the negated gravity wrench then has positive torque and the
+    dual (-1, 0), and all dual coordinates are O(1). The margin is the least slack of the
+    target against the supporting lines (+inf if the part is the plane, -inf if empty).
+    """
     if not np.isfinite(weight) or weight <= 0:
         raise ValueError(f"weight must be finite and > 0, got {weight}")
     com = np.asarray(com, dtype=float)
     if com.shape != (2,) or not np.all(np.isfinite(com)):
         raise ValueError(f"centre of mass must be a finite 2-vector, got {com!r}")
-    forces, points = contact_forces(contacts, modes)
-    pts = np.array([c.point for c in contacts])
-    scale = max(float(np.max(np.hypot(*(pts - com).T))), 1e-9)
-    if len(forces) == 0:
-        return -np.inf
-    # normalise lengths so that dual coordinates are O(1)
-    origin = gravity_origin(com, scale)
-    return equilibrium_margin(forces, (points - origin) / scale, np.array([0.0, weight]),
-                              (com - origin) / scale, np.zeros(2))
+    for modes in modes_list:
+        if len(modes) != len(contacts):
+            raise ValueError(f"{len(modes)} modes given for {len(contacts)} contacts")
+    if not modes_list:
+        return np.zeros(0)
+    forces, points = edge_forces(contacts)
+    scale = max(float(np.max(np.hypot(*(points - com).T))), 1e-9)
+    duals, sign = force_duals(forces, (points - com) / scale + np.array([1.0, 0.0]), np.zeros(2))
+    target = np.array([-1.0, 0.0])
+    cand, valid, support, any_same = signed_hull(duals, sign, 1, edge_use(modes_list))
+    slack = np.where(valid, (cand @ target)[None, :] - support, np.inf)
+    out = np.min(slack, axis=1)
+    out[~any_same] = -np.inf
+    return out
+
+
+def stability_margin(contacts: list[Contact], modes: tuple[Mode, ...], com: np.ndarray,
+                     weight: float = 1.0) -> float:
+    """Force-dual margin of quasistatic equilibrium under one mode tuple (> 0 stable)."""
+    return float(margins(contacts, [tuple(modes)], com, weight)[0])

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .contact import MODES, Contact, Mode, cross2, rot90
-from .force_dual import DUAL_TOL, stability_margin as _force_dual_margin
+from .force_dual import DUAL_TOL, margins
 from .reuleaux import CentreRegion, contact_rows, label_regions
 
 #: angular tolerance (rad) of palm-velocity cone membership
@@ -184,7 +184,7 @@ def stability_margin(contacts: list[Contact], modes: tuple[Mode, ...], com: np.n
                      weight: float = 1.0) -> float:
     """Force-dual equilibrium margin (dual-plane units of the normalised scene; > 0 stable)."""
     _check_contacts(contacts, None)
-    return _force_dual_margin(contacts, _check_modes(contacts, modes), _vector(com, "centre of mass"), weight)
+    return float(margins(contacts, [_check_modes(contacts, modes)], _vector(com, "centre of mass"), weight)[0])
 
 
 def is_stable(contacts: list[Contact], modes: tuple[Mode, ...], com: np.ndarray, weight: float = 1.0) -> bool:
@@ -238,14 +238,8 @@ def analyze(contacts: list[Contact], com: np.ndarray, weight: float = 1.0, palm_
     """Consistent modes, the stable ones, and the motion of the single stable mode."""
     com = _vector(com, "centre of mass")
     consistent = consistent_modes(contacts, palm_index, palm_velocity)
-    margins: dict[tuple, bool] = {}
-    stable = []
-    for region in consistent:
-        # the forces depend only on which contacts stick, slide which way, or break
-        if region.modes not in margins:
-            margins[region.modes] = is_stable(contacts, region.modes, com, weight)
-        if margins[region.modes]:
-            stable.append(region)
+    ok = margins(contacts, [r.modes for r in consistent], com, weight) >= -DUAL_TOL
+    stable = [r for r, s in zip(consistent, ok) if s]
     motion = None
     if len(stable) == 1:
         vel = None if palm_velocity is None else _vector(palm_velocity, "palm velocity")

@@ -75,30 +75,29 @@ class CentreRegion:
 
 
 def _mode_rows(p: np.ndarray, n: np.ndarray, v: np.ndarray) -> list[tuple[list, list]]:
-    """For one contact, per mode in MODES order: (rows > 0, rows = 0) on the object twist."""
-    t = rot90(n)
+    """For one contact, per mode in MODES order: (rows > 0, rows = 0) on the object twist,
+    each row (a_x, a_y, p x a) giving the contact point velocity along a."""
+    px, py, nx, ny = float(p[0]), float(p[1]), float(n[0]), float(n[1])
 
-    def row(a: np.ndarray) -> np.ndarray:
-        return np.array([a[0], a[1], p[0] * a[1] - p[1] * a[0]])
+    def row(ax: float, ay: float) -> tuple[float, float, float]:
+        return (ax, ay, px * ay - py * ax)
 
+    tx, ty = -ny, nx
     speed = float(np.hypot(v[0], v[1]))
     moving = speed > SPEED_TOL
-    vh = v / speed if moving else np.zeros(2)
-    out = []
-    for mode in MODES:
-        if mode is Mode.BR:
-            away = moving and float(vh @ n) < -SIGN_TOL
-            out.append(([], []) if away else ([row(n)], []))
-        elif mode is Mode.ST:
-            out.append(([row(vh)], [row(rot90(vh))]) if moving else ([], [row(n), row(t)]))
+    vx, vy = (float(v[0]) / speed, float(v[1]) / speed) if moving else (0.0, 0.0)
+    away = moving and vx * nx + vy * ny < -SIGN_TOL
+    out = [([row(vx, vy)], [row(-vy, vx)]) if moving else ([], [row(nx, ny), row(tx, ty)])]  # ST
+    for sgn_d in (1.0, -1.0):  # SL: d = t, SR: d = -t
+        dx, dy = sgn_d * tx, sgn_d * ty
+        c = vx * dy - vy * dx
+        if abs(c) <= SIGN_TOL:  # palm at rest or moving along the tangent
+            out.append(([row(dx, dy)], [row(nx, ny)]) if vx * dx + vy * dy >= 0.0 else ([], [row(nx, ny)]))
         else:
-            d = t if mode is Mode.SL else -t
-            c = float(cross2(vh, d))
-            if abs(c) <= SIGN_TOL:  # palm at rest or moving along the tangent
-                out.append(([row(d)], [row(n)]) if float(vh @ d) >= 0.0 else ([], [row(n)]))
-            else:
-                sgn = 1.0 if c > 0 else -1.0
-                out.append(([sgn * row(rot90(vh)), -sgn * row(rot90(d))], []))
+            s = 1.0 if c > 0 else -1.0
+            # cross(v, w) > 0 and cross(w, d) > 0 (times s): w.R90(v) > 0, -w.R90(d) > 0
+            out.append(([row(-s * vy, s * vx), row(s * dy, -s * dx)], []))
+    out.append(([], []) if away else ([row(nx, ny)], []))  # BR
     return out
 
 
@@ -137,8 +136,10 @@ def _arrangement_points(lines: np.ndarray, extra: np.ndarray) -> tuple[np.ndarra
     a, b = a / norm[:, None], lines[:, 2] / norm
     flip = (a[:, 0] < -1e-12) | ((np.abs(a[:, 0]) <= 1e-12) & (a[:, 1] < 0))
     a[flip], b[flip] = -a[flip], -b[flip]
-    _, first = np.unique(np.round(np.column_stack([a, b]), 9), axis=0, return_index=True)
-    first = np.sort(first)
+    seen: dict[tuple, int] = {}
+    for q, key in enumerate(map(tuple, np.round(np.column_stack([a, b]), 9).tolist())):
+        seen.setdefault(key, q)
+    first = sorted(seen.values())
     a, b = a[first], b[first]
     m = len(a)
     i, j = np.triu_indices(m, 1)
@@ -200,38 +201,47 @@ def label_regions(contacts: list[Contact], velocities: np.ndarray) -> list[tuple
     if np.count_nonzero(np.hypot(velocities[:, 0], velocities[:, 1]) > SPEED_TOL) > 1:
         raise ValueError("at most one contact (the palm) may move")
     points = np.array([c.point for c in contacts])
-    normals = np.array([c.normal for c in contacts])
     origin = points.mean(axis=0)
     scale = float(np.max(np.hypot(*(points - origin).T)))
     scale = scale if scale > 1e-12 else 1.0
     local = (points - origin) / scale
-    labels = contact_rows(local, normals, velocities)
-    blocks, index, lines = [], [], []
-    start = 0
-    for per_mode in labels:
-        idx = []
-        for pos, zer in per_mode:
-            blocks += [pos, zer]
-            idx.append((np.arange(start, start + len(pos)), np.arange(start + len(pos), start + len(pos) + len(zer))))
-            start += len(pos) + len(zer)
+    # one table of distinct unit rows (geometry normalised); each (contact, mode) refers to it
+    table: dict[tuple, int] = {}
+    raw: list[tuple] = []
+    index, line_ids = [], set()
+    for p, nrm, v in zip(local, (c.normal for c in contacts), velocities):
+        per_mode = []
+        for pos, zer in _mode_rows(p, nrm, v):
+            ids = []
+            for r in pos + zer:
+                key = tuple(round(x, 12) for x in r)
+                if key not in table:
+                    table[key] = len(raw)
+                    raw.append(r)
+                ids.append(table[key])
+            per_mode.append((np.array(ids[:len(pos)], int), np.array(ids[len(pos):], int)))
             # a positive row only matters on a zero row's line when it has one (there it splits
             # the line at the contact point, an explicit vertex), else its line is a boundary
-            lines.append(zer if len(zer) else pos)
-        index.append(idx)
-    rows = np.concatenate(blocks)
-    rows = rows / np.linalg.norm(rows, axis=1, keepdims=True)
+            line_ids.update(ids[len(pos):] if zer else ids)
+        index.append(per_mode)
+    rows = np.array(raw)
+    norms = np.linalg.norm(rows, axis=1, keepdims=True)
+    unit = rows / norms
+    # the same rows in world coordinates: p = origin + scale p'
+    world = rows @ np.array([[1.0, 0.0, -origin[1]], [0.0, 1.0, origin[0]], [0.0, 0.0, scale]])
 
-    centres, cdims = _arrangement_points(np.concatenate(lines), local)
-    dirs, ddims = _circle_directions(rows)
+    centres, cdims = _arrangement_points(unit[sorted(line_ids)], local)
+    dirs, ddims = _circle_directions(unit)
     xi_c = np.column_stack([centres[:, 1], -centres[:, 0], np.ones(len(centres))])
     xi_c /= np.linalg.norm(xi_c, axis=1, keepdims=True)
     xi = np.concatenate([xi_c, -xi_c, np.column_stack([dirs, np.zeros(len(dirs))])])
     kind = np.concatenate([np.ones(len(centres), int), -np.ones(len(centres), int), np.zeros(len(dirs), int)])
     dim = np.concatenate([cdims, cdims, ddims])
-    where = np.concatenate([origin + scale * centres, origin + scale * centres, dirs])
+    world_centres = origin + scale * centres
+    where = np.concatenate([world_centres, world_centres, dirs])
     order = np.argsort(-dim, kind="stable")
     xi, kind, dim, where = xi[order], kind[order], dim[order], where[order]
-    vals = xi @ rows.T
+    vals = xi @ unit.T
     sgn = (vals > SIGN_TOL).astype(np.int8) - (vals < -SIGN_TOL).astype(np.int8)
 
     cand = np.arange(len(xi))
@@ -248,19 +258,16 @@ def label_regions(contacts: list[Contact], velocities: np.ndarray) -> list[tuple
     key = code * 3 + (kind[cand] + 1)
     _, first = np.unique(key, return_index=True)
 
-    true_labels = contact_rows(points, normals, velocities)
     out = []
-    for f in sorted(first, key=lambda q: cand[q]):
+    for f in sorted(first.tolist(), key=lambda q: cand[q]):
         c = cand[f]
         mode_idx = [int(code[f] // 4 ** j) % 4 for j in range(n)]
-        modes = tuple(MODES[m] for m in mode_idx)
-        pos = np.concatenate([true_labels[j][m][0] for j, m in enumerate(mode_idx)])
-        zer = np.concatenate([true_labels[j][m][1] for j, m in enumerate(mode_idx)])
-        if kind[c] == 0:
-            region = CentreRegion("translation", 0, pos, zer, int(dim[c]), where[c].copy())
-        else:
-            region = CentreRegion("rotation", int(kind[c]), pos, zer, int(dim[c]), where[c].copy())
-        out.append((modes, region))
+        pos = np.concatenate([index[j][m][0] for j, m in enumerate(mode_idx)])
+        zer = np.concatenate([index[j][m][1] for j, m in enumerate(mode_idx)])
+        k = int(kind[c])
+        region = CentreRegion("translation" if k == 0 else "rotation", k, world[pos], world[zer],
+                              int(dim[c]), where[c].copy())
+        out.append((tuple(MODES[m] for m in mode_idx), region))
     rest = [rest_mode(c, v) for c, v in zip(contacts, velocities)]
     if all(m is not None for m in rest):
         out.append((tuple(rest), CentreRegion("rest", 0, np.zeros((0, 3)), np.zeros((0, 3)), 0, np.zeros(0))))

@@ -8,6 +8,12 @@ refining_policy:
     region_radius: 1.6
     via_distance: 1.5
     far_radius: 1.8
-    standoff: 0.6
+    # The arms' home pose holds the palms 0.54 m ahead of the base: standing 0.8 m from the box
+    # centre keeps them in front of it, so `reach` (not the base) brings them beside it.
+    standoff: 0.8
+    reach_radius: 0.9
+    palm_radius: 0.15
+    pose_tolerance: 0.05
+    heading_tolerance: 0.05
     front_angle: 3.141592653589793
     robot_half_width: 0.35

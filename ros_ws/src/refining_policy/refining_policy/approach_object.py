@@ -76,9 +76,14 @@ def approach_state(robot: tuple[float, float, float], obj: tuple[float, float, f
 
 
 def approach_reference(robot: tuple[float, float, float], obj: tuple[float, float, float],
-                       p: ApproachParams = ApproachParams()) -> tuple[int, tuple[float, float, float]]:
-    """(state, turn-drive-turn goal pose) for the current robot and object poses."""
-    state = approach_state(robot, obj, p)
+                       p: ApproachParams = ApproachParams(),
+                       reached: int = 1) -> tuple[int, tuple[float, float, float]]:
+    """(state, turn-drive-turn goal pose) for the current robot and object poses.
+
+    `reached` is the highest state the approach has been in: the policy never returns to an
+    earlier via point (a turn that briefly leaves the corridor must not send the robot back).
+    """
+    state = max(approach_state(robot, obj, p), reached)
     obj = facing_frame(obj, p)
     if state == 1:
         d = np.array([robot[0] - obj[0], robot[1] - obj[1]])

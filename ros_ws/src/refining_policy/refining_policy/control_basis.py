@@ -30,10 +30,17 @@ class Task:
             raise ValueError(f"task {self.name}: error, velocity and Jacobian rows disagree")
 
 
+def _svd_inverse(jacobian: np.ndarray, damping: float) -> tuple[np.ndarray, np.ndarray]:
+    """Damped pseudo-inverse and the rows spanning J's row space, from one SVD."""
+    u, s, vt = np.linalg.svd(jacobian, full_matrices=False)
+    pinv = (vt.T * (s / (s * s + damping * damping))) @ u.T
+    rank = int(np.sum(s > RANK_TOLERANCE * max(s[0], 1.0))) if len(s) else 0
+    return pinv, vt[:rank]
+
+
 def damped_pinv(jacobian: np.ndarray, damping: float = 1e-3) -> np.ndarray:
     """Damped least-squares pseudo-inverse J^T (J J^T + l^2 I)^-1: bounded near singularities."""
-    u, s, vt = np.linalg.svd(jacobian, full_matrices=False)
-    return (vt.T * (s / (s * s + damping * damping))) @ u.T
+    return _svd_inverse(jacobian, damping)[0]
 
 
 def null_space_projector(jacobian: np.ndarray) -> np.ndarray:
@@ -45,9 +52,7 @@ def null_space_projector(jacobian: np.ndarray) -> np.ndarray:
     n = jacobian.shape[1]
     if jacobian.shape[0] == 0:
         return np.eye(n)
-    _, s, vt = np.linalg.svd(jacobian, full_matrices=False)
-    rank = int(np.sum(s > RANK_TOLERANCE * max(s[0], 1.0)))
-    v = vt[:rank]
+    v = _svd_inverse(jacobian, 0.0)[1]
     return np.eye(n) - v.T @ v
 
 
@@ -81,9 +86,10 @@ def subject_to(*tasks: Task, damping: float = 1e-3) -> np.ndarray:
         if task.jacobian.shape[0] == 0:
             continue
         projected = task.jacobian @ projector
+        pinv, rows = _svd_inverse(projected, damping)
         # Project once more so that damping never lets motion escape the superiors' null space.
-        qdot = qdot + projector @ damped_pinv(projected, damping) @ (task.velocity - task.jacobian @ qdot)
-        projector = projector @ null_space_projector(projected)
+        qdot = qdot + projector @ (pinv @ (task.velocity - task.jacobian @ qdot))
+        projector = projector - (projector @ rows.T) @ rows
     return qdot
 
 

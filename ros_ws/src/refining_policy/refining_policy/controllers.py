@@ -25,13 +25,13 @@ class ArmGains:
     max_speed: float = 0.10             # m/s per control point
     orientation_gain: float = 1.5       # 1/s
     max_rate: float = 0.5               # rad/s
-    force_gain: float = 0.004           # m/s per N (admittance)
+    force_gain: float = 0.0002          # m/s per N (admittance; the sim's contacts are stiff)
     max_force_speed: float = 0.03       # m/s
     comply_rotation_gain: float = 0.02  # rad/s per N of heel/tips imbalance
     damping: float = 0.01               # damped least squares
     contact_threshold: float = 1.0      # N
     guarded_force: float = 2.0          # N, pi_f reference while in contact
-    guarded_speed: float = 0.02         # m/s, approach speed of the guarded move
+    guarded_speed: float = 0.01         # m/s, approach speed of the guarded move
     guarded_overshoot: float = 0.03     # m, pi_p goal inside the box face
     comply_force: float = 8.0           # N per palm
     lift_force: float = 25.0            # N per palm, inward squeeze
@@ -86,7 +86,7 @@ def squeeze_frame(box: BoxPose) -> tuple[np.ndarray, np.ndarray]:
         axes.append(v / max(np.linalg.norm(v), 1e-9))
     a = max(axes, key=lambda v: abs(v[1]))
     a = a if a[1] >= 0 else -a
-    f = np.cross(a, [0.0, 0.0, 1.0])
+    f = np.array([a[1], -a[0], 0.0])  # a x z
     return a, f if f[0] >= 0 else -f
 
 
@@ -99,7 +99,8 @@ def palm_references(box: BoxPose, offset: float) -> dict[str, tuple[np.ndarray, 
     refs = {}
     for name, side in (("left_palm", 1.0), ("right_palm", -1.0)):
         z = -side * a
-        rot = np.column_stack([f, np.cross(z, f), z])
+        rot = np.column_stack([f, [z[1] * f[2] - z[2] * f[1], z[2] * f[0] - z[0] * f[2],
+                                   z[0] * f[1] - z[1] * f[0]], z])  # y = z x f
         refs[name] = (box.position + side * a * (box.half_width + offset), rot)
     return refs
 
@@ -150,7 +151,8 @@ class Reach:
 
     def step(self, kin: Kinematics, box: BoxPose, forces: dict[str, PalmForces]) -> ArmResult:
         palms = _palms(kin)
-        refs = [palm_references(box, self.standoff)[p.name] for p in palms]
+        targets = palm_references(box, self.standoff)
+        refs = [targets[p.name] for p in palms]
         ptask, rtask = _pose_task(kin, palms, refs, self.gains)
         errors = _pose_errors(kin, palms, refs)
         converged = (errors["position_error"] < self.gains.reach_position_tolerance

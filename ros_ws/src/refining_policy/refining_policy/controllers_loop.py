@@ -32,7 +32,7 @@ class LoopSettings:
     input_timeout: float = 0.5          # s sim time
     reach_standoff: float = 0.10        # m
     box_half_width: float = 0.1016      # m
-    max_joint_lead: float = 0.05        # rad, commanded position ahead of the measured one
+    max_joint_lead: float = 0.01        # rad, commanded position ahead of the measured one
     arm: ArmGains = field(default_factory=ArmGains)
     base: BaseLimits = field(default_factory=BaseLimits)
     path: PathGains = field(default_factory=PathGains)

@@ -95,14 +95,25 @@ class Kinematics:
         base = self.data.oMf[self._base]
         self._r_base = base.rotation.T
         self._p_base = base.translation
+        self._cache: dict[tuple[str, str], object] = {}  # controllers ask for the same frames often
 
     def pose(self, frame: str) -> tuple[np.ndarray, np.ndarray]:
         """(position, rotation) of `frame` in the base frame."""
-        m = self.data.oMf[self.model.getFrameId(frame)]
-        return self._r_base @ (m.translation - self._p_base), self._r_base @ m.rotation
+        key = ("pose", frame)
+        if key not in self._cache:
+            m = self.data.oMf[self.model.getFrameId(frame)]
+            self._cache[key] = (self._r_base @ (m.translation - self._p_base), self._r_base @ m.rotation)
+        p, r = self._cache[key]
+        return p.copy(), r.copy()
 
     def jacobian(self, frame: str) -> np.ndarray:
         """6 x dof Jacobian (linear over angular) of `frame`'s origin, base-frame axes."""
+        key = ("jacobian", frame)
+        if key not in self._cache:
+            self._cache[key] = self._jacobian(frame)
+        return self._cache[key].copy()
+
+    def _jacobian(self, frame: str) -> np.ndarray:
         j = pin.getFrameJacobian(self.model, self.data, self.model.getFrameId(frame),
                                  pin.ReferenceFrame.LOCAL_WORLD_ALIGNED) @ self._map
         out = np.empty_like(j)

@@ -50,6 +50,8 @@ PARAMETERS = {
     "pose_tolerance": (0.08, 0.005, 0.5, "base position error to the approach pose that counts as arrived (m)"),
     "heading_tolerance": (0.1, 0.005, 1.0, "base heading error to the approach pose that counts as arrived (rad)"),
     "lift_height": (0.10, 0.01, 0.5, "success: palms raised this much during lift (m)"),
+    "hysteresis": (0.5, 0.0, 2.0, "a state already entered is left only when a threshold is exceeded by "
+                   "this fraction (noise at a boundary is not a re-entry)"),
     "lift_margin": (0.02, 0.0, 0.2, "lift target above lift_height, so the goal is reached inside it (m)"),
     "standoff": (0.6, 0.2, 2.0, "Table II: final base distance in front of the object (m)"),
     "via_distance": (1.5, 0.3, 5.0, "Table II: first via point distance from the object (m)"),
@@ -303,8 +305,8 @@ class RefiningPolicy(Node):
         if self.estimator.mean is None:
             return  # the first detection after start is at most a sensor period away
         situation = self._situation()
-        index = table.classify(situation)
         previous = monitor.current
+        index = table.classify(situation, previous, self.cfg["hysteresis"])
         violation = monitor.observe(index, t)
         state = table.states[index]
         if violation is not None:
@@ -436,7 +438,8 @@ class RefiningPolicy(Node):
         if name == "approach_region":
             self._approach_region()
         elif name == "approach_object":
-            sub, ref = approach_reference(self._robot(), self._object(), self.cfg["approach"])
+            sub, ref = approach_reference(self._robot(), self._object(), self.cfg["approach"],
+                                          max(self.approach_substate, 1))
             if sub != self.approach_substate:
                 self.get_logger().info(f"approach_object state {sub}: turn-drive-turn to "
                                        f"({ref[0]:.2f}, {ref[1]:.2f}, {math.degrees(ref[2]):.0f} deg)")

@@ -56,12 +56,13 @@ class Predicate:
         if self.op not in ("<", ">", "=="):
             raise ValueError(f"unknown comparison '{self.op}'")
 
-    def holds(self, situation: Situation) -> bool:
+    def holds(self, situation: Situation, slack: float = 0.0) -> bool:
+        """Whether the situation satisfies it; `slack` loosens thresholds by that fraction."""
         x = getattr(situation, self.variable)
         if self.op == "<":
-            return x < self.value
+            return x < self.value * (1.0 + slack)
         if self.op == ">":
-            return x > self.value
+            return x > self.value * (1.0 - slack)
         return x == self.value
 
     def implies(self, other: "Predicate") -> bool:
@@ -94,8 +95,8 @@ class State:
     goal: tuple[Predicate, ...]
     description: str = ""
 
-    def holds(self, situation: Situation) -> bool:
-        return all(p.holds(situation) for p in self.condition)
+    def holds(self, situation: Situation, slack: float = 0.0) -> bool:
+        return all(p.holds(situation, slack) for p in self.condition)
 
     def goal_reached(self, situation: Situation) -> bool:
         return self.holds(situation) and all(p.holds(situation) for p in self.goal)
@@ -132,11 +133,17 @@ class RefiningTable:
             raise ValueError(f"table '{self.name}' is not a refining sequence: " + "; ".join(problems))
         return self
 
-    def classify(self, situation: Situation) -> int:
-        """Index of the deepest state whose domain contains the situation (0 is the whole space)."""
+    def classify(self, situation: Situation, current: int | None = None, slack: float = 0.0) -> int:
+        """Index of the deepest state whose domain contains the situation (0 is the whole space).
+
+        Hysteresis: the domains of the current state and those before it are loosened by `slack`
+        (a fraction of each threshold), so sensor noise at a boundary just crossed is not read as
+        leaving the state; deeper states must be entered on their exact thresholds.
+        """
         index = 0
         for i, state in enumerate(self.states):
-            if state.holds(situation):
+            loosened = current is not None and i <= current
+            if state.holds(situation, slack if loosened else 0.0):
                 index = i
         return index
 

@@ -64,3 +64,12 @@ def test_front_angle_turns_the_approach_side():
 def test_param_problems():
     assert ApproachParams().problems() == []
     assert ApproachParams(standoff=2.0).problems()
+
+
+def test_policy_never_returns_to_an_earlier_via_point():
+    # Turned out of the corridor while driving to the standoff: state 2 by the partition, but
+    # having reached state 3 the reference stays the standoff pose.
+    robot = (1.0, 0.05, math.pi - 0.4)
+    assert approach_state(robot, OBJ) == 2
+    state, ref = approach_reference(robot, OBJ, reached=3)
+    assert state == 3 and ref == pytest.approx(front_pose(OBJ, P.standoff))

@@ -17,7 +17,7 @@ from sim_harness import running  # noqa: E402
 
 pytestmark = pytest.mark.ros
 SIM = {"start_distance": 0.75, "start_distance_spread": 0.0, "start_bearing_spread": 0.0,
-       "start_heading_spread": 0.0, "real_time_factor": 5.0}
+       "start_heading_spread": 0.0, "real_time_factor": 2.0}
 PALMS = ("left_palm", "right_palm")
 GUARDED_FORCE = 2.0
 THRESHOLD = 1.0
@@ -54,6 +54,7 @@ def test_reach_within_1cm_3deg(probe):
         assert angle_between(r, ref_rot) < 3.0
 
 
+@pytest.mark.slow
 def test_guarded_move_stops_at_contact_with_bounded_force(probe):
     peak = {}
     probe.on_wrench = lambda key, f: peak.__setitem__(key, max(peak.get(key, 0.0), f))
@@ -68,6 +69,7 @@ def test_guarded_move_stops_at_contact_with_bounded_force(probe):
     assert all(v > 0 for v in totals.values())
 
 
+@pytest.mark.slow
 def test_comply_heel_and_tips_in_contact(probe):
     probe.send_mode("comply")
     assert wait_until(lambda: probe.mode_status("comply", True), 60.0), probe.values()
@@ -77,6 +79,7 @@ def test_comply_heel_and_tips_in_contact(probe):
             assert probe.forces[f"{palm}/{sensor}"] > THRESHOLD, probe.forces
 
 
+@pytest.mark.slow
 def test_lift_10cm_without_slip_and_hold_5s(probe):
     box0, _ = probe.in_base("box")
     rel0 = {palm: probe.in_base(palm)[0] - box0 for palm in PALMS}

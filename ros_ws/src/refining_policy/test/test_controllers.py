@@ -16,6 +16,7 @@ from refining_policy.kinematics import Kinematics
 
 URDF = Path(__file__).resolve().parents[2] / "sim_bridge" / "urdf" / "platform_robot.urdf"
 K = 3000.0   # N/m
+SOFT = ArmGains(force_gain=0.002)   # admittance scaled to this softer plant
 DT = 0.01
 HALF = 0.1016
 BOX = np.array([0.75, 0.0, 0.9])
@@ -93,9 +94,9 @@ def test_reach_gets_both_palms_within_1cm_3deg(kin_template):
 
 def test_guarded_move_stops_on_contact_without_pushing_in(kin_template):
     kin, q, _ = reached(kin_template)
-    gains = ArmGains()
+    gains = SOFT
     peak = [0.0]
-    q, res, forces = run(kin, q, GuardedMove(gains), box(), 800,
+    q, res, forces = run(kin, q, GuardedMove(gains), box(), 2000,
                          on_step=lambda k, f, c: peak.__setitem__(0, max(peak[0], *(x.total for x in f.values()))))
     assert res.converged
     assert all(f.total > gains.contact_threshold for f in forces.values())
@@ -108,13 +109,13 @@ def test_guarded_move_stops_on_contact_without_pushing_in(kin_template):
 def test_comply_brings_heel_and_tips_into_contact_on_both_palms(kin_template):
     # Palms reached for a box estimate 5 deg off, so each palm meets the face heel or tips first.
     kin, q, _ = reached(kin_template, yaw=np.deg2rad(5.0))
-    gains = ArmGains()
-    q, res, forces = run(kin, q, GuardedMove(gains), box(np.deg2rad(5.0)), 800)
+    gains = SOFT
+    q, res, forces = run(kin, q, GuardedMove(gains), box(np.deg2rad(5.0)), 2000)
     assert any(min(f.heel, f.tips) < gains.contact_threshold for f in forces.values())
     comply = Comply(gains)
     kin.update(q)
     comply.reset(kin)
-    q, res, forces = run(kin, q, comply, box(), 1500)
+    q, res, forces = run(kin, q, comply, box(), 3000)
     assert res.converged
     for f in forces.values():
         assert f.heel > gains.contact_threshold and f.tips > gains.contact_threshold
@@ -123,8 +124,8 @@ def test_comply_brings_heel_and_tips_into_contact_on_both_palms(kin_template):
 
 def test_lift_moves_midpoint_up_keeping_the_squeeze(kin_template):
     kin, q, _ = reached(kin_template)
-    gains = ArmGains()
-    q, _, _ = run(kin, q, GuardedMove(gains), box(), 800)
+    gains = SOFT
+    q, _, _ = run(kin, q, GuardedMove(gains), box(), 2000)
     lift = Lift(gains)
     kin.update(q)
     lift.reset(kin)

@@ -107,3 +107,15 @@ def test_empty_table_and_goal_less_last_state_are_problems():
     assert RefiningTable("empty", ()).problems() == ["the table has no states"]
     only = State("a", "hold", (), ())
     assert any("no goal" in p for p in RefiningTable("t", (only,)).problems())
+
+
+def test_hysteresis_keeps_an_entered_state_on_boundary_noise():
+    table = platform_table(Thresholds(pose_tolerance=0.05))
+    reach = table.index("reach")
+    noisy = Situation(d_base=0.62, pose_error=0.06, heading_error=0.02, d_palms=0.5)
+    # Not yet in reach: 6 cm is outside the 5 cm tolerance.
+    assert table.classify(noisy) == reach - 1
+    # Already in reach: 6 cm is inside the loosened 7.5 cm, so no fall back (no re-entry).
+    assert table.classify(noisy, current=reach, slack=0.5) == reach
+    # A real departure still counts.
+    assert table.classify(dataclasses.replace(noisy, pose_error=0.2), current=reach, slack=0.5) == reach - 1

@@ -191,8 +191,10 @@ class Robot:
         joint = self.joints[name]
         kw = dict(physicsClientId=self.client)
         if mode == "position":
+            # PyBullet's position motor is proportional on velocity: gain 1 keeps sag under load small
             p.setJointMotorControl2(self.body, joint.index, p.POSITION_CONTROL, targetPosition=value,
-                                    force=joint.effort, maxVelocity=joint.velocity, **kw)
+                                    force=joint.effort, maxVelocity=joint.velocity, positionGain=1.0,
+                                    velocityGain=1.0, **kw)
         elif mode == "velocity":
             p.setJointMotorControl2(self.body, joint.index, p.VELOCITY_CONTROL, targetVelocity=value,
                                     force=joint.effort, **kw)

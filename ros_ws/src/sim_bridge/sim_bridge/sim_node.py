@@ -7,6 +7,7 @@ commands, services and parameter updates. Every stamp is sim time.
 from __future__ import annotations
 
 import math
+import signal
 import threading
 import time
 
@@ -273,7 +274,10 @@ class SimBridge(Node):
 
 
 def main(args=None) -> None:
-    # Ctrl-C raises KeyboardInterrupt in the stepping thread, which then stops cleanly.
+    # SIGINT and SIGTERM raise KeyboardInterrupt in the stepping thread, which then stops cleanly
+    # (set explicitly: a background shell start would otherwise leave SIGINT ignored).
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     executor = SingleThreadedExecutor()

@@ -269,8 +269,8 @@ class PlatformWorld(World):
     def _place_obstacles(self, rng: np.random.Generator, start: tuple[float, float, float]) -> None:
         """2-4 boxes/cylinders between start and platform, never blocking all paths.
 
-        A corridor 1.2 m wide across the obstacle band stays free, obstacles keep 0.6 m from each
-        other, from the start pose and (0.9 m) from the stance in front of the box.
+        A corridor 1.0 m wide across the obstacle band stays free; obstacles keep 0.5 m from each
+        other, 0.45 m from the start pose and 0.6 m from the stance in front of the box.
         """
         prm, c = self.params, self.client
         x0 = prm["platform_x"]
@@ -282,10 +282,10 @@ class PlatformWorld(World):
             if len(placed) == prm["obstacle_count"]:
                 break
             r = rng.uniform(0.1, 0.18)
-            xy = np.array([rng.uniform(x0 - 1.8, x0 - 1.1), rng.uniform(-2.0, 2.0)])
-            if (abs(xy[1] - corridor) < 0.6 + r or np.linalg.norm(xy - start[:2]) < 0.6 + 0.4 + r
-                    or np.linalg.norm(xy - stance) < 0.9 + r
-                    or any(np.linalg.norm(xy - q) < 0.6 + r + rq for q, rq in placed)):
+            xy = np.array([rng.uniform(x0 - 1.9, x0 - 1.0), rng.uniform(-2.0, 2.0)])
+            if (abs(xy[1] - corridor) < 0.5 + r or np.linalg.norm(xy - start[:2]) < 0.45 + r
+                    or np.linalg.norm(xy - stance) < 0.6 + r
+                    or any(np.linalg.norm(xy - q) < 0.5 + r + rq for q, rq in placed)):
                 continue
             placed.append((xy, r))
         for xy, r in placed:

@@ -1,0 +1,204 @@
+"""bag_play: replay a rosbag2 MCAP bag onto the ROS graph, like `ros2 bag play`.
+
+Messages are published as their recorded serialized bytes, on publishers with the recorded
+QoS (transient-local topics stay transient-local), at their original spacing scaled by the
+`rate` parameter. `--clock` publishes /clock from bag time so sim-time nodes follow the bag.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import threading
+import time
+
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.duration import Duration
+from rclpy.qos import QoSProfile
+from rclpy.signals import SignalHandlerOptions
+from rosgraph_msgs.msg import Clock
+
+from .bag_format import BagError, TopicRecord, message_class, replay_qos
+from .bag_playback import PlaybackClock, unknown_topics
+from .bag_reader import BagReader
+from .bag_ros import StopFlag, parse_cli, qos_profile
+
+RATE_RANGE = (0.01, 100.0)
+CLOCK_TOPIC = "/clock"
+
+
+class BagPlayer(Node):
+    """Publishers for the played topics, a /clock publisher, and the `rate` parameter."""
+
+    def __init__(self, topics: list[TopicRecord], rate: float, clock_hz: float):
+        super().__init__("bag_play")
+        lo, hi = RATE_RANGE
+        self.declare_parameter("rate", rate, ParameterDescriptor(
+            description="playback speed factor (1: recorded timing); may change while playing",
+            floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi)]))
+        self.add_on_set_parameters_callback(self._check_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
+        self.playback: PlaybackClock | None = None
+        self.publishers_by_topic = {}
+        for topic in topics:
+            try:
+                msg_type = message_class(topic.type)
+            except BagError as err:
+                self.get_logger().warning(f"not playing {topic.name}: {err}")
+                continue
+            self.publishers_by_topic[topic.name] = self.create_publisher(
+                msg_type, topic.name, qos_profile(replay_qos(topic.offered_qos)))
+        self.clock_period = 1.0 / clock_hz if clock_hz > 0 else 0.0
+        self.clock_publisher = (self.create_publisher(Clock, CLOCK_TOPIC, QoSProfile(depth=10))
+                                if clock_hz > 0 else None)
+
+    def _check_parameters(self, params) -> SetParametersResult:
+        lo, hi = RATE_RANGE
+        for p in params:
+            if p.name == "rate" and (not isinstance(p.value, float) or not math.isfinite(p.value)
+                                     or not lo <= p.value <= hi):
+                return SetParametersResult(successful=False,
+                                           reason=f"rate must be a float in [{lo}, {hi}]")
+        return SetParametersResult(successful=True)
+
+    def _apply_parameters(self, params) -> None:
+        for p in params:
+            if p.name == "rate" and self.playback is not None:
+                self.playback.set_rate(p.value, time.monotonic())
+
+    def publish_clock(self, bag_ns: int) -> None:
+        seconds, nanoseconds = divmod(bag_ns, 1_000_000_000)
+        msg = Clock()
+        msg.clock.sec, msg.clock.nanosec = seconds, nanoseconds
+        self.clock_publisher.publish(msg)
+
+    def play_once(self, messages, start_ns: int, stop: StopFlag) -> int:
+        """Publishes `messages` (from bag time `start_ns` on) on schedule; returns how many."""
+        self.playback = PlaybackClock(start_ns, time.monotonic(),
+                                      self.get_parameter("rate").value)
+        next_tick = time.monotonic()
+        count = 0
+        for message in messages:
+            if message.log_time < start_ns or message.topic not in self.publishers_by_topic:
+                continue
+            while not stop:
+                now = time.monotonic()
+                due = self.playback.wall_time(message.log_time)
+                if self.clock_publisher is not None and next_tick <= now:
+                    self.publish_clock(min(self.playback.bag_time(now), message.log_time))
+                    next_tick = now + self.clock_period
+                if due <= now:
+                    break
+                wake = min(due, next_tick) if self.clock_publisher is not None else due
+                stop.event.wait(min(wake - now, 0.1))
+            if stop:
+                break
+            self.publishers_by_topic[message.topic].publish(message.data)
+            count += 1
+        return count
+
+    def wait_for_delivery(self, timeout: float) -> None:
+        """Lets reliable subscribers acknowledge the last messages before the publishers go."""
+        deadline = time.monotonic() + timeout
+        for publisher in self.publishers_by_topic.values():
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                break
+            publisher.wait_for_all_acked(Duration(seconds=remaining))
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="bag_play",
+                                     description="Replay a rosbag2 MCAP bag onto the ROS graph.")
+    parser.add_argument("bag", help="bag folder (or one .mcap file)")
+    parser.add_argument("-r", "--rate", type=float, default=1.0, help="speed factor (default 1)")
+    parser.add_argument("-l", "--loop", action="store_true", help="play again and again")
+    parser.add_argument("--start-offset", type=float, default=0.0, metavar="S",
+                        help="skip the first S seconds of the bag")
+    parser.add_argument("--topics", nargs="+", default=[], metavar="TOPIC",
+                        help="play only these topics")
+    parser.add_argument("--clock", type=float, nargs="?", const=40.0, default=0.0, metavar="HZ",
+                        help="publish /clock from bag time at HZ (default 40 when given); the "
+                             "bag's own /clock is then not replayed")
+    parser.add_argument("-d", "--delay", type=float, default=0.0, metavar="S",
+                        help="wait S seconds after creating publishers (for discovery)")
+    return parser
+
+
+def select_topics(summary_topics: dict[str, TopicRecord], requested: list[str],
+                  with_clock: bool) -> list[TopicRecord]:
+    """The topics to play; raises BagError if a requested topic is not in the bag."""
+    missing = unknown_topics(requested, list(summary_topics))
+    if missing:
+        raise BagError(f"topic(s) not in the bag: {', '.join(missing)} "
+                       f"(it has {', '.join(sorted(summary_topics))})")
+    chosen = [summary_topics[t] for t in requested] if requested else list(summary_topics.values())
+    return [t for t in chosen if not (with_clock and t.name == CLOCK_TOPIC)]
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parse_cli(parser, argv)
+    lo, hi = RATE_RANGE
+    if not lo <= args.rate <= hi:
+        parser.error(f"--rate must be in [{lo}, {hi}]")
+    if args.start_offset < 0 or args.delay < 0 or args.clock < 0:
+        parser.error("--start-offset, --delay and --clock must not be negative")
+    try:
+        reader = BagReader(args.bag)
+        summary = reader.summary()
+        topics = select_topics(summary.topics, args.topics, args.clock > 0)
+    except BagError as err:
+        print(f"bag_play: error: {err}", file=sys.stderr)
+        return 1
+    shown = _show_warnings(reader, 0)
+    stop = StopFlag()
+    rclpy.init(args=sys.argv if argv is None else argv,
+               signal_handler_options=SignalHandlerOptions.NO)
+    node = BagPlayer(topics, args.rate, args.clock)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    played_out = threading.Event()
+
+    def spin() -> None:  # parameter services (rate changes) while the main thread publishes
+        while not played_out.is_set():
+            executor.spin_once(timeout_sec=0.1)
+
+    spinner = threading.Thread(target=spin, daemon=True)
+    spinner.start()
+    try:
+        stop.event.wait(args.delay)
+        start_ns = summary.start_ns + int(args.start_offset * 1e9)
+        names = {t.name for t in topics}
+        while not stop:
+            played = node.play_once(reader.messages(names), start_ns, stop)
+            print(f"bag_play: played {played} messages", file=sys.stderr)
+            shown = _show_warnings(reader, shown)
+            if not args.loop:
+                break
+        if not stop:
+            node.wait_for_delivery(5.0)
+    except BagError as err:
+        print(f"bag_play: error: {err}", file=sys.stderr)
+        return 1
+    finally:
+        played_out.set()
+        spinner.join()
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def _show_warnings(reader: BagReader, shown: int) -> int:
+    """Prints the reader's warnings from number `shown` on; returns how many are shown now."""
+    for warning in reader.warnings[shown:]:
+        print(f"bag_play: warning: {warning}", file=sys.stderr)
+    return len(reader.warnings)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

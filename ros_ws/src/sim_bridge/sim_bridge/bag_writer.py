@@ -1,0 +1,201 @@
+"""Writing a rosbag2 MCAP bag folder: split files, bounded chunks, summary and metadata.yaml.
+
+`BagWriter` does the file work; `QueuedBagWriter` runs it on its own thread so the ROS callback
+only appends to a queue (chunk compression and disk writes never delay the subscriptions).
+"""
+from __future__ import annotations
+
+import os
+import queue
+import threading
+import time
+from pathlib import Path
+from typing import BinaryIO
+
+from mcap.writer import CompressionType, Writer
+
+from .bag_format import (LIBRARY, MCAP_METADATA_KEY, MCAP_METADATA_NAME, MESSAGE_ENCODING,
+                         METADATA_FILE, PROFILE, SCHEMA_ENCODING, BagError, FileRecord,
+                         TopicRecord, dump_metadata, message_definition, metadata_dict, qos_yaml,
+                         serialized_metadata, split_file_name)
+
+COMPRESSIONS = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
+                "none": CompressionType.NONE}
+
+
+class BagWriter:
+    """A bag folder being written: `<folder>/<folder>_<i>.mcap` files and, at close, metadata.yaml.
+
+    A chunk is closed when it reaches `chunk_size` bytes or when `flush_chunk` is called (the
+    queued writer does so at least every chunk interval), so a killed recorder leaves every
+    closed chunk readable. Files split at `max_file_bytes` or `max_file_duration_ns` (0: never).
+    """
+
+    def __init__(self, bag_dir: Path, compression: str = "zstd", chunk_size: int = 1 << 20,
+                 max_file_bytes: int = 0, max_file_duration_ns: int = 0):
+        if compression not in COMPRESSIONS:
+            raise BagError(f"unknown compression '{compression}' (choose {', '.join(COMPRESSIONS)})")
+        if bag_dir.exists() and (not bag_dir.is_dir() or any(bag_dir.iterdir())):
+            raise BagError(f"output '{bag_dir}' already exists and is not an empty folder")
+        try:
+            bag_dir.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise BagError(f"cannot create bag folder '{bag_dir}': {err.strerror}") from None
+        self.bag_dir = bag_dir
+        self._compression = COMPRESSIONS[compression]
+        self._chunk_size = chunk_size
+        self._max_file_bytes = max_file_bytes
+        self._max_file_duration_ns = max_file_duration_ns
+        self.topics: dict[str, TopicRecord] = {}
+        self.files: list[FileRecord] = []
+        self._definitions: dict[str, str] = {}
+        self._stream: BinaryIO | None = None
+        self._mcap: Writer | None = None
+        self._schema_ids: dict[str, int] = {}
+        self._channel_ids: dict[str, int] = {}
+        self.unflushed = 0
+        self._open_file()
+
+    def add_topic(self, topic: TopicRecord) -> None:
+        """Declares a topic (its schema and channel) before its first message."""
+        if topic.name in self.topics:
+            return
+        if topic.type not in self._definitions:
+            try:
+                self._definitions[topic.type] = message_definition(topic.type)
+            except BagError:
+                self._definitions[topic.type] = ""  # still recordable; decoders need the type
+        self.topics[topic.name] = topic
+        self._register(topic)
+
+    def write(self, topic: str, log_time: int, publish_time: int, data: bytes,
+              sequence: int = 0) -> None:
+        """Appends one serialized message, splitting the file first if it is full."""
+        current = self.files[-1]
+        if current.message_count and self._file_full(current, log_time):
+            self._close_file()
+            self._open_file()
+            current = self.files[-1]
+        self._mcap.add_message(self._channel_ids[topic], log_time, data, publish_time,
+                               sequence & 0xFFFFFFFF)
+        if current.message_count == 0:
+            current.start_ns = current.end_ns = log_time
+        current.start_ns = min(current.start_ns, log_time)
+        current.end_ns = max(current.end_ns, log_time)
+        current.message_count += 1
+        self.topics[topic].message_count += 1
+        self.unflushed += 1
+
+    def flush_chunk(self) -> None:
+        """Closes the chunk in progress and hands it to the OS, so it survives a SIGKILL."""
+        if self.unflushed:
+            self._mcap.flush()
+            self.unflushed = 0
+
+    def close(self) -> dict:
+        """Finishes the last file (summary, statistics, indexes) and writes metadata.yaml."""
+        self._close_file()
+        info = metadata_dict(list(self.topics.values()), self.files)
+        path = self.bag_dir / METADATA_FILE
+        tmp = path.with_suffix(".yaml.tmp")
+        tmp.write_text(dump_metadata(info))
+        os.replace(tmp, path)
+        return info
+
+    def _file_full(self, current: FileRecord, log_time: int) -> bool:
+        too_big = self._max_file_bytes and self._stream.tell() >= self._max_file_bytes
+        too_long = (self._max_file_duration_ns
+                    and log_time - current.start_ns >= self._max_file_duration_ns)
+        return bool(too_big or too_long)
+
+    def _open_file(self) -> None:
+        name = split_file_name(self.bag_dir, len(self.files))
+        self._stream = open(self.bag_dir / name, "wb")  # noqa: SIM115 - closed in _close_file
+        self._mcap = Writer(self._stream, chunk_size=self._chunk_size,
+                            compression=self._compression)
+        self._mcap.start(profile=PROFILE, library=LIBRARY)
+        self.files.append(FileRecord(path=name))
+        self._schema_ids.clear()
+        self._channel_ids.clear()
+        for topic in self.topics.values():
+            self._register(topic)
+        self._stream.flush()
+
+    def _register(self, topic: TopicRecord) -> None:
+        if topic.type not in self._schema_ids:
+            self._schema_ids[topic.type] = self._mcap.register_schema(
+                topic.type, SCHEMA_ENCODING, self._definitions[topic.type].encode())
+        self._channel_ids[topic.name] = self._mcap.register_channel(
+            topic.name, MESSAGE_ENCODING, self._schema_ids[topic.type],
+            {"offered_qos_profiles": qos_yaml(topic.offered_qos), "topic_type_hash": topic.type_hash})
+
+    def _close_file(self) -> None:
+        if self._mcap is None:
+            return
+        info = metadata_dict(list(self.topics.values()), self.files)
+        self._mcap.add_metadata(MCAP_METADATA_NAME, {MCAP_METADATA_KEY: serialized_metadata(info)})
+        self._mcap.finish()
+        self._stream.close()
+        self._mcap = None
+        self.unflushed = 0
+
+
+class QueuedBagWriter:
+    """A `BagWriter` driven from its own thread through a queue; `write` never blocks.
+
+    The queue keeps arrival order (topic declarations and messages alike), and the thread closes
+    the chunk in progress whenever it is older than `chunk_interval` seconds.
+    """
+
+    _STOP = object()
+
+    def __init__(self, writer: BagWriter, chunk_interval: float = 1.0):
+        self.writer = writer
+        self.chunk_interval = chunk_interval
+        self.received = 0
+        self.error: str | None = None
+        self._queue: queue.SimpleQueue = queue.SimpleQueue()
+        self._thread = threading.Thread(target=self._run, name="bag_writer", daemon=True)
+        self._thread.start()
+
+    def add_topic(self, topic: TopicRecord) -> None:
+        self._queue.put((topic,))
+
+    def write(self, topic: str, log_time: int, publish_time: int, data: bytes,
+              sequence: int = 0) -> None:
+        self.received += 1
+        self._queue.put((topic, log_time, publish_time, data, sequence))
+
+    def close(self, timeout: float = 60.0) -> dict:
+        """Writes everything still queued, then closes the bag; raises BagError on a write error."""
+        self._queue.put(self._STOP)
+        self._thread.join(timeout)
+        if self._thread.is_alive():
+            raise BagError(f"bag writer did not finish within {timeout:.0f} s")
+        if self.error:
+            raise BagError(self.error)
+        return self._result
+
+    def _run(self) -> None:
+        writer = self.writer
+        chunk_started = None
+        try:
+            while True:
+                try:
+                    item = self._queue.get(timeout=min(0.1, self.chunk_interval))
+                except queue.Empty:
+                    item = None
+                if item is self._STOP:
+                    break
+                if item is not None:
+                    if len(item) == 1:
+                        writer.add_topic(item[0])
+                    else:
+                        writer.write(*item)
+                        chunk_started = chunk_started or time.monotonic()
+                if chunk_started and time.monotonic() - chunk_started >= self.chunk_interval:
+                    writer.flush_chunk()
+                    chunk_started = None
+            self._result = writer.close()
+        except (OSError, ValueError, KeyError) as err:
+            self.error = f"writing the bag failed: {err}"
