@@ -1,6 +1,8 @@
-"""Helpers for the refining-policy system tests: start sim + controller (+ planner) + policy as
-child processes, and an rclpy probe that starts trials and records states, results, ground truth
-and /cmd_vel. Ground truth is read here for evaluation only."""
+"""Refining-policy system tests over DDS: sim_bridge + controller + refining_policy as processes.
+
+test_platform_trial is THE fast end-to-end test of the suite. Ground truth is read for evaluation
+only (box lift, zero base velocity after a failure).
+"""
 from __future__ import annotations
 
 import json
@@ -11,14 +13,15 @@ import time
 from contextlib import contextmanager
 from pathlib import Path
 
+import pytest
 import rclpy
+from ament_index_python.packages import get_package_share_directory
 from geometry_msgs.msg import PoseStamped, Twist
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
-from ament_index_python.packages import get_package_share_directory
 from palm_bringup.process import NodeProcess, isolated_environment, wait_until
 
 LATCHED = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -134,3 +137,80 @@ def box_lift(truth: dict) -> float:
     """Rise of the box's ground-truth centre from its first to its last sample."""
     box = truth.get("box", [])
     return box[-1][2] - box[0][2] if box else -math.inf
+
+
+pytestmark = pytest.mark.ros
+RTF = 3.0  # real-time factor the trials run at (conventions: keep every rclpy process keeping up)
+TABLE_III = ["approach_region", "approach_object", "reach", "guarded_move", "comply", "lift"]
+
+
+@pytest.fixture
+def probe():
+    p = Probe()
+    try:
+        yield p
+    finally:
+        p.close()
+
+
+def assert_stopped(probe: Probe, since: float) -> None:
+    """After a failure the last base command is zero and the base's ground truth stops moving."""
+    assert wait_until(lambda: any(t > since for t, _, _ in probe.cmd_vel), 10.0)
+    assert wait_until(lambda: probe.cmd_vel[-1][1:] == (0.0, 0.0), 10.0), probe.cmd_vel[-3:]
+    time.sleep(1.0)
+    n = len(probe.truth["base"])
+    time.sleep(1.0)
+    recent = probe.truth["base"][n - 1:]
+    assert max(abs(a[0] - recent[0][0]) + abs(a[1] - recent[0][1]) for a in recent) < 0.01
+
+
+def test_platform_trial(tmp_path, probe):
+    with running_graph("platform", tmp_path, sim={"seed": 3, "real_time_factor": RTF}):
+        probe.start_trial(60.0)
+        result = probe.wait_result(400.0)
+        assert result["success"], result
+        assert result["violations"] == [] and result["in_table_order"], result["visited"]
+        assert result["visited"] == [s for s in TABLE_III if s in result["visited"]]
+        assert result["visited"][-1] == "lift"
+        assert box_lift(probe.truth) > 0.08
+        sigma = result["sigma_at_exit"]
+        assert sigma["approach_object"] > sigma["lift"]
+
+
+def test_cancel_mid_trial_stops_the_robot(tmp_path, probe):
+    with running_graph("platform", tmp_path, sim={"seed": 4, "real_time_factor": RTF}):
+        probe.start_trial(60.0)
+        assert wait_until(lambda: "approach_object" in probe.states or "approach_region" in probe.states, 60.0)
+        time.sleep(2.0)
+        t = time.monotonic()
+        ok, message = probe.call("/refining_policy/cancel")
+        assert ok, message
+        result = probe.wait_result(20.0)
+        assert not result["success"] and result["outcome"] == "cancelled"
+        assert result["failure_state"] in ("approach_region", "approach_object")
+        assert probe.states[-1] == "cancelled"
+        assert_stopped(probe, t)
+
+
+def test_state_timeout_ends_in_named_failure(tmp_path, probe):
+    # approach_object cannot finish in 2 s of sim time from ~1.6 m away.
+    with running_graph("platform", tmp_path, sim={"seed": 5, "real_time_factor": RTF},
+                       policy={"timeout_approach_object": 2.0}):
+        probe.start_trial(60.0)
+        result = probe.wait_result(180.0)
+        assert result["outcome"] == "timeout" and result["failure_state"] == "approach_object", result
+        assert "exceeded 2.0 s" in result["reason"]
+        assert probe.states[-1] == "timeout"
+        assert_stopped(probe, time.monotonic() - 5.0)
+
+
+def test_killed_controller_ends_in_named_failure(tmp_path, probe):
+    with running_graph("platform", tmp_path, sim={"seed": 6, "real_time_factor": RTF}) as nodes:
+        probe.start_trial(60.0)
+        assert wait_until(lambda: "approach_object" in probe.states, 120.0), probe.states
+        t = time.monotonic()
+        nodes["controller"].process.kill()
+        result = probe.wait_result(60.0)
+        assert result["outcome"] == "controller_lost" and "no /controller/status" in result["reason"]
+        assert probe.states[-1] == "controller_lost"
+        assert_stopped(probe, t)
