@@ -39,18 +39,20 @@ def main() -> None:
     rng = np.random.default_rng(args.seed)
     spec = GridSpec(10.0, 0.05)
     angles = np.linspace(-0.75 * math.pi, 0.75 * math.pi, args.rays)
-    grid_t, path_t, total, repaired, ok = [], [], [], 0, 0
+    grid_t, path_t, total, cpu, repaired, ok = [], [], [], [], 0, 0
     for _ in range(args.cycles):
         obstacles = [(rng.uniform([1.0, -1.5], [3.0, 1.5]), float(rng.uniform(0.1, 0.18)))
                      for _ in range(rng.integers(2, 5))]
         ranges = ray_cast(obstacles, angles, 4.5) + rng.normal(0, 0.005, args.rays)
         scan = Scan(ranges, angles[0], angles[1] - angles[0], 0.05, 10.0, 0.26, 0.0, 0.0)
         goal = (float(rng.uniform(3.5, 4.2)), float(rng.uniform(-1.0, 1.0)))
+        c0 = time.process_time()
         t0 = time.perf_counter()
         grid = build_grid(scan, spec, 0.35)
         t1 = time.perf_counter()
         path = plan_path(grid, (0.0, 0.0, float(rng.uniform(-0.5, 0.5))), goal, PathParams())
         t2 = time.perf_counter()
+        cpu.append(time.process_time() - c0)
         grid_t.append(t1 - t0)
         path_t.append(t2 - t1)
         total.append(t2 - t0)
@@ -61,6 +63,8 @@ def main() -> None:
     print(f"grid update  median {ms(grid_t, 50):6.2f} ms   p99 {ms(grid_t, 99):6.2f} ms")
     print(f"NURBS path   median {ms(path_t, 50):6.2f} ms   p99 {ms(path_t, 99):6.2f} ms")
     print(f"cycle total  median {ms(total, 50):6.2f} ms   p99 {ms(total, 99):6.2f} ms   (budget 100 ms at 10 Hz)")
+    print(f"cycle CPU    median {ms(cpu, 50):6.2f} ms   p99 {ms(cpu, 99):6.2f} ms   (process time: "
+          "what the cycle costs when the machine is shared)")
     print(f"paths needing repair {repaired}/{args.cycles}; planner ok (clear + radius) {ok}/{args.cycles}")
 
 

@@ -7,11 +7,12 @@ plane, so the palm joint (axis -y, positive tips up) turns the palm CW in the pl
 
 With the box touching the wall and the floor it has one degree of freedom, its tilt psi: the box
 is turned CCW by psi, its top-left corner on the wall and its bottom-left corner on the floor, its
-right side raised. The palm holds the raised side: the box rests at the lowest tilt at which it
-clears the palm, which is where gravity (turning it back flat) leaves it; that makes the pose
-unique. Configurations where the box could lie flat (the palm is not needed), where it cannot be
-cleared below the tilt limit, or where the palm or chassis penetrates floor, wall or box, are
-invalid.
+right side raised (`contact.box_in_corner`). The palm touches the box at an end of an interval of
+tilts at which box and palm do not overlap. Which end: along a plan the box moves continuously, so
+the pose is the contact tilt nearest the previous one; at the start (no history) it is the end
+into which gravity turns the box (below the balance tilt atan(w/h) the box falls back onto the
+palm, above it the box slumps against the palm). That makes the pose unique. Configurations with
+no such contact, or where palm or chassis penetrates floor, wall or box, are invalid.
 """
 from __future__ import annotations
 
@@ -22,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import brentq
 
-from .contact import Contact
+from .contact import Box, Contact, box_in_corner
 
 GRAVITY = 9.81
 
@@ -128,16 +129,8 @@ def palm_pose(config: RobotConfig, geometry: RobotGeometry) -> PalmPose:
 
 
 def box_polygon(task: Task, tilt: float) -> np.ndarray:
-    """Box corners (bottom-left, bottom-right, top-right, top-left) at tilt `tilt` in the corner."""
-    u = np.array([math.cos(tilt), math.sin(tilt)])
-    v = np.array([-math.sin(tilt), math.cos(tilt)])
-    bl = np.array([task.height * math.sin(tilt), 0.0])
-    return np.array([bl, bl + task.width * u, bl + task.width * u + task.height * v,
-                     bl + task.height * v])
-
-
-def box_com(task: Task, tilt: float) -> np.ndarray:
-    return box_polygon(task, tilt).mean(axis=0)
+    """Box corners (bottom-left, bottom-right, top-right, top-left) at `tilt` in the corner."""
+    return Box(task.width, task.height).corners(np.array([task.height * math.sin(tilt), 0.0]), tilt)
 
 
 def separation(a: np.ndarray, b: np.ndarray) -> float:
@@ -182,27 +175,33 @@ class Solver:
     geometry: RobotGeometry = RobotGeometry()
     min_tilt: float = math.radians(1.0)
     max_tilt: float = math.radians(80.0)
-    scan_step: float = math.radians(2.0)
-    touch_tol: float = 1e-6
-    flush_tol: float = math.radians(0.05)
+    scan_step: float = math.radians(1.0)
+    max_jump: float = math.radians(6.0)
 
     def gap(self, palm: PalmPose, tilt: float) -> float:
         return separation(box_polygon(self.task, tilt), palm.polygon())
 
-    def tilt_for(self, palm: PalmPose) -> float | None:
-        """Lowest tilt the palm holds the box at, None if the box could lie flat (palm not needed).
+    def contact_tilts(self, palm: PalmPose) -> list[tuple[float, int]]:
+        """Tilts where box and palm just touch, with +1 if the overlap is below (the palm holds
+        the box up) or -1 if it is above (the palm stops it slumping)."""
+        tilts = np.arange(self.min_tilt, self.max_tilt + 1e-12, self.scan_step)
+        gaps = [self.gap(palm, t) for t in tilts]
+        found = []
+        for i in range(len(tilts) - 1):
+            if (gaps[i] < 0.0) != (gaps[i + 1] < 0.0):
+                root = brentq(lambda t: self.gap(palm, t), tilts[i], tilts[i + 1], xtol=1e-10)
+                found.append((float(root), 1 if gaps[i] < 0.0 else -1))
+        return found
 
-        Gravity turns the box back towards flat; the palm holds it where lowering the tilt any
-        further would push the box into the palm: the lowest tilt at which the overlap ends.
-        """
-        if self.gap(palm, self.min_tilt) >= 0.0:
-            return None
-        lo = self.min_tilt
-        for hi in np.arange(self.min_tilt + self.scan_step, self.max_tilt + 1e-12, self.scan_step):
-            if self.gap(palm, hi) >= 0.0:
-                return brentq(lambda t: self.gap(palm, t), lo, hi, xtol=1e-10)
-            lo = hi
-        return None
+    def tilt_for(self, palm: PalmPose, near: float | None = None) -> float | None:
+        """The box's tilt held by `palm`: the contact nearest `near`, else where gravity rests it."""
+        found = self.contact_tilts(palm)
+        if near is not None:
+            close = [t for t, _ in found if abs(t - near) <= self.max_jump]
+            return min(close, key=lambda t: abs(t - near)) if close else None
+        balance = math.atan2(self.task.width, self.task.height)
+        resting = [t for t, side in found if (side > 0) == (t < balance)]
+        return resting[0] if resting else None
 
     def environment_clear(self, config: RobotConfig, palm: PalmPose, box: np.ndarray) -> bool:
         """Palm above the floor and off the wall; chassis clear of the box and the wall."""
@@ -218,29 +217,25 @@ class Solver:
                 return False
         return True
 
-    def solve(self, config: RobotConfig) -> State | None:
-        """The unique box pose and contacts for `config`, or None when it is invalid."""
+    def solve(self, config: RobotConfig, near: float | None = None) -> State | None:
+        """The box pose and contacts for `config` (continuing from tilt `near`), None if invalid."""
         palm = palm_pose(config, self.geometry)
-        tilt = self.tilt_for(palm)
+        tilt = self.tilt_for(palm, near)
         if tilt is None:
             return None
-        box = box_polygon(self.task, tilt)
-        if not self.environment_clear(config, palm, box):
+        if not self.environment_clear(config, palm, box_polygon(self.task, tilt)):
             return None
         return self.state_at(config, palm, tilt)
 
     def state_at(self, config: RobotConfig, palm: PalmPose, tilt: float) -> State | None:
-        """Contacts of the box at `tilt` held by `palm` (the palm must touch the box)."""
+        """Contacts of the box at `tilt` held by `palm` (None if the palm does not touch it)."""
         task = self.task
-        box = box_polygon(task, tilt)
-        bl, _, _, tl = box
-        wall = Contact(tl, np.array([1.0, 0.0]), task.mu_wall, "wall")
-        floor = Contact(bl, np.array([0.0, 1.0]), task.mu_floor, "floor")
-        palm_contacts, kind = self._palm_contacts(palm, box)
+        corner = box_in_corner(Box(task.width, task.height), tilt, task.mu_wall, task.mu_floor)
+        palm_contacts, kind = self._palm_contacts(palm, corner.corners)
         if not palm_contacts:
             return None
-        contacts = (wall, floor, *palm_contacts)
-        return State(config, palm, tilt, box, box.mean(axis=0), contacts, kind,
+        contacts = (corner.wall, corner.floor, *palm_contacts)
+        return State(config, palm, tilt, corner.corners, corner.com, contacts, kind,
                      tuple(range(2, len(contacts))))
 
     def _palm_contacts(self, palm: PalmPose, box: np.ndarray) -> tuple[list[Contact], PalmContactType]:

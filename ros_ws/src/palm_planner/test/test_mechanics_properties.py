@@ -19,12 +19,11 @@ from palm_planner.force_dual import force_duals, margins
 from palm_planner.mechanics import allowed_palm_velocities, consistent_modes, is_stable
 
 DEGENERATE_BAND = 1e-6
-SHRINK = 10  # TEMP
 
 
 def fast(examples: int) -> settings:
     """Reproducible hypothesis settings (derandomised, no deadline: timing is not tested)."""
-    return settings(derandomize=True, deadline=None, max_examples=max(1, examples // SHRINK),
+    return settings(derandomize=True, deadline=None, max_examples=examples,
                     suppress_health_check=list(HealthCheck), database=None)
 
 

@@ -171,7 +171,8 @@ class SimBridge(Node):
             (x, y, _), orn = self.world.ground_truth()["base"]
             yaw = 2.0 * math.atan2(orn[2], orn[3])
         response.success = True
-        response.message = f"trial seed {self.world.params['seed']}: robot at x {x:.3f} y {y:.3f} yaw {yaw:.3f}"
+        response.message = (f"trial seed {self.world.params['seed']} from t {self.world.time:.4f} s: "
+                            f"robot at x {x:.3f} y {y:.3f} yaw {yaw:.3f}")
         self.get_logger().info(response.message)
         return response
 

@@ -1,0 +1,79 @@
+"""Simulator speed: real-time factor headless per scenario with all sensors on, and per-step cost.
+
+Core: the physics core alone (sim_bridge.worlds), sensors sampled at the node's default rates.
+Node: the sim_bridge node at real_time_factor 0 (as fast as possible), all streams published,
+sim time read from /clock by a subscriber in this process.
+Run: python benchmarks/sim_rtf.py [sim_seconds]
+"""
+from __future__ import annotations
+
+import os
+import sys
+import time
+
+import rclpy
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+
+from palm_bringup.process import NodeProcess, isolated_environment, wait_until
+from sim_bridge.physics import DT
+from sim_bridge.worlds import make_world
+
+RATES = {"scan": 10.0, "detect": 5.0, "palm_wrenches": 50.0, "joint_states": 100.0, "ground_truth": 50.0}
+
+
+def core(scenario: str, sim_seconds: float) -> tuple[float, float, float]:
+    world = make_world(scenario)
+    try:
+        world.command_base(0.3, 0.2)
+        steps = int(sim_seconds / DT)
+        start = time.perf_counter()
+        world.step(steps)
+        bare = (time.perf_counter() - start) / steps
+        due = dict.fromkeys(RATES, world.time)
+        start = time.perf_counter()
+        for _ in range(steps):
+            world.step()
+            for name, rate in RATES.items():
+                if world.time >= due[name]:
+                    getattr(world, name)()
+                    due[name] += 1.0 / rate
+        full = (time.perf_counter() - start) / steps
+    finally:
+        world.close()
+    return bare, full, DT / full
+
+
+def node(scenario: str, wall_seconds: float) -> float:
+    domain = 150 + os.getpid() % 80
+    sim = NodeProcess("sim_bridge", "sim_bridge", parameters={"scenario": scenario, "real_time_factor": 0.0},
+                      env=isolated_environment(domain)).start()
+    os.environ["ROS_DOMAIN_ID"] = str(domain)
+    rclpy.init()
+    n = rclpy.create_node("sim_rtf_probe")
+    latest = [None]
+    n.create_subscription(Clock, "/clock", lambda m: latest.__setitem__(0, m.clock.sec + 1e-9 * m.clock.nanosec),
+                          QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+    try:
+        assert wait_until(lambda: rclpy.spin_once(n, timeout_sec=0.01) or latest[0] is not None, 40.0)
+        t0, w0 = latest[0], time.monotonic()
+        while time.monotonic() - w0 < wall_seconds:
+            rclpy.spin_once(n, timeout_sec=0.01)
+        return (latest[0] - t0) / (time.monotonic() - w0)
+    finally:
+        n.destroy_node()
+        rclpy.try_shutdown()
+        sim.stop()
+
+
+def main() -> None:
+    sim_seconds = float(sys.argv[1]) if len(sys.argv) > 1 else 10.0
+    print(f"load average at start: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    print(f"{'scenario':10s} {'step ms':>9s} {'step+sensors ms':>16s} {'core RTF':>9s} {'node RTF':>9s}")
+    for scenario in ("corner", "platform"):
+        bare, full, rtf = core(scenario, sim_seconds)
+        print(f"{scenario:10s} {bare * 1e3:9.3f} {full * 1e3:16.3f} {rtf:9.1f} {node(scenario, 5.0):9.1f}")
+
+
+if __name__ == "__main__":
+    main()

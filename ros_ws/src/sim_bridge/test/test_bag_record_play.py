@@ -1,0 +1,332 @@
+"""bag_record and bag_play over real DDS: every project message type, QoS, signals, bad input.
+
+Publishers and subscribers live in this test process; the recorder and player are child
+processes started as `ros2 run` would (palm_bringup.process), on this run's ROS_DOMAIN_ID.
+"""
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+import rclpy
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from geometry_msgs.msg import (Point, Pose, PoseStamped, PoseWithCovariance,
+                               PoseWithCovarianceStamped, Twist, Vector3, Wrench, WrenchStamped)
+from nav_msgs.msg import MapMetaData, OccupancyGrid, Odometry, Path as PathMsg
+from rclpy.duration import Duration
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile
+from rclpy.serialization import deserialize_message, serialize_message
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import Stores, get_typestore
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState, LaserScan
+from std_msgs.msg import Header, String
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+from visualization_msgs.msg import Marker, MarkerArray
+
+from palm_bringup.process import NodeProcess, executable_path, isolated_environment, wait_until
+from sim_bridge.bag_reader import BagReader
+
+COUNT = 20
+RELIABLE = QoSProfile(depth=1000)
+LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def header(i: int) -> Header:
+    return Header(stamp=Time(sec=i, nanosec=17), frame_id="odom")
+
+
+def pose(i: int) -> Pose:
+    return Pose(position=Point(x=float(i), y=-0.5, z=0.25))
+
+
+SAMPLES = {  # topic: (type, message i)
+    "/t/string": (String, lambda i: String(data=f"s{i}")),
+    "/t/clock": (Clock, lambda i: Clock(clock=Time(sec=i, nanosec=5))),
+    "/t/joint_states": (JointState, lambda i: JointState(
+        header=header(i), name=["arm_joint", "palm_joint"], position=[0.1 * i, -0.2],
+        velocity=[0.0, 1.0])),
+    "/t/scan": (LaserScan, lambda i: LaserScan(header=header(i), angle_min=-1.5, angle_max=1.5,
+                                               ranges=[float(i)] * 7, range_max=10.0)),
+    "/t/odom": (Odometry, lambda i: Odometry(header=header(i), child_frame_id="base_link",
+                                             pose=PoseWithCovariance(pose=pose(i)))),
+    "/t/grid": (OccupancyGrid, lambda i: OccupancyGrid(
+        header=header(i), info=MapMetaData(resolution=0.5, width=3, height=2),
+        data=[i % 100, 0, -1, 100, 5, 7])),
+    "/t/path": (PathMsg, lambda i: PathMsg(header=header(i), poses=[
+        PoseStamped(header=header(i), pose=pose(k)) for k in range(3)])),
+    "/t/pose": (PoseStamped, lambda i: PoseStamped(header=header(i), pose=pose(i))),
+    "/t/detection": (PoseWithCovarianceStamped, lambda i: PoseWithCovarianceStamped(
+        header=header(i), pose=PoseWithCovariance(pose=pose(i), covariance=[0.01 * i] * 36))),
+    "/t/cmd_vel": (Twist, lambda i: Twist(linear=Vector3(x=0.1 * i), angular=Vector3(z=-0.3))),
+    "/t/wrench": (WrenchStamped, lambda i: WrenchStamped(
+        header=header(i), wrench=Wrench(force=Vector3(z=-float(i))))),
+    "/t/plan": (JointTrajectory, lambda i: JointTrajectory(
+        header=header(i), joint_names=["distance", "arm", "palm"],
+        points=[JointTrajectoryPoint(positions=[0.3, 0.01 * i, 0.2])])),
+    "/t/markers": (MarkerArray, lambda i: MarkerArray(markers=[
+        Marker(header=header(i), ns="box", id=i, type=Marker.CUBE, pose=pose(i))])),
+    "/t/status": (DiagnosticStatus, lambda i: DiagnosticStatus(
+        name="controller", message=f"m{i}", values=[KeyValue(key="mode", value=str(i))])),
+}
+
+
+@pytest.fixture
+def node():
+    rclpy.init()
+    test_node = Node("bag_test")
+    try:
+        yield test_node
+    finally:
+        test_node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def tool(name: str, tmp_path: Path, arguments: list[str], **kw) -> NodeProcess:
+    return NodeProcess("sim_bridge", name, arguments=arguments, env=isolated_environment(),
+                       log_path=tmp_path / f"{name}.log", **kw).start()
+
+
+def log(tmp_path: Path, name: str) -> str:
+    path = tmp_path / f"{name}.log"
+    return path.read_text() if path.exists() else ""
+
+
+def spin_until(node: Node, predicate, timeout: float) -> bool:
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        if time.monotonic() > deadline:
+            return False
+        rclpy.spin_once(node, timeout_sec=0.05)
+    return True
+
+
+def wait_subscribed(node: Node, publishers, timeout: float = 30.0) -> None:
+    assert spin_until(node, lambda: all(p.get_subscription_count() > 0 for p in publishers),
+                      timeout), "the recorder never subscribed"
+
+
+def acked(publishers) -> None:
+    for p in publishers:
+        assert p.wait_for_all_acked(Duration(seconds=10.0))
+
+
+def stop(process: NodeProcess, sig=signal.SIGINT, timeout: float = 30.0) -> int:
+    process.process.send_signal(sig)
+    try:
+        return process.process.wait(timeout)
+    finally:
+        process.stop()
+
+
+def same_cdr(a: bytes, b: bytes) -> bool:
+    """Equal payloads: transports differ only in padding the CDR to a multiple of 4 bytes."""
+    short, long = sorted((a, b), key=len)
+    return long.startswith(short) and len(long) - len(short) < 4 and not any(long[len(short):])
+
+
+def test_round_trip_of_every_project_message_type(node, tmp_path):
+    bag = tmp_path / "bag"
+    publishers = {t: node.create_publisher(cls, t, RELIABLE) for t, (cls, _) in SAMPLES.items()}
+    # The bytes as any subscriber gets them off the wire (padding included): the bag must hold
+    # exactly these.
+    wire = {t: [] for t in SAMPLES}
+    for topic, (cls, _) in SAMPLES.items():
+        node.create_subscription(cls, topic, lambda data, t=topic: wire[t].append(data),
+                                 RELIABLE, raw=True)
+    recorder = tool("bag_record", tmp_path, ["-o", str(bag), "--regex", "/t/.*"])
+    try:
+        assert spin_until(node, lambda: all(p.get_subscription_count() == 2
+                                            for p in publishers.values()), 30)
+        before = time.time_ns()
+        for i in range(COUNT):
+            for topic, (_, make) in SAMPLES.items():
+                publishers[topic].publish(make(i))
+        acked(publishers.values())
+        after = time.time_ns()
+        assert spin_until(node, lambda: all(len(v) == COUNT for v in wire.values()), 10)
+        assert stop(recorder) == 0, log(tmp_path, "bag_record")
+    finally:
+        recorder.stop()
+
+    reader = BagReader(bag)
+    recorded = list(reader.messages())
+    assert reader.summary().complete and not reader.warnings
+    for topic, (cls, make) in SAMPLES.items():
+        got = [m.data for m in recorded if m.topic == topic]
+        assert len(got) == COUNT and all(map(same_cdr, got, wire[topic])), topic
+        assert [deserialize_message(data, cls) for data in got] == [make(i) for i in range(COUNT)]
+    stamps = [m.log_time for m in recorded]
+    assert stamps == sorted(stamps) and before <= stamps[0] and stamps[-1] <= after
+    assert all(before <= m.publish_time <= m.log_time for m in recorded)
+
+    # The independent reader: same topics, types and counts; every message decodes and
+    # re-encodes to the bytes recorded (up to the transport's padding).
+    with AnyReader([bag], default_typestore=get_typestore(Stores.EMPTY)) as other:
+        assert {c.topic: (c.msgtype, c.msgcount) for c in other.connections} == {
+            t: (cls.__module__.split(".")[0] + "/msg/" + cls.__name__, COUNT)
+            for t, (cls, _) in SAMPLES.items()}
+        for connection, _, raw in other.messages():
+            decoded = other.deserialize(raw, connection.msgtype)
+            assert same_cdr(bytes(other.typestore.serialize_cdr(decoded, connection.msgtype)),
+                            bytes(raw))
+
+    # Played back, every subscriber receives the same bytes in the same order.
+    received = {t: [] for t in SAMPLES}
+    for topic, (cls, _) in SAMPLES.items():
+        node.create_subscription(cls, topic, lambda data, t=topic: received[t].append(data),
+                                 RELIABLE, raw=True)
+    player = tool("bag_play", tmp_path, [str(bag), "--delay", "2", "--rate", "2"])
+    try:
+        assert spin_until(node, lambda: all(len(v) == COUNT for v in received.values()), 60), \
+            ({t: len(v) for t, v in received.items()}, log(tmp_path, "bag_play"))
+        assert player.process.wait(30) == 0, log(tmp_path, "bag_play")
+    finally:
+        player.stop()
+    for topic in SAMPLES:
+        played = [m.data for m in recorded if m.topic == topic]
+        assert all(map(same_cdr, received[topic], played)), topic
+
+
+def test_transient_local_topics_are_captured_and_replayed_latched(node, tmp_path):
+    bag = tmp_path / "bag"
+    description = node.create_publisher(String, "/robot_description", LATCHED)
+    description.publish(String(data="<robot name='palm'/>"))  # before the recorder exists
+    ticks = node.create_publisher(String, "/ticks", RELIABLE)
+    recorder = tool("bag_record", tmp_path, ["-o", str(bag), "/robot_description", "/ticks"])
+    try:
+        wait_subscribed(node, [description, ticks])
+        for i in range(40):  # four seconds of bag, so a late subscriber joins mid-play
+            ticks.publish(String(data=str(i)))
+            spin_until(node, lambda: False, 0.1)
+        acked([ticks])
+        assert stop(recorder) == 0, log(tmp_path, "bag_record")
+    finally:
+        recorder.stop()
+    summary = BagReader(bag).summary()
+    latched = summary.topics["/robot_description"]
+    assert latched.message_count == 1
+    assert [q.durability for q in latched.offered_qos] == ["transient_local"]
+    node.destroy_publisher(description)
+
+    player = tool("bag_play", tmp_path, [str(bag)])
+    try:
+        assert spin_until(node, lambda: node.get_publishers_info_by_topic("/robot_description"),
+                          30), log(tmp_path, "bag_play")
+        (info,) = node.get_publishers_info_by_topic("/robot_description")  # the player's
+        assert info.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
+        spin_until(node, lambda: False, 1.0)  # the latched message is out before we listen
+        late = []
+        node.create_subscription(String, "/robot_description", lambda m: late.append(m.data),
+                                 LATCHED)
+        assert spin_until(node, lambda: late, 10), log(tmp_path, "bag_play")
+        assert late == ["<robot name='palm'/>"]
+        assert player.process.wait(30) == 0
+    finally:
+        player.stop()
+
+
+def sequence(data: bytes) -> int:
+    return int(deserialize_message(data, String).data)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_signal_closes_a_complete_bag_with_everything_delivered(node, tmp_path, sig):
+    bag = tmp_path / "bag"
+    publisher = node.create_publisher(String, "/seq", RELIABLE)
+    recorder = tool("bag_record", tmp_path, ["-o", str(bag), "/seq"])
+    try:
+        wait_subscribed(node, [publisher])
+        for i in range(1500):
+            publisher.publish(String(data=str(i)))
+        acked([publisher])  # all 1500 are in the recorder's reader now
+        recorder.process.send_signal(sig)
+        for i in range(1500, 2000):  # still publishing while it shuts down
+            publisher.publish(String(data=str(i)))
+        assert recorder.process.wait(30) == 0, log(tmp_path, "bag_record")
+    finally:
+        recorder.stop()
+    assert (bag / "metadata.yaml").is_file()
+    values = [sequence(m.data) for m in BagReader(bag).messages()]
+    assert values == list(range(len(values))) and 1500 <= len(values) <= 2000
+    with AnyReader([bag], default_typestore=get_typestore(Stores.EMPTY)) as other:
+        assert [c.msgcount for c in other.connections] == [len(values)]
+    assert f"wrote {len(values)} of {len(values)} received" in log(tmp_path, "bag_record")
+
+
+def test_sigkill_leaves_every_finished_chunk_readable(node, tmp_path):
+    bag = tmp_path / "bag"
+    publisher = node.create_publisher(String, "/seq", RELIABLE)
+    recorder = tool("bag_record", tmp_path, ["-o", str(bag), "/seq"],
+                    parameters={"chunk_interval": 0.2})
+    try:
+        wait_subscribed(node, [publisher])
+        for i in range(1000):
+            publisher.publish(String(data=str(i)))
+        acked([publisher])
+        spin_until(node, lambda: False, 1.5)  # well past the chunk interval: all is in chunks
+        for i in range(1000, 1300):  # these may be lost with the open chunk
+            publisher.publish(String(data=str(i)))
+        recorder.process.send_signal(signal.SIGKILL)
+        recorder.process.wait(10)
+    finally:
+        recorder.stop()
+    assert not (bag / "metadata.yaml").exists()
+    reader = BagReader(bag)
+    values = [sequence(m.data) for m in reader.messages()]
+    assert values == list(range(len(values))) and 1000 <= len(values) <= 1300, len(values)
+    assert not reader.summary().complete
+    info = subprocess.run([str(executable_path("sim_bridge", "bag_info")), str(bag)],
+                          capture_output=True, text=True, timeout=60)
+    assert info.returncode == 0 and f"Count: {len(values)}" in info.stdout
+    assert f"recovered {len(values)} messages" in info.stderr
+
+
+def run_tool(name: str, *arguments: str) -> subprocess.CompletedProcess:
+    return subprocess.run([str(executable_path("sim_bridge", name)), *arguments],
+                          capture_output=True, text=True, timeout=60, env=isolated_environment())
+
+
+@pytest.fixture
+def small_bag(tmp_path) -> Path:
+    from sim_bridge.bag_format import TopicRecord
+    from sim_bridge.bag_writer import BagWriter
+    writer = BagWriter(tmp_path / "small")
+    writer.add_topic(TopicRecord("/chatter", "std_msgs/msg/String"))
+    for i in range(50):
+        writer.write("/chatter", 10**18 + i * 10**6, 10**18, serialize_message(String(data="x")))
+    writer.close()
+    return tmp_path / "small"
+
+
+def test_bad_input_gives_one_line_errors_and_non_zero_exits(tmp_path, small_bag):
+    (tmp_path / "junk.mcap").write_bytes(b"\x00" * 64)
+    cases = [
+        (run_tool("bag_info", str(tmp_path / "missing")), 1, "no bag at"),
+        (run_tool("bag_info", str(tmp_path / "junk.mcap")), 1, "not a readable MCAP file"),
+        (run_tool("bag_play", str(tmp_path / "missing")), 1, "no bag at"),
+        (run_tool("bag_play", str(small_bag), "--topics", "/chatter", "/nope"), 1,
+         "topic(s) not in the bag: /nope"),
+        (run_tool("bag_record", "-o", str(small_bag), "--all"), 1, "already exists"),
+        (run_tool("bag_record", "-o", str(tmp_path / "new")), 2, "choose topics"),
+        (run_tool("bag_play", str(small_bag), "--rate", "0"), 2, "--rate must be in"),
+    ]
+    for result, code, text in cases:
+        assert result.returncode == code, (result.args, result.stderr)
+        assert text in result.stderr and "Traceback" not in result.stderr, result.stderr
+    assert len(cases[0][0].stderr.strip().splitlines()) == 1
+
+
+def test_truncated_bag_plays_up_to_its_last_good_chunk(tmp_path, small_bag):
+    data = (small_bag / "small_0.mcap").read_bytes()
+    (small_bag / "metadata.yaml").unlink()
+    (small_bag / "small_0.mcap").write_bytes(data[:len(data) - 200])  # summary section cut
+    played = run_tool("bag_play", str(small_bag), "--rate", "10")
+    assert played.returncode == 0, played.stderr
+    assert "recovered 50 messages in 1 chunks" in played.stderr
+    assert "played 50 messages" in played.stderr
+    info = run_tool("bag_info", str(small_bag))
+    assert info.returncode == 0 and "Count: 50" in info.stdout and "INCOMPLETE" in info.stdout
