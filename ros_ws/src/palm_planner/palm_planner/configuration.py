@@ -48,12 +48,12 @@ class RobotGeometry:
 class Task:
     """The box and the frictions of the corner task (box width along the robot's x)."""
 
-    width: float = 0.12
-    height: float = 0.16
+    width: float = 0.16
+    height: float = 0.12
     mass: float = 0.5
-    mu_wall: float = 0.3
+    mu_wall: float = 0.1
     mu_floor: float = 0.5
-    mu_palm: float = 0.6
+    mu_palm: float = 0.2
 
     @property
     def weight(self) -> float:
@@ -181,10 +181,12 @@ class Solver:
     def gap(self, palm: PalmPose, tilt: float) -> float:
         return separation(box_polygon(self.task, tilt), palm.polygon())
 
-    def contact_tilts(self, palm: PalmPose) -> list[tuple[float, int]]:
-        """Tilts where box and palm just touch, with +1 if the overlap is below (the palm holds
-        the box up) or -1 if it is above (the palm stops it slumping)."""
-        tilts = np.arange(self.min_tilt, self.max_tilt + 1e-12, self.scan_step)
+    def contact_tilts(self, palm: PalmPose, lo: float | None = None, hi: float | None = None) -> list[tuple[float, int]]:
+        """Tilts in [lo, hi] where box and palm just touch, with +1 if the overlap is below (the
+        palm holds the box up) or -1 if it is above (the palm stops it slumping)."""
+        lo = self.min_tilt if lo is None else max(lo, self.min_tilt)
+        hi = self.max_tilt if hi is None else min(hi, self.max_tilt)
+        tilts = np.append(np.arange(lo, hi, self.scan_step), hi)
         gaps = [self.gap(palm, t) for t in tilts]
         found = []
         for i in range(len(tilts) - 1):
@@ -195,10 +197,11 @@ class Solver:
 
     def tilt_for(self, palm: PalmPose, near: float | None = None) -> float | None:
         """The box's tilt held by `palm`: the contact nearest `near`, else where gravity rests it."""
-        found = self.contact_tilts(palm)
         if near is not None:
+            found = self.contact_tilts(palm, near - self.max_jump, near + self.max_jump)
             close = [t for t, _ in found if abs(t - near) <= self.max_jump]
             return min(close, key=lambda t: abs(t - near)) if close else None
+        found = self.contact_tilts(palm)
         balance = math.atan2(self.task.width, self.task.height)
         resting = [t for t, side in found if (side > 0) == (t < balance)]
         return resting[0] if resting else None

@@ -25,8 +25,6 @@ from .bag_format import (BagError, TopicRecord, TopicSelection, message_class, r
 from .bag_ros import StopFlag, parse_cli, qos_profile, qos_record
 from .bag_writer import COMPRESSIONS, BagWriter, QueuedBagWriter
 
-# Reader history per topic: what DDS buffers while the callback thread is busy elsewhere.
-SUBSCRIPTION_DEPTH = 1000
 # Messages taken per callback beyond the first: bursts are drained without an executor round
 # trip each (the executor costs far more per message than the take), yet no topic starves.
 DRAIN_LIMIT = 500
@@ -95,7 +93,9 @@ class BagRecorder(Node):
                 self._skip(name, str(err))
                 continue
             offers = [qos_record(p.qos_profile) for p in publishers]
-            request = dataclasses.replace(request_qos(offers), depth=SUBSCRIPTION_DEPTH)
+            # Keep-all: DDS holds (and acknowledges) every sample until we take it, so a burst
+            # never overwrites unread messages while this thread is busy elsewhere.
+            request = dataclasses.replace(request_qos(offers), history="keep_all")
             self.writer.add_topic(TopicRecord(name, types[0], offers, type_hash(types[0])))
             self.subscriptions_by_topic[name] = self.create_subscription(
                 msg_type, name, self._callback(name), qos_profile(request), raw=True)
@@ -106,12 +106,23 @@ class BagRecorder(Node):
         self._skipped.add(name)
         self.get_logger().warning(f"not recording {name}: {why}")
 
+    def _stamp(self):
+        """The receive-time source: the ROS clock under sim time, else the (cheaper) system clock.
+
+        Both read the same clock rosbag2 uses; time.time_ns is rclpy's system time without
+        building a Time object per message.
+        """
+        if self.get_parameter("use_sim_time").value:
+            clock = self.get_clock()
+            return lambda: clock.now().nanoseconds
+        return time.time_ns
+
     def _callback(self, topic: str):
         write = self.writer.write
-        clock = self.get_clock()
+        stamp = self._stamp()
 
         def on_message(data: bytes, info: dict) -> None:
-            write(topic, clock.now().nanoseconds, info["source_timestamp"], data,
+            write(topic, stamp(), info["source_timestamp"], data,
                   info["publication_sequence_number"] or 0)
             self._take(topic, DRAIN_LIMIT)
         return on_message
@@ -119,7 +130,7 @@ class BagRecorder(Node):
     def _take(self, topic: str, limit: int | None) -> None:
         """Takes up to `limit` (None: all) waiting messages straight from the subscription."""
         write = self.writer.write
-        clock = self.get_clock()
+        stamp = self._stamp()
         subscription = self.subscriptions_by_topic[topic]
         taken = 0
         with subscription.handle:
@@ -128,7 +139,7 @@ class BagRecorder(Node):
                 if message is None:
                     return
                 data, info = message
-                write(topic, clock.now().nanoseconds, info["source_timestamp"], data,
+                write(topic, stamp(), info["source_timestamp"], data,
                       info["publication_sequence_number"] or 0)
                 taken += 1
 

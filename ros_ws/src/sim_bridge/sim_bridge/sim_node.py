@@ -282,16 +282,18 @@ def main(args=None) -> None:
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     executor = SingleThreadedExecutor()
+    spinner = threading.Thread(target=executor.spin, daemon=True)
     try:
         node = SimBridge()
         executor.add_node(node)
-        threading.Thread(target=executor.spin, daemon=True).start()
+        spinner.start()
         node.run()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        executor.shutdown()
+        executor.shutdown(timeout_sec=2.0)
+        rclpy.try_shutdown()  # wakes the spinning thread so it can be joined
+        if spinner.is_alive():
+            spinner.join(timeout=2.0)
         if node is not None:
             node.world.close()
-            node.destroy_node()
-        rclpy.try_shutdown()

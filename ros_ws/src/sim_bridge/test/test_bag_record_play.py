@@ -330,3 +330,24 @@ def test_truncated_bag_plays_up_to_its_last_good_chunk(tmp_path, small_bag):
     assert "played 50 messages" in played.stderr
     info = run_tool("bag_info", str(small_bag))
     assert info.returncode == 0 and "Count: 50" in info.stdout and "INCOMPLETE" in info.stdout
+
+
+def test_use_sim_time_stamps_messages_with_the_clock_topic(node, tmp_path):
+    bag = tmp_path / "bag"
+    clock = node.create_publisher(Clock, "/clock", QoSProfile(depth=10))
+    chatter = node.create_publisher(String, "/chatter", RELIABLE)
+    recorder = tool("bag_record", tmp_path, ["-o", str(bag), "/chatter", "--use-sim-time"])
+    try:
+        wait_subscribed(node, [chatter])
+        assert spin_until(node, lambda: clock.get_subscription_count() > 0, 30)  # its clock
+        for second in range(100, 105):
+            clock.publish(Clock(clock=Time(sec=second)))
+            spin_until(node, lambda: False, 0.3)
+            chatter.publish(String(data=str(second)))
+            spin_until(node, lambda: False, 0.2)
+        acked([chatter])
+        assert stop(recorder) == 0, log(tmp_path, "bag_record")
+    finally:
+        recorder.stop()
+    stamps = {sequence(m.data): m.log_time for m in BagReader(bag).messages()}
+    assert stamps == {s: s * 1_000_000_000 for s in range(100, 105)}

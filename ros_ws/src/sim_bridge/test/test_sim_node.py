@@ -38,7 +38,13 @@ def test_cmd_vel_moves_odom_and_ground_truth_consistently(corner):
     drive = Twist()
     drive.linear.x, drive.angular.z = 0.3, 0.4
     corner.wait_sim(2.5, drive=drive)
-    corner.wait_sim(1.5)  # stops after cmd_vel_timeout
+    corner.wait_sim(1.5, drive=Twist())  # stop
+    stopped = corner.now()
+
+    def settled():
+        stamps = [corner.latest[n].header.stamp for n in ("/odom", "/sim/ground_truth/base")]
+        return min(s.sec + 1e-9 * s.nanosec for s in stamps) > stopped
+    assert wait_until(settled, 20.0)
     end = corner.latest["/sim/ground_truth/base"].pose
     odom = corner.latest["/odom"].pose.pose
     yaw0 = yaw_of(start.orientation)

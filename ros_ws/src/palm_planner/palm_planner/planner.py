@@ -1,0 +1,66 @@
+"""The whole palm pickup pipeline: start configuration -> box pose -> A* -> post-processing -> Plan."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from .actions import PAPER_ACTIONS, Action, mode_holds
+from .configuration import RobotConfig, RobotGeometry, Solver, Task
+from .search import SearchLimits, Step, astar
+
+
+@dataclass
+class Plan:
+    """Actions with their sizes, the configurations between them, and what the search cost."""
+
+    start: RobotConfig
+    steps: list[Step] = field(default_factory=list)
+    explored: int = 0
+    reason: str = ""
+    start_tilt: float | None = None
+
+    @property
+    def success(self) -> bool:
+        return not self.reason
+
+    def configs(self) -> list[RobotConfig]:
+        """Configuration at every action boundary, the start first."""
+        return [self.start] + [s.end for s in self.steps]
+
+    def summary(self) -> str:
+        """One line in words: 'TILT-UP 14 deg, PUSH 3.1 cm, LIFT 6.0 cm, ...'."""
+        if not self.success:
+            return self.reason
+        return ", ".join(describe(s) for s in self.steps)
+
+    def durations(self, drive_speed: float, arm_speed: float, palm_speed: float) -> list[float]:
+        """Nominal time of each step from the nominal speeds (m/s, rad/s, rad/s)."""
+        speed = (drive_speed, arm_speed, palm_speed)
+        return [float(max(abs(s.end.as_array() - s.start.as_array()) / speed)) for s in self.steps]
+
+
+def describe(step: Step) -> str:
+    if step.action in ("PUSH", "PULL"):
+        return f"{step.action} {step.amount * 100:.1f} cm"
+    return f"{step.action} {math.degrees(step.amount):.0f} deg"
+
+
+def plan_pickup(task: Task, start: RobotConfig, geometry: RobotGeometry = RobotGeometry(),
+                limits: SearchLimits = SearchLimits(), actions: tuple[Action, ...] = PAPER_ACTIONS) -> Plan:
+    """Plan from `start`; on failure the Plan's reason says why."""
+    solver = Solver(task, geometry)
+    state = solver.solve(start)
+    if state is None:
+        return Plan(start, reason="start configuration is invalid: the palm does not hold the box "
+                                  "against wall and floor there (or something penetrates)")
+    if not any(mode_holds(solver, state, a) for a in actions):
+        return Plan(start, start_tilt=state.tilt,
+                    reason="start configuration is not statically stable under any action's mode")
+    result = astar(solver, state, actions, limits)
+    return Plan(start, result.steps, result.explored, result.reason, state.tilt)
+
+
+
+#: the reference corner task's start: box tilted 15 deg, held by the palm's face under its raised
+#: bottom-right edge 4 cm from the tips (docs/planner.md)
+REFERENCE_START = RobotConfig(0.772, -0.319, -0.436)

@@ -1,0 +1,161 @@
+"""`palm_planner` node: serves /plan_pickup from the latest /joint_states and /odom.
+
+The distance from the wall is `wall_x - x` with x the robot's /odom position and `wall_x` the
+wall plane's x in the odom frame (a parameter; the corner scenario's wall is at world x = 2.5
+and odom starts at the world origin). The robot is assumed to face the wall (+x).
+"""
+from __future__ import annotations
+
+import math
+
+import rclpy
+from builtin_interfaces.msg import Duration
+from geometry_msgs.msg import Point
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+from visualization_msgs.msg import Marker, MarkerArray
+
+from .configuration import RobotConfig, RobotGeometry, Task, palm_pose
+from .planner import Plan, plan_pickup
+from .search import SearchLimits
+
+# name: (default, lo, hi, description)
+FLOAT_PARAMS = {
+    "box_width": (Task.width, 0.02, 0.6, "box extent along the robot's x (m)"),
+    "box_height": (Task.height, 0.02, 0.6, "box height (m)"),
+    "box_mass": (Task.mass, 0.01, 20.0, "box mass (kg)"),
+    "mu_wall": (Task.mu_wall, 0.0, 2.0, "box-wall friction coefficient"),
+    "mu_floor": (Task.mu_floor, 0.0, 2.0, "box-floor friction coefficient"),
+    "mu_palm": (Task.mu_palm, 0.0, 2.0, "box-palm friction coefficient"),
+    "shoulder_x": (RobotGeometry.shoulder_x, -0.5, 0.5, "arm_joint x in base_link (m)"),
+    "shoulder_z": (RobotGeometry.shoulder_z, 0.0, 1.0, "arm_joint z in base_link (m)"),
+    "arm_length": (RobotGeometry.arm_length, 0.05, 1.0, "shoulder to palm pivot (m)"),
+    "palm_length": (RobotGeometry.palm_length, 0.05, 0.6, "palm plate length from the heel (m)"),
+    "palm_thickness": (RobotGeometry.palm_thickness, 0.001, 0.05, "palm plate thickness (m)"),
+    "base_front": (RobotGeometry.base_front, 0.0, 1.0, "chassis front x in base_link (m)"),
+    "wall_x": (2.5, -100.0, 100.0, "wall plane x in the odom frame (m)"),
+    "resolution_distance": (0.005, 0.001, 0.05, "grid step of the distance from the wall (m)"),
+    "resolution_arm": (math.radians(2.0), math.radians(0.2), math.radians(10.0), "grid step of the arm angle (rad)"),
+    "resolution_palm": (math.radians(2.0), math.radians(0.2), math.radians(10.0), "grid step of the palm angle (rad)"),
+    "distance_min": (0.3, 0.0, 5.0, "smallest distance from the wall searched (m)"),
+    "distance_max": (1.5, 0.0, 5.0, "largest distance from the wall searched (m)"),
+    "drive_speed": (0.02, 0.001, 1.0, "nominal PUSH/PULL speed for the trajectory timing (m/s)"),
+    "arm_speed": (0.1, 0.001, 1.0, "nominal LIFT/LOWER speed (rad/s)"),
+    "palm_speed": (0.1, 0.001, 1.5, "nominal TILT speed (rad/s)"),
+}
+INT_PARAMS = {
+    "max_states": (2000, 1, 1_000_000, "A* gives up after exploring this many states"),
+    "edge_samples": (2, 1, 20, "points checked along each action edge"),
+}
+
+
+class PalmPlannerNode(Node):
+    """Thin ROS glue around planner.plan_pickup."""
+
+    def __init__(self) -> None:
+        super().__init__("palm_planner")
+        for name, (default, lo, hi, text) in FLOAT_PARAMS.items():
+            self.declare_parameter(name, float(default), ParameterDescriptor(
+                description=text, floating_point_range=[FloatingPointRange(from_value=float(lo), to_value=float(hi))]))
+        for name, (default, lo, hi, text) in INT_PARAMS.items():
+            self.declare_parameter(name, int(default), ParameterDescriptor(
+                description=text, integer_range=[IntegerRange(from_value=lo, to_value=hi, step=1)]))
+        self.add_on_set_parameters_callback(self._check_parameters)
+        self._joints: dict[str, float] = {}
+        self._odom: Odometry | None = None
+        sensor_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.create_subscription(JointState, "/joint_states", self._on_joints, sensor_qos)
+        self.create_subscription(Odometry, "/odom", self._on_odom, sensor_qos)
+        self._plan_pub = self.create_publisher(JointTrajectory, "/palm_planner/plan", latched)
+        self._marker_pub = self.create_publisher(MarkerArray, "/palm_planner/markers", latched)
+        self.create_service(Trigger, "/plan_pickup", self._on_plan)
+
+    def _check_parameters(self, params) -> SetParametersResult:
+        """Ranges are enforced by the descriptors; this adds the cross-parameter rule."""
+        new = {p.name: p.value for p in params}
+        lo = new.get("distance_min", self.get_parameter("distance_min").value)
+        hi = new.get("distance_max", self.get_parameter("distance_max").value)
+        if lo >= hi:
+            return SetParametersResult(successful=False, reason=f"distance_min ({lo}) must be < distance_max ({hi})")
+        return SetParametersResult(successful=True)
+
+    def _p(self, name: str):
+        return self.get_parameter(name).value
+
+    def _on_joints(self, msg: JointState) -> None:
+        for name, pos in zip(msg.name, msg.position):
+            self._joints[name] = pos
+
+    def _on_odom(self, msg: Odometry) -> None:
+        self._odom = msg
+
+    def _on_plan(self, _request, response: Trigger.Response) -> Trigger.Response:
+        if self._odom is None or "arm_joint" not in self._joints or "palm_joint" not in self._joints:
+            response.success, response.message = False, "no state received yet (need /joint_states with arm_joint and palm_joint, and /odom)"
+            return response
+        start = RobotConfig(self._p("wall_x") - self._odom.pose.pose.position.x,
+                            self._joints["arm_joint"], self._joints["palm_joint"])
+        task = Task(self._p("box_width"), self._p("box_height"), self._p("box_mass"),
+                    self._p("mu_wall"), self._p("mu_floor"), self._p("mu_palm"))
+        geometry = RobotGeometry(self._p("shoulder_x"), self._p("shoulder_z"), self._p("arm_length"),
+                                 self._p("palm_length"), self._p("palm_thickness"), self._p("base_front"))
+        limits = SearchLimits((self._p("resolution_distance"), self._p("resolution_arm"), self._p("resolution_palm")),
+                              (self._p("distance_min"), self._p("distance_max")),
+                              self._p("max_states"), self._p("edge_samples"))
+        plan = plan_pickup(task, start, geometry, limits)
+        response.success, response.message = plan.success, plan.summary()
+        if plan.success:
+            self._publish(plan, task, geometry)
+        self.get_logger().info(f"plan_pickup: {response.message} ({plan.explored} states explored)")
+        return response
+
+    def _publish(self, plan: Plan, task: Task, geometry: RobotGeometry) -> None:
+        traj = JointTrajectory()
+        traj.header.stamp = self.get_clock().now().to_msg()
+        traj.header.frame_id = "odom"
+        traj.joint_names = ["wall_distance", "arm_joint", "palm_joint"]
+        t = 0.0
+        durations = [0.0] + plan.durations(self._p("drive_speed"), self._p("arm_speed"), self._p("palm_speed"))
+        for config, dt in zip(plan.configs(), durations):
+            t += dt
+            point = JointTrajectoryPoint(positions=[config.distance, config.arm, config.palm])
+            point.time_from_start = Duration(sec=int(t), nanosec=int((t % 1.0) * 1e9))
+            traj.points.append(point)
+        self._plan_pub.publish(traj)
+        self._marker_pub.publish(self._markers(plan, geometry))
+
+    def _markers(self, plan: Plan, geometry: RobotGeometry) -> MarkerArray:
+        wall_x = self._p("wall_x")
+        out = MarkerArray()
+        out.markers.append(Marker(action=Marker.DELETEALL))
+        stamp = self.get_clock().now().to_msg()
+        for i, step in enumerate(plan.steps):
+            for ns, pts, colour in (("box", step.box, (0.9, 0.5, 0.1)),
+                                    ("palm", palm_pose(step.end, geometry).polygon(), (0.2, 0.4, 0.9))):
+                m = Marker(ns=ns, id=i, type=Marker.LINE_STRIP, action=Marker.ADD)
+                m.header.frame_id, m.header.stamp = "odom", stamp
+                m.scale.x = 0.004
+                m.color.r, m.color.g, m.color.b, m.color.a = (*colour, 1.0)
+                m.pose.orientation.w = 1.0
+                m.points = [Point(x=wall_x - float(p[0]), y=0.0, z=float(p[1])) for p in list(pts) + [pts[0]]]
+                out.markers.append(m)
+        return out
+
+
+def main(args=None) -> None:
+    rclpy.init(args=args)
+    node = PalmPlannerNode()
+    try:
+        rclpy.spin(node)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()

@@ -1,0 +1,98 @@
+"""Configuration -> palm pose -> box pose: URDF agreement, plane mapping, contact solving."""
+import math
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from palm_planner.configuration import (RobotConfig, RobotGeometry, Solver, Task, box_polygon,
+                                        palm_pose, separation)
+from palm_planner.planner import REFERENCE_START
+
+URDF = Path(__file__).resolve().parents[2] / "sim_bridge" / "urdf" / "corner_robot.urdf"
+needs_urdf = pytest.mark.skipif(not URDF.exists(), reason="corner_robot.urdf not written yet")
+
+
+def _joint(root, name):
+    return next(j for j in root.iter("joint") if j.get("name") == name)
+
+
+def _xyz(elem):
+    return [float(v) for v in elem.find("origin").get("xyz").split()]
+
+
+@needs_urdf
+def test_defaults_match_urdf():
+    root = ET.parse(URDF).getroot()
+    g = RobotGeometry()
+    shoulder = _xyz(_joint(root, "arm_joint"))
+    assert shoulder[0] == pytest.approx(g.shoulder_x) and shoulder[2] == pytest.approx(g.shoulder_z)
+    assert _xyz(_joint(root, "arm_coupler_joint"))[0] == pytest.approx(g.arm_length)
+    face = _xyz(_joint(root, "palm_face_joint"))[0]
+    tips = _xyz(_joint(root, "palm_tips_joint"))[0]
+    plate = next(l for l in root.iter("link") if l.get("name") == "palm_tips_link")
+    size = [float(v) for v in plate.find("collision/geometry/box").get("size").split()]
+    assert face + tips + size[0] / 2 == pytest.approx(g.palm_length)
+    assert size[2] == pytest.approx(g.palm_thickness)
+    base = next(l for l in root.iter("link") if l.get("name") == "base_link")
+    chassis = [float(v) for v in base.find("collision/geometry/box").get("size").split()]
+    assert chassis[0] / 2 == pytest.approx(g.base_front)
+    for name, limits in (("arm_joint", g.arm_limits), ("palm_joint", g.palm_limits)):
+        lim = _joint(root, name).find("limit")
+        assert (float(lim.get("lower")), float(lim.get("upper"))) == pytest.approx(limits)
+
+
+@needs_urdf
+@pytest.mark.parametrize("arm,palm", [(0.0, 0.0), (-0.3, -0.4), (0.5, 0.7), (-0.8, 1.2)])
+def test_palm_pose_matches_urdf_kinematics(arm, palm):
+    """Pinocchio's forward kinematics of the URDF, mapped into the plane, equals palm_pose."""
+    pin = pytest.importorskip("pinocchio")
+    model = pin.buildModelFromUrdf(str(URDF))
+    data = model.createData()
+    q = pin.neutral(model)
+    for name, value in (("arm_joint", arm), ("arm_coupler_joint", -arm), ("palm_joint", palm)):
+        jid = model.getJointId(name)
+        if jid < model.njoints and model.joints[jid].nq == 1:
+            q[model.joints[jid].idx_q] = value
+    pin.framesForwardKinematics(model, data, q)
+    wall_x = 2.5
+    for frame, along in (("palm_pivot_link", 0.0), ("palm_link", 0.12)):
+        world = data.oMf[model.getFrameId(frame)].translation
+        plane = np.array([wall_x - world[0], world[2]])
+        pose = palm_pose(RobotConfig(wall_x, arm, palm), RobotGeometry())
+        assert np.allclose(plane, pose.pivot + along * pose.direction, atol=1e-9)
+    # the palm face normal (+z of palm_link) maps onto PalmPose.normal
+    rot = data.oMf[model.getFrameId("palm_link")].rotation
+    z = rot[:, 2]
+    assert np.allclose([-z[0], z[2]], palm_pose(RobotConfig(wall_x, arm, palm), RobotGeometry()).normal, atol=1e-9)
+
+
+def test_positive_rotation_about_world_y_is_ccw_in_plane():
+    beta = 0.3
+    rot_y = np.array([[math.cos(beta), 0, math.sin(beta)], [0, 1, 0], [-math.sin(beta), 0, math.cos(beta)]])
+    for v in (np.array([1.0, 0, 0]), np.array([0, 0, 1.0]), np.array([0.6, 0, -0.8])):
+        before = np.array([-v[0], v[2]])
+        w = rot_y @ v
+        after = np.array([-w[0], w[2]])
+        turned = math.atan2(before[0] * after[1] - before[1] * after[0], before @ after)
+        assert turned == pytest.approx(beta)
+
+
+def test_reference_start_touches_wall_floor_and_palm():
+    solver = Solver(Task())
+    state = solver.solve(REFERENCE_START)
+    assert state is not None
+    wall, floor, palm = state.contacts
+    assert wall.point[0] == pytest.approx(0.0, abs=1e-12) and floor.point[1] == pytest.approx(0.0, abs=1e-12)
+    assert abs(separation(state.box, state.palm.polygon())) < 1e-7
+    assert state.box[:, 0].min() >= -1e-12 and state.box[:, 1].min() >= -1e-12
+    assert palm.normal @ np.array([0.0, 1.0]) > 0  # the palm holds the box up
+
+
+def test_far_palm_is_invalid_and_box_poses_do_not_penetrate():
+    solver = Solver(Task())
+    assert solver.solve(RobotConfig(REFERENCE_START.distance + 0.3, REFERENCE_START.arm, REFERENCE_START.palm)) is None
+    for tilt in np.radians([5, 20, 45, 70]):
+        box = box_polygon(Task(), tilt)
+        assert box[:, 0].min() == pytest.approx(0.0, abs=1e-12) and box[:, 1].min() == pytest.approx(0.0, abs=1e-12)

@@ -1,0 +1,66 @@
+"""The planner on the reference corner task: order of actions, mechanics along the plan, failures."""
+import dataclasses
+
+import numpy as np
+import pytest
+
+from palm_planner.actions import Action, moved
+from palm_planner.configuration import RobotConfig, Solver, Task
+from palm_planner.contact import Mode
+from palm_planner.mechanics import allowed_palm_velocities, is_stable
+from palm_planner.planner import REFERENCE_START, plan_pickup
+from palm_planner.search import SearchLimits, goal_contacts, GOAL_MODES
+
+
+@pytest.fixture(scope="module")
+def plan():
+    return plan_pickup(Task(), REFERENCE_START)
+
+
+def test_reference_plan_shape(plan):
+    assert plan.success, plan.reason
+    main = [s.action for s in plan.steps if not s.post]
+    post = [s.action for s in plan.steps if s.post]
+    assert main and set(main) <= {"PUSH", "LIFT"}
+    assert post[-1] == "TILT-UP" and "PUSH" in post
+    assert plan.summary().count(",") == len(plan.steps) - 1
+
+
+def test_every_main_state_is_stable_with_the_required_mode(plan):
+    """Walk the main actions on the grid again and check stability + palm velocity at each state."""
+    solver = Solver(Task())
+    state = solver.solve(plan.start)
+    res = SearchLimits().resolution
+    for step in [s for s in plan.steps if not s.post]:
+        action = Action.from_label(step.action)
+        n = int(round(step.amount / res[action.value.axis]))
+        amounts = [res[action.value.axis]] * n + [step.amount - n * res[action.value.axis]]
+        for amount in amounts:
+            if amount <= 1e-12:
+                continue
+            mode = (action.value.mode,) * 3
+            assert is_stable(list(state.contacts), mode, state.com, Task().weight)
+            cone = allowed_palm_velocities(list(state.contacts), mode, state.com, 2, Task().weight)
+            v = state.palm.velocity_at(state.contacts[2].point, action.rate, solver.geometry, state.config.arm)
+            assert cone.contains(v)
+            state = solver.solve(moved(state.config, action, amount), near=state.tilt)
+            assert state is not None
+    contacts, _, com = goal_contacts(solver, plan.steps[[s.post for s in plan.steps].index(True) - 1].end)
+    assert is_stable(contacts, GOAL_MODES, com, Task().weight)
+
+
+def test_plan_ends_with_the_box_on_a_level_palm(plan):
+    last = plan.steps[-1]
+    assert last.end.palm == pytest.approx(0.0)
+    assert last.box[:, 0].min() > 0.0 and last.box[:, 1].min() > 0.0  # clear of wall and floor
+
+
+def test_search_limit_failure_says_how_many_states():
+    out = plan_pickup(Task(), REFERENCE_START, limits=SearchLimits(max_states=1))
+    assert not out.success and "explored" in out.reason
+
+
+def test_invalid_start_is_refused():
+    far = RobotConfig(REFERENCE_START.distance + 0.4, REFERENCE_START.arm, REFERENCE_START.palm)
+    out = plan_pickup(Task(), far)
+    assert not out.success and "start configuration" in out.reason

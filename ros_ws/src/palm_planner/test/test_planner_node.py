@@ -1,0 +1,95 @@
+"""plan_pickup over real DDS: no state yet, success, invalid parameters, an unreachable task."""
+import time
+
+import pytest
+import rclpy
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory
+
+from palm_bringup.process import NodeProcess, isolated_environment, wait_until
+from palm_planner.planner import REFERENCE_START
+
+pytestmark = pytest.mark.ros
+
+
+@pytest.fixture(scope="module")
+def ros():
+    planner = NodeProcess("palm_planner", "palm_planner", env=isolated_environment()).start()
+    rclpy.init()
+    node = rclpy.create_node("planner_test_client")
+    try:
+        yield planner, node
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        planner.stop()
+
+
+def _call(node, client, request, timeout=30.0):
+    future = client.call_async(request)
+    deadline = time.monotonic() + timeout
+    while not future.done() and time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    assert future.done(), "service call timed out"
+    return future.result()
+
+
+def _set(node, name, value):
+    client = node.create_client(SetParameters, "/palm_planner/set_parameters")
+    assert client.wait_for_service(timeout_sec=20.0)
+    kind = ParameterType.PARAMETER_INTEGER if isinstance(value, int) else ParameterType.PARAMETER_DOUBLE
+    pv = ParameterValue(type=kind, integer_value=value) if isinstance(value, int) else ParameterValue(type=kind, double_value=value)
+    return _call(node, client, SetParameters.Request(parameters=[Parameter(name=name, value=pv)])).results[0]
+
+
+def test_plan_pickup_service(ros):
+    planner, node = ros
+    client = node.create_client(Trigger, "/plan_pickup")
+    assert client.wait_for_service(timeout_sec=20.0)
+    first = _call(node, client, Trigger.Request())
+    assert not first.success and "no state" in first.message
+
+    qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+    joints = node.create_publisher(JointState, "/joint_states", qos)
+    odom = node.create_publisher(Odometry, "/odom", qos)
+    plans = []
+    node.create_subscription(JointTrajectory, "/palm_planner/plan", plans.append,
+                             QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+
+    def publish_state():
+        js = JointState(name=["arm_joint", "palm_joint"], position=[REFERENCE_START.arm, REFERENCE_START.palm])
+        od = Odometry()
+        od.pose.pose.position.x = 2.5 - REFERENCE_START.distance
+        joints.publish(js)
+        odom.publish(od)
+
+    def planned():
+        publish_state()
+        rclpy.spin_once(node, timeout_sec=0.1)
+        return _call(node, client, Trigger.Request())
+
+    assert wait_until(lambda: planned().success, timeout=30.0, period=0.2)
+    answer = planned()
+    assert answer.success and "PUSH" in answer.message and answer.message.endswith("deg")
+    assert wait_until(lambda: rclpy.spin_once(node, timeout_sec=0.1) or bool(plans), timeout=10.0)
+    traj = plans[-1]
+    assert traj.joint_names == ["wall_distance", "arm_joint", "palm_joint"]
+    assert traj.points[0].positions[0] == pytest.approx(REFERENCE_START.distance, abs=1e-6)
+    assert traj.points[-1].positions[2] == pytest.approx(0.0)
+
+    refused = _set(node, "box_mass", -1.0)
+    assert not refused.successful and refused.reason
+    refused = _set(node, "distance_min", 2.0)
+    assert not refused.successful and "distance_max" in refused.reason
+
+    assert _set(node, "max_states", 1).successful
+    stuck = planned()
+    assert not stuck.success and "explored" in stuck.message
+    assert _set(node, "max_states", 2000).successful
+    assert planned().success  # the node keeps serving
+    assert planner.poll() is None
