@@ -60,6 +60,9 @@ def parameter_files(package: str, scenario: str) -> list[Path]:
     return [path for path in files if path.is_file()]
 
 
+RECORDER = NodeSpec("recorder", "sim_bridge", "bag_record", "bag_recorder")
+
+
 class ChildDied(RuntimeError):
     """A child node exited while the graph was supposed to be running."""
 
@@ -137,6 +140,12 @@ class GraphProbe:
         services = {name for name, _ in self.node.get_service_names_and_types()}
         published = all(t in topics and self.node.count_publishers(t) > 0 for t in spec.ready_topics)
         return published and all(s in services for s in spec.ready_services)
+
+    def subscribed_by(self, node_name: str, topics: list[str]) -> bool:
+        """Whether the node named `node_name` subscribes to every topic in `topics`."""
+        return all(any(info.node_name == node_name
+                       for info in self.node.get_subscriptions_info_by_topic(topic))
+                   for topic in topics)
 
     def call_trigger(self, service: str, timeout: float) -> tuple[bool, str]:
         from std_srvs.srv import Trigger
@@ -230,8 +239,7 @@ def run(args: argparse.Namespace) -> int:
     summary: dict = {"scenario": args.scenario, "run_dir": str(run_dir)}
     try:
         if not args.no_record:
-            recorder = NodeSpec("recorder", "sim_bridge", "bag_record", "bag_recorder")
-            graph.start(recorder, [], arguments=["-o", str(bag_dir), "--all", "--use-sim-time"])
+            graph.start(RECORDER, [], arguments=["-o", str(bag_dir), "--all", "--use-sim-time"])
         for spec in specs:
             overrides = {}
             if spec.key == "sim":
@@ -243,6 +251,15 @@ def run(args: argparse.Namespace) -> int:
                     overrides["gui"] = True
             graph.start(spec, parameter_files(spec.package, args.scenario), parameters=overrides)
             wait_up(probe, graph, spec, args.startup_timeout)
+        if not args.no_record:
+            # Nothing of the run may be missed: wait until the recorder has found every topic.
+            topics = [topic for spec in specs for topic in spec.ready_topics]
+            deadline = time.monotonic() + args.startup_timeout
+            while not probe.subscribed_by(RECORDER.name, topics):
+                graph.check_alive()
+                if time.monotonic() > deadline:
+                    raise TimeoutError(f"the recorder did not subscribe to {topics}")
+                probe.spin_for(0.1)
         print(f"[bringup] scenario '{args.scenario}' is up; logs in {graph.log_dir}", flush=True)
 
         if args.trial:

@@ -137,7 +137,10 @@ def test_reuleaux_agrees_with_twist_space_generic(scene, data):
     found = {m.modes for m in consistent_modes(contacts, 0 if v is not None else None, v)}
     modes = data.draw(st.tuples(*[st.sampled_from(MODES)] * len(contacts)))
     check_kinematics(contacts, modes, 0, v, found)
-    check_kinematics(contacts, data.draw(st.sampled_from(sorted(found))), 0, v, found)
+    if found:
+        check_kinematics(contacts, data.draw(st.sampled_from(sorted(found))), 0, v, found)
+    else:  # e.g. fixed normals that positively span the plane at a point the palm pushes into
+        event("jammed: no consistent mode")
 
 
 @fast(300)

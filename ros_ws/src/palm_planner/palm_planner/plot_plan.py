@@ -1,0 +1,48 @@
+"""`plot_plan`: draw a plan as a strip of frames (wall, floor, box, palm, modes), like Fig. 9."""
+from __future__ import annotations
+
+import argparse
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from .configuration import RobotGeometry, Solver, Task, palm_pose  # noqa: E402
+from .planner import REFERENCE_START, Plan, describe, plan_pickup  # noqa: E402
+
+
+def draw(plan: Plan, task: Task, geometry: RobotGeometry, path: str) -> None:
+    frames = [("start", plan.start, Solver(task, geometry).solve(plan.start).box, "")]
+    frames += [(describe(s), s.end, s.box, "-".join(s.modes)) for s in plan.steps]
+    fig, axes = plt.subplots(1, len(frames), figsize=(2.6 * len(frames), 2.8), sharey=True)
+    for ax, (title, config, box, modes) in zip(axes, frames):
+        ax.plot([0, 0], [0, 0.35], "k", lw=3)
+        ax.plot([0, 0.45], [0, 0], "k", lw=3)
+        ax.fill(box[:, 0], box[:, 1], color="tab:orange", alpha=0.6)
+        plate = palm_pose(config, geometry).polygon()
+        ax.fill(plate[:, 0], plate[:, 1], color="tab:blue")
+        ax.set_title(f"{title}\n{modes}", fontsize=8)
+        ax.set_aspect("equal")
+        ax.set_xlim(-0.02, 0.45)
+        ax.set_ylim(-0.02, 0.35)
+        ax.axis("off")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--out", default="plan.png")
+    args = parser.parse_args(argv)
+    task, geometry = Task(), RobotGeometry()
+    plan = plan_pickup(task, REFERENCE_START, geometry)
+    if not plan.success:
+        raise SystemExit(plan.reason)
+    draw(plan, task, geometry, args.out)
+    print(f"{plan.summary()} -> {args.out}")
+
+
+if __name__ == "__main__":
+    main()
