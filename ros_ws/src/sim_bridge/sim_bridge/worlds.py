@@ -131,7 +131,11 @@ class World:
         for palm in self.palms:
             for part in ("heel", "tips"):
                 link = self.robot.links[f"{palm}_{part}_link"]
-                p.changeDynamics(body, link, lateralFriction=self.params["palm_friction"], physicsClientId=self.client)
+                # A rubber pad: a compliant normal contact instead of Bullet's rigid one, so that
+                # position-controlled arms can regulate a contact force through it.
+                p.changeDynamics(body, link, lateralFriction=self.params["palm_friction"],
+                                 contactStiffness=self.params["palm_pad_stiffness"],
+                                 contactDamping=self.params["palm_pad_damping"], physicsClientId=self.client)
                 self.wrench_sensors[f"{palm}/{part}"] = WrenchSensor(self.client, body, link,
                                                                      self.robot.links[f"{palm}_link"])
 

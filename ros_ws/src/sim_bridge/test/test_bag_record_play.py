@@ -33,6 +33,9 @@ from sim_bridge.bag_reader import BagReader
 COUNT = 20
 RELIABLE = QoSProfile(depth=1000)
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# For bursts: a keep-last publisher drops its oldest unacknowledged samples once its history is
+# full, whoever subscribes, so a burst test needs a history longer than the burst.
+BURST = QoSProfile(depth=5000)
 
 
 def header(i: int) -> Header:
@@ -236,7 +239,7 @@ def sequence(data: bytes) -> int:
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_signal_closes_a_complete_bag_with_everything_delivered(node, tmp_path, sig):
     bag = tmp_path / "bag"
-    publisher = node.create_publisher(String, "/seq", RELIABLE)
+    publisher = node.create_publisher(String, "/seq", BURST)
     recorder = tool("bag_record", tmp_path, ["-o", str(bag), "/seq"])
     try:
         wait_subscribed(node, [publisher])
@@ -259,7 +262,7 @@ def test_signal_closes_a_complete_bag_with_everything_delivered(node, tmp_path, 
 
 def test_sigkill_leaves_every_finished_chunk_readable(node, tmp_path):
     bag = tmp_path / "bag"
-    publisher = node.create_publisher(String, "/seq", RELIABLE)
+    publisher = node.create_publisher(String, "/seq", BURST)
     recorder = tool("bag_record", tmp_path, ["-o", str(bag), "/seq"],
                     parameters={"chunk_interval": 0.2})
     try:
