@@ -25,7 +25,7 @@ class ArmGains:
     max_speed: float = 0.10             # m/s per control point
     orientation_gain: float = 1.5       # 1/s
     max_rate: float = 0.5               # rad/s
-    force_gain: float = 0.0002          # m/s per N (admittance; the sim's contacts are stiff)
+    force_gain: float = 0.002           # m/s per N (admittance through ~3 kN/m palm pads)
     max_force_speed: float = 0.03       # m/s
     comply_rotation_gain: float = 0.02  # rad/s per N of heel/tips imbalance
     damping: float = 0.01               # damped least squares
@@ -35,6 +35,7 @@ class ArmGains:
     guarded_overshoot: float = 0.03     # m, pi_p goal inside the box face
     comply_force: float = 8.0           # N per palm
     lift_force: float = 25.0            # N per palm, inward squeeze
+    lift_grip: float = 0.9              # fraction of lift_force every palm reaches before rising
     lift_tolerance: float = 0.01        # m
     reach_position_tolerance: float = 0.01  # m
     reach_angle_tolerance: float = np.deg2rad(3.0)  # rad
@@ -245,21 +246,27 @@ class Lift:
     """Eq. 5: pi_p({p_l, p_r}, x_goal) ◁ pi_f({p_l, p_r}, {f_l, f_r}), palm orientations held.
 
     The palms' midpoint goes to the goal (the box centre's goal) with the palms' separation left
-    to the superior squeeze, so the box is carried by friction at a constant grasp force.
+    to the superior squeeze, so the box is carried by friction at a constant grasp force. The
+    midpoint waits at its start until every palm squeezes with `lift_grip` of `lift_force`
+    (latched): lifting on comply's lighter press lets the box slip down the palms first.
     """
 
     def __init__(self, gains: ArmGains) -> None:
         self.gains = gains
         self.start: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        self.gripped = False
 
     def reset(self, kin: Kinematics) -> None:
         self.start = {p.name: kin.pose(p.centre) for p in _palms(kin)}
+        self.gripped = False
 
     def step(self, kin: Kinematics, goal: np.ndarray, forces: dict[str, PalmForces]) -> ArmResult:
         g = self.gains
         palms = _palms(kin)
         mid0 = np.mean([self.start[p.name][0] for p in palms], axis=0)
-        refs = [(self.start[p.name][0] + goal - mid0, self.start[p.name][1]) for p in palms]
+        self.gripped = self.gripped or all(forces[p.name].total >= g.lift_grip * g.lift_force for p in palms)
+        shift = goal - mid0 if self.gripped else np.zeros(3)
+        refs = [(self.start[p.name][0] + shift, self.start[p.name][1]) for p in palms]
         ptask, rtask = _pose_task(kin, palms, refs, g)
         _, rows = _normal_rows(kin, palms)
         squeeze = force_task("pi_f", [forces[p.name].total for p in palms], [g.lift_force] * 2,

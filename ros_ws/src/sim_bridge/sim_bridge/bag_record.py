@@ -15,6 +15,7 @@ from pathlib import Path
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rclpy.clock import Clock, ClockType
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -53,8 +54,11 @@ class BagRecorder(Node):
         writer.chunk_interval = self.get_parameter("chunk_interval").value
         self.subscriptions_by_topic: dict[str, object] = {}
         self._skipped: set[str] = set()
+        # Discovery runs on the steady clock: under sim time, before /clock exists, a ROS timer
+        # would never fire and nothing (not even /clock) would be recorded.
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._timer = self.create_timer(self.get_parameter("discovery_period").value,
-                                        self.discover)
+                                        self.discover, clock=self._steady)
         self.discover()
 
     def _check_parameters(self, params) -> SetParametersResult:
@@ -73,7 +77,7 @@ class BagRecorder(Node):
                 self.writer.chunk_interval = p.value
             elif p.name == "discovery_period":
                 self.destroy_timer(self._timer)
-                self._timer = self.create_timer(p.value, self.discover)
+                self._timer = self.create_timer(p.value, self.discover, clock=self._steady)
 
     def discover(self) -> None:
         """Subscribes to every newly seen selected topic that has a publisher."""
