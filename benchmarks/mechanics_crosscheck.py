@@ -16,7 +16,7 @@ from palm_planner import crosscheck
 from palm_planner.contact import MODES, Box, Contact, box_in_corner
 from palm_planner.mechanics import consistent_modes, is_stable
 
-BAND = 1e-6
+BAND = crosscheck.DEGENERATE_BAND
 
 
 def scene(rng: np.random.Generator):
@@ -55,16 +55,16 @@ def main() -> None:
             fd, lp = is_stable(contacts, modes, com), crosscheck.lp_equilibrium(contacts, modes, com)
             counts["stable"] += lp
             if fd != lp:
-                key = "stab_degenerate" if abs(crosscheck.lp_margin(contacts, modes, com)) < BAND else "stab_disagree"
+                key = "stab_degenerate" if crosscheck.stability_degenerate(contacts, modes, com) else "stab_disagree"
                 counts[key] += 1
             re_, tw = modes in found, crosscheck.twist_feasible(contacts, modes, 2, v)
             counts["consistent"] += tw
             if re_ != tw:
-                _, slack = crosscheck.lp_twist_feasible(contacts, modes, 2, v)
-                counts["kin_degenerate" if abs(slack) < BAND else "kin_disagree"] += 1
+                degenerate = crosscheck.kinematics_degenerate(contacts, modes, 2, v)
+                counts["kin_degenerate" if degenerate else "kin_disagree"] += 1
     print(f"{args.scenes} scenes x 64 mode tuples = {counts['cases']} cases in {time.perf_counter() - start:.0f} s")
     print(f"stability: {counts['stable']} stable by LP; force-dual disagreements outside the band: "
-          f"{counts['stab_disagree']}, inside the band |LP margin| < {BAND:g}: {counts['stab_degenerate']}")
+          f"{counts['stab_disagree']}, inside the band (|LP margin| < {BAND:g} or friction +-{crosscheck.FRICTION_BAND:g} flips it): {counts['stab_degenerate']}")
     print(f"kinematics: {counts['consistent']} consistent by twist space; Reuleaux disagreements outside the band: "
           f"{counts['kin_disagree']}, inside the band |LP slack| < {BAND:g}: {counts['kin_degenerate']}")
 

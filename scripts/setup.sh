@@ -2,6 +2,7 @@
 # Idempotent set-up: Python 3.11 venv with the pinned dependencies, then a colcon build of ros_ws.
 # Source it (". scripts/setup.sh") to get the environment; each step is skipped when nothing changed.
 set -euo pipefail
+fail() { echo "setup: $*" >&2; return 1 2>/dev/null || exit 1; }
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 VENV="$ROOT/.venv"
 STAMPS="$ROOT/.stamps"
@@ -9,18 +10,18 @@ mkdir -p "$STAMPS"
 
 python_bin="${PYTHON:-python3.11}"
 if ! command -v "$python_bin" >/dev/null 2>&1; then
-  echo "setup: $python_bin not found; ROS 2 Jazzy wheels need CPython 3.11 (set PYTHON=/path/to/python3.11)" >&2
-  exit 1
+  fail "$python_bin not found; ROS 2 Jazzy wheels need CPython 3.11 (set PYTHON=/path/to/python3.11)"
 fi
 if [ ! -x "$VENV/bin/python" ]; then
   echo "setup: creating $VENV"
-  "$python_bin" -m venv "$VENV"
+  "$python_bin" -m venv "$VENV" || fail "could not create $VENV"
 fi
 
 lock_hash=$(sha256sum "$ROOT/requirements.lock" | cut -d' ' -f1)
 if [ "$(cat "$STAMPS/requirements" 2>/dev/null)" != "$lock_hash" ]; then
   echo "setup: installing pinned dependencies (requirements.lock)"
-  "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check -r "$ROOT/requirements.lock"
+  "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check -r "$ROOT/requirements.lock" \
+    2> >(grep -v "^WARNING: Location 'file:" >&2) || fail "installing requirements.lock failed"
   echo "$lock_hash" > "$STAMPS/requirements"
 fi
 
@@ -32,7 +33,7 @@ if [ "$(cat "$STAMPS/build" 2>/dev/null)" != "$src_hash" ] || [ ! -f "$ROOT/ros_
   echo "setup: colcon build"
   (cd "$ROOT/ros_ws" && PATH="$VENV/bin:$PATH" "$VENV/bin/colcon" build --symlink-install \
      --event-handlers console_direct- --cmake-args >/dev/null 2>"$STAMPS/build.log" \
-   || { cat "$STAMPS/build.log" >&2; echo "setup: colcon build failed" >&2; exit 1; })
+   || { cat "$STAMPS/build.log" >&2; fail "colcon build failed"; })
   echo "$src_hash" > "$STAMPS/build"
 fi
 

@@ -170,3 +170,29 @@ def lp_twist_feasible(contacts: list[Contact], modes: tuple[Mode, ...], palm_ind
                   bounds=[(-1, 1)] * 4 + [(None, 1)], method="highs")
     s = float(-res.fun) if res.status == 0 else -np.inf
     return s > 1e-9, s
+
+
+#: the documented degenerate band: |LP margin| or |LP slack| below this, or (stability) an LP
+#: answer that changes when every friction coefficient moves by FRICTION_BAND
+DEGENERATE_BAND = 1e-6
+FRICTION_BAND = 1e-6
+
+
+def stability_degenerate(contacts: list[Contact], modes: tuple[Mode, ...], com: np.ndarray,
+                         weight: float = 1.0) -> bool:
+    """Whether equilibrium under the modes is within the degenerate band: the LP margin is tiny,
+    or the answer jumps under a friction change of FRICTION_BAND (e.g. a box wedged between a
+    wall and a nearly frictionless palm is held for any mu > 0 by forces growing like 1/mu)."""
+    if abs(lp_margin(contacts, modes, com, weight)) < DEGENERATE_BAND:
+        return True
+    answers = set()
+    for delta in (-FRICTION_BAND, 0.0, FRICTION_BAND):
+        moved = [Contact(c.point, c.normal, max(c.mu + delta, 0.0), c.name) for c in contacts]
+        answers.add(lp_equilibrium(moved, modes, com, weight))
+    return len(answers) > 1
+
+
+def kinematics_degenerate(contacts: list[Contact], modes: tuple[Mode, ...], palm_index: int | None = None,
+                          palm_velocity: np.ndarray | None = None) -> bool:
+    """Whether the mode tuple's twist-space slack (LP) is within the degenerate band."""
+    return abs(lp_twist_feasible(contacts, modes, palm_index, palm_velocity)[1]) < DEGENERATE_BAND

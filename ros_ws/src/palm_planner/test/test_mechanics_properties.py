@@ -1,9 +1,9 @@
 """Property tests: the force-dual and LP equilibrium tests agree, and Reuleaux's method agrees
 with twist-space feasibility, over >= 10,000 random boxes, contacts and frictions (default run).
 
-Degenerate cases are handled explicitly: a disagreement is only tolerated when the independent
-LP margin of the case is inside the documented band (|margin| < DEGENERATE_BAND, i.e. the answer
-flips under a perturbation of that size); such cases are counted with hypothesis.event.
+Degenerate cases are handled explicitly: a disagreement is only tolerated when the case is inside
+the documented band of `crosscheck` (LP margin or slack below 1e-6, or an equilibrium answer that
+flips when the frictions move by 1e-6); such cases are counted with hypothesis.event.
 """
 import itertools
 import math
@@ -18,7 +18,7 @@ from palm_planner.contact import MODES, Box, Contact, Mode, box_in_corner
 from palm_planner.force_dual import force_duals, margins
 from palm_planner.mechanics import allowed_palm_velocities, consistent_modes, is_stable
 
-DEGENERATE_BAND = 1e-6
+DEGENERATE_BAND = crosscheck.DEGENERATE_BAND
 
 
 def fast(examples: int) -> settings:
@@ -85,8 +85,7 @@ def check_stability(contacts, modes, com):
     fd = is_stable(contacts, modes, com)
     lp = crosscheck.lp_equilibrium(contacts, modes, com)
     if fd != lp:
-        margin = crosscheck.lp_margin(contacts, modes, com)
-        assert abs(margin) < DEGENERATE_BAND, (modes, fd, lp, margin)
+        assert crosscheck.stability_degenerate(contacts, modes, com), (modes, fd, lp)
         event("degenerate stability case (within band)")
     event(f"stable={lp}")
 
@@ -113,8 +112,7 @@ def check_kinematics(contacts, modes, palm_index, v, found):
     reuleaux = modes in found
     twist = crosscheck.twist_feasible(contacts, modes, palm_index, v)
     if reuleaux != twist:
-        _, slack = crosscheck.lp_twist_feasible(contacts, modes, palm_index, v)
-        assert abs(slack) < DEGENERATE_BAND, (modes, reuleaux, twist, slack)
+        assert crosscheck.kinematics_degenerate(contacts, modes, palm_index, v), (modes, reuleaux, twist)
         event("degenerate kinematic case (within band)")
     event(f"consistent={twist}")
 
@@ -171,7 +169,7 @@ def test_force_dual_answer_does_not_depend_on_the_origin(scene, modes, ox, oy):
     slack = np.where(valid[0], cand @ target_d[0] - support[0], np.inf)
     here = bool(any_same[0]) and float(np.min(slack)) >= -1e-9 * max(1.0, float(np.max(np.abs(duals))))
     reference = margins(contacts, [modes], com)[0]
-    if abs(reference) > 1e-6 and abs(crosscheck.lp_margin(contacts, modes, com)) > DEGENERATE_BAND:
+    if abs(reference) > 1e-6 and not crosscheck.stability_degenerate(contacts, modes, com):
         assert here == (reference > 0)
 
 

@@ -35,6 +35,7 @@ class ArmGains:
     guarded_overshoot: float = 0.03     # m, pi_p goal inside the box face
     comply_force: float = 8.0           # N per palm
     lift_force: float = 25.0            # N per palm, inward squeeze
+    lift_speed: float = 0.03            # m/s, palms' rise (friction creeps at higher speeds in the sim)
     lift_grip: float = 0.9              # fraction of lift_force every palm reaches before rising
     lift_tolerance: float = 0.01        # m
     reach_position_tolerance: float = 0.01  # m
@@ -124,11 +125,12 @@ def _normal_rows(kin: Kinematics, palms: list[Palm]) -> tuple[np.ndarray, np.nda
     return np.array(normals), np.array(rows)
 
 
-def _pose_task(kin: Kinematics, palms: list[Palm], refs, gains: ArmGains) -> tuple[Task, Task]:
+def _pose_task(kin: Kinematics, palms: list[Palm], refs, gains: ArmGains,
+               max_speed: float) -> tuple[Task, Task]:
     pos = [kin.pose(p.centre) for p in palms]
     jac = [kin.jacobian(p.centre) for p in palms]
     ptask = position_task("pi_p", np.array([x for x, _ in pos]), np.array([j[:3] for j in jac]),
-                          np.array([r[0] for r in refs]), gains.position_gain, gains.max_speed)
+                          np.array([r[0] for r in refs]), gains.position_gain, max_speed)
     rtask = orientation_task("pi_r", np.array([r for _, r in pos]), np.array([j[3:] for j in jac]),
                              np.array([r[1] for r in refs]), gains.orientation_gain, gains.max_rate)
     return ptask, rtask
@@ -154,7 +156,7 @@ class Reach:
         palms = _palms(kin)
         targets = palm_references(box, self.standoff)
         refs = [targets[p.name] for p in palms]
-        ptask, rtask = _pose_task(kin, palms, refs, self.gains)
+        ptask, rtask = _pose_task(kin, palms, refs, self.gains, self.gains.max_speed)
         errors = _pose_errors(kin, palms, refs)
         converged = (errors["position_error"] < self.gains.reach_position_tolerance
                      and errors["orientation_error"] < self.gains.reach_angle_tolerance)
@@ -267,7 +269,7 @@ class Lift:
         self.gripped = self.gripped or all(forces[p.name].total >= g.lift_grip * g.lift_force for p in palms)
         shift = goal - mid0 if self.gripped else np.zeros(3)
         refs = [(self.start[p.name][0] + shift, self.start[p.name][1]) for p in palms]
-        ptask, rtask = _pose_task(kin, palms, refs, g)
+        ptask, rtask = _pose_task(kin, palms, refs, g, g.lift_speed)
         _, rows = _normal_rows(kin, palms)
         squeeze = force_task("pi_f", [forces[p.name].total for p in palms], [g.lift_force] * 2,
                              rows, g.force_gain, g.max_force_speed)

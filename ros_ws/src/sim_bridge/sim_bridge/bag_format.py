@@ -302,7 +302,7 @@ def load_metadata(path: Path) -> dict:
     try:
         data = yaml.safe_load(path.read_text())
     except (OSError, UnicodeDecodeError, yaml.YAMLError) as err:
-        raise BagError(f"cannot read {path}: {_first_line(err)}") from None
+        raise BagError(f"cannot read {path}: {first_line(err)}") from None
     info = data.get("rosbag2_bagfile_information") if isinstance(data, dict) else None
     if not isinstance(info, dict) or not isinstance(info.get("relative_file_paths"), list):
         raise BagError(f"{path} is not a rosbag2 metadata file")
@@ -317,7 +317,7 @@ def split_file_name(bag_dir: Path, index: int) -> str:
     return f"{bag_dir.name}_{index}.mcap"
 
 
-def _first_line(err: BaseException) -> str:
+def first_line(err: BaseException) -> str:
     return str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
 
 

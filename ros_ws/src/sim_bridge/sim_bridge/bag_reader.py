@@ -15,7 +15,7 @@ from mcap.reader import make_reader
 from mcap.records import Channel, Chunk, Footer, Message, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
 
-from .bag_format import (METADATA_FILE, BagError, TopicRecord, _first_line, load_metadata,
+from .bag_format import (METADATA_FILE, BagError, TopicRecord, first_line, load_metadata,
                          parse_qos)
 
 
@@ -215,10 +215,10 @@ def _scan(path: Path, summary: FileSummary, topics: dict[str, TopicRecord],
         # read so far is kept, the rest of the file is reported as lost.
         except Exception as err:  # noqa: BLE001
             if summary.readable_bytes == 0:
-                raise BagError(f"{path.name} is not a readable MCAP file: {_first_line(err)}") \
+                raise BagError(f"{path.name} is not a readable MCAP file: {first_line(err)}") \
                     from None
             summary.complete = False
-            summary.error = _first_line(err) if not isinstance(err, StopIteration) else "ends early"
+            summary.error = first_line(err) if not isinstance(err, StopIteration) else "ends early"
             return
     summary.complete = False
     summary.error = "no footer"
