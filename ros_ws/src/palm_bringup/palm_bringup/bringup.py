@@ -302,9 +302,22 @@ def run(args: argparse.Namespace) -> int:
 
     if not args.no_record and bag_dir.exists():
         summary["bag"] = str(bag_dir)
+        summary["bag_topics"] = bag_topic_counts(bag_dir)
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
     print_summary(summary)
     return code
+
+
+def bag_topic_counts(bag_dir: Path) -> dict[str, int] | str:
+    """Messages per topic in the run's bag, or why the bag could not be read."""
+    from sim_bridge.bag_format import BagError
+    from sim_bridge.bag_reader import BagReader
+
+    try:
+        topics = BagReader(bag_dir).summary().topics
+    except BagError as error:
+        return f"unreadable: {error}"
+    return {name: topic.message_count for name, topic in sorted(topics.items())}
 
 
 def print_summary(summary: dict) -> None:
@@ -321,6 +334,11 @@ def print_summary(summary: dict) -> None:
         print(f"error:    {summary['error']}")
     if "bag" in summary:
         print(f"bag:      {summary['bag']}  (inspect: ros2 run sim_bridge bag_info {summary['bag']})")
+        counts = summary["bag_topics"]
+        if isinstance(counts, str):
+            print(f"          {counts}")
+        else:
+            print(f"          {sum(counts.values())} messages on {len(counts)} topics")
     print(f"summary:  {summary['run_dir']}/summary.json")
     print("=" * 72, flush=True)
 
