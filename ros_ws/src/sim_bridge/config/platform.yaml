@@ -21,5 +21,7 @@ sim_bridge:
     box_edge_offset: 0.15
     obstacle_count: 3
     platform_friction: 0.5
-    palm_friction: 0.8
+    palm_friction: 1.0
+    palm_pad_stiffness: 3000.0
+    palm_pad_damping: 20.0
     start_distance: 2.25

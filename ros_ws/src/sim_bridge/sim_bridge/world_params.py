@@ -81,11 +81,13 @@ WORLD_PARAMETERS: tuple[ParamSpec, ...] = (
     # friction (PyBullet multiplies the two bodies' coefficients; the box has 1.0, so these are pairwise)
     float_param("floor_friction", 0.5, 0.0, 2.0, "Box-floor friction coefficient", live=False),
     float_param("wall_friction", 0.3, 0.0, 2.0, "corner: box-wall friction coefficient", live=False),
-    float_param("palm_friction", 0.8, 0.0, 2.0, "Box-palm friction coefficient", live=False),
+    float_param("palm_friction", 0.8, 0.0, 2.0, "Box-palm friction coefficient", live=False, platform=1.0),
     float_param("platform_friction", 0.5, 0.0, 2.0, "platform: box-platform friction coefficient", live=False),
-    # palm pads: the heel and tips sensor links are rubber pads, a spring-damper normal contact
+    # palm pads: the heel and tips sensor links are rubber pads, a compliant normal contact
     float_param("palm_pad_stiffness", 3000.0, 100.0, 1.0e6, "Normal stiffness of each palm pad (heel, tips) [N/m]", live=False),
-    float_param("palm_pad_damping", 60.0, 1.0, 1.0e4, "Normal damping of each palm pad (heel, tips) [N s/m]", live=False),
+    float_param("palm_pad_damping", 20.0, 1.0, 1.0e4,
+                "Bullet contactDamping of the pads [N s/m]; with the stiffness it sets the contact's ERP/CFM, "
+                "larger values make the contact harder, not better damped", live=False),
     # base drive
     float_param("max_linear_speed", 0.5, 0.05, 2.0, "Base forward speed limit [m/s]"),
     float_param("max_angular_speed", 1.5, 0.1, 4.0, "Base turn rate limit [rad/s]"),
