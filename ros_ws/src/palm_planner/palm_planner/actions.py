@@ -15,11 +15,12 @@ close to convex in this regime, so checking sampled points stands in for the who
 from __future__ import annotations
 
 import enum
+import functools
 from dataclasses import dataclass
 
 import numpy as np
 
-from .configuration import RobotConfig, Solver, State
+from .configuration import RobotConfig, Solver, State, palm_pose
 from .contact import Mode
 from .mechanics import allowed_palm_velocities
 
@@ -71,7 +72,15 @@ def moved(config: RobotConfig, action: Action, amount: float) -> RobotConfig:
 
 def mode_holds(solver: Solver, state: State, action: Action) -> bool:
     """The action's mode is stable at `state` and the palm velocity keeps it (section 3.1)."""
-    if len(state.palm_indices) != 1:
+    return _mode_holds(solver, state.config, state.tilt, action)
+
+
+@functools.lru_cache(maxsize=16384)
+def _mode_holds(solver: Solver, config: RobotConfig, tilt: float, action: Action) -> bool:
+    """Cached by (task, robot, configuration, tilt, action): A* meets each state as the end of one
+    edge and the start of the next, and the mechanics test is most of the planning time."""
+    state = solver.state_at(config, palm_pose(config, solver.geometry), tilt)
+    if state is None or len(state.palm_indices) != 1:
         return False
     palm = state.palm_indices[0]
     modes = (action.value.mode,) * len(state.contacts)

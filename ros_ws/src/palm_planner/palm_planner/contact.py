@@ -105,11 +105,6 @@ class Contact:
         """t = R(+90 deg) n: the direction of left sliding (SL)."""
         return rot90(self.normal)
 
-    def covector(self, direction: np.ndarray) -> np.ndarray:
-        """Twist-space row a such that a . xi is the contact point velocity along `direction`."""
-        d = np.asarray(direction, dtype=float)
-        return np.array([d[0], d[1], float(cross2(self.point, d))])
-
     def friction_edges(self) -> tuple[np.ndarray, np.ndarray]:
         """The two friction-cone edge forces (n + mu t, n - mu t), unnormalised."""
         n, t = self.normal, self.tangent

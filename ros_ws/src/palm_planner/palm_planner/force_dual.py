@@ -95,7 +95,7 @@ def signed_hull(duals: np.ndarray, sign: np.ndarray, target_sign: int, use: np.n
         valid &= (rec_use[:, rec_ok].astype(np.int32) @ bad.T.astype(np.int32)) == 0
     same_use = use[:, same]
     vals = cand @ duals[same].T
-    support = np.min(np.where(same_use[:, None, :], vals[None, :, :], np.inf), axis=2)
+    support = np.min(np.where(same_use[:, None, :], vals[None, :, :], np.inf), axis=2, initial=np.inf)
     return cand, valid, support, np.any(same_use, axis=1)
 
 

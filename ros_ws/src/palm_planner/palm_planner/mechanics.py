@@ -39,10 +39,6 @@ class ModeRegion:
         """One velocity centre (or one translation direction, or rest)."""
         return len(self.regions) == 1 and self.regions[0].dim == 0
 
-    @property
-    def at_rest(self) -> bool:
-        return any(r.kind == "rest" for r in self.regions)
-
 
 @dataclass(frozen=True)
 class Motion:

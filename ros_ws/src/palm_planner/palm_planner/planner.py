@@ -4,9 +4,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from .actions import PAPER_ACTIONS, Action, mode_holds
-from .configuration import RobotConfig, RobotGeometry, Solver, Task
-from .search import SearchLimits, Step, astar
+from .configuration import RobotConfig, RobotGeometry, Solver, Task, box_polygon
+from .search import SearchLimits, Step, astar, config_for_pivot
 
 
 @dataclass
@@ -38,6 +40,12 @@ class Plan:
         speed = (drive_speed, arm_speed, palm_speed)
         return [float(max(abs(s.end.as_array() - s.start.as_array()) / speed)) for s in self.steps]
 
+    def trajectory(self, drive_speed: float, arm_speed: float, palm_speed: float) -> list[tuple[float, RobotConfig]]:
+        """(time from start, configuration) at every action boundary: what /palm_planner/plan carries
+        and what an executor interpolates linearly in between."""
+        times = np.cumsum([0.0] + self.durations(drive_speed, arm_speed, palm_speed))
+        return [(float(t), c) for t, c in zip(times, self.configs())]
+
 
 def describe(step: Step) -> str:
     if step.action in ("PUSH", "PULL"):
@@ -59,6 +67,15 @@ def plan_pickup(task: Task, start: RobotConfig, geometry: RobotGeometry = RobotG
     result = astar(solver, state, actions, limits)
     return Plan(start, result.steps, result.explored, result.reason, state.tilt)
 
+
+def start_holding(task: Task, tilt: float, palm: float, from_tip: float,
+                  geometry: RobotGeometry = RobotGeometry()) -> RobotConfig | None:
+    """The configuration whose palm (absolute angle `palm`) holds the box, tilted `tilt` in the
+    corner, with its face under the box's raised bottom-right edge `from_tip` from the tips (None
+    if the arm cannot reach it). Gives starts for other boxes than the reference one."""
+    edge = box_polygon(task, tilt)[1]
+    direction = np.array([-math.cos(palm), math.sin(palm)])  # heel -> tips
+    return config_for_pivot(Solver(task, geometry), edge - (geometry.palm_length - from_tip) * direction, palm)
 
 
 #: the reference corner task's start: box tilted 15 deg, held by the palm's face under its raised

@@ -121,10 +121,7 @@ class PalmPlannerNode(Node):
         traj.header.stamp = self.get_clock().now().to_msg()
         traj.header.frame_id = "odom"
         traj.joint_names = ["wall_distance", "arm_joint", "palm_joint"]
-        t = 0.0
-        durations = [0.0] + plan.durations(self._p("drive_speed"), self._p("arm_speed"), self._p("palm_speed"))
-        for config, dt in zip(plan.configs(), durations):
-            t += dt
+        for t, config in plan.trajectory(self._p("drive_speed"), self._p("arm_speed"), self._p("palm_speed")):
             point = JointTrajectoryPoint(positions=[config.distance, config.arm, config.palm])
             point.time_from_start = Duration(sec=int(t), nanosec=int((t % 1.0) * 1e9))
             traj.points.append(point)

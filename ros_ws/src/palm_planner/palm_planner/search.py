@@ -14,6 +14,7 @@ off the wall, leaving it resting on the palm alone.
 """
 from __future__ import annotations
 
+import functools
 import heapq
 import itertools
 import math
@@ -112,8 +113,10 @@ def config_for_pivot(solver: Solver, pivot: np.ndarray, palm: float) -> RobotCon
     return RobotConfig(float(pivot[0] + g.shoulder_x + g.arm_length * math.cos(arm)), arm, palm)
 
 
+@functools.lru_cache(maxsize=64)
 def goal_bounds(solver: Solver, palm_samples: int = 16, slide_samples: int = 4) -> tuple[np.ndarray, np.ndarray] | None:
-    """Bounding box (lo, hi) of sampled goal configurations: palm flush under the bottom face."""
+    """Bounding box (lo, hi) of sampled goal configurations: palm flush under the bottom face.
+    Cached per task and robot (it does not depend on the start), so replanning skips it."""
     task, g = solver.task, solver.geometry
     found = []
     for tilt in np.linspace(solver.min_tilt + 1e-3, min(solver.max_tilt, 1.4), palm_samples):

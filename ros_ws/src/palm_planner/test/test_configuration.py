@@ -96,3 +96,27 @@ def test_far_palm_is_invalid_and_box_poses_do_not_penetrate():
     for tilt in np.radians([5, 20, 45, 70]):
         box = box_polygon(Task(), tilt)
         assert box[:, 0].min() == pytest.approx(0.0, abs=1e-12) and box[:, 1].min() == pytest.approx(0.0, abs=1e-12)
+
+
+def test_vectorised_box_polygons_equal_the_mechanics_corner_box():
+    tilts = np.radians([1.0, 15.0, 37.0, 60.0, 79.0])
+    many = box_polygons(Task(), tilts)
+    for poly, tilt in zip(many, tilts):
+        corner = box_in_corner(Box(Task().width, Task().height), float(tilt), 0.1, 0.5)
+        assert np.allclose(poly, corner.corners, atol=1e-12)
+
+
+def test_separations_gap_and_depth_of_squares():
+    square = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    shifted = np.stack([square + [1.5, 0.0], square + [0.75, 0.0], square + [1.0, 0.0]])
+    assert np.allclose(separations(shifted, square), [0.5, -0.25, 0.0])
+    assert separation(shifted[1], square) == pytest.approx(-0.25)
+
+
+def test_start_holding_rebuilds_the_reference_start():
+    start = start_holding(Task(), math.radians(15.0), REFERENCE_START.palm, 0.04)
+    assert start.distance == pytest.approx(REFERENCE_START.distance, abs=1e-3)
+    assert start.arm == pytest.approx(REFERENCE_START.arm, abs=1e-3)
+    state = Solver(Task()).solve(start)
+    assert state.palm_type is PalmContactType.PALM_FACE_OBJECT_EDGE
+    assert np.linalg.norm(state.contacts[2].point - state.palm.tip) == pytest.approx(0.04, abs=1e-3)

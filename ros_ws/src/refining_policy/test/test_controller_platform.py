@@ -93,5 +93,5 @@ def test_lift_10cm_without_slip_and_hold_5s(probe):
     assert box1[2] - box0[2] >= 0.10, (box0, box1)
     assert abs(probe.truth["box"][0][2] - start) < 0.01
     for palm in PALMS:
-        slip = np.linalg.norm((probe.in_base(palm)[0] - box1) - rel0[palm])
-        assert slip < 0.01, (palm, slip)
+        slip = (probe.in_base(palm)[0] - box1) - rel0[palm]
+        assert np.linalg.norm(slip) < 0.01, (palm, slip)

@@ -235,6 +235,27 @@ class CornerWorld(World):
         self.walls = _room(c, wall_x - 4.5, wall_x, 2.5, prm["wall_friction"])
         return _make_box(c, prm, self.box_start_pose())
 
+    def set_arm(self, arm: float, palm: float) -> None:
+        """Teleport arm_joint and palm_joint (the coupler follows) at rest and hold them there:
+        for starting a palm plan mid-way, e.g. with the box already tilted on the palm."""
+        robot = self.robot
+        for name, value in (("arm_joint", arm), ("palm_joint", palm), ("arm_coupler_joint", -arm)):
+            p.resetJointState(robot.body, robot.joints[name].index, value, 0.0, physicsClientId=self.client)
+        robot.hold({"arm_joint": arm, "palm_joint": palm})
+
+    def box_contacts(self) -> dict[str, float]:
+        """Total normal force [N] on the box from the "floor", the "wall"s, the "palm" and the rest
+        of the "robot" (now)."""
+        palm = {self.robot.links[f"palm_{part}_link"] for part in ("heel", "tips")}
+        out = {"floor": 0.0, "wall": 0.0, "palm": 0.0, "robot": 0.0}
+        for c in p.getContactPoints(bodyA=self.box, physicsClientId=self.client):
+            other, link = c[2], c[4]
+            if other == self.robot.body:
+                out["palm" if link in palm else "robot"] += c[9]
+            else:
+                out["floor" if other == self.floor else "wall"] += c[9]
+        return out
+
     def box_start_pose(self) -> tuple[list[float], tuple]:
         """Box centre and orientation from gap to wall and tilt about y, lowest point on the floor."""
         prm = self.params

@@ -90,8 +90,11 @@
     <axis xyz="0 -1 0"/><limit lower="-1.05" upper="1.05" effort="60.0" velocity="1.0"/>
     <dynamics damping="0.5"/>
   </joint>
+  <!-- coupler inertia 3e-3 (not 1e-4): with 1e-4 Bullet's multibody solver could not enforce the
+       palm_joint motor (the palm fell at 0.8 rad/s under a velocity target; position targets sagged
+       3 deg under a 0.5 kg box). It stands for the parallelogram's second bar. -->
   <link name="arm_coupler_link">
-    <inertial><mass value="0.1"/><inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="1e-4"/></inertial>
+    <inertial><mass value="0.1"/><inertia ixx="3e-3" ixy="0" ixz="0" iyy="3e-3" iyz="0" izz="3e-3"/></inertial>
     <visual><origin rpy="1.5707963 0 0"/><geometry><cylinder radius="0.015" length="0.25"/></geometry><material name="orange"/></visual>
   </link>
   <joint name="arm_coupler_joint" type="revolute">

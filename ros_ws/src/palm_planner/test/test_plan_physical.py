@@ -1,0 +1,71 @@
+"""The reference plan works physically: executed open loop in the corner physics core (PyBullet,
+no ROS), the box ends on the palm alone, lifted clear of floor and wall."""
+import math
+
+import numpy as np
+import pytest
+
+from palm_planner.configuration import Solver, Task
+from palm_planner.open_loop import NOMINAL_SPEEDS, corner_world, execute, outcome, place_start
+from palm_planner.planner import REFERENCE_START, plan_pickup
+
+
+@pytest.fixture(scope="module")
+def task():
+    return Task()
+
+
+@pytest.fixture(scope="module")
+def plan(task):
+    out = plan_pickup(task, REFERENCE_START)
+    assert out.success, out.reason
+    return out
+
+
+@pytest.fixture
+def world(task):
+    w = corner_world(task)
+    try:
+        yield w
+    finally:
+        w.close()
+
+
+def test_start_places_the_box_on_the_palm_against_floor(task, world):
+    """The teleported start is physical: the box leans on palm and floor at about the planned tilt."""
+    state = Solver(task).solve(REFERENCE_START)
+    place_start(world, state)
+    contacts = world.box_contacts()
+    assert contacts["palm"] > 0.5 and contacts["floor"] > 0.5 and contacts["robot"] == 0.0
+    _, quat = world.box_pose()
+    tilt = 2.0 * math.atan2(quat[1], quat[3])
+    assert abs(tilt - state.tilt) < math.radians(3.0)
+
+
+def test_reference_plan_lifts_the_box_onto_the_palm_alone(task, plan, world):
+    place_start(world, Solver(task).solve(plan.start))
+    execute(world, plan.trajectory(*NOMINAL_SPEEDS))
+    result = outcome(world, task)
+    assert result.success, result.describe()
+    assert result.contacts["palm"] == pytest.approx(task.weight, rel=0.05)  # it carries all the weight
+
+
+def test_without_the_final_tilt_the_box_is_not_picked_up(task, plan, world):
+    """The check can fail: stopping before the last TILT-UP leaves the box on the wall."""
+    place_start(world, Solver(task).solve(plan.start))
+    execute(world, plan.trajectory(*NOMINAL_SPEEDS)[:-1])
+    result = outcome(world, task)
+    assert not result.success
+    assert result.contacts["wall"] > 0.0 or result.contacts["floor"] > 0.0
+
+
+def test_joints_follow_the_trajectory(task, plan, world):
+    """The open-loop executor ends at the plan's last configuration (encoders and odometry)."""
+    place_start(world, Solver(task).solve(plan.start))
+    odom0 = world.robot.odometry.x
+    execute(world, plan.trajectory(*NOMINAL_SPEEDS))
+    names, q, _, _ = world.joint_states()
+    joints = dict(zip(names, q))
+    end = plan.configs()[-1]
+    assert np.allclose([joints["arm_joint"], joints["palm_joint"]], [end.arm, end.palm], atol=0.01)
+    assert world.robot.odometry.x - odom0 == pytest.approx(plan.start.distance - end.distance, abs=0.002)
