@@ -6,9 +6,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from palm_planner.configuration import (RobotConfig, RobotGeometry, Solver, Task, box_polygon,
-                                        palm_pose, separation)
-from palm_planner.planner import REFERENCE_START
+from palm_planner.configuration import (PalmContactType, RobotConfig, RobotGeometry, Solver, Task,
+                                        box_polygon, box_polygons, palm_pose, separation, separations)
+from palm_planner.contact import Box, box_in_corner
+from palm_planner.planner import REFERENCE_START, start_holding
 
 URDF = Path(__file__).resolve().parents[2] / "sim_bridge" / "urdf" / "corner_robot.urdf"
 needs_urdf = pytest.mark.skipif(not URDF.exists(), reason="corner_robot.urdf not written yet")

@@ -64,3 +64,13 @@ def test_invalid_start_is_refused():
     far = RobotConfig(REFERENCE_START.distance + 0.4, REFERENCE_START.arm, REFERENCE_START.palm)
     out = plan_pickup(Task(), far)
     assert not out.success and "start configuration" in out.reason
+
+
+def test_trajectory_times_follow_the_nominal_speeds(plan):
+    traj = plan.trajectory(0.02, 0.1, 0.1)
+    assert [c for _, c in traj] == plan.configs()
+    times = [t for t, _ in traj]
+    assert times[0] == 0.0 and all(b > a for a, b in zip(times, times[1:]))
+    for (t0, a), (t1, b), step in zip(traj, traj[1:], plan.steps):
+        speed = 0.02 if step.action in ("PUSH", "PULL") else 0.1
+        assert t1 - t0 == pytest.approx(step.amount / speed)

@@ -22,6 +22,6 @@ sim_bridge:
     obstacle_count: 3
     platform_friction: 0.5
     palm_friction: 1.0
-    palm_pad_stiffness: 3000.0
-    palm_pad_damping: 20.0
+    palm_pad_stiffness: 1500.0
+    palm_pad_damping: 80.0
     start_distance: 2.25

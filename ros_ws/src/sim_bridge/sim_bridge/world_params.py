@@ -84,10 +84,10 @@ WORLD_PARAMETERS: tuple[ParamSpec, ...] = (
     float_param("palm_friction", 0.8, 0.0, 2.0, "Box-palm friction coefficient", live=False, platform=1.0),
     float_param("platform_friction", 0.5, 0.0, 2.0, "platform: box-platform friction coefficient", live=False),
     # palm pads: the heel and tips sensor links are rubber pads, a compliant normal contact
-    float_param("palm_pad_stiffness", 3000.0, 100.0, 1.0e6, "Normal stiffness of each palm pad (heel, tips) [N/m]", live=False),
-    float_param("palm_pad_damping", 20.0, 1.0, 1.0e4,
-                "Bullet contactDamping of the pads [N s/m]; with the stiffness it sets the contact's ERP/CFM, "
-                "larger values make the contact harder, not better damped", live=False),
+    float_param("palm_pad_stiffness", 1500.0, 50.0, 1.0e6,
+                "Normal stiffness of one palm pad (heel or tips) pressed flat on a face [N/m]", live=False),
+    float_param("palm_pad_damping", 80.0, 1.0, 1.0e4,
+                "Normal damping of one palm pad (heel or tips) pressed flat on a face [N s/m]", live=False),
     # base drive
     float_param("max_linear_speed", 0.5, 0.05, 2.0, "Base forward speed limit [m/s]"),
     float_param("max_angular_speed", 1.5, 0.1, 4.0, "Base turn rate limit [rad/s]"),

@@ -25,6 +25,7 @@ from sim_bridge.sensors import (Detection, WrenchSensor, laser_scan, line_of_sig
                                 visible)
 
 URDF_DIR = Path(__file__).resolve().parent.parent / "urdf"
+FACE_CONTACT_POINTS = 4  # contact points Bullet keeps between two flat box faces
 
 
 def urdf_path(name: str) -> Path:
@@ -132,10 +133,12 @@ class World:
             for part in ("heel", "tips"):
                 link = self.robot.links[f"{palm}_{part}_link"]
                 # A rubber pad: a compliant normal contact instead of Bullet's rigid one, so that
-                # position-controlled arms can regulate a contact force through it.
+                # position-controlled arms can regulate a contact force through it. Bullet's
+                # stiffness and damping act per contact point, and a flat face contact has four.
                 p.changeDynamics(body, link, lateralFriction=self.params["palm_friction"],
-                                 contactStiffness=self.params["palm_pad_stiffness"],
-                                 contactDamping=self.params["palm_pad_damping"], physicsClientId=self.client)
+                                 contactStiffness=self.params["palm_pad_stiffness"] / FACE_CONTACT_POINTS,
+                                 contactDamping=self.params["palm_pad_damping"] / FACE_CONTACT_POINTS,
+                                 physicsClientId=self.client)
                 self.wrench_sensors[f"{palm}/{part}"] = WrenchSensor(self.client, body, link,
                                                                      self.robot.links[f"{palm}_link"])
 
