@@ -186,7 +186,7 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser = argparse.ArgumentParser(
         prog="bringup", description="Start the palm pickup node graph of a scenario, record a bag, "
         "optionally run one trial, and stop everything cleanly.")
-    parser.add_argument("--scenario", default="corner", choices=SCENARIOS)
+    parser.add_argument("--scenario", default="platform", choices=SCENARIOS)
     parser.add_argument("--nodes", default=None,
                         help="comma-separated subset of the scenario's nodes to start "
                         "(default: all of them; see config/graph.yaml)")
