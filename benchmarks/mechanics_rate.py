@@ -2,7 +2,8 @@
 
 Runs `palm_planner.mechanics.analyze` on the paper's box example (a box leaning in the corner,
 the palm under its bottom face) over a sweep of tilts, palm positions and palm velocities, like
-the configurations the planner explores, and prints the rates of each part.
+the configurations the planner explores, and prints the rates of each part, and the cost of `allowed_palm_velocities` (the planner's
+hot path).
 Usage: python benchmarks/mechanics_rate.py [--seconds 3]
 """
 from __future__ import annotations
@@ -15,7 +16,7 @@ import time
 import numpy as np
 
 from palm_planner.contact import Box, Contact, Mode, box_in_corner
-from palm_planner.mechanics import analyze, consistent_modes, is_stable
+from palm_planner.mechanics import allowed_palm_velocities, analyze, consistent_modes, is_stable
 
 
 def configurations(count: int, seed: int = 0):
@@ -51,10 +52,13 @@ def main() -> None:
     full = rate(lambda cs, com, v: analyze(cs, com, palm_index=2, palm_velocity=v), items, args.seconds)
     kin = rate(lambda cs, com, v: consistent_modes(cs, 2, v), items, args.seconds)
     st = rate(lambda cs, com, v: is_stable(cs, (Mode.SR, Mode.SR, Mode.SR), com), items, args.seconds)
+    cone = rate(lambda cs, com, v: allowed_palm_velocities(cs, (Mode.SR, Mode.SR, Mode.SR), com, 2), items,
+                args.seconds)
     modes = np.mean([len(analyze(cs, com, palm_index=2, palm_velocity=v).consistent) for cs, com, v in items])
     print(f"full analyses (all modes, stability, motion): {full:8.0f} /s on one core")
     print(f"kinematic mode enumeration only:              {kin:8.0f} /s")
     print(f"is_stable for one mode tuple:                 {st:8.0f} /s")
+    print(f"allowed_palm_velocities (SR-SR-SR):          {1e3 / cone:8.3f} ms per call ({cone:.0f} /s)")
     print(f"mean consistent mode tuples per configuration: {modes:.1f}")
     print(f"load average at the end: {os.getloadavg()[0]:.2f} (the machine is shared; figures scale with it)")
 

@@ -37,6 +37,9 @@ class RobotGeometry:
     arm_length: float = 0.30
     palm_length: float = 0.24
     palm_thickness: float = 0.012
+    #: heel -> palm joint along the plate; the coupler carries the joint this far forward of the
+    #: arm's end, so at palm angle 0 the heel sits at the arm's end whatever the offset
+    palm_pivot_offset: float = 0.12
     base_front: float = 0.18
     base_bottom: float = 0.03
     base_top: float = 0.15
@@ -82,12 +85,14 @@ class PalmContactType(enum.Enum):
 
 @dataclass(frozen=True)
 class PalmPose:
-    """The palm plate in the plane: pivot (heel, on the palm face) and absolute angle."""
+    """The palm plate in the plane: pivot (the palm joint, on the palm face, `offset` from the heel
+    along the plate) and absolute angle."""
 
     pivot: np.ndarray
     angle: float
     length: float
     thickness: float
+    offset: float = 0.0
 
     @property
     def direction(self) -> np.ndarray:
@@ -100,13 +105,17 @@ class PalmPose:
         return np.array([math.sin(self.angle), math.cos(self.angle)])
 
     @property
+    def heel(self) -> np.ndarray:
+        return self.pivot - self.offset * self.direction
+
+    @property
     def tip(self) -> np.ndarray:
-        return self.pivot + self.length * self.direction
+        return self.heel + self.length * self.direction
 
     def polygon(self) -> np.ndarray:
         """Plate corners CCW-agnostic: heel top, tip top, tip bottom, heel bottom."""
         down = -self.thickness * self.normal
-        return np.array([self.pivot, self.tip, self.tip + down, self.pivot + down])
+        return np.array([self.heel, self.tip, self.tip + down, self.heel + down])
 
     def velocity_at(self, point: np.ndarray, config_rate: np.ndarray, geometry: RobotGeometry,
                     arm: float) -> np.ndarray:
@@ -121,11 +130,14 @@ class PalmPose:
 
 
 def palm_pose(config: RobotConfig, geometry: RobotGeometry) -> PalmPose:
-    """Forward kinematics of the parallel-arm palm in the plane."""
+    """Forward kinematics of the parallel-arm palm in the plane (the coupler stays level, so the
+    pivot is `palm_pivot_offset` towards the wall from the arm's end)."""
     pivot = np.array([
-        config.distance - geometry.shoulder_x - geometry.arm_length * math.cos(config.arm),
+        config.distance - geometry.shoulder_x - geometry.arm_length * math.cos(config.arm)
+        - geometry.palm_pivot_offset,
         geometry.shoulder_z + geometry.arm_length * math.sin(config.arm)])
-    return PalmPose(pivot, config.palm, geometry.palm_length, geometry.palm_thickness)
+    return PalmPose(pivot, config.palm, geometry.palm_length, geometry.palm_thickness,
+                    geometry.palm_pivot_offset)
 
 
 def box_polygon(task: Task, tilt: float) -> np.ndarray:
@@ -276,7 +288,7 @@ class Solver:
     def _palm_contacts(self, palm: PalmPose, box: np.ndarray) -> tuple[list[Contact], PalmContactType]:
         mu = self.task.mu_palm
         n, d = palm.normal, palm.direction
-        rel = box - palm.pivot
+        rel = box - palm.heel
         height, along = rel @ n, rel @ d
         on_face = [i for i in range(4)
                    if abs(height[i]) < 1e-5 and -1e-9 <= along[i] <= palm.length + 1e-9]
@@ -288,7 +300,7 @@ class Solver:
             return [Contact(box[on_face[0]], n.copy(), mu, "palm")], PalmContactType.PALM_FACE_OBJECT_EDGE
         # palm tip (or heel) corner on a box face: the normal is the face's inward normal
         centre = box.mean(axis=0)
-        for corner in (palm.tip, palm.pivot, *palm.polygon()[2:]):
+        for corner in (palm.tip, palm.heel, *palm.polygon()[2:]):
             for i in range(4):
                 a, b = box[i], box[(i + 1) % 4]
                 e = (b - a) / np.linalg.norm(b - a)

@@ -20,6 +20,8 @@ recession cone.
 """
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from .contact import Contact, Mode, cross2, rot90
@@ -62,7 +64,26 @@ def edge_forces(contacts: list[Contact]) -> tuple[np.ndarray, np.ndarray]:
 
 def edge_use(modes_list: list[tuple[Mode, ...]]) -> np.ndarray:
     """(M, 2n) mask of the edges each mode tuple lets act (the rules of `EDGES`)."""
-    return np.array([[e for m in modes for e in EDGES[Mode(m)]] for modes in modes_list], dtype=bool)
+    return np.array([[e for m in modes for e in (EDGES.get(m) or EDGES[Mode(m)])] for modes in modes_list],
+                    dtype=bool).reshape(len(modes_list), -1)
+
+
+#: the axes, candidate normals of a hull that is a single point
+_AXES = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])
+
+
+@functools.lru_cache(maxsize=1024)
+def _directions(sign: tuple[int, ...], target_sign: int) -> tuple[np.ndarray, np.ndarray, int]:
+    """Index pairs (a, b) giving the hull's edge directions dual[a] - dual[b]: same-sign pairs
+    (j > i), then the recession directions (same minus opposite sign, and +-dual for duals at
+    infinity, with index k standing for the zero vector); and where the recession part starts."""
+    k = len(sign)
+    same = [i for i in range(k) if sign[i] == target_sign]
+    pairs = [(j, i) for i in same for j in same if j > i]
+    rec = [(p, q) for p in same for q in range(k) if sign[q] == -target_sign]
+    rec += [(q, k) if target_sign > 0 else (k, q) for q in range(k) if sign[q] == 0]
+    ab = np.array(pairs + rec, dtype=np.intp).reshape(-1, 2)
+    return ab[:, 0], ab[:, 1], len(pairs)
 
 
 def signed_hull(duals: np.ndarray, sign: np.ndarray, target_sign: int, use: np.ndarray):
@@ -71,32 +92,30 @@ def signed_hull(duals: np.ndarray, sign: np.ndarray, target_sign: int, use: np.n
 
     Returns (normals (C, 2) unit, valid (M, C), support (M, C), any_same (M,)): for subset m the
     part is {x : a . x >= support[m, c] for every valid c}; any_same[m] says whether it has a
-    dual of the target's sign at all (else the part is empty).
+    dual of the target's sign at all (else the part is empty). The candidate normals are the
+    axes and +-d, +-R90(d) for every edge direction d (see the module docstring).
     """
-    k = len(duals)
-    same, opp, inf = sign == target_sign, sign == -target_sign, sign == 0
-    ii, jj = np.triu_indices(k, 1)
-    pair = same[ii] & same[jj]
-    pi, qi = np.nonzero(same[:, None] & opp[None, :])
-    rec = np.concatenate([duals[pi] - duals[qi], target_sign * duals[inf]])
-    rec_use = np.concatenate([use[:, pi] & use[:, qi], use[:, inf]], axis=1)
-    base = np.concatenate([duals[jj[pair]] - duals[ii[pair]], rec])
-    base_use = np.concatenate([use[:, ii[pair]] & use[:, jj[pair]], rec_use], axis=1)
-    cand = np.concatenate([np.eye(2), -np.eye(2), base, -base, rot90(base), -rot90(base)])
-    valid = np.concatenate([np.ones((len(use), 4), bool)] + [base_use] * 4, axis=1)
-    length = np.hypot(cand[:, 0], cand[:, 1])
+    a, b, split = _directions(tuple(sign.tolist()), int(target_sign))
+    same = sign == target_sign
+    pts = np.concatenate([duals, np.zeros((1, 2))])
+    always = np.concatenate([use, np.ones((len(use), 1), bool)], axis=1)
+    base = pts[a] - pts[b]
+    base_use = always[:, a] & always[:, b]
+    length = np.hypot(base[:, 0], base[:, 1])
     ok = length > DUAL_TOL
-    cand, valid = cand[ok] / length[ok, None], valid[:, ok]
-    rl = np.hypot(rec[:, 0], rec[:, 1])
-    rec_ok = rl > DUAL_TOL
-    if np.any(rec_ok):
+    unit = base[ok] / length[ok, None]
+    turned = unit[:, ::-1] * np.array([-1.0, 1.0])
+    cand = np.concatenate([_AXES, unit, -unit, turned, -turned])
+    valid = np.concatenate([np.ones((len(use), 4), bool)] + [base_use[:, ok]] * 4, axis=1)
+    rec_ok = ok[split:]
+    if rec_ok.any():
         # a normal is valid only if every recession direction of the subset is on its inner side
-        bad = (cand @ (rec[rec_ok] / rl[rec_ok, None]).T) < -DUAL_TOL
-        valid &= (rec_use[:, rec_ok].astype(np.int32) @ bad.T.astype(np.int32)) == 0
+        bad = (cand @ unit[int(np.count_nonzero(ok[:split])):].T) < -DUAL_TOL
+        valid &= (base_use[:, split:][:, rec_ok].astype(float) @ bad.T.astype(float)) == 0
     same_use = use[:, same]
     vals = cand @ duals[same].T
     support = np.min(np.where(same_use[:, None, :], vals[None, :, :], np.inf), axis=2, initial=np.inf)
-    return cand, valid, support, np.any(same_use, axis=1)
+    return cand, valid, support, same_use.any(axis=1)
 
 
 def margins(contacts: list[Contact], modes_list: list[tuple[Mode, ...]], com: np.ndarray,
@@ -121,9 +140,8 @@ def margins(contacts: list[Contact], modes_list: list[tuple[Mode, ...]], com: np
     forces, points = edge_forces(contacts)
     scale = max(float(np.max(np.hypot(*(points - com).T))), 1e-9)
     duals, sign = force_duals(forces, (points - com) / scale + np.array([1.0, 0.0]), np.zeros(2))
-    target = np.array([-1.0, 0.0])
     cand, valid, support, any_same = signed_hull(duals, sign, 1, edge_use(modes_list))
-    slack = np.where(valid, (cand @ target)[None, :] - support, np.inf)
+    slack = np.where(valid, -cand[:, 0] - support, np.inf)  # the target's dual is (-1, 0)
     out = np.min(slack, axis=1)
     out[~any_same] = -np.inf
     return out

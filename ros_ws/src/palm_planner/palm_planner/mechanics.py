@@ -21,7 +21,7 @@ import numpy as np
 
 from .contact import MODES, Contact, Mode, cross2, rot90
 from .force_dual import DUAL_TOL, margins
-from .reuleaux import CentreRegion, contact_rows, label_regions
+from .reuleaux import CentreRegion, label_regions, tuple_rows
 
 #: angular tolerance (rad) of palm-velocity cone membership
 CONE_TOL = 1e-9
@@ -207,14 +207,14 @@ def _scaled_twist(region: CentreRegion, contact: Contact, mode: Mode, v: np.ndar
     return xi * scale
 
 
-def _motion(contacts, modes, regions, com, weight, palm_index, palm_velocity) -> Motion:
+def _motion(contacts, modes, regions, stable: bool, palm_index, palm_velocity) -> Motion:
     unique = len(regions) == 1 and regions[0].dim == 0
     twist = None
     if unique and palm_index is not None and palm_velocity is not None:
         twist = _scaled_twist(regions[0], contacts[palm_index], modes[palm_index], palm_velocity)
     elif unique and regions[0].kind == "rest":
         twist = np.zeros(3)
-    return Motion(modes, regions, unique, twist, is_stable(contacts, modes, com, weight))
+    return Motion(modes, regions, unique, twist, stable)
 
 
 def object_motion(contacts: list[Contact], modes: tuple[Mode, ...], com: np.ndarray,
@@ -226,7 +226,8 @@ def object_motion(contacts: list[Contact], modes: tuple[Mode, ...], com: np.ndar
     found = [r for r in consistent_modes(contacts, palm_index, palm_velocity) if r.modes == modes]
     regions = found[0].regions if found else ()
     vel = None if palm_velocity is None else _vector(palm_velocity, "palm velocity")
-    return _motion(contacts, modes, regions, _vector(com, "centre of mass"), weight, palm_index, vel)
+    stable = is_stable(contacts, modes, _vector(com, "centre of mass"), weight)
+    return _motion(contacts, modes, regions, stable, palm_index, vel)
 
 
 def analyze(contacts: list[Contact], com: np.ndarray, weight: float = 1.0, palm_index: int | None = None,
@@ -239,40 +240,52 @@ def analyze(contacts: list[Contact], com: np.ndarray, weight: float = 1.0, palm_
     motion = None
     if len(stable) == 1:
         vel = None if palm_velocity is None else _vector(palm_velocity, "palm velocity")
-        motion = _motion(contacts, stable[0].modes, stable[0].regions, com, weight, palm_index, vel)
+        motion = _motion(contacts, stable[0].modes, stable[0].regions, True, palm_index, vel)
     return Analysis(consistent, [r.modes for r in stable], motion)
 
 
-def _cone_rays(pos: np.ndarray, zero: np.ndarray) -> np.ndarray | None:
-    """Generators of the closed twist cone {P xi >= 0, Z xi = 0} (None if it is {0})."""
+_I1, _I2 = np.array([1, 2, 0]), np.array([2, 0, 1])
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross products of 3-vectors (broadcasting); np.cross costs ten times more on tiny arrays."""
+    return a.take(_I1, axis=-1) * b.take(_I2, axis=-1) - a.take(_I2, axis=-1) * b.take(_I1, axis=-1)
+
+
+def _cone_rays(pos: np.ndarray, zero: np.ndarray) -> tuple[np.ndarray | None, bool]:
+    """Generators of the closed twist cone {P xi >= 0, Z xi = 0} (None if it is {0}), and
+    whether the open set {P xi > 0, Z xi = 0} is non-empty (the generators' sum is in it then:
+    a positive combination of all generators lies in the relative interior)."""
     if len(zero):
         _, s, vt = np.linalg.svd(zero / np.linalg.norm(zero, axis=1, keepdims=True))
-        basis = vt[int(np.sum(s > 1e-9)):]
+        basis = vt[int(np.count_nonzero(s > 1e-9)):]
     else:
         basis = np.eye(3)
     if len(basis) == 0:
-        return None
+        return None, False
     # candidate generators: the subspace basis, the rows' projections, pairwise intersections
-    proj = pos @ basis.T @ basis if len(pos) else np.zeros((0, 3))
-    cand = [basis, proj]
-    for q in range(len(proj)):
-        cand.append(np.cross(proj[q], basis))
-        for r in range(q + 1, len(proj)):
-            cand.append(np.cross(proj[q], proj[r])[None, :])
-    cand = np.concatenate(cand)
+    proj = pos @ basis.T @ basis
+    i, j = np.triu_indices(len(proj), 1)
+    cand = np.concatenate([basis, proj, _cross(proj[:, None, :], basis[None, :, :]).reshape(-1, 3),
+                           _cross(proj[i], proj[j])])
     if len(basis) == 2:  # keep candidates in the plane
-        normal = np.cross(basis[0], basis[1])
-        cand = np.concatenate([cand, np.cross(normal, cand)])
+        normal = _cross(basis[0], basis[1])
+        cand = np.concatenate([cand, _cross(normal, cand)])
         cand = cand - np.outer(cand @ normal, normal)
     elif len(basis) == 1:
         cand = np.outer(cand @ basis[0], basis[0])
     cand = np.concatenate([cand, -cand])
     norms = np.linalg.norm(cand, axis=1)
     cand = cand[norms > 1e-9] / norms[norms > 1e-9, None]
-    if len(pos):
-        unit = pos / np.linalg.norm(pos, axis=1, keepdims=True)
-        cand = cand[np.all(cand @ unit.T >= -1e-9, axis=1)]
-    return cand if len(cand) else None
+    if len(pos) == 0:
+        return (cand if len(cand) else None), len(cand) > 0
+    unit = pos / np.linalg.norm(pos, axis=1, keepdims=True)
+    cand = cand[(cand @ unit.T >= -1e-9).all(axis=1)]
+    if len(cand) == 0:
+        return None, False
+    inside = cand.sum(axis=0)
+    size = float(np.linalg.norm(inside))
+    return cand, size > 1e-9 and bool((unit @ inside > 1e-9 * size).all())
 
 
 def allowed_palm_velocities(contacts: list[Contact], modes: tuple[Mode, ...], com: np.ndarray,
@@ -286,18 +299,10 @@ def allowed_palm_velocities(contacts: list[Contact], modes: tuple[Mode, ...], co
     fixed = [c for i, c in enumerate(contacts) if i != palm_index]
     fixed_modes = tuple(m for i, m in enumerate(modes) if i != palm_index)
     palm, mode = contacts[palm_index], modes[palm_index]
-    if fixed:
-        feasible = [r for r in consistent_modes(fixed) if r.modes == fixed_modes]
-        if not feasible:
-            return PalmVelocityCone(modes, "empty", stable=stable)
-        labels = contact_rows(np.array([c.point for c in fixed]), np.array([c.normal for c in fixed]),
-                              np.zeros((len(fixed), 2)))
-        idx = [MODES.index(m) for m in fixed_modes]
-        pos = np.concatenate([labels[j][m][0] for j, m in enumerate(idx)])
-        zer = np.concatenate([labels[j][m][1] for j, m in enumerate(idx)])
-        rays = _cone_rays(pos, zer)
-    else:
-        rays = _cone_rays(np.zeros((0, 3)), np.zeros((0, 3)))
+    pos, zer = tuple_rows([c.point for c in fixed], [c.normal for c in fixed], fixed_modes)
+    rays, open_ = _cone_rays(pos, zer)
+    if not open_ and not all(m is Mode.ST for m in fixed_modes):  # all ST: the object may rest
+        return PalmVelocityCone(modes, "empty", stable=stable)
     p = palm.point
     w = np.zeros((0, 2)) if rays is None else rays[:, :2] + rays[:, 2:] * np.array([-p[1], p[0]])
     w = w[np.hypot(w[:, 0], w[:, 1]) > 1e-12] if len(w) else w

@@ -8,7 +8,7 @@ import numpy as np
 
 from .actions import PAPER_ACTIONS, Action, mode_holds
 from .configuration import RobotConfig, RobotGeometry, Solver, Task, box_polygon
-from .search import SearchLimits, Step, astar, config_for_pivot
+from .search import SearchLimits, Step, astar, config_for_heel
 
 
 @dataclass
@@ -75,7 +75,7 @@ def start_holding(task: Task, tilt: float, palm: float, from_tip: float,
     if the arm cannot reach it). Gives starts for other boxes than the reference one."""
     edge = box_polygon(task, tilt)[1]
     direction = np.array([-math.cos(palm), math.sin(palm)])  # heel -> tips
-    return config_for_pivot(Solver(task, geometry), edge - (geometry.palm_length - from_tip) * direction, palm)
+    return config_for_heel(Solver(task, geometry), edge - (geometry.palm_length - from_tip) * direction, palm)
 
 
 #: the reference corner task's start: box tilted 15 deg, held by the palm's face under its raised

@@ -24,11 +24,13 @@ does not enter: instantaneously only its material point velocity at the contact 
 """
 from __future__ import annotations
 
+import functools
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from .contact import MODES, Contact, Mode, cross2, rot90
+from .contact import MODES, Contact, Mode
 
 #: sign tolerance on unit twists against unit rows (geometry normalised to unit size)
 SIGN_TOL = 1e-9
@@ -55,6 +57,15 @@ class CentreRegion:
     zero: np.ndarray
     dim: int
     example: np.ndarray
+
+    @classmethod
+    def make(cls, kind: str, sign: int, positive: np.ndarray, zero: np.ndarray, dim: int,
+             example: np.ndarray) -> "CentreRegion":
+        """Same as the constructor, without the frozen dataclass's per-field object.__setattr__
+        (an analysis builds about 40 regions; that was a fifth of its time)."""
+        self = object.__new__(cls)
+        self.__dict__.update(kind=kind, sign=sign, positive=positive, zero=zero, dim=dim, example=example)
+        return self
 
     def twist(self, point: np.ndarray | None = None) -> np.ndarray:
         """Unit-rate twist of a centre (default: the example); zeros for rest."""
@@ -83,7 +94,7 @@ def _mode_rows(p: np.ndarray, n: np.ndarray, v: np.ndarray) -> list[tuple[list, 
         return (ax, ay, px * ay - py * ax)
 
     tx, ty = -ny, nx
-    speed = float(np.hypot(v[0], v[1]))
+    speed = math.hypot(v[0], v[1])
     moving = speed > SPEED_TOL
     vx, vy = (float(v[0]) / speed, float(v[1]) / speed) if moving else (0.0, 0.0)
     away = moving and vx * nx + vy * ny < -SIGN_TOL
@@ -104,11 +115,12 @@ def _mode_rows(p: np.ndarray, n: np.ndarray, v: np.ndarray) -> list[tuple[list, 
 def rest_mode(contact: Contact, velocity: np.ndarray) -> Mode | None:
     """Mode of a contact when the object is at rest and the other body moves with `velocity`;
     None if that velocity pushes into the object (rest is then impossible)."""
-    r = -np.asarray(velocity, dtype=float)
-    speed = float(np.hypot(r[0], r[1]))
+    rx, ry = -float(velocity[0]), -float(velocity[1])
+    speed = math.hypot(rx, ry)
     if speed <= SPEED_TOL:
         return Mode.ST
-    rn, rt = float(r @ contact.normal) / speed, float(r @ contact.tangent) / speed
+    nx, ny = contact.normal.tolist()
+    rn, rt = (rx * nx + ry * ny) / speed, (ry * nx - rx * ny) / speed
     if rn > SIGN_TOL:
         return Mode.BR
     if rn < -SIGN_TOL:
@@ -116,13 +128,21 @@ def rest_mode(contact: Contact, velocity: np.ndarray) -> Mode | None:
     return Mode.SL if rt > 0 else Mode.SR
 
 
-def contact_rows(points: np.ndarray, normals: np.ndarray, velocities: np.ndarray) -> list[list[tuple[np.ndarray, np.ndarray]]]:
-    """Exact labels: per contact, per mode (MODES order), the (positive, zero) twist rows."""
-    out = []
-    for p, nrm, v in zip(points, normals, velocities):
-        out.append([(np.array(pos).reshape(-1, 3), np.array(zer).reshape(-1, 3))
-                    for pos, zer in _mode_rows(p, nrm, v)])
-    return out
+def tuple_rows(points: np.ndarray, normals: np.ndarray, modes: tuple[Mode, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """Exact label of one mode tuple of fixed contacts: its (positive (k, 3), zero (l, 3)) rows."""
+    pos: list = []
+    zer: list = []
+    for p, nrm, m in zip(points, normals, modes):
+        rows = _mode_rows(p, nrm, (0.0, 0.0))[MODES.index(m)]
+        pos += rows[0]
+        zer += rows[1]
+    return np.array(pos, dtype=float).reshape(-1, 3), np.array(zer, dtype=float).reshape(-1, 3)
+
+
+@functools.lru_cache(maxsize=64)
+def _pairs(m: int) -> tuple[np.ndarray, np.ndarray]:
+    """Index pairs i < j of m items (cached: the arrangement asks for the same few sizes)."""
+    return np.triu_indices(m, 1)
 
 
 def _arrangement_points(lines: np.ndarray, extra: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -130,61 +150,64 @@ def _arrangement_points(lines: np.ndarray, extra: np.ndarray) -> tuple[np.ndarra
 
     `lines`: twist rows whose zero sets are arrangement lines; `extra`: points that split lines
     (the contact points, where a row that only matters on another row's line changes sign).
+    The arrays are tiny (about 7 lines), so the per-line bookkeeping is plain Python.
     """
-    a = np.stack([-lines[:, 1], lines[:, 0]], axis=1)
+    a = lines[:, 1::-1] * np.array([-1.0, 1.0])
     norm = np.hypot(a[:, 0], a[:, 1])
     a, b = a / norm[:, None], lines[:, 2] / norm
-    flip = (a[:, 0] < -1e-12) | ((np.abs(a[:, 0]) <= 1e-12) & (a[:, 1] < 0))
-    a[flip], b[flip] = -a[flip], -b[flip]
+    flip = np.where((a[:, 0] < -1e-12) | ((np.abs(a[:, 0]) <= 1e-12) & (a[:, 1] < 0)), -1.0, 1.0)
+    a, b = a * flip[:, None], b * flip
     seen: dict[tuple, int] = {}
     for q, key in enumerate(map(tuple, np.round(np.column_stack([a, b]), 9).tolist())):
         seen.setdefault(key, q)
-    first = sorted(seen.values())
-    a, b = a[first], b[first]
+    if len(seen) < len(a):
+        first = sorted(seen.values())
+        a, b = a[first], b[first]
     m = len(a)
-    i, j = np.triu_indices(m, 1)
+    i, j = _pairs(m)
     det = a[i, 0] * a[j, 1] - a[i, 1] * a[j, 0]
     ok = np.abs(det) > 1e-9
     i, j, det = i[ok], j[ok], det[ok]
     verts = np.column_stack([(-b[i] * a[j, 1] + b[j] * a[i, 1]) / det,
                              (-a[i, 0] * b[j] + a[j, 0] * b[i]) / det])
     verts = np.concatenate([verts[np.hypot(verts[:, 0], verts[:, 1]) < FAR], extra])
-    on_line = np.abs(verts @ a.T + b) < 1e-9
-    edges, edge_line = [], []
+    base, d = -b[:, None] * a, a[:, ::-1] * np.array([-1.0, 1.0])
+    # each line's vertices by their parameter along it (merged when equal to 1e-12); edge pieces
+    # beyond both ends and between consecutive vertices; a line without vertices: one point
+    on = (np.abs(verts @ a.T + b) < 1e-9).T.tolist()
+    along = np.round(verts @ d.T, 12).T.tolist()
+    params: list[float] = []
+    edge_line: list[int] = []
     for k in range(m):
-        base, d = -b[k] * a[k], rot90(a[k])
-        s = np.unique(np.round((verts[on_line[:, k]] - base) @ d, 12))
-        if len(s) == 0:
-            params = np.zeros(1)
+        s = sorted({x for x, o in zip(along[k], on[k]) if o})
+        if s:
+            span = max(1.0, s[-1] - s[0])
+            s = [s[0] - span] + [0.5 * (p + q) for p, q in zip(s, s[1:])] + [s[-1] + span]
         else:
-            span = max(1.0, float(s[-1] - s[0]))
-            params = np.concatenate([[s[0] - span], 0.5 * (s[:-1] + s[1:]), [s[-1] + span]])
-        edges.append(base + params[:, None] * d)
-        edge_line.append(np.full(len(params), k))
-    edges = np.concatenate(edges)
-    edge_line = np.concatenate(edge_line)
+            s = [0.0]
+        params += s
+        edge_line += [k] * len(s)
+    params = np.array(params)
+    edge_line = np.array(edge_line)
+    edges = base[edge_line] + params[:, None] * d[edge_line]
     dist = np.abs(edges @ a.T + b)
     dist[np.arange(len(edges)), edge_line] = np.inf
     eps = 0.5 * np.min(dist, axis=1)
-    eps = np.where(np.isfinite(eps), eps, 1.0)[:, None]
-    cells = np.concatenate([edges + eps * a[edge_line], edges - eps * a[edge_line]])
-    points = np.concatenate([cells, edges, verts])
-    dims = np.concatenate([np.full(len(cells), 2), np.full(len(edges), 1), np.full(len(verts), 0)])
+    off = np.where(np.isfinite(eps), eps, 1.0)[:, None] * a[edge_line]
+    points = np.concatenate([edges + off, edges - off, edges, verts])
+    dims = np.repeat(np.array([2, 1, 0]), [2 * len(edges), len(edges), len(verts)])
     return points, dims
 
 
 def _circle_directions(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """One direction on every face (arc or boundary direction) of the translation circle."""
-    a = np.stack([-rows[:, 1], rows[:, 0]], axis=1)
-    a = a[np.hypot(a[:, 0], a[:, 1]) > 1e-12]
-    ang = np.unique(np.round(np.mod(np.concatenate([np.arctan2(a[:, 1], a[:, 0]),
-                                                   np.arctan2(-a[:, 1], -a[:, 0])]), 2 * np.pi), 12))
+    rows = rows[np.hypot(rows[:, 0], rows[:, 1]) > 1e-12]
+    ang = np.arctan2(rows[:, 0], -rows[:, 1])
+    ang = np.unique(np.round(np.mod(np.concatenate([ang, ang + np.pi]), 2 * np.pi), 12))
     if len(ang) == 0:
         ang = np.zeros(1)
-    nxt = np.concatenate([ang[1:], [ang[0] + 2 * np.pi]])
-    mids = 0.5 * (ang + nxt)
-    all_ang = np.concatenate([mids, ang])
-    dims = np.concatenate([np.ones(len(mids), int), np.zeros(len(ang), int)])
+    all_ang = np.concatenate([0.5 * (ang + np.append(ang[1:], ang[0] + 2 * np.pi)), ang])
+    dims = np.repeat(np.array([1, 0]), [len(ang), len(ang)])
     return np.column_stack([np.cos(all_ang), np.sin(all_ang)]), dims
 
 
@@ -192,7 +215,9 @@ def label_regions(contacts: list[Contact], velocities: np.ndarray) -> list[tuple
     """All non-empty (mode tuple, centre region) pairs, including rest, by Reuleaux's method.
 
     `velocities` (n, 2): the other body's point velocity at each contact (zero for fixed ones;
-    at most one non-zero).
+    at most one non-zero). The sign test of every candidate centre against every (contact,
+    mode) label is two matrix products; a region's rows are shared (read-only) by all regions
+    of its mode tuple.
     """
     n = len(contacts)
     if n == 0:
@@ -208,67 +233,73 @@ def label_regions(contacts: list[Contact], velocities: np.ndarray) -> list[tuple
     # one table of distinct unit rows (geometry normalised); each (contact, mode) refers to it
     table: dict[tuple, int] = {}
     raw: list[tuple] = []
-    index, line_ids = [], set()
-    for p, nrm, v in zip(local, (c.normal for c in contacts), velocities):
+    index: list[list[tuple[list[int], list[int]]]] = []
+    line_ids: set[int] = set()
+    for p, nrm, v in zip(local.tolist(), (c.normal for c in contacts), velocities.tolist()):
         per_mode = []
         for pos, zer in _mode_rows(p, nrm, v):
             ids = []
             for r in pos + zer:
-                key = tuple(round(x, 12) for x in r)
+                key = (round(r[0], 12), round(r[1], 12), round(r[2], 12))
                 if key not in table:
                     table[key] = len(raw)
                     raw.append(r)
                 ids.append(table[key])
-            per_mode.append((np.array(ids[:len(pos)], int), np.array(ids[len(pos):], int)))
+            per_mode.append((ids[:len(pos)], ids[len(pos):]))
             # a positive row only matters on a zero row's line when it has one (there it splits
             # the line at the contact point, an explicit vertex), else its line is a boundary
             line_ids.update(ids[len(pos):] if zer else ids)
         index.append(per_mode)
     rows = np.array(raw)
-    norms = np.linalg.norm(rows, axis=1, keepdims=True)
-    unit = rows / norms
+    unit = rows / np.linalg.norm(rows, axis=1, keepdims=True)
     # the same rows in world coordinates: p = origin + scale p'
     world = rows @ np.array([[1.0, 0.0, -origin[1]], [0.0, 1.0, origin[0]], [0.0, 0.0, scale]])
 
     centres, cdims = _arrangement_points(unit[sorted(line_ids)], local)
     dirs, ddims = _circle_directions(unit)
-    xi_c = np.column_stack([centres[:, 1], -centres[:, 0], np.ones(len(centres))])
+    nc = len(centres)
+    xi_c = np.column_stack([centres[:, 1], -centres[:, 0], np.ones(nc)])
     xi_c /= np.linalg.norm(xi_c, axis=1, keepdims=True)
     xi = np.concatenate([xi_c, -xi_c, np.column_stack([dirs, np.zeros(len(dirs))])])
-    kind = np.concatenate([np.ones(len(centres), int), -np.ones(len(centres), int), np.zeros(len(dirs), int)])
+    kind = np.repeat(np.array([1, -1, 0]), [nc, nc, len(dirs)])
     dim = np.concatenate([cdims, cdims, ddims])
     world_centres = origin + scale * centres
     where = np.concatenate([world_centres, world_centres, dirs])
     order = np.argsort(-dim, kind="stable")
     xi, kind, dim, where = xi[order], kind[order], dim[order], where[order]
     vals = xi @ unit.T
-    sgn = (vals > SIGN_TOL).astype(np.int8) - (vals < -SIGN_TOL).astype(np.int8)
-
+    # ok[c, 4 j + m]: candidate c satisfies contact j's label in mode m (counts of rows met)
+    which = [(w, 4 * j + m, r) for j, per_mode in enumerate(index) for m, label in enumerate(per_mode)
+             for w in (0, 1) for r in label[w]]
+    need = np.zeros((2, len(raw), 4 * n))
+    if which:
+        need[tuple(np.array(which).T[[0, 2, 1]])] = 1.0
+    met = ((vals > SIGN_TOL).astype(float) @ need[0] == need[0].sum(axis=0)) & \
+        ((np.abs(vals) <= SIGN_TOL).astype(float) @ need[1] == need[1].sum(axis=0))
+    met = met.reshape(len(xi), n, 4)
     cand = np.arange(len(xi))
     code = np.zeros(len(xi), dtype=np.int64)
-    for j in range(n):
-        new_c, new_code = [], []
-        s = sgn[cand]
-        for m in range(4):
-            pos, zer = index[j][m]
-            ok = np.all(s[:, pos] == 1, axis=1) & np.all(s[:, zer] == 0, axis=1)
-            new_c.append(cand[ok])
-            new_code.append(code[ok] + m * 4 ** j)
-        cand, code = np.concatenate(new_c), np.concatenate(new_code)
+    for j in range(n):  # expand to every mode tuple each candidate satisfies (ascending candidates)
+        hit, m = np.nonzero(met[cand, j])
+        cand, code = cand[hit], code[hit] + m * 4 ** j
     key = code * 3 + (kind[cand] + 1)
-    _, first = np.unique(key, return_index=True)
-
+    _, first = np.unique(key, return_index=True)  # the first (lowest-dimension-last) candidate per key
+    first = first[np.lexsort((key[first], cand[first]))]
+    cands = cand[first]
+    tuples: dict[int, tuple] = {}
     out = []
-    for f in sorted(first.tolist(), key=lambda q: cand[q]):
-        c = cand[f]
-        mode_idx = [int(code[f] // 4 ** j) % 4 for j in range(n)]
-        pos = np.concatenate([index[j][m][0] for j, m in enumerate(mode_idx)])
-        zer = np.concatenate([index[j][m][1] for j, m in enumerate(mode_idx)])
-        k = int(kind[c])
-        region = CentreRegion("translation" if k == 0 else "rotation", k, world[pos], world[zer],
-                              int(dim[c]), where[c].copy())
-        out.append((tuple(MODES[m] for m in mode_idx), region))
+    for c, cd, k, d, example in zip(cands.tolist(), code[first].tolist(), kind[cands].tolist(),
+                                    dim[cands].tolist(), where[cands]):
+        found = tuples.get(cd)
+        if found is None:
+            mode_idx = [(cd >> (2 * j)) & 3 for j in range(n)]
+            pos = world.take([i for j, m in enumerate(mode_idx) for i in index[j][m][0]], axis=0)
+            zer = world.take([i for j, m in enumerate(mode_idx) for i in index[j][m][1]], axis=0)
+            pos.flags.writeable = zer.flags.writeable = False
+            found = tuples[cd] = (tuple(MODES[m] for m in mode_idx), pos, zer)
+        out.append((found[0], CentreRegion.make("translation" if k == 0 else "rotation", k, found[1],
+                                                found[2], d, example)))
     rest = [rest_mode(c, v) for c, v in zip(contacts, velocities)]
     if all(m is not None for m in rest):
-        out.append((tuple(rest), CentreRegion("rest", 0, np.zeros((0, 3)), np.zeros((0, 3)), 0, np.zeros(0))))
+        out.append((tuple(rest), CentreRegion.make("rest", 0, np.zeros((0, 3)), np.zeros((0, 3)), 0, np.zeros(0))))
     return out

@@ -73,7 +73,7 @@ def face_contacts(solver: Solver, palm: PalmPose, corners: np.ndarray) -> list[C
     """The palm face on the box's bottom face as two contacts at the ends of the shared segment."""
     bl, br = corners[0], corners[1]
     u = (br - bl) / np.linalg.norm(br - bl)
-    s_tip, s_heel = (palm.tip - bl) @ u, (palm.pivot - bl) @ u
+    s_tip, s_heel = (palm.tip - bl) @ u, (palm.heel - bl) @ u
     lo, hi = max(0.0, min(s_tip, s_heel)), min(solver.task.width, max(s_tip, s_heel))
     if hi - lo < 1e-4:
         return None
@@ -104,13 +104,17 @@ def is_goal(solver: Solver, config: RobotConfig) -> bool:
     return found is not None and is_stable(found[0], GOAL_MODES, found[2], solver.task.weight)
 
 
-def config_for_pivot(solver: Solver, pivot: np.ndarray, palm: float) -> RobotConfig | None:
+def config_for_heel(solver: Solver, heel: np.ndarray, palm: float) -> RobotConfig | None:
+    """The configuration whose palm (absolute angle `palm`) has its heel at `heel` (inverse
+    kinematics; None out of the arm's reach)."""
     g = solver.geometry
+    pivot = heel + g.palm_pivot_offset * np.array([-math.cos(palm), math.sin(palm)])
     s = (pivot[1] - g.shoulder_z) / g.arm_length
     if abs(s) > 1.0:
         return None
     arm = math.asin(s)
-    return RobotConfig(float(pivot[0] + g.shoulder_x + g.arm_length * math.cos(arm)), arm, palm)
+    return RobotConfig(float(pivot[0] + g.palm_pivot_offset + g.shoulder_x + g.arm_length * math.cos(arm)),
+                       arm, palm)
 
 
 @functools.lru_cache(maxsize=64)
@@ -123,7 +127,7 @@ def goal_bounds(solver: Solver, palm_samples: int = 16, slide_samples: int = 4) 
         u = np.array([math.cos(tilt), math.sin(tilt)])
         bl = np.array([task.height * math.sin(tilt), 0.0])
         for s in np.linspace(g.palm_length, g.palm_length + task.width, slide_samples, endpoint=False):
-            config = config_for_pivot(solver, bl + s * u, -float(tilt))
+            config = config_for_heel(solver, bl + s * u, -float(tilt))
             if config is not None and is_goal(solver, config):
                 found.append(config.as_array())
     if not found:

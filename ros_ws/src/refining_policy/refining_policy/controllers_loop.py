@@ -20,6 +20,7 @@ from refining_policy.plan_execution import PlanExecutor, PlanGains, Segment, seg
 MODES = ("idle", "hold", "follow_path", "turn_drive_turn", "reach", "guarded_move", "comply", "lift",
          "execute_plan")
 BASE_MODES = ("follow_path", "turn_drive_turn", "execute_plan")
+KEEP_ON_NEW_TARGET = ("idle", "hold", "reach", "guarded_move", "comply", "lift")
 ARM_FORCE_MODES = ("guarded_move", "comply", "lift", "execute_plan")
 TARGET_FRAMES = ("odom", "base_link")
 OK, ERROR = 0, 2
@@ -235,7 +236,10 @@ class ControlLoop:
     def _run(self, forces: dict[str, PalmForces], dt: float):
         mode, kin = self.mode, self.kin
         kin.update(self.q)
-        key = (mode, self.target_serial, self.path_serial, self.plan_serial)
+        # A new reference restarts the base and plan controllers; the arm controllers keep their
+        # memory (touch latch, comply lines, lift start) and only track the new reference, since
+        # the policy re-sends the refined box estimate every cycle.
+        key = (mode,) if mode in KEEP_ON_NEW_TARGET else (mode, self.target_serial, self.path_serial, self.plan_serial)
         starting = self.active != key
         if starting:
             self.active = key

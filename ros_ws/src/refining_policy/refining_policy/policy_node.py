@@ -6,6 +6,7 @@ The algorithms live in state_table, occupancy, nurbs_path, approach_object and e
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import time
@@ -27,6 +28,7 @@ from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from refining_policy.approach_object import ApproachParams, approach_reference, facing_frame, front_pose, wrap
+from refining_policy.controllers import box_in_base, palm_references, squeeze_frame
 from refining_policy.estimator import EstimatorParams, ObjectEstimator, TouchContact
 from refining_policy.kinematics import Kinematics
 from refining_policy.nurbs_path import PathParams, plan_path, region_goal
@@ -46,7 +48,8 @@ PARAMETERS = {
     "rate": (10.0, 1.0, 50.0, "policy cycle and replanning rate (Hz, sim time)"),
     "region_radius": (2.5, 0.5, 10.0, "Table III: approach_region runs farther than this from the object (m)"),
     "reach_radius": (0.7, 0.2, 3.0, "Table III: reach needs the base nearer than this (m)"),
-    "palm_radius": (0.2, 0.02, 1.0, "Table III: guarded move needs the palms nearer than this to the box (m)"),
+    "palm_radius": (0.2, 0.02, 1.0, "Table III: guarded move needs each palm nearer than this to the centre "
+                    "of the box side face it grasps (m)"),
     "pose_tolerance": (0.08, 0.005, 0.5, "base position error to the approach pose that counts as arrived (m)"),
     "heading_tolerance": (0.1, 0.005, 1.0, "base heading error to the approach pose that counts as arrived (rad)"),
     "lift_height": (0.10, 0.01, 0.5, "success: palms raised this much during lift (m)"),
@@ -84,12 +87,17 @@ def _yaw(q) -> float:
     return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
 
 
-def _box_distance(point: np.ndarray, centre: np.ndarray, yaw: float, half: np.ndarray) -> float:
-    """Distance from a point to the surface-or-inside of an upright box (0 inside)."""
-    c, s = math.cos(yaw), math.sin(yaw)
-    d = point - centre
-    local = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], d[2]])
-    return float(np.linalg.norm(np.maximum(np.abs(local) - half, 0.0)))
+def palm_face_distance(palms_base: dict[str, np.ndarray], centre_odom: np.ndarray, yaw: float,
+                       half_xy: tuple[float, float], robot: tuple[float, float, float]) -> float:
+    """Table III's palm distance: the largest distance of a palm centre from the centre of the box
+    side face it grasps (base_link), small only when the palms are beside the box, not merely
+    near it. Faces as the controller assigns them (controllers.palm_references)."""
+    box = box_in_base(centre_odom, Rotation.from_euler("z", yaw).as_matrix(), robot, 0.0)
+    a, _ = squeeze_frame(box)
+    half = abs(a @ box.rotation[:, 0]) * half_xy[0] + abs(a @ box.rotation[:, 1]) * half_xy[1]
+    faces = palm_references(dataclasses.replace(box, half_width=float(half)), 0.0)
+    gaps = [float(np.linalg.norm(p - faces[name][0])) for name, p in palms_base.items() if name in faces]
+    return max(gaps, default=math.inf)
 
 
 class RefiningPolicy(Node):
@@ -362,24 +370,27 @@ class RefiningPolicy(Node):
         m = self.estimator.mean
         return float(m[0]), float(m[1]), float(m[3])
 
-    def _palms_odom(self) -> list[tuple[str, np.ndarray, np.ndarray]]:
-        """(name, centre, face normal) of each palm in odom, from the joint states."""
+    def _palms_base(self) -> list[tuple[str, np.ndarray, np.ndarray]]:
+        """(name, centre, face normal) of each palm in base_link, from the joint states."""
         self.kin.update(self.kin.positions_from(list(self.joints.name), list(self.joints.position)))
-        x, y, yaw = self._robot()
-        rot = Rotation.from_euler("z", yaw).as_matrix()
         out = []
         for palm in self.kin.palms:
             p, r = self.kin.pose(palm.centre)
-            out.append((palm.name, rot @ p + np.array([x, y, 0.0]), rot @ r[:, 2]))
+            out.append((palm.name, p, r[:, 2]))
         return out
+
+    def _palms_odom(self) -> list[tuple[str, np.ndarray, np.ndarray]]:
+        """(name, centre, face normal) of each palm in odom, from the joint states."""
+        x, y, yaw = self._robot()
+        rot = Rotation.from_euler("z", yaw).as_matrix()
+        return [(name, rot @ p + np.array([x, y, 0.0]), rot @ n) for name, p, n in self._palms_base()]
 
     def _situation(self) -> Situation:
         robot, obj = self._robot(), self._object()
         front = front_pose(facing_frame(obj, self.cfg["approach"]), self.cfg["standoff"])
-        half = np.array([self.cfg["box_size_x"], self.cfg["box_size_y"], self.cfg["box_size_z"]]) / 2
         palms = self._palms_odom()
-        centre = self.estimator.mean[:3]
-        d_palms = max(_box_distance(p, centre, obj[2], half) for _, p, _ in palms) if palms else math.inf
+        d_palms = palm_face_distance({n: p for n, p, _ in self._palms_base()}, self.estimator.mean[:3], obj[2],
+                                     (self.cfg["box_size_x"] / 2, self.cfg["box_size_y"] / 2), robot)
         names = [n for n, _, _ in palms]
         heel = all(self.contacts.get(f"{n}/heel", False) for n in names)
         tips = all(self.contacts.get(f"{n}/tips", False) for n in names)

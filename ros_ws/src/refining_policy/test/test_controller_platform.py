@@ -56,17 +56,21 @@ def test_reach_within_1cm_3deg(probe):
 
 @pytest.mark.slow
 def test_guarded_move_stops_at_contact_with_bounded_force(probe):
-    peak = {}
-    probe.on_wrench = lambda key, f: peak.__setitem__(key, max(peak.get(key, 0.0), f))
+    latest, peak = {}, dict.fromkeys(PALMS, 0.0)
+
+    def record(key: str, force: float) -> None:   # the palm's normal force = heel + tips
+        latest[key] = force
+        palm = key.split("/")[0]
+        peak[palm] = max(peak[palm], latest.get(f"{palm}/heel", 0.0) + latest.get(f"{palm}/tips", 0.0))
+
+    probe.on_wrench = record
     probe.send_mode("guarded_move")
     assert wait_until(lambda: probe.mode_status("guarded_move", True), 60.0), probe.values()
     wait_until(lambda: False, 2.0)   # it must stay put, not push in
     probe.on_wrench = None
-    totals = {palm: peak.get(f"{palm}/heel", 0) + peak.get(f"{palm}/tips", 0) for palm in PALMS}
     assert max(peak.values()) <= 2 * GUARDED_FORCE, peak
     for palm in PALMS:
         assert probe.forces[f"{palm}/heel"] + probe.forces[f"{palm}/tips"] > THRESHOLD, (palm, probe.forces)
-    assert all(v > 0 for v in totals.values())
 
 
 @pytest.mark.slow
@@ -93,5 +97,7 @@ def test_lift_10cm_without_slip_and_hold_5s(probe):
     assert box1[2] - box0[2] >= 0.10, (box0, box1)
     assert abs(probe.truth["box"][0][2] - start) < 0.01
     for palm in PALMS:
-        slip = (probe.in_base(palm)[0] - box1) - rel0[palm]
-        assert np.linalg.norm(slip) < 0.01, (palm, slip)
+        # Slip is motion along the face (base x and z); along the squeeze axis (y) the palm only
+        # sinks further into its pad as the squeeze grows from comply's force to lift's.
+        moved = (probe.in_base(palm)[0] - box1) - rel0[palm]
+        assert np.linalg.norm(moved[[0, 2]]) < 0.01, (palm, moved)

@@ -13,6 +13,11 @@ import pybullet as p
 DT = 1.0 / 240.0  # fixed physics step [s]
 ROBOT_GROUP = 4  # collision filter group of the robot's links; rays and vision skip it
 WORLD_MASK = 1 | 2  # Bullet's default groups of dynamic and static bodies
+# Fraction of a joint's position error its servo removes per step (PyBullet's positionGain): a
+# time constant of about DT / 0.3 = 14 ms. Gain 1 jumps to each new target within one step, so
+# position targets arriving at an uneven 100 Hz become a staircase whose jerks break the
+# palms' frictional grip on a lifted box; 0.3 smooths them without visible lag or sag.
+SERVO_POSITION_GAIN = 0.3
 
 
 def connect(gui: bool = False) -> int:
@@ -191,10 +196,9 @@ class Robot:
         joint = self.joints[name]
         kw = dict(physicsClientId=self.client)
         if mode == "position":
-            # PyBullet's position motor is proportional on velocity: gain 1 keeps sag under load small
             p.setJointMotorControl2(self.body, joint.index, p.POSITION_CONTROL, targetPosition=value,
-                                    force=joint.effort, maxVelocity=joint.velocity, positionGain=1.0,
-                                    velocityGain=1.0, **kw)
+                                    force=joint.effort, maxVelocity=joint.velocity,
+                                    positionGain=SERVO_POSITION_GAIN, velocityGain=1.0, **kw)
         elif mode == "velocity":
             p.setJointMotorControl2(self.body, joint.index, p.VELOCITY_CONTROL, targetVelocity=value,
                                     force=joint.effort, **kw)
