@@ -25,6 +25,7 @@ that carries the load, or split it into two contacts at the segment's ends).
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from enum import Enum
@@ -46,8 +47,10 @@ MODES: tuple[Mode, ...] = (Mode.ST, Mode.SL, Mode.SR, Mode.BR)
 
 def rot90(v: np.ndarray) -> np.ndarray:
     """Rotate 2-vectors (..., 2) by +90 degrees."""
-    v = np.asarray(v, dtype=float)
-    return np.stack([-v[..., 1], v[..., 0]], axis=-1)
+    return np.asarray(v, dtype=float)[..., ::-1] * _ROT90
+
+
+_ROT90 = np.array([-1.0, 1.0])
 
 
 def cross2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -55,6 +58,21 @@ def cross2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     a = np.asarray(a, dtype=float)
     b = np.asarray(b, dtype=float)
     return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+
+def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross products of 3-vectors (..., 3), broadcasting; np.cross costs ten times more on the
+    tiny arrays of this library."""
+    return a.take(_NEXT, axis=-1) * b.take(_AFTER, axis=-1) - a.take(_AFTER, axis=-1) * b.take(_NEXT, axis=-1)
+
+
+_NEXT, _AFTER = np.array([1, 2, 0]), np.array([2, 0, 1])
+
+
+@functools.lru_cache(maxsize=64)
+def index_pairs(m: int) -> tuple[np.ndarray, np.ndarray]:
+    """Index pairs i < j of m items (np.triu_indices, cached: the same few sizes recur)."""
+    return np.triu_indices(m, 1)
 
 
 def _finite_vector(value: object, what: str) -> np.ndarray:

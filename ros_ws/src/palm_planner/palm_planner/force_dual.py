@@ -24,7 +24,7 @@ import functools
 
 import numpy as np
 
-from .contact import Contact, Mode, cross2, rot90
+from .contact import Contact, Mode
 
 #: relative tolerance of the dual-plane membership test (dual coordinates are O(1): lengths are
 #: normalised by the scene size before dualising)
@@ -39,12 +39,12 @@ def force_duals(forces: np.ndarray, points: np.ndarray, origin: np.ndarray) -> t
     """
     forces = np.asarray(forces, dtype=float).reshape(-1, 2)
     arm = np.asarray(points, dtype=float).reshape(-1, 2) - np.asarray(origin, dtype=float)
-    tau = cross2(arm, forces)
-    size = np.hypot(forces[:, 0], forces[:, 1]) * np.maximum(np.hypot(arm[:, 0], arm[:, 1]), 1.0)
-    sign = np.where(tau > DUAL_TOL * size, 1, np.where(tau < -DUAL_TOL * size, -1, 0))
-    perp = rot90(forces)
-    safe = np.where(sign == 0, 1.0, tau)
-    duals = np.where(sign[:, None] == 0, perp, perp / safe[:, None])
+    tau = arm[:, 0] * forces[:, 1] - arm[:, 1] * forces[:, 0]
+    size = DUAL_TOL * np.hypot(forces[:, 0], forces[:, 1]) * np.maximum(np.hypot(arm[:, 0], arm[:, 1]), 1.0)
+    sign = (tau > size).astype(int) - (tau < -size)
+    perp = forces[:, ::-1] * np.array([-1.0, 1.0])
+    zero = sign == 0
+    duals = np.where(zero[:, None], perp, perp / np.where(zero, 1.0, tau)[:, None])
     return duals, sign
 
 
@@ -55,17 +55,22 @@ EDGES = {Mode.ST: (True, True), Mode.SL: (False, True), Mode.SR: (True, False), 
 def edge_forces(contacts: list[Contact]) -> tuple[np.ndarray, np.ndarray]:
     """Every contact's two friction-cone edges (forces (2n, 2), points (2n, 2)); contact i has
     rows 2i = n + mu t and 2i + 1 = n - mu t."""
-    pts = np.array([c.point for c in contacts])
-    nrm = np.array([c.normal for c in contacts])
-    mu = np.array([c.mu for c in contacts])[:, None]
-    tan = np.column_stack([-nrm[:, 1], nrm[:, 0]])
-    return np.stack([nrm + mu * tan, nrm - mu * tan], axis=1).reshape(-1, 2), np.repeat(pts, 2, axis=0)
+    forces, points = [], []
+    for c in contacts:
+        (nx, ny), mu, p = c.normal.tolist(), c.mu, c.point.tolist()
+        forces += [(nx - mu * ny, ny + mu * nx), (nx + mu * ny, ny - mu * nx)]  # t = (-ny, nx)
+        points += [p, p]
+    return np.array(forces).reshape(-1, 2), np.array(points).reshape(-1, 2)
 
 
 def edge_use(modes_list: list[tuple[Mode, ...]]) -> np.ndarray:
     """(M, 2n) mask of the edges each mode tuple lets act (the rules of `EDGES`)."""
-    return np.array([[e for m in modes for e in (EDGES.get(m) or EDGES[Mode(m)])] for modes in modes_list],
-                    dtype=bool).reshape(len(modes_list), -1)
+    return np.array([_edges_of(tuple(modes)) for modes in modes_list], dtype=bool).reshape(len(modes_list), -1)
+
+
+@functools.lru_cache(maxsize=4096)
+def _edges_of(modes: tuple[Mode, ...]) -> tuple[bool, ...]:
+    return tuple(e for m in modes for e in EDGES[Mode(m)])
 
 
 #: the axes, candidate normals of a hull that is a single point
@@ -114,7 +119,7 @@ def signed_hull(duals: np.ndarray, sign: np.ndarray, target_sign: int, use: np.n
         valid &= (base_use[:, split:][:, rec_ok].astype(float) @ bad.T.astype(float)) == 0
     same_use = use[:, same]
     vals = cand @ duals[same].T
-    support = np.min(np.where(same_use[:, None, :], vals[None, :, :], np.inf), axis=2, initial=np.inf)
+    support = np.where(same_use[:, None, :], vals[None, :, :], np.inf).min(axis=2, initial=np.inf)
     return cand, valid, support, same_use.any(axis=1)
 
 
@@ -130,7 +135,7 @@ def margins(contacts: list[Contact], modes_list: list[tuple[Mode, ...]], com: np
     if not np.isfinite(weight) or weight <= 0:
         raise ValueError(f"weight must be finite and > 0, got {weight}")
     com = np.asarray(com, dtype=float)
-    if com.shape != (2,) or not np.all(np.isfinite(com)):
+    if com.shape != (2,) or not np.isfinite(com).all():
         raise ValueError(f"centre of mass must be a finite 2-vector, got {com!r}")
     for modes in modes_list:
         if len(modes) != len(contacts):
@@ -138,13 +143,17 @@ def margins(contacts: list[Contact], modes_list: list[tuple[Mode, ...]], com: np
     if not modes_list:
         return np.zeros(0)
     forces, points = edge_forces(contacts)
-    scale = max(float(np.max(np.hypot(*(points - com).T))), 1e-9)
-    duals, sign = force_duals(forces, (points - com) / scale + np.array([1.0, 0.0]), np.zeros(2))
+    arm = points - com
+    scale = max(float(np.hypot(arm[:, 0], arm[:, 1]).max()), 1e-9)
+    duals, sign = force_duals(forces, arm / scale + np.array([1.0, 0.0]), _ORIGIN)
     cand, valid, support, any_same = signed_hull(duals, sign, 1, edge_use(modes_list))
     slack = np.where(valid, -cand[:, 0] - support, np.inf)  # the target's dual is (-1, 0)
-    out = np.min(slack, axis=1)
+    out = slack.min(axis=1)
     out[~any_same] = -np.inf
     return out
+
+
+_ORIGIN = np.zeros(2)
 
 
 def stability_margin(contacts: list[Contact], modes: tuple[Mode, ...], com: np.ndarray,

@@ -15,11 +15,12 @@ depends only on that point velocity.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from .contact import MODES, Contact, Mode, cross2, rot90
+from .contact import Contact, Mode, cross2, cross3, index_pairs
 from .force_dual import DUAL_TOL, margins
 from .reuleaux import CentreRegion, label_regions, tuple_rows
 
@@ -244,12 +245,8 @@ def analyze(contacts: list[Contact], com: np.ndarray, weight: float = 1.0, palm_
     return Analysis(consistent, [r.modes for r in stable], motion)
 
 
-_I1, _I2 = np.array([1, 2, 0]), np.array([2, 0, 1])
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Cross products of 3-vectors (broadcasting); np.cross costs ten times more on tiny arrays."""
-    return a.take(_I1, axis=-1) * b.take(_I2, axis=-1) - a.take(_I2, axis=-1) * b.take(_I1, axis=-1)
+def _unit_rows(rows: np.ndarray) -> np.ndarray:
+    return rows / np.sqrt((rows * rows).sum(axis=1, keepdims=True))
 
 
 def _cone_rays(pos: np.ndarray, zero: np.ndarray) -> tuple[np.ndarray | None, bool]:
@@ -257,35 +254,39 @@ def _cone_rays(pos: np.ndarray, zero: np.ndarray) -> tuple[np.ndarray | None, bo
     whether the open set {P xi > 0, Z xi = 0} is non-empty (the generators' sum is in it then:
     a positive combination of all generators lies in the relative interior)."""
     if len(zero):
-        _, s, vt = np.linalg.svd(zero / np.linalg.norm(zero, axis=1, keepdims=True))
+        _, s, vt = np.linalg.svd(_unit_rows(zero))
         basis = vt[int(np.count_nonzero(s > 1e-9)):]
     else:
-        basis = np.eye(3)
+        basis = _EYE3
     if len(basis) == 0:
         return None, False
     # candidate generators: the subspace basis, the rows' projections, pairwise intersections
     proj = pos @ basis.T @ basis
-    i, j = np.triu_indices(len(proj), 1)
-    cand = np.concatenate([basis, proj, _cross(proj[:, None, :], basis[None, :, :]).reshape(-1, 3),
-                           _cross(proj[i], proj[j])])
+    i, j = index_pairs(len(proj))
+    cand = np.concatenate([basis, proj, cross3(proj[:, None, :], basis[None, :, :]).reshape(-1, 3),
+                           cross3(proj.take(i, axis=0), proj.take(j, axis=0))])
     if len(basis) == 2:  # keep candidates in the plane
-        normal = _cross(basis[0], basis[1])
-        cand = np.concatenate([cand, _cross(normal, cand)])
+        normal = cross3(basis[0], basis[1])
+        cand = np.concatenate([cand, cross3(normal, cand)])
         cand = cand - np.outer(cand @ normal, normal)
     elif len(basis) == 1:
         cand = np.outer(cand @ basis[0], basis[0])
     cand = np.concatenate([cand, -cand])
-    norms = np.linalg.norm(cand, axis=1)
-    cand = cand[norms > 1e-9] / norms[norms > 1e-9, None]
+    norms = np.sqrt((cand * cand).sum(axis=1))
+    keep = norms > 1e-9
+    cand = cand[keep] / norms[keep, None]
     if len(pos) == 0:
         return (cand if len(cand) else None), len(cand) > 0
-    unit = pos / np.linalg.norm(pos, axis=1, keepdims=True)
+    unit = _unit_rows(pos)
     cand = cand[(cand @ unit.T >= -1e-9).all(axis=1)]
     if len(cand) == 0:
         return None, False
     inside = cand.sum(axis=0)
-    size = float(np.linalg.norm(inside))
+    size = math.sqrt(float(inside @ inside))
     return cand, size > 1e-9 and bool((unit @ inside > 1e-9 * size).all())
+
+
+_EYE3 = np.eye(3)
 
 
 def allowed_palm_velocities(contacts: list[Contact], modes: tuple[Mode, ...], com: np.ndarray,

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .contact import MODES, Contact, Mode
+from .contact import MODES, Contact, Mode, cross3, index_pairs
 
 #: sign tolerance on unit twists against unit rows (geometry normalised to unit size)
 SIGN_TOL = 1e-9
@@ -139,76 +139,76 @@ def tuple_rows(points: np.ndarray, normals: np.ndarray, modes: tuple[Mode, ...])
     return np.array(pos, dtype=float).reshape(-1, 3), np.array(zer, dtype=float).reshape(-1, 3)
 
 
-@functools.lru_cache(maxsize=64)
-def _pairs(m: int) -> tuple[np.ndarray, np.ndarray]:
-    """Index pairs i < j of m items (cached: the arrangement asks for the same few sizes)."""
-    return np.triu_indices(m, 1)
-
-
 def _arrangement_points(lines: np.ndarray, extra: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """One point on every face of the arrangement of the rows' centre lines, with face dims.
 
     `lines`: twist rows whose zero sets are arrangement lines; `extra`: points that split lines
     (the contact points, where a row that only matters on another row's line changes sign).
-    The arrays are tiny (about 7 lines), so the per-line bookkeeping is plain Python.
+    The arrays are tiny (about 7 lines): numpy for the pairwise parts, plain Python per line.
     """
-    a = lines[:, 1::-1] * np.array([-1.0, 1.0])
-    norm = np.hypot(a[:, 0], a[:, 1])
-    a, b = a / norm[:, None], lines[:, 2] / norm
-    flip = np.where((a[:, 0] < -1e-12) | ((np.abs(a[:, 0]) <= 1e-12) & (a[:, 1] < 0)), -1.0, 1.0)
-    a, b = a * flip[:, None], b * flip
-    seen: dict[tuple, int] = {}
-    for q, key in enumerate(map(tuple, np.round(np.column_stack([a, b]), 9).tolist())):
-        seen.setdefault(key, q)
-    if len(seen) < len(a):
-        first = sorted(seen.values())
-        a, b = a[first], b[first]
-    m = len(a)
-    i, j = _pairs(m)
-    det = a[i, 0] * a[j, 1] - a[i, 1] * a[j, 0]
-    ok = np.abs(det) > 1e-9
-    i, j, det = i[ok], j[ok], det[ok]
-    verts = np.column_stack([(-b[i] * a[j, 1] + b[j] * a[i, 1]) / det,
-                             (-a[i, 0] * b[j] + a[j, 0] * b[i]) / det])
+    # each row's line a . c + b = 0 with a = R90 of its first two entries, unit, a canonical sign
+    homog: list[tuple[float, float, float]] = []
+    seen: set[tuple] = set()
+    for r0, r1, r2 in lines.tolist():
+        norm = math.hypot(r1, r0)
+        a0, a1, b = -r1 / norm, r0 / norm, r2 / norm
+        if a0 < -1e-12 or (abs(a0) <= 1e-12 and a1 < 0):
+            a0, a1, b = -a0, -a1, -b
+        key = (round(a0, 9), round(a1, 9), round(b, 9))
+        if key not in seen:
+            seen.add(key)
+            homog.append((a0, a1, b))
+    m = len(homog)
+    lh = np.array(homog)
+    i, j = index_pairs(m)
+    meet = cross3(lh.take(i, axis=0), lh.take(j, axis=0))  # homogeneous intersections
+    meet = meet[np.abs(meet[:, 2]) > 1e-9]
+    verts = meet[:, :2] / meet[:, 2:]
     verts = np.concatenate([verts[np.hypot(verts[:, 0], verts[:, 1]) < FAR], extra])
-    base, d = -b[:, None] * a, a[:, ::-1] * np.array([-1.0, 1.0])
-    # each line's vertices by their parameter along it (merged when equal to 1e-12); edge pieces
-    # beyond both ends and between consecutive vertices; a line without vertices: one point
-    on = (np.abs(verts @ a.T + b) < 1e-9).T.tolist()
-    along = np.round(verts @ d.T, 12).T.tolist()
-    params: list[float] = []
+    ones = np.ones((len(verts), 1))
+    on = (np.abs(np.concatenate([verts, ones], axis=1) @ lh.T) < 1e-9).T.tolist()
+    along = (verts @ np.array([[-a1, a0] for a0, a1, _ in homog]).T).round(12).T.tolist()
+    # per line: its vertices by parameter (merged when equal to 1e-12), a point beyond both ends
+    # and between consecutive vertices; a line without vertices: one point
+    edges: list[tuple[float, float, float]] = []
     edge_line: list[int] = []
-    for k in range(m):
+    for k, (a0, a1, b) in enumerate(homog):
         s = sorted({x for x, o in zip(along[k], on[k]) if o})
         if s:
             span = max(1.0, s[-1] - s[0])
             s = [s[0] - span] + [0.5 * (p + q) for p, q in zip(s, s[1:])] + [s[-1] + span]
         else:
             s = [0.0]
-        params += s
+        edges += [(-b * a0 - t * a1, -b * a1 + t * a0, 1.0) for t in s]
         edge_line += [k] * len(s)
-    params = np.array(params)
-    edge_line = np.array(edge_line)
-    edges = base[edge_line] + params[:, None] * d[edge_line]
-    dist = np.abs(edges @ a.T + b)
-    dist[np.arange(len(edges)), edge_line] = np.inf
-    eps = 0.5 * np.min(dist, axis=1)
-    off = np.where(np.isfinite(eps), eps, 1.0)[:, None] * a[edge_line]
-    points = np.concatenate([edges + off, edges - off, edges, verts])
-    dims = np.repeat(np.array([2, 1, 0]), [2 * len(edges), len(edges), len(verts)])
+    eh = np.array(edges)
+    dist = np.abs(eh @ lh.T)
+    dist[np.arange(len(eh)), edge_line] = np.inf
+    eps = 0.5 * dist.min(axis=1)
+    off = np.where(eps < np.inf, eps, 1.0)[:, None] * lh[edge_line, :2]
+    edges2 = eh[:, :2]
+    points = np.concatenate([edges2 + off, edges2 - off, edges2, verts])
+    dims = np.repeat(_DIMS3, [2 * len(eh), len(eh), len(verts)])
     return points, dims
 
 
-def _circle_directions(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+_DIMS3, _DIMS2 = np.array([2, 1, 0]), np.array([1, 0])
+
+
+def _circle_directions(rows: list[list[float]]) -> tuple[np.ndarray, np.ndarray]:
     """One direction on every face (arc or boundary direction) of the translation circle."""
-    rows = rows[np.hypot(rows[:, 0], rows[:, 1]) > 1e-12]
-    ang = np.arctan2(rows[:, 0], -rows[:, 1])
-    ang = np.unique(np.round(np.mod(np.concatenate([ang, ang + np.pi]), 2 * np.pi), 12))
-    if len(ang) == 0:
-        ang = np.zeros(1)
-    all_ang = np.concatenate([0.5 * (ang + np.append(ang[1:], ang[0] + 2 * np.pi)), ang])
-    dims = np.repeat(np.array([1, 0]), [len(ang), len(ang)])
-    return np.column_stack([np.cos(all_ang), np.sin(all_ang)]), dims
+    two_pi = 2 * math.pi
+    found = set()
+    for r0, r1, _ in rows:
+        if math.hypot(r0, r1) > 1e-12:  # the row's boundary directions +-R90(r0, r1)
+            found.add(round(math.atan2(r0, -r1) % two_pi, 12))
+            found.add(round(math.atan2(-r0, r1) % two_pi, 12))
+    ang = sorted(found) or [0.0]
+    mids = [0.5 * (p + q) for p, q in zip(ang, ang[1:] + [ang[0] + two_pi])]
+    every = np.array(mids + ang)
+    dirs = np.empty((len(every), 2))
+    dirs[:, 0], dirs[:, 1] = np.cos(every), np.sin(every)
+    return dirs, np.repeat(_DIMS2, [len(mids), len(ang)])
 
 
 def label_regions(contacts: list[Contact], velocities: np.ndarray) -> list[tuple[tuple[Mode, ...], CentreRegion]]:
@@ -216,90 +216,118 @@ def label_regions(contacts: list[Contact], velocities: np.ndarray) -> list[tuple
 
     `velocities` (n, 2): the other body's point velocity at each contact (zero for fixed ones;
     at most one non-zero). The sign test of every candidate centre against every (contact,
-    mode) label is two matrix products; a region's rows are shared (read-only) by all regions
-    of its mode tuple.
+    mode) label is one matrix product; a region's rows are shared (read-only) by all regions
+    of its mode tuple. Small arrays: the cost is the number of numpy calls, kept low.
     """
     n = len(contacts)
     if n == 0:
         raise ValueError("the object needs at least one contact")
-    velocities = np.asarray(velocities, dtype=float).reshape(n, 2)
-    if np.count_nonzero(np.hypot(velocities[:, 0], velocities[:, 1]) > SPEED_TOL) > 1:
+    vel = np.asarray(velocities, dtype=float).reshape(n, 2).tolist()
+    if sum(math.hypot(x, y) > SPEED_TOL for x, y in vel) > 1:
         raise ValueError("at most one contact (the palm) may move")
-    points = np.array([c.point for c in contacts])
-    origin = points.mean(axis=0)
-    scale = float(np.max(np.hypot(*(points - origin).T)))
+    pts = [c.point.tolist() for c in contacts]
+    ox, oy = sum(p[0] for p in pts) / n, sum(p[1] for p in pts) / n
+    scale = max(math.hypot(x - ox, y - oy) for x, y in pts)
     scale = scale if scale > 1e-12 else 1.0
-    local = (points - origin) / scale
-    # one table of distinct unit rows (geometry normalised); each (contact, mode) refers to it
+    local = [((x - ox) / scale, (y - oy) / scale) for x, y in pts]
+    # one table of distinct rows (geometry normalised, equal when equal to 12 decimals); each
+    # (contact, mode) refers to it. Most repeats are exact (a contact's normal row in several
+    # modes), so rounding is done once per exact row.
     table: dict[tuple, int] = {}
+    exact: dict[tuple, int] = {}
     raw: list[tuple] = []
     index: list[list[tuple[list[int], list[int]]]] = []
     line_ids: set[int] = set()
-    for p, nrm, v in zip(local.tolist(), (c.normal for c in contacts), velocities.tolist()):
+    for p, c, v in zip(local, contacts, vel):
         per_mode = []
-        for pos, zer in _mode_rows(p, nrm, v):
+        for pos, zer in _mode_rows(p, c.normal.tolist(), v):
             ids = []
             for r in pos + zer:
-                key = (round(r[0], 12), round(r[1], 12), round(r[2], 12))
-                if key not in table:
-                    table[key] = len(raw)
-                    raw.append(r)
-                ids.append(table[key])
+                q = exact.get(r)
+                if q is None:
+                    key = (round(r[0], 12), round(r[1], 12), round(r[2], 12))
+                    q = table.get(key)
+                    if q is None:
+                        q = table[key] = len(raw)
+                        raw.append(r)
+                    exact[r] = q
+                ids.append(q)
             per_mode.append((ids[:len(pos)], ids[len(pos):]))
             # a positive row only matters on a zero row's line when it has one (there it splits
             # the line at the contact point, an explicit vertex), else its line is a boundary
             line_ids.update(ids[len(pos):] if zer else ids)
         index.append(per_mode)
     rows = np.array(raw)
-    unit = rows / np.linalg.norm(rows, axis=1, keepdims=True)
+    unit = rows / np.sqrt((rows * rows).sum(axis=1, keepdims=True))
     # the same rows in world coordinates: p = origin + scale p'
-    world = rows @ np.array([[1.0, 0.0, -origin[1]], [0.0, 1.0, origin[0]], [0.0, 0.0, scale]])
+    world = rows @ np.array([[1.0, 0.0, -oy], [0.0, 1.0, ox], [0.0, 0.0, scale]])
 
-    centres, cdims = _arrangement_points(unit[sorted(line_ids)], local)
-    dirs, ddims = _circle_directions(unit)
-    nc = len(centres)
-    xi_c = np.column_stack([centres[:, 1], -centres[:, 0], np.ones(nc)])
-    xi_c /= np.linalg.norm(xi_c, axis=1, keepdims=True)
-    xi = np.concatenate([xi_c, -xi_c, np.column_stack([dirs, np.zeros(len(dirs))])])
-    kind = np.repeat(np.array([1, -1, 0]), [nc, nc, len(dirs)])
+    centres, cdims = _arrangement_points(unit.take(sorted(line_ids), axis=0), np.array(local))
+    dirs, ddims = _circle_directions(raw)
+    nc, nd = len(centres), len(dirs)
+    xi_c = np.concatenate([centres[:, 1::-1] * _FLIP_Y, np.ones((nc, 1))], axis=1)
+    xi_c /= np.sqrt((xi_c * xi_c).sum(axis=1, keepdims=True))
+    xi = np.concatenate([xi_c, -xi_c, np.concatenate([dirs, np.zeros((nd, 1))], axis=1)])
+    kind = np.repeat(_KINDS, [nc, nc, nd])
     dim = np.concatenate([cdims, cdims, ddims])
-    world_centres = origin + scale * centres
+    world_centres = centres * scale + np.array([ox, oy])
     where = np.concatenate([world_centres, world_centres, dirs])
-    order = np.argsort(-dim, kind="stable")
-    xi, kind, dim, where = xi[order], kind[order], dim[order], where[order]
+    order = (-dim).argsort(kind="stable")  # higher-dimensional faces first: generic examples
+    xi, kind, dim, where = xi.take(order, axis=0), kind.take(order), dim.take(order), where.take(order, axis=0)
     vals = xi @ unit.T
-    # ok[c, 4 j + m]: candidate c satisfies contact j's label in mode m (counts of rows met)
-    which = [(w, 4 * j + m, r) for j, per_mode in enumerate(index) for m, label in enumerate(per_mode)
-             for w in (0, 1) for r in label[w]]
-    need = np.zeros((2, len(raw), 4 * n))
-    if which:
-        need[tuple(np.array(which).T[[0, 2, 1]])] = 1.0
-    met = ((vals > SIGN_TOL).astype(float) @ need[0] == need[0].sum(axis=0)) & \
-        ((np.abs(vals) <= SIGN_TOL).astype(float) @ need[1] == need[1].sum(axis=0))
-    met = met.reshape(len(xi), n, 4)
+    # met[c, j, m]: candidate c satisfies contact j's label in mode m (all its rows' signs)
+    which = [(w * len(raw) + r, 4 * j + m) for j, per_mode in enumerate(index)
+             for m, label in enumerate(per_mode) for w in (0, 1) for r in label[w]]
+    need = np.zeros((2 * len(raw), 4 * n))
+    need[tuple(np.array(which).T)] = 1.0
+    signs = np.concatenate([vals > SIGN_TOL, np.abs(vals) <= SIGN_TOL], axis=1).astype(float)
+    met = (signs @ need == need.sum(axis=0)).reshape(len(xi), n, 4)
     cand = np.arange(len(xi))
     code = np.zeros(len(xi), dtype=np.int64)
-    for j in range(n):  # expand to every mode tuple each candidate satisfies (ascending candidates)
-        hit, m = np.nonzero(met[cand, j])
-        cand, code = cand[hit], code[hit] + m * 4 ** j
-    key = code * 3 + (kind[cand] + 1)
-    _, first = np.unique(key, return_index=True)  # the first (lowest-dimension-last) candidate per key
-    first = first[np.lexsort((key[first], cand[first]))]
-    cands = cand[first]
+    for j in range(n):  # expand to every mode tuple each candidate satisfies (candidates ascending)
+        hit, m = met[cand, j].nonzero()
+        cand, code = cand.take(hit), code.take(hit) + m * 4 ** j
+    # per (mode tuple, kind) its first candidate, in candidate order (ties: by mode code)
+    key = code * 3 + kind.take(cand) + 1
+    by_key = key.argsort(kind="stable")
+    sorted_keys = key.take(by_key)
+    head = np.ones(len(key), bool)
+    head[1:] = sorted_keys[1:] != sorted_keys[:-1]
+    first = by_key[head]
+    first = first.take(np.lexsort((key.take(first), cand.take(first))))
+    cands = cand.take(first)
+    codes = code.take(first).tolist()
+    # every distinct tuple's rows, gathered in one go (read-only, shared by its regions)
     tuples: dict[int, tuple] = {}
+    ids: list[int] = []
+    for cd in dict.fromkeys(codes):
+        modes, mode_idx = _decode(cd, n)
+        start = len(ids)
+        for j, m in mode_idx:
+            ids += index[j][m][0]
+        middle = len(ids)
+        for j, m in mode_idx:
+            ids += index[j][m][1]
+        tuples[cd] = (modes, start, middle, len(ids))
+    gathered = world.take(np.array(ids, dtype=np.intp), axis=0)
+    gathered.flags.writeable = False
     out = []
-    for c, cd, k, d, example in zip(cands.tolist(), code[first].tolist(), kind[cands].tolist(),
-                                    dim[cands].tolist(), where[cands]):
-        found = tuples.get(cd)
-        if found is None:
-            mode_idx = [(cd >> (2 * j)) & 3 for j in range(n)]
-            pos = world.take([i for j, m in enumerate(mode_idx) for i in index[j][m][0]], axis=0)
-            zer = world.take([i for j, m in enumerate(mode_idx) for i in index[j][m][1]], axis=0)
-            pos.flags.writeable = zer.flags.writeable = False
-            found = tuples[cd] = (tuple(MODES[m] for m in mode_idx), pos, zer)
-        out.append((found[0], CentreRegion.make("translation" if k == 0 else "rotation", k, found[1],
-                                                found[2], d, example)))
-    rest = [rest_mode(c, v) for c, v in zip(contacts, velocities)]
+    for cd, k, d, example in zip(codes, kind.take(cands).tolist(), dim.take(cands).tolist(),
+                                 where.take(cands, axis=0)):
+        modes, s0, s1, s2 = tuples[cd]
+        out.append((modes, CentreRegion.make("translation" if k == 0 else "rotation", k, gathered[s0:s1],
+                                             gathered[s1:s2], d, example)))
+    rest = [rest_mode(c, v) for c, v in zip(contacts, vel)]
     if all(m is not None for m in rest):
         out.append((tuple(rest), CentreRegion.make("rest", 0, np.zeros((0, 3)), np.zeros((0, 3)), 0, np.zeros(0))))
     return out
+
+
+_FLIP_Y, _KINDS = np.array([1.0, -1.0]), np.array([1, -1, 0])
+
+
+@functools.lru_cache(maxsize=4096)
+def _decode(code: int, n: int) -> tuple[tuple[Mode, ...], tuple[tuple[int, int], ...]]:
+    """Mode tuple of a base-4 code (contact j's mode index is digit j), and (j, mode index) pairs."""
+    idx = tuple((j, (code >> (2 * j)) & 3) for j in range(n))
+    return tuple(MODES[m] for _, m in idx), idx

@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 
 from palm_planner import crosscheck
 from palm_planner.contact import MODES, Box, Contact, Mode, box_in_corner
-from palm_planner.force_dual import force_duals, margins
+from palm_planner.force_dual import edge_forces, edge_use, force_duals, margins, signed_hull
 from palm_planner.mechanics import allowed_palm_velocities, consistent_modes, is_stable
 
 DEGENERATE_BAND = crosscheck.DEGENERATE_BAND
@@ -27,55 +27,63 @@ def fast(examples: int) -> settings:
                     suppress_health_check=list(HealthCheck), database=None)
 
 
-@st.composite
-def box_scenes(draw):
+KINDS = ("face-face", "face-edge", "edge-face")
+
+
+def box_scene(params: tuple) -> tuple[list[Contact], np.ndarray]:
     """A box leaning in the corner with a palm contact of one of the paper's three types."""
-    box = Box(draw(st.floats(0.05, 2.0)), draw(st.floats(0.05, 2.0)))
-    cb = box_in_corner(box, draw(st.floats(0.01, 1.56)), draw(st.floats(0.0, 1.5)), draw(st.floats(0.0, 1.5)))
-    kind = draw(st.sampled_from(["face-face", "face-edge", "edge-face"]))
+    width, height, angle, mu_wall, mu_floor, kind, f, mu_palm = params
+    box = Box(width, height)
+    cb = box_in_corner(box, angle, mu_wall, mu_floor)
     right_normal = -(cb.corners[1] - cb.corners[0]) / box.width  # inward normal of the right face
     if kind == "face-face":  # palm face on the bottom face
-        point, normal = cb.bottom_face_point(draw(st.floats(0.0, 1.0))), cb.bottom_face_normal
+        point, normal = cb.bottom_face_point(f), cb.bottom_face_normal
     elif kind == "face-edge":  # palm face on the bottom-right corner, palm tilted in between
-        s = draw(st.floats(0.0, 1.0))
-        point, normal = cb.corners[1], (1 - s) * cb.bottom_face_normal + s * right_normal
+        point, normal = cb.corners[1], (1 - f) * cb.bottom_face_normal + f * right_normal
     else:  # palm edge on the right face
-        f = draw(st.floats(0.0, 1.0))
         point, normal = (1 - f) * cb.corners[1] + f * cb.corners[2], right_normal
-    palm = Contact(point, normal, draw(st.floats(0.0, 1.5)), "palm")
-    return [cb.wall, cb.floor, palm], cb.com
+    return [cb.wall, cb.floor, Contact(point, normal, mu_palm, "palm")], cb.com
 
 
-@st.composite
-def palm_velocities(draw, contacts):
-    palm = contacts[2]
-    choice = draw(st.sampled_from(["random", "random", "random", "tangent", "normal", "push", "zero"]))
+# flat tuples mapped to scenes: several times cheaper per example than @st.composite / st.data()
+box_scenes = st.tuples(st.floats(0.05, 2.0), st.floats(0.05, 2.0), st.floats(0.01, 1.56), st.floats(0.0, 1.5),
+                       st.floats(0.0, 1.5), st.sampled_from(KINDS), st.floats(0.0, 1.0),
+                       st.floats(0.0, 1.5)).map(box_scene)
+#: palm velocity: (kind, sign, angle, speed), resolved against the palm contact by `palm_velocity`
+velocity_specs = st.tuples(st.sampled_from(["random", "random", "random", "tangent", "normal", "push", "zero"]),
+                           st.sampled_from([-1.0, 1.0]), st.floats(0.0, 2 * math.pi), st.floats(0.01, 3.0))
+
+
+def palm_velocity(palm: Contact, spec: tuple) -> np.ndarray | None:
+    choice, sign, ang, speed = spec
     if choice == "zero":
         return None
     if choice == "tangent":
-        return palm.tangent * draw(st.sampled_from([-1.0, 1.0]))
+        return palm.tangent * sign
     if choice == "normal":
-        return palm.normal * draw(st.sampled_from([-1.0, 1.0]))
+        return palm.normal * sign
     if choice == "push":
         return np.array([-1.0, 0.0])
-    ang = draw(st.floats(0.0, 2 * math.pi))
-    return draw(st.floats(0.01, 3.0)) * np.array([math.cos(ang), math.sin(ang)])
+    return speed * np.array([math.cos(ang), math.sin(ang)])
 
 
-@st.composite
-def generic_scenes(draw):
+def generic_scene(params: tuple) -> tuple[list[Contact], np.ndarray | None]:
     """2-4 contacts at random points with random normals; contact 0 may move."""
-    n = draw(st.integers(2, 4))
-    contacts = []
-    for i in range(n):
-        p = [draw(st.floats(-1.0, 1.0)) for _ in range(2)]
-        a = draw(st.floats(0.0, 2 * math.pi))
-        contacts.append(Contact(p, (math.cos(a), math.sin(a)), draw(st.floats(0.0, 1.0)), f"c{i}"))
-    v = None
-    if draw(st.booleans()):
-        a = draw(st.floats(0.0, 2 * math.pi))
-        v = np.array([math.cos(a), math.sin(a)])
-    return contacts, v
+    raw, moving, a = params
+    contacts = [Contact((x, y), (math.cos(t), math.sin(t)), mu, f"c{i}") for i, (x, y, t, mu) in enumerate(raw)]
+    return contacts, (np.array([math.cos(a), math.sin(a)]) if moving else None)
+
+
+generic_scenes = st.tuples(st.lists(st.tuples(st.floats(-1.0, 1.0), st.floats(-1.0, 1.0), st.floats(0.0, 2 * math.pi),
+                                              st.floats(0.0, 1.0)), min_size=2, max_size=4),
+                           st.booleans(), st.floats(0.0, 2 * math.pi)).map(generic_scene)
+#: picks one of the consistent tuples found (index modulo their number)
+picks = st.integers(0, 63)
+
+
+def pick(found, index: int):
+    ordered = sorted(found)
+    return ordered[index % len(ordered)]
 
 
 modes3 = st.tuples(*[st.sampled_from(MODES)] * 3)
@@ -91,21 +99,19 @@ def check_stability(contacts, modes, com):
 
 
 @fast(3000)
-@given(box_scenes(), modes3)
+@given(box_scenes, modes3)
 def test_force_duals_agree_with_lp_random_modes(scene, modes):
     contacts, com = scene
     check_stability(contacts, modes, com)
 
 
 @fast(2000)
-@given(box_scenes(), st.data())
-def test_force_duals_agree_with_lp_consistent_modes(scene, data):
+@given(box_scenes, velocity_specs, picks)
+def test_force_duals_agree_with_lp_consistent_modes(scene, spec, index):
     """The modes the planner asks about: kinematically consistent ones under a palm motion."""
     contacts, com = scene
-    v = data.draw(palm_velocities(contacts))
-    found = consistent_modes(contacts, 2, v)
-    region = data.draw(st.sampled_from(found))
-    check_stability(contacts, region.modes, com)
+    found = [m.modes for m in consistent_modes(contacts, 2, palm_velocity(contacts[2], spec))]
+    check_stability(contacts, pick(found, index), com)
 
 
 def check_kinematics(contacts, modes, palm_index, v, found):
@@ -118,46 +124,43 @@ def check_kinematics(contacts, modes, palm_index, v, found):
 
 
 @fast(3000)
-@given(box_scenes(), st.data())
-def test_reuleaux_agrees_with_twist_space_boxes(scene, data):
+@given(box_scenes, velocity_specs, picks, modes3)
+def test_reuleaux_agrees_with_twist_space_boxes(scene, spec, index, modes):
     contacts, _ = scene
-    v = data.draw(palm_velocities(contacts))
+    v = palm_velocity(contacts[2], spec)
     found = {m.modes for m in consistent_modes(contacts, 2, v)}
     # one consistent tuple (must be feasible) and one arbitrary tuple (mostly infeasible)
-    check_kinematics(contacts, data.draw(st.sampled_from(sorted(found))), 2, v, found)
-    check_kinematics(contacts, data.draw(modes3), 2, v, found)
+    check_kinematics(contacts, pick(found, index), 2, v, found)
+    check_kinematics(contacts, modes, 2, v, found)
 
 
 @fast(2000)
-@given(generic_scenes(), st.data())
-def test_reuleaux_agrees_with_twist_space_generic(scene, data):
+@given(generic_scenes, st.lists(st.sampled_from(MODES), min_size=4, max_size=4), picks)
+def test_reuleaux_agrees_with_twist_space_generic(scene, modes, index):
     contacts, v = scene
     found = {m.modes for m in consistent_modes(contacts, 0 if v is not None else None, v)}
-    modes = data.draw(st.tuples(*[st.sampled_from(MODES)] * len(contacts)))
-    check_kinematics(contacts, modes, 0, v, found)
+    check_kinematics(contacts, tuple(modes[:len(contacts)]), 0, v, found)
     if found:
-        check_kinematics(contacts, data.draw(st.sampled_from(sorted(found))), 0, v, found)
+        check_kinematics(contacts, pick(found, index), 0, v, found)
     else:  # e.g. fixed normals that positively span the plane at a point the palm pushes into
         event("jammed: no consistent mode")
 
 
 @fast(300)
-@given(box_scenes(), st.data())
-def test_fourier_motzkin_agrees_with_lp(scene, data):
+@given(box_scenes, velocity_specs, modes3)
+def test_fourier_motzkin_agrees_with_lp(scene, spec, modes):
     """The exact twist-space oracle itself, against the LP formulation."""
     contacts, _ = scene
-    v = data.draw(palm_velocities(contacts))
-    modes = data.draw(modes3)
+    v = palm_velocity(contacts[2], spec)
     fm = crosscheck.twist_feasible(contacts, modes, 2, v)
     lp, slack = crosscheck.lp_twist_feasible(contacts, modes, 2, v)
     assert fm == lp or abs(slack) < DEGENERATE_BAND
 
 
 @fast(300)
-@given(box_scenes(), modes3, st.floats(-3.0, 3.0), st.floats(-3.0, 3.0))
+@given(box_scenes, modes3, st.floats(-3.0, 3.0), st.floats(-3.0, 3.0))
 def test_force_dual_answer_does_not_depend_on_the_origin(scene, modes, ox, oy):
     """Dualising about another origin (not on the target's line) gives the same answer."""
-    from palm_planner.force_dual import edge_forces, edge_use, signed_hull
     contacts, com = scene
     origin = np.array([ox, oy])
     target_d, target_s = force_duals(np.array([[0.0, 1.0]]), com[None], origin)
@@ -169,20 +172,18 @@ def test_force_dual_answer_does_not_depend_on_the_origin(scene, modes, ox, oy):
     slack = np.where(valid[0], cand @ target_d[0] - support[0], np.inf)
     here = bool(any_same[0]) and float(np.min(slack)) >= -1e-9 * max(1.0, float(np.max(np.abs(duals))))
     reference = margins(contacts, [modes], com)[0]
-    if abs(reference) > 1e-6 and not crosscheck.stability_degenerate(contacts, modes, com):
-        assert here == (reference > 0)
+    if here != (reference > 0) and abs(reference) > 1e-6:  # the LP band check only on disagreement
+        assert crosscheck.stability_degenerate(contacts, modes, com)
 
 
 @fast(300)
-@given(box_scenes(), st.data())
-def test_palm_velocity_cone_matches_consistent_modes(scene, data):
+@given(box_scenes, st.sampled_from([(Mode.SR,) * 3, (Mode.SL,) * 3, (Mode.SL, Mode.BR, Mode.SR),
+                                    (Mode.ST, Mode.BR, Mode.SR)]), st.floats(0.0, 2 * math.pi))
+def test_palm_velocity_cone_matches_consistent_modes(scene, modes, ang):
     """Section 3.1 against section 2.3: v is in the allowed cone of a mode iff that mode is
     kinematically consistent under palm velocity v (directions within 1e-6 rad of the cone's
     boundary excluded as degenerate)."""
     contacts, com = scene
-    modes = data.draw(st.sampled_from([(Mode.SR,) * 3, (Mode.SL,) * 3, (Mode.SL, Mode.BR, Mode.SR),
-                                       (Mode.ST, Mode.BR, Mode.SR)]))
-    ang = data.draw(st.floats(0.0, 2 * math.pi))
     v = np.array([math.cos(ang), math.sin(ang)])
     cone = allowed_palm_velocities(contacts, modes, com, 2)
     inside = cone.contains(v)
@@ -196,11 +197,11 @@ def test_palm_velocity_cone_matches_consistent_modes(scene, data):
 
 @pytest.mark.slow
 @fast(20000)
-@given(box_scenes(), st.data())
-def test_slow_all_mode_tuples(scene, data):
+@given(box_scenes, velocity_specs)
+def test_slow_all_mode_tuples(scene, spec):
     """Every one of the 64 mode tuples of each scene, both cross-checks (slow)."""
     contacts, com = scene
-    v = data.draw(palm_velocities(contacts))
+    v = palm_velocity(contacts[2], spec)
     found = {m.modes for m in consistent_modes(contacts, 2, v)}
     for modes in itertools.product(MODES, repeat=3):
         check_kinematics(contacts, modes, 2, v, found)

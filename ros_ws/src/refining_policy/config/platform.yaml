@@ -12,7 +12,7 @@ refining_policy:
     # centre keeps them in front of it, so `reach` (not the base) brings them beside it.
     standoff: 0.8
     reach_radius: 0.9
-    palm_radius: 0.115
+    palm_radius: 0.075
     pose_tolerance: 0.05
     heading_tolerance: 0.05
     front_angle: 3.141592653589793

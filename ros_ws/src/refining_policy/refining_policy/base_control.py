@@ -139,17 +139,21 @@ class TurnDriveTurn:
         self.gains = gains
         self.goal = (0.0, 0.0, 0.0)
         self.state = 1
-        self.at_position = False
+        self.at_position: bool | None = None  # None until the first step after a reset
 
     def reset(self, goal: tuple[float, float, float]) -> None:
-        self.goal, self.state, self.at_position = goal, 1, False
+        self.goal, self.state, self.at_position = goal, 1, None
 
     def step(self, pose: tuple[float, float, float]) -> BaseCommand:
         g = self.gains
         dx, dy = self.goal[0] - pose[0], self.goal[1] - pose[1]
         r = float(np.hypot(dx, dy))
         alpha = wrap(self.goal[2] - pose[2])
-        if r < 0.5 * g.position_tolerance:
+        if self.at_position is None:
+            # Started inside the tolerance: only the final turn is left. Turning toward a goal a
+            # centimetre away would swing the base through a large, arbitrary angle.
+            self.at_position = r < g.position_tolerance
+        elif r < 0.5 * g.position_tolerance:
             self.at_position = True
         elif r > g.position_tolerance:
             self.at_position = False

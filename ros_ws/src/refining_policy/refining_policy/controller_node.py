@@ -27,6 +27,7 @@ SENSOR_QOS = QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT)
 COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+MAX_CYCLE_GAP = 5  # control periods one cycle may integrate over
 
 # name: (settings group or None for top level, field, description, low, high)
 PARAMETERS = {
@@ -126,6 +127,7 @@ class ControllerNode(Node):
         self.wrench_subs: dict[str, object] = {}
         self.timer = None
         self.last_status = -math.inf
+        self.last_tick: float | None = None
         self._start_timer()
 
     # --- parameters ----------------------------------------------------------------------------
@@ -195,7 +197,17 @@ class ControllerNode(Node):
     # --- the cycle -----------------------------------------------------------------------------
     def _tick(self) -> None:
         now = self._now()
-        out = self.loop.step(now, 1.0 / self.values["control_rate"])
+        period = 1.0 / self.values["control_rate"]
+        # Integrate over the sim time that really passed: under load a sim-time timer skips ticks
+        # (two /clock messages handled before it is checked), which at a fixed dt would slow every
+        # motion down. Capped so that a stalled process does not jump when it resumes.
+        if self.last_tick is not None and now < self.last_tick:
+            self.last_tick = None  # sim time started again (a new simulator)
+        dt = period if self.last_tick is None else min(now - self.last_tick, MAX_CYCLE_GAP * period)
+        if dt <= 0.0:
+            return  # no sim time passed since the last cycle (a second tick on the same /clock)
+        self.last_tick = now
+        out = self.loop.step(now, dt)
         stamp = self.get_clock().now().to_msg()
         if out.joint_names:
             js = JointState()

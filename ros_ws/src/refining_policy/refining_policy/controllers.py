@@ -30,7 +30,8 @@ class ArmGains:
     comply_rotation_gain: float = 0.02  # rad/s per N of heel/tips imbalance
     damping: float = 0.01               # damped least squares
     contact_threshold: float = 1.0      # N
-    guarded_force: float = 2.0          # N, pi_f reference while in contact
+    guarded_force: float = 3.0          # N, pi_f reference while in contact: a flat palm's heel and
+                                        # tips then carry 1.5 N each, clearly above contact_threshold
     guarded_speed: float = 0.01         # m/s, approach speed of the guarded move
     guarded_overshoot: float = 0.03     # m, pi_p goal inside the box face
     comply_force: float = 8.0           # N per palm

@@ -31,7 +31,7 @@ class LoopSettings:
     """Everything the node exposes as parameters besides the controllers' own gains."""
 
     input_timeout: float = 0.5          # s sim time
-    reach_standoff: float = 0.10        # m
+    reach_standoff: float = 0.06        # m, clear of a box estimate's few-mm error, short guarded move
     box_half_width: float = 0.1016      # m
     max_joint_lead: float = 0.01        # rad, commanded position ahead of the measured one
     arm: ArmGains = field(default_factory=ArmGains)

@@ -61,6 +61,15 @@ class ObjectEstimator:
         q = (self.params.drift_per_metre ** 2) * abs(distance)
         self.cov = self.cov + np.diag([q, q, 0.0, (self.params.drift_per_radian ** 2) * abs(rotation)])
 
+    def carry(self, displacement: np.ndarray) -> None:
+        """The box held between the palms moved with them by `displacement` (odom, m).
+
+        A grasp makes the box part of the arm: its motion is known from kinematics, so the mean
+        follows it and the covariance is kept (the grasp neither adds nor removes uncertainty).
+        """
+        if self.mean is not None:
+            self.mean[:3] = self.mean[:3] + np.asarray(displacement, float)
+
     def update_vision(self, measured: np.ndarray, measured_cov: np.ndarray,
                       robot: tuple[float, float, float]) -> None:
         """Fuse one detection (x, y, z, yaw) in base_link with its 4x4 covariance."""

@@ -6,6 +6,7 @@ The algorithms live in state_table, occupancy, nurbs_path, approach_object and e
 """
 from __future__ import annotations
 
+import collections
 import dataclasses
 import json
 import math
@@ -48,7 +49,7 @@ PARAMETERS = {
     "rate": (10.0, 1.0, 50.0, "policy cycle and replanning rate (Hz, sim time)"),
     "region_radius": (2.5, 0.5, 10.0, "Table III: approach_region runs farther than this from the object (m)"),
     "reach_radius": (0.7, 0.2, 3.0, "Table III: reach needs the base nearer than this (m)"),
-    "palm_radius": (0.2, 0.02, 1.0, "Table III: guarded move needs each palm nearer than this to the centre "
+    "palm_radius": (0.075, 0.02, 1.0, "Table III: guarded move needs each palm nearer than this to the centre "
                     "of the box side face it grasps (m)"),
     "pose_tolerance": (0.08, 0.005, 0.5, "base position error to the approach pose that counts as arrived (m)"),
     "heading_tolerance": (0.1, 0.005, 1.0, "base heading error to the approach pose that counts as arrived (rad)"),
@@ -57,6 +58,10 @@ PARAMETERS = {
                    "this fraction (noise at a boundary is not a re-entry)"),
     "lift_margin": (0.02, 0.0, 0.2, "lift target above lift_height, so the goal is reached inside it (m)"),
     "standoff": (0.6, 0.2, 2.0, "Table II: final base distance in front of the object (m)"),
+    "stopped_speed": (0.02, 0.001, 0.5, "base speed (m/s, turning counted at robot_half_width) below which "
+                      "the base counts as stopped at the approach pose"),
+    "stopped_time": (0.5, 0.0, 10.0, "the base speed is the largest odometry speed over this window, so a "
+                     "turn reversing through zero is not a stop (s, sim)"),
     "via_distance": (1.5, 0.3, 5.0, "Table II: first via point distance from the object (m)"),
     "far_radius": (1.8, 0.4, 6.0, "Table II: state 1 farther than this (m)"),
     "corridor_half_width": (0.12, 0.01, 1.0, "Table II state 3: lateral half-width of the front corridor (m)"),
@@ -138,6 +143,7 @@ class RefiningPolicy(Node):
         self.seen: dict[str, float] = {}
         self.estimator = ObjectEstimator(self._estimator_params())
         self.last_odom_pose: tuple[float, float, float] | None = None
+        self.speeds: collections.deque[tuple[float, float]] = collections.deque()  # (sim t, base speed)
         self.wrench_subs = []
         self.create_subscription(Odometry, "/odom", self._on_odom, SENSOR_QOS)
         self.create_subscription(LaserScan, "/scan", self._on_scan, SENSOR_QOS)
@@ -156,6 +162,7 @@ class RefiningPolicy(Node):
         self.plan_called_at = 0.0
         self.plan_ready = False
         self.lift_start_z: float | None = None
+        self.carried_from = np.zeros(3)  # palms' midpoint (odom) the carried box was last moved with
         self.last_tdt_target: tuple[float, float, float] | None = None
         self.approach_substate = 0
         self.sigma_at_exit: dict[str, float] = {}
@@ -182,7 +189,7 @@ class RefiningPolicy(Node):
             region_radius=cfg["region_radius"], reach_radius=cfg["reach_radius"],
             palm_radius=cfg["palm_radius"], pose_tolerance=cfg["pose_tolerance"],
             heading_tolerance=cfg["heading_tolerance"], lift_height=cfg["lift_height"],
-            standoff=cfg["standoff"])).check()
+            standoff=cfg["standoff"], stopped_speed=cfg["stopped_speed"])).check()
         cfg["approach"] = ApproachParams(far_radius=cfg["far_radius"], via_distance=cfg["via_distance"],
                                          standoff=cfg["standoff"], corridor_half_width=cfg["corridor_half_width"],
                                          front_angle=cfg["front_angle"])
@@ -220,6 +227,10 @@ class RefiningPolicy(Node):
 
     def _on_odom(self, msg: Odometry) -> None:
         pose = self._pose_of(msg)
+        t, twist = self.now(), msg.twist.twist
+        self.speeds.append((t, max(abs(twist.linear.x), abs(twist.angular.z) * self.cfg["robot_half_width"])))
+        while self.speeds and self.speeds[0][0] < t - self.cfg["stopped_time"]:
+            self.speeds.popleft()
         if self.last_odom_pose is not None:
             d = math.hypot(pose[0] - self.last_odom_pose[0], pose[1] - self.last_odom_pose[1])
             self.estimator.predict_motion(d, abs(wrap(pose[2] - self.last_odom_pose[2])))
@@ -324,7 +335,7 @@ class RefiningPolicy(Node):
                 self.sigma_at_exit[table.states[previous].name] = self.estimator.position_sigma
             self._enter(state.name, situation)
             self._publish_state(state.name)
-        if table.succeeded(situation):
+        if index == len(table.states) - 1 and table.succeeded(situation, self.cfg["hysteresis"]):
             self._finish(True, "succeeded", "")
             return
         if t - monitor.entered_at > self.cfg[f"timeout_{state.name}"]:
@@ -402,9 +413,13 @@ class RefiningPolicy(Node):
         return Situation(
             d_base=math.hypot(robot[0] - obj[0], robot[1] - obj[1]),
             pose_error=math.hypot(robot[0] - front[0], robot[1] - front[1]),
-            heading_error=abs(wrap(robot[2] - front[2])), d_palms=d_palms,
+            heading_error=abs(wrap(robot[2] - front[2])), base_speed=self._base_speed(), d_palms=d_palms,
             c_palms=touching and bool(names), c_heel=heel and bool(names), c_tips=tips and bool(names),
             lift_height=lift, plan_ready=self.plan_ready, plan_progress=self._plan_progress())
+
+    def _base_speed(self) -> float:
+        """Largest odometry speed over the last `stopped_time`, turning counted at the half width (m/s)."""
+        return max((v for _, v in self.speeds), default=math.inf)
 
     def _plan_progress(self) -> float:
         values = {kv.key: kv.value for kv in self.status.values} if self.status else {}
@@ -422,12 +437,14 @@ class RefiningPolicy(Node):
         """One-off work on entering a state: touch refinement, the lift reference, the plan call."""
         self.get_logger().info(f"state {name} (d_base {situation.d_base:.2f} m, "
                                f"sigma {self.estimator.position_sigma * 100:.1f} cm)")
+        self.last_tdt_target = None  # the other states' targets replaced it in the controller
         if name in ("comply", "lift", "plan_pickup"):
             self._touch_update(with_yaw=(name == "lift"))
         if name == "lift":
             palms = self._palms_odom()
             self.lift_start_z = float(np.mean([p[2] for _, p, _ in palms]))
             mid = np.mean([p for _, p, _ in palms], axis=0)
+            self.carried_from = mid
             goal = mid + np.array([0.0, 0.0, self.cfg["lift_height"] + self.cfg["lift_margin"]])
             self._publish_target(goal, self._object()[2])
 
@@ -462,6 +479,10 @@ class RefiningPolicy(Node):
                 self.last_tdt_target = ref
         elif name in ("reach", "guarded_move", "comply"):
             self._publish_target(self.estimator.mean[:3], self._object()[2])
+        elif name == "lift":
+            mid = np.mean([p for _, p, _ in self._palms_odom()], axis=0)
+            self.estimator.carry(mid - self.carried_from)  # the squeezed box rises with the palms
+            self.carried_from = mid
         elif name == "plan_pickup":
             failure = self._plan_pickup()
             if failure:

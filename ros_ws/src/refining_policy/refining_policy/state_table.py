@@ -23,13 +23,15 @@ class Situation:
 
     Distances in metres, angles in radians; booleans are contact states with hysteresis applied
     by the caller. `pose_error`/`heading_error` measure the base against the approach-object goal
-    pose (directly in front of the object); `lift_height` is how far the palms rose since the lift
+    pose (directly in front of the object), `base_speed` is how fast it still moves (m/s, turning
+    counted at the robot's half width); `lift_height` is how far the palms rose since the lift
     began; `plan_ready`/`plan_progress` are the corner scenario's palm plan (0..1 executed).
     """
 
     d_base: float = math.inf
     pose_error: float = math.inf
     heading_error: float = math.inf
+    base_speed: float = math.inf
     d_palms: float = math.inf
     c_palms: bool = False
     c_heel: bool = False
@@ -98,8 +100,9 @@ class State:
     def holds(self, situation: Situation, slack: float = 0.0) -> bool:
         return all(p.holds(situation, slack) for p in self.condition)
 
-    def goal_reached(self, situation: Situation) -> bool:
-        return self.holds(situation) and all(p.holds(situation) for p in self.goal)
+    def goal_reached(self, situation: Situation, slack: float = 0.0) -> bool:
+        """Goal met inside the domain; `slack` loosens the domain as for a state already entered."""
+        return self.holds(situation, slack) and all(p.holds(situation) for p in self.goal)
 
 
 @dataclass(frozen=True)
@@ -147,8 +150,9 @@ class RefiningTable:
                 index = i
         return index
 
-    def succeeded(self, situation: Situation) -> bool:
-        return self.states[-1].goal_reached(situation)
+    def succeeded(self, situation: Situation, slack: float = 0.0) -> bool:
+        """The last state's goal reached, its domain loosened by `slack` (hysteresis) once entered."""
+        return self.states[-1].goal_reached(situation, slack)
 
     def index(self, name: str) -> int:
         return [s.name for s in self.states].index(name)
@@ -174,16 +178,23 @@ class Thresholds:
     heading_tolerance: float = 0.1
     lift_height: float = 0.10
     standoff: float = 0.6
+    stopped_speed: float = 0.02
+
+
+def _at_pose(t: Thresholds) -> list[Predicate]:
+    """The base stopped at the approach-object goal pose (directly in front of the object)."""
+    return [Predicate("pose_error", "<", t.pose_tolerance), Predicate("heading_error", "<", t.heading_tolerance),
+            Predicate("base_speed", "<", t.stopped_speed)]
 
 
 def platform_table(t: Thresholds = Thresholds()) -> RefiningTable:
     """Table III for the two-palm robot: approach region ... lift.
 
-    State 3 adds to the paper's r < 0.7 m that the base is at the approach-object goal pose, so the
-    reach does not start while the base is still turning or driving through 0.7 m.
+    State 3 adds to the paper's r < 0.7 m that the base is at the approach-object goal pose and has
+    stopped there, so the reach does not start while the base is still turning or driving through
+    0.7 m (stopping from a turn would carry it out of the pose again).
     """
-    at_pose = [Predicate("pose_error", "<", t.pose_tolerance),
-               Predicate("heading_error", "<", t.heading_tolerance)]
+    at_pose = _at_pose(t)
     rows = [
         ("approach_region", "follow_path", [], [Predicate("d_base", "<", t.region_radius)],
          "NURBS path through the grown occupancy grid to the region around the object"),
@@ -209,8 +220,7 @@ def corner_table(t: Thresholds = Thresholds()) -> RefiningTable:
     guarded_move brings the palm onto the box; `plan_pickup` (a service call, the robot held)
     plans from that contact; `execute_plan` runs the plan until its last segment is done.
     """
-    at_pose = [Predicate("pose_error", "<", t.pose_tolerance),
-               Predicate("heading_error", "<", t.heading_tolerance)]
+    at_pose = _at_pose(t)
     rows = [
         ("approach_region", "follow_path", [], [Predicate("d_base", "<", t.region_radius)],
          "NURBS path through the grown occupancy grid to the region around the box"),

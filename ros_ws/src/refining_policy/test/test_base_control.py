@@ -77,6 +77,23 @@ def test_turn_drive_turn_ends_within_2cm_2deg(goal):
         assert first == sorted(first)
 
 
+def test_turn_drive_turn_restarted_inside_the_tolerance_only_turns():
+    # 1.5 cm off sideways, 0.05 rad off in yaw: turning toward a goal that close would swing the
+    # base through ~90 deg; inside the tolerance only the final turn is left.
+    tdt = TurnDriveTurn(TurnDriveTurnGains())
+    tdt.reset((0.0, 0.015, 0.05))
+    pose, prev, yaws = (0.0, 0.0, 0.0), (0.0, 0.0), []
+    for _ in range(2000):
+        cmd = tdt.step(pose)
+        if cmd.converged:
+            break
+        assert cmd.v == 0.0 and tdt.state == 3
+        prev = limit(cmd.v, cmd.w, prev, LIMITS, DT)
+        pose = drive(pose, *prev)
+        yaws.append(pose[2])
+    assert cmd.converged and max(abs(y) for y in yaws) < 0.06
+
+
 def test_limit_clamps_speed_and_acceleration():
     v, w = limit(5.0, -5.0, (0.0, 0.0), LIMITS, DT)
     assert v == pytest.approx(LIMITS.max_linear_acc * DT) and w == pytest.approx(-LIMITS.max_angular_acc * DT)

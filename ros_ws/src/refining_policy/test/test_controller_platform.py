@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from palm_bringup.process import wait_until
+from refining_policy.controllers_loop import LoopSettings
 
 sys.path.insert(0, str(Path(__file__).parent))  # the shared harness beside this file
 from sim_harness import running  # noqa: E402
@@ -19,8 +20,10 @@ pytestmark = pytest.mark.ros
 SIM = {"start_distance": 0.75, "start_distance_spread": 0.0, "start_bearing_spread": 0.0,
        "start_heading_spread": 0.0, "real_time_factor": 2.0}
 PALMS = ("left_palm", "right_palm")
-GUARDED_FORCE = 2.0
-THRESHOLD = 1.0
+ARM = LoopSettings().arm
+GUARDED_FORCE = ARM.guarded_force
+THRESHOLD = ARM.contact_threshold
+STANDOFF = LoopSettings().reach_standoff
 
 
 @pytest.fixture(scope="module")
@@ -48,7 +51,7 @@ def test_reach_within_1cm_3deg(probe):
     pb, _ = probe.in_base("box")
     for name, side in (("left_palm", 1.0), ("right_palm", -1.0)):
         p, r = probe.in_base(name)
-        ref = pb + side * np.array([0.0, 0.1016 + 0.10, 0.0])
+        ref = pb + side * np.array([0.0, 0.1016 + STANDOFF, 0.0])
         assert np.linalg.norm(p - ref) < 0.01, (name, p, ref)
         ref_rot = np.column_stack([[1, 0, 0], [0, 0, 1] if side > 0 else [0, 0, -1], [0, -side, 0]])
         assert angle_between(r, ref_rot) < 3.0

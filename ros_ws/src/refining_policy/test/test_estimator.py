@@ -91,3 +91,12 @@ def test_touch_before_any_detection_is_ignored():
     est = ObjectEstimator()
     est.update_touch([TouchContact(np.zeros(2), np.array([1.0, 0.0]), 0.1)], with_yaw=True)
     assert est.mean is None and est.position_sigma == math.inf
+
+
+def test_carried_box_follows_the_palms_and_keeps_its_covariance():
+    est = ObjectEstimator()
+    est.update_vision(np.array([1.0, 0.2, 0.9, 0.1]), np.diag([1e-4, 1e-4, 1e-4, 1e-3]), (0.5, -0.1, 0.3))
+    mean, cov = est.mean.copy(), est.cov.copy()
+    est.carry(np.array([0.0, 0.01, 0.12]))
+    assert np.allclose(est.mean[:3], mean[:3] + [0.0, 0.01, 0.12]) and est.mean[3] == mean[3]
+    assert np.array_equal(est.cov, cov)

@@ -66,14 +66,22 @@ def test_classify_picks_smallest_domain():
     assert table.states[table.classify(mid)].name == "approach_object"
     # Near but not at the approach pose: still approach_object (the base is still driving).
     assert table.states[table.classify(Situation(d_base=0.65))].name == "approach_object"
-    at_pose = Situation(d_base=0.62, pose_error=0.02, heading_error=0.02, d_palms=0.5)
+    at_pose = Situation(d_base=0.62, pose_error=0.02, heading_error=0.02, base_speed=0.0, d_palms=0.5)
     assert table.states[table.classify(at_pose)].name == "reach"
+    # At the pose but still turning: not yet reach.
+    turning = dataclasses.replace(at_pose, base_speed=0.1)
+    assert table.states[table.classify(turning)].name == "approach_object"
     touching = dataclasses.replace(at_pose, d_palms=0.01, c_palms=True)
     assert table.states[table.classify(touching)].name == "comply"
     flat = dataclasses.replace(touching, c_heel=True, c_tips=True)
     assert table.states[table.classify(flat)].name == "lift"
     assert not table.succeeded(flat)
-    assert table.succeeded(dataclasses.replace(flat, lift_height=0.12))
+    lifted = dataclasses.replace(flat, lift_height=0.12)
+    assert table.succeeded(lifted)
+    # The palms carry the box a little away from where it was estimated: the entered last state's
+    # loosened domain still holds, so success is not held back by the estimate's lag.
+    lagging = dataclasses.replace(lifted, d_palms=1.2 * Thresholds().palm_radius)
+    assert not table.succeeded(lagging) and table.succeeded(lagging, slack=0.5)
 
 
 def test_contact_alone_does_not_skip_the_domain_chain():
@@ -112,7 +120,7 @@ def test_empty_table_and_goal_less_last_state_are_problems():
 def test_hysteresis_keeps_an_entered_state_on_boundary_noise():
     table = platform_table(Thresholds(pose_tolerance=0.05))
     reach = table.index("reach")
-    noisy = Situation(d_base=0.62, pose_error=0.06, heading_error=0.02, d_palms=0.5)
+    noisy = Situation(d_base=0.62, pose_error=0.06, heading_error=0.02, base_speed=0.0, d_palms=0.5)
     # Not yet in reach: 6 cm is outside the 5 cm tolerance.
     assert table.classify(noisy) == reach - 1
     # Already in reach: 6 cm is inside the loosened 7.5 cm, so no fall back (no re-entry).
