@@ -2,8 +2,10 @@
 
 Runs `palm_planner.mechanics.analyze` on the paper's box example (a box leaning in the corner,
 the palm under its bottom face) over a sweep of tilts, palm positions and palm velocities, like
-the configurations the planner explores, and prints the rates of each part, and the cost of `allowed_palm_velocities` (the planner's
-hot path).
+the configurations the planner explores, and prints the rates of each part, and the cost of
+`allowed_palm_velocities` and `palm_velocity_cones` (the planner's hot path).
+Rates are given per second of this process's CPU time (what one core does, nearly independent of
+the other load on the shared machine) and per second of wall time (which is not).
 Usage: python benchmarks/mechanics_rate.py [--seconds 3]
 """
 from __future__ import annotations
@@ -16,7 +18,10 @@ import time
 import numpy as np
 
 from palm_planner.contact import Box, Contact, Mode, box_in_corner
-from palm_planner.mechanics import allowed_palm_velocities, analyze, consistent_modes, is_stable
+from palm_planner.mechanics import (allowed_palm_velocities, analyze, consistent_modes, is_stable,
+                                    palm_velocity_cones)
+
+SR3, SL3 = (Mode.SR,) * 3, (Mode.SL,) * 3
 
 
 def configurations(count: int, seed: int = 0):
@@ -33,13 +38,14 @@ def configurations(count: int, seed: int = 0):
     return out
 
 
-def rate(fn, items, seconds: float) -> float:
-    done, start = 0, time.perf_counter()
+def rate(fn, items, seconds: float) -> tuple[float, float]:
+    """Calls per CPU second and per wall second."""
+    done, start, cpu = 0, time.perf_counter(), time.process_time()
     while time.perf_counter() - start < seconds:
         for item in items:
             fn(*item)
         done += len(items)
-    return done / (time.perf_counter() - start)
+    return done / (time.process_time() - cpu), done / (time.perf_counter() - start)
 
 
 def main() -> None:
@@ -49,18 +55,21 @@ def main() -> None:
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
     items = configurations(200)
-    full = rate(lambda cs, com, v: analyze(cs, com, palm_index=2, palm_velocity=v), items, args.seconds)
-    kin = rate(lambda cs, com, v: consistent_modes(cs, 2, v), items, args.seconds)
-    st = rate(lambda cs, com, v: is_stable(cs, (Mode.SR, Mode.SR, Mode.SR), com), items, args.seconds)
-    cone = rate(lambda cs, com, v: allowed_palm_velocities(cs, (Mode.SR, Mode.SR, Mode.SR), com, 2), items,
-                args.seconds)
+    cases = [
+        ("full analyses (all modes, stability, motion)",
+         lambda cs, com, v: analyze(cs, com, palm_index=2, palm_velocity=v)),
+        ("kinematic mode enumeration only", lambda cs, com, v: consistent_modes(cs, 2, v)),
+        ("is_stable for one mode tuple", lambda cs, com, v: is_stable(cs, SR3, com)),
+        ("allowed_palm_velocities (SR-SR-SR)", lambda cs, com, v: allowed_palm_velocities(cs, SR3, com, 2)),
+        ("palm_velocity_cones, SR-SR-SR and SL-SL-SL at once",
+         lambda cs, com, v: palm_velocity_cones(cs, [SR3, SL3], com, 2)),
+    ]
+    for label, fn in cases:
+        cpu, wall = rate(fn, items, args.seconds)
+        print(f"{label + ':':52s} {cpu:7.0f} /s CPU ({1e3 / cpu:6.3f} ms), {wall:7.0f} /s wall")
     modes = np.mean([len(analyze(cs, com, palm_index=2, palm_velocity=v).consistent) for cs, com, v in items])
-    print(f"full analyses (all modes, stability, motion): {full:8.0f} /s on one core")
-    print(f"kinematic mode enumeration only:              {kin:8.0f} /s")
-    print(f"is_stable for one mode tuple:                 {st:8.0f} /s")
-    print(f"allowed_palm_velocities (SR-SR-SR):          {1e3 / cone:8.3f} ms per call ({cone:.0f} /s)")
     print(f"mean consistent mode tuples per configuration: {modes:.1f}")
-    print(f"load average at the end: {os.getloadavg()[0]:.2f} (the machine is shared; figures scale with it)")
+    print(f"load average at the end: {os.getloadavg()[0]:.2f} (the machine is shared; wall figures scale with it)")
 
 
 if __name__ == "__main__":

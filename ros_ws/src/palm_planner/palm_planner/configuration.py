@@ -37,9 +37,10 @@ class RobotGeometry:
     arm_length: float = 0.30
     palm_length: float = 0.24
     palm_thickness: float = 0.012
-    #: heel -> palm joint along the plate; the coupler carries the joint this far forward of the
-    #: arm's end, so at palm angle 0 the heel sits at the arm's end whatever the offset
-    palm_pivot_offset: float = 0.12
+    #: heel -> palm joint along the plate (0: pivot at the heel, as in corner_robot.urdf); the
+    #: coupler carries the joint this far forward of the arm's end, so at palm angle 0 the heel
+    #: sits at the arm's end whatever the offset (sim_bridge.worlds.corner_urdf builds that robot)
+    palm_pivot_offset: float = 0.0
     base_front: float = 0.18
     base_bottom: float = 0.03
     base_top: float = 0.15

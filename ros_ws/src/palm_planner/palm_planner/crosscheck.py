@@ -173,9 +173,12 @@ def lp_twist_feasible(contacts: list[Contact], modes: tuple[Mode, ...], palm_ind
 
 
 #: the documented degenerate band: |LP margin| or |LP slack| below this, or (stability) an LP
-#: answer that changes when every friction coefficient moves by FRICTION_BAND
+#: answer that changes when every friction coefficient moves by FRICTION_BAND, or (kinematics)
+#: equality rows within this of losing rank
 DEGENERATE_BAND = 1e-6
 FRICTION_BAND = 1e-6
+#: singular values below this are rounding noise of exactly dependent rows
+ROUNDING = 1e-12
 
 
 def stability_degenerate(contacts: list[Contact], modes: tuple[Mode, ...], com: np.ndarray,
@@ -194,5 +197,15 @@ def stability_degenerate(contacts: list[Contact], modes: tuple[Mode, ...], com: 
 
 def kinematics_degenerate(contacts: list[Contact], modes: tuple[Mode, ...], palm_index: int | None = None,
                           palm_velocity: np.ndarray | None = None) -> bool:
-    """Whether the mode tuple's twist-space slack (LP) is within the degenerate band."""
-    return abs(lp_twist_feasible(contacts, modes, palm_index, palm_velocity)[1]) < DEGENERATE_BAND
+    """Whether the mode tuple is within the degenerate band: its twist-space slack (LP) is tiny,
+    or its unit equality rows are nearly but not exactly dependent (a singular value between
+    ROUNDING and DEGENERATE_BAND), so that each method's rank tolerance decides the answer: e.g.
+    a palm sliding along its tangent with its normal line through a sticking floor contact to
+    1e-9 (found by hypothesis: the palm on the box's corner, normal along the bottom face)."""
+    if abs(lp_twist_feasible(contacts, modes, palm_index, palm_velocity)[1]) < DEGENERATE_BAND:
+        return True
+    _, equal = mode_system(contacts, modes, palm_index, palm_velocity)
+    if len(equal) == 0:
+        return False
+    s = np.linalg.svd(equal / np.linalg.norm(equal, axis=1, keepdims=True), compute_uv=False)
+    return bool(np.any((s > ROUNDING) & (s < DEGENERATE_BAND)))

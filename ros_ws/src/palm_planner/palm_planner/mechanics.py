@@ -294,20 +294,50 @@ def allowed_palm_velocities(contacts: list[Contact], modes: tuple[Mode, ...], co
     """Palm velocities keeping `modes` (section 3.1): with w the object's contact point velocity
     allowed by the fixed contacts' modes, ST needs v = w; SL/SR need v inside the cone of w and
     the negated sliding direction; BR needs the palm to leave (or the point to move away)."""
+    return palm_velocity_cones(contacts, [modes], com, palm_index, weight)[0]
+
+
+def palm_velocity_cones(contacts: list[Contact], modes_list: list[tuple[Mode, ...]], com: np.ndarray,
+                        palm_index: int, weight: float = 1.0) -> list[PalmVelocityCone]:
+    """`allowed_palm_velocities` of several mode tuples of one configuration (e.g. every action
+    at a planner state) at once: one vectorised stability call for all of them, and the fixed
+    contacts' twist cone once per distinct tuple of fixed-contact modes."""
     _check_contacts(contacts, palm_index)
-    modes = _check_modes(contacts, modes)
-    stable = is_stable(contacts, modes, com, weight)
+    modes_list = [_check_modes(contacts, modes) for modes in modes_list]
+    stable = (margins(contacts, modes_list, _vector(com, "centre of mass"), weight) >= -DUAL_TOL).tolist()
     fixed = [c for i, c in enumerate(contacts) if i != palm_index]
-    fixed_modes = tuple(m for i, m in enumerate(modes) if i != palm_index)
-    palm, mode = contacts[palm_index], modes[palm_index]
+    palm = contacts[palm_index]
+    velocities: dict[tuple[Mode, ...], np.ndarray | None] = {}
+    out = []
+    for modes, ok in zip(modes_list, stable):
+        fixed_modes = modes[:palm_index] + modes[palm_index + 1:]
+        if fixed_modes not in velocities:
+            velocities[fixed_modes] = _contact_velocities(fixed, fixed_modes, palm.point)
+        out.append(_palm_cone(modes, modes[palm_index], palm, velocities[fixed_modes], ok))
+    return out
+
+
+def _contact_velocities(fixed: list[Contact], fixed_modes: tuple[Mode, ...], p: np.ndarray) -> np.ndarray | None:
+    """Unit velocities (k, 2) of the object's point p under the generators of the fixed contacts'
+    closed twist cone (None if those modes are inconsistent; zero velocities dropped)."""
     pos, zer = tuple_rows([c.point for c in fixed], [c.normal for c in fixed], fixed_modes)
     rays, open_ = _cone_rays(pos, zer)
     if not open_ and not all(m is Mode.ST for m in fixed_modes):  # all ST: the object may rest
+        return None
+    if rays is None:
+        return np.zeros((0, 2))
+    w = rays[:, :2] + rays[:, 2:] * np.array([-p[1], p[0]])
+    speed = np.hypot(w[:, 0], w[:, 1])
+    keep = speed > 1e-12
+    return w[keep] / speed[keep, None]
+
+
+def _palm_cone(modes: tuple[Mode, ...], mode: Mode, palm: Contact, w: np.ndarray | None,
+               stable: bool) -> PalmVelocityCone:
+    """The palm velocity cone of section 3.1 for the palm's `mode`, from the object's contact
+    point velocities w allowed by the fixed contacts (None: their modes are inconsistent)."""
+    if w is None:
         return PalmVelocityCone(modes, "empty", stable=stable)
-    p = palm.point
-    w = np.zeros((0, 2)) if rays is None else rays[:, :2] + rays[:, 2:] * np.array([-p[1], p[0]])
-    w = w[np.hypot(w[:, 0], w[:, 1]) > 1e-12] if len(w) else w
-    w = w / np.hypot(w[:, 0], w[:, 1])[:, None] if len(w) else w
     if mode is Mode.BR:
         if len(w) and np.any(w @ palm.normal > CONE_TOL):
             return PalmVelocityCone(modes, "all", stable=stable)

@@ -15,9 +15,9 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as p
 from sim_bridge.physics import DT
-from sim_bridge.worlds import CornerWorld, make_world
+from sim_bridge.worlds import CornerWorld
 
-from .configuration import RobotConfig, Solver, State, Task
+from .configuration import RobotConfig, RobotGeometry, Solver, State, Task
 from .planner import Plan
 
 #: the nominal speeds of the node's trajectory timing (drive m/s, arm rad/s, palm rad/s)
@@ -47,13 +47,14 @@ class Outcome:
                 f"{self.floor_clearance * 1000:.0f} mm above the floor, {self.wall_clearance * 1000:.0f} mm off the wall")
 
 
-def corner_world(task: Task, box_depth: float = 0.16, seed: int = 0) -> CornerWorld:
-    """A corner world whose box and frictions are the planner's task (box_depth across the palm)."""
-    world = make_world("corner", {
+def corner_world(task: Task, box_depth: float = 0.16, seed: int = 0,
+                 geometry: RobotGeometry = RobotGeometry()) -> CornerWorld:
+    """A corner world whose box and frictions are the planner's task (box_depth across the palm)
+    and whose robot has the geometry's palm pivot."""
+    return CornerWorld({
         "box_size_x": task.width, "box_size_y": box_depth, "box_size_z": task.height,
         "box_mass": task.mass, "wall_friction": task.mu_wall, "floor_friction": task.mu_floor,
-        "palm_friction": task.mu_palm, "seed": seed})
-    return world
+        "palm_friction": task.mu_palm, "seed": seed}, palm_pivot_offset=geometry.palm_pivot_offset)
 
 
 def place_start(world: CornerWorld, state: State, settle: float = 0.5) -> None:
@@ -115,12 +116,12 @@ def outcome(world: CornerWorld, task: Task) -> Outcome:
 
 
 def run_plan(task: Task, plan: Plan, speeds: tuple[float, float, float] = NOMINAL_SPEEDS,
-             box_depth: float = 0.16, seed: int = 0) -> Outcome:
+             box_depth: float = 0.16, seed: int = 0, geometry: RobotGeometry = RobotGeometry()) -> Outcome:
     """Place the plan's start in a fresh corner world, execute the plan open loop, judge it."""
-    state = Solver(task).solve(plan.start)
+    state = Solver(task, geometry).solve(plan.start)
     if state is None:
         raise ValueError("the plan's start configuration does not hold the box")
-    world = corner_world(task, box_depth, seed)
+    world = corner_world(task, box_depth, seed, geometry)
     try:
         place_start(world, state)
         execute(world, plan.trajectory(*speeds))

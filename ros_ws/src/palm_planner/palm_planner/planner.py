@@ -81,3 +81,13 @@ def start_holding(task: Task, tilt: float, palm: float, from_tip: float,
 #: the reference corner task's start: box tilted 15 deg, held by the palm's face under its raised
 #: bottom-right edge 4 cm from the tips (docs/planner.md)
 REFERENCE_START = RobotConfig(0.772, -0.319, -0.436)
+
+
+#: the palm paper's plan shape (TILT-UP, PUSH, LIFT, then post-processing PUSH and TILT-UP) needs
+#: the palm pivot between heel and tips (tipping up lowers a contact behind it, so the box can
+#: turn back down SL-SL-SL) and a slippery floor (SL-SL-SL needs the palm to push the box's foot
+#: towards the wall against floor friction): docs/planner.md "The paper's plan shape"
+PAPER_TASK = Task(width=0.20, height=0.10, mass=0.5, mu_wall=0.1, mu_floor=0.1, mu_palm=0.2)
+PAPER_GEOMETRY = RobotGeometry(palm_pivot_offset=0.12)
+#: box tilted 33 deg, palm 43 deg tips-down under its raised edge, 1 cm behind the mid pivot
+PAPER_START = RobotConfig(0.7307, -0.4039, -0.7505)

@@ -37,6 +37,8 @@ FLOAT_PARAMS = {
     "arm_length": (RobotGeometry.arm_length, 0.05, 1.0, "shoulder to palm pivot (m)"),
     "palm_length": (RobotGeometry.palm_length, 0.05, 0.6, "palm plate length from the heel (m)"),
     "palm_thickness": (RobotGeometry.palm_thickness, 0.001, 0.05, "palm plate thickness (m)"),
+    "palm_pivot_offset": (RobotGeometry.palm_pivot_offset, 0.0, 0.6,
+                          "palm joint's distance from the heel along the plate (m, <= palm_length)"),
     "base_front": (RobotGeometry.base_front, 0.0, 1.0, "chassis front x in base_link (m)"),
     "wall_x": (2.5, -100.0, 100.0, "wall plane x in the odom frame (m)"),
     "resolution_distance": (0.005, 0.001, 0.05, "grid step of the distance from the wall (m)"),
@@ -84,6 +86,11 @@ class PalmPlannerNode(Node):
         hi = new.get("distance_max", self.get_parameter("distance_max").value)
         if lo >= hi:
             return SetParametersResult(successful=False, reason=f"distance_min ({lo}) must be < distance_max ({hi})")
+        offset = new.get("palm_pivot_offset", self.get_parameter("palm_pivot_offset").value)
+        length = new.get("palm_length", self.get_parameter("palm_length").value)
+        if offset > length:
+            return SetParametersResult(successful=False,
+                                       reason=f"palm_pivot_offset ({offset}) must be <= palm_length ({length})")
         return SetParametersResult(successful=True)
 
     def _p(self, name: str):
@@ -104,8 +111,9 @@ class PalmPlannerNode(Node):
                             self._joints["arm_joint"], self._joints["palm_joint"])
         task = Task(self._p("box_width"), self._p("box_height"), self._p("box_mass"),
                     self._p("mu_wall"), self._p("mu_floor"), self._p("mu_palm"))
-        geometry = RobotGeometry(self._p("shoulder_x"), self._p("shoulder_z"), self._p("arm_length"),
-                                 self._p("palm_length"), self._p("palm_thickness"), self._p("base_front"))
+        geometry = RobotGeometry(**{name: self._p(name) for name in (
+            "shoulder_x", "shoulder_z", "arm_length", "palm_length", "palm_thickness", "palm_pivot_offset",
+            "base_front")})
         limits = SearchLimits((self._p("resolution_distance"), self._p("resolution_arm"), self._p("resolution_palm")),
                               (self._p("distance_min"), self._p("distance_max")),
                               self._p("max_states"), self._p("edge_samples"))

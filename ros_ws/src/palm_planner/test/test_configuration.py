@@ -10,6 +10,7 @@ from palm_planner.configuration import (PalmContactType, RobotConfig, RobotGeome
                                         box_polygon, box_polygons, palm_pose, separation, separations)
 from palm_planner.contact import Box, box_in_corner
 from palm_planner.planner import REFERENCE_START, start_holding
+from sim_bridge.worlds import corner_urdf
 
 URDF = Path(__file__).resolve().parents[2] / "sim_bridge" / "urdf" / "corner_robot.urdf"
 needs_urdf = pytest.mark.skipif(not URDF.exists(), reason="corner_robot.urdf not written yet")
@@ -24,17 +25,23 @@ def _xyz(elem):
 
 
 @needs_urdf
-def test_defaults_match_urdf():
-    root = ET.parse(URDF).getroot()
-    g = RobotGeometry()
+@pytest.mark.parametrize("offset", [0.0, 0.12])
+def test_defaults_match_urdf(offset):
+    """corner_robot.urdf is the default geometry; corner_urdf(offset) is the same robot with the
+    palm joint `offset` along the plate."""
+    root = ET.parse(corner_urdf(offset)).getroot()
+    g = RobotGeometry(palm_pivot_offset=offset)
     shoulder = _xyz(_joint(root, "arm_joint"))
     assert shoulder[0] == pytest.approx(g.shoulder_x) and shoulder[2] == pytest.approx(g.shoulder_z)
     assert _xyz(_joint(root, "arm_coupler_joint"))[0] == pytest.approx(g.arm_length)
+    assert _xyz(_joint(root, "palm_joint"))[0] == pytest.approx(g.palm_pivot_offset)
     face = _xyz(_joint(root, "palm_face_joint"))[0]
     tips = _xyz(_joint(root, "palm_tips_joint"))[0]
+    heel = _xyz(_joint(root, "palm_heel_joint"))[0]
     plate = next(l for l in root.iter("link") if l.get("name") == "palm_tips_link")
     size = [float(v) for v in plate.find("collision/geometry/box").get("size").split()]
-    assert face + tips + size[0] / 2 == pytest.approx(g.palm_length)
+    assert face + heel - size[0] / 2 == pytest.approx(-g.palm_pivot_offset)  # heel end, from the pivot
+    assert face + tips + size[0] / 2 == pytest.approx(g.palm_length - g.palm_pivot_offset)
     assert size[2] == pytest.approx(g.palm_thickness)
     base = next(l for l in root.iter("link") if l.get("name") == "base_link")
     chassis = [float(v) for v in base.find("collision/geometry/box").get("size").split()]
@@ -45,11 +52,12 @@ def test_defaults_match_urdf():
 
 
 @needs_urdf
+@pytest.mark.parametrize("offset", [0.0, 0.12])
 @pytest.mark.parametrize("arm,palm", [(0.0, 0.0), (-0.3, -0.4), (0.5, 0.7), (-0.8, 1.2)])
-def test_palm_pose_matches_urdf_kinematics(arm, palm):
+def test_palm_pose_matches_urdf_kinematics(arm, palm, offset):
     """Pinocchio's forward kinematics of the URDF, mapped into the plane, equals palm_pose."""
     pin = pytest.importorskip("pinocchio")
-    model = pin.buildModelFromUrdf(str(URDF))
+    model = pin.buildModelFromUrdf(str(corner_urdf(offset)))
     data = model.createData()
     q = pin.neutral(model)
     for name, value in (("arm_joint", arm), ("arm_coupler_joint", -arm), ("palm_joint", palm)):
@@ -58,15 +66,32 @@ def test_palm_pose_matches_urdf_kinematics(arm, palm):
             q[model.joints[jid].idx_q] = value
     pin.framesForwardKinematics(model, data, q)
     wall_x = 2.5
-    for frame, along in (("palm_pivot_link", 0.0), ("palm_link", 0.12)):
+    geometry = RobotGeometry(palm_pivot_offset=offset)
+    pose = palm_pose(RobotConfig(wall_x, arm, palm), geometry)
+    for frame, along in (("palm_pivot_link", offset), ("palm_link", 0.12)):  # from the heel
         world = data.oMf[model.getFrameId(frame)].translation
         plane = np.array([wall_x - world[0], world[2]])
-        pose = palm_pose(RobotConfig(wall_x, arm, palm), RobotGeometry())
-        assert np.allclose(plane, pose.pivot + along * pose.direction, atol=1e-9)
+        assert np.allclose(plane, pose.heel + along * pose.direction, atol=1e-9)
+    assert np.allclose(pose.pivot, pose.heel + offset * pose.direction, atol=1e-12)
     # the palm face normal (+z of palm_link) maps onto PalmPose.normal
     rot = data.oMf[model.getFrameId("palm_link")].rotation
     z = rot[:, 2]
-    assert np.allclose([-z[0], z[2]], palm_pose(RobotConfig(wall_x, arm, palm), RobotGeometry()).normal, atol=1e-9)
+    assert np.allclose([-z[0], z[2]], pose.normal, atol=1e-9)
+
+
+def test_tilting_up_lowers_a_contact_behind_the_pivot_and_raises_one_in_front():
+    """Why the pivot location flips the TILT-UP's effect on the box (docs/planner.md)."""
+    geometry = RobotGeometry(palm_pivot_offset=0.12)
+    config = RobotConfig(0.73, -0.4, -0.6)
+    pose = palm_pose(config, geometry)
+    rate = np.array([0.0, 0.0, 1.0])  # palm tips up
+    behind = pose.velocity_at(pose.heel + 0.06 * pose.direction, rate, geometry, config.arm)
+    front = pose.velocity_at(pose.tip - 0.06 * pose.direction, rate, geometry, config.arm)
+    assert behind @ pose.normal == pytest.approx(-0.06) and front @ pose.normal == pytest.approx(0.06)
+    heel_pivot = RobotGeometry()
+    pose0 = palm_pose(config, heel_pivot)
+    anywhere = pose0.velocity_at(pose0.heel + 0.06 * pose0.direction, rate, heel_pivot, config.arm)
+    assert anywhere @ pose0.normal == pytest.approx(0.06)  # heel pivot: every contact rises
 
 
 def test_positive_rotation_about_world_y_is_ccw_in_plane():

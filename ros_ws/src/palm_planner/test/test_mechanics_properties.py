@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 from palm_planner import crosscheck
 from palm_planner.contact import MODES, Box, Contact, Mode, box_in_corner
 from palm_planner.force_dual import edge_forces, edge_use, force_duals, margins, signed_hull
-from palm_planner.mechanics import allowed_palm_velocities, consistent_modes, is_stable
+from palm_planner.mechanics import allowed_palm_velocities, consistent_modes, is_stable, palm_velocity_cones
 
 DEGENERATE_BAND = crosscheck.DEGENERATE_BAND
 
@@ -49,22 +49,24 @@ def box_scene(params: tuple) -> tuple[list[Contact], np.ndarray]:
 box_scenes = st.tuples(st.floats(0.05, 2.0), st.floats(0.05, 2.0), st.floats(0.01, 1.56), st.floats(0.0, 1.5),
                        st.floats(0.0, 1.5), st.sampled_from(KINDS), st.floats(0.0, 1.0),
                        st.floats(0.0, 1.5)).map(box_scene)
-#: palm velocity: (kind, sign, angle, speed), resolved against the palm contact by `palm_velocity`
-velocity_specs = st.tuples(st.sampled_from(["random", "random", "random", "tangent", "normal", "push", "zero"]),
-                           st.sampled_from([-1.0, 1.0]), st.floats(0.0, 2 * math.pi), st.floats(0.01, 3.0))
+_random_velocity = st.tuples(st.just("random"), st.floats(0.0, 2 * math.pi), st.floats(0.01, 3.0))
+_signs = st.sampled_from([-1.0, 1.0])
+#: palm velocity specs, resolved against the palm contact by `palm_velocity` (random 3 in 7)
+velocity_specs = st.one_of(_random_velocity, _random_velocity, _random_velocity,
+                           st.tuples(st.just("tangent"), _signs), st.tuples(st.just("normal"), _signs),
+                           st.just(("push",)), st.just(("zero",)))
 
 
 def palm_velocity(palm: Contact, spec: tuple) -> np.ndarray | None:
-    choice, sign, ang, speed = spec
-    if choice == "zero":
+    if spec[0] == "zero":
         return None
-    if choice == "tangent":
-        return palm.tangent * sign
-    if choice == "normal":
-        return palm.normal * sign
-    if choice == "push":
+    if spec[0] == "tangent":
+        return palm.tangent * spec[1]
+    if spec[0] == "normal":
+        return palm.normal * spec[1]
+    if spec[0] == "push":
         return np.array([-1.0, 0.0])
-    return speed * np.array([math.cos(ang), math.sin(ang)])
+    return spec[2] * np.array([math.cos(spec[1]), math.sin(spec[1])])
 
 
 def generic_scene(params: tuple) -> tuple[list[Contact], np.ndarray | None]:
@@ -86,7 +88,7 @@ def pick(found, index: int):
     return ordered[index % len(ordered)]
 
 
-modes3 = st.tuples(*[st.sampled_from(MODES)] * 3)
+modes3 = st.sampled_from(list(itertools.product(MODES, repeat=3)))  # one draw, not three
 
 
 def check_stability(contacts, modes, com):
@@ -121,6 +123,20 @@ def check_kinematics(contacts, modes, palm_index, v, found):
         assert crosscheck.kinematics_degenerate(contacts, modes, palm_index, v), (modes, reuleaux, twist)
         event("degenerate kinematic case (within band)")
     event(f"consistent={twist}")
+
+
+def test_nearly_dependent_rows_are_in_the_degenerate_band():
+    """Found by the slow run: the palm on the box's bottom-right corner, normal along the bottom
+    face, so its normal line passes through the sticking floor contact to 1e-9, and sliding along
+    its tangent. Reuleaux (and the LP) find BR-ST-SL consistent, Fourier-Motzkin's rank tolerance
+    does not: the band must say the case is degenerate."""
+    wall = Contact([0.0, 1.9378248434212895], [1.0, 0.0], 0.0, "wall")
+    floor = Contact([0.4948079185090459, 0.0], [0.0, 1.0], 0.0, "floor")
+    palm = Contact([1.4637203397248828, 0.24740396119234778], [-0.9689124217106447, -0.24740395925452296],
+                   0.0, "palm")
+    contacts, v, modes = [wall, floor, palm], -palm.tangent, (Mode.BR, Mode.ST, Mode.SL)
+    assert modes in {m.modes for m in consistent_modes(contacts, 2, v)}
+    assert crosscheck.kinematics_degenerate(contacts, modes, 2, v)
 
 
 @fast(3000)
@@ -193,6 +209,24 @@ def test_palm_velocity_cone_matches_consistent_modes(scene, modes, ang):
         return
     consistent = modes in {m.modes for m in consistent_modes(contacts, 2, v)}
     assert inside == consistent, (modes, v, cone)
+
+
+FIXED_PAIRS = [(Mode.SR, Mode.SR), (Mode.SL, Mode.SL), (Mode.ST, Mode.ST), (Mode.SL, Mode.BR), (Mode.BR, Mode.ST),
+               (Mode.BR, Mode.BR)]
+
+
+@fast(40)
+@given(box_scenes)
+def test_palm_velocity_cones_equal_one_tuple_at_a_time(scene):
+    """The batched variant (one stability call, one fixed-contact cone per fixed tuple) gives
+    exactly what `allowed_palm_velocities` gives for each tuple (every palm mode with each of
+    six wall-floor mode pairs: feasible and infeasible ones)."""
+    contacts, com = scene
+    tuples = [fixed + (palm,) for fixed in FIXED_PAIRS for palm in MODES]
+    for modes, cone in zip(tuples, palm_velocity_cones(contacts, tuples, com, 2)):
+        one = allowed_palm_velocities(contacts, modes, com, 2)
+        assert (cone.modes, cone.kind, cone.stable) == (one.modes, one.kind, one.stable)
+        assert np.array_equal(cone.rays, one.rays) and np.array_equal(cone.normal, one.normal)
 
 
 @pytest.mark.slow

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from palm_planner.configuration import Solver, Task
-from palm_planner.open_loop import NOMINAL_SPEEDS, corner_world, execute, outcome, place_start
-from palm_planner.planner import REFERENCE_START, plan_pickup
+from palm_planner.open_loop import NOMINAL_SPEEDS, corner_world, execute, outcome, place_start, run_plan
+from palm_planner.planner import PAPER_GEOMETRY, PAPER_START, PAPER_TASK, REFERENCE_START, plan_pickup
 
 
 @pytest.fixture(scope="module")
@@ -69,3 +69,13 @@ def test_joints_follow_the_trajectory(task, plan, world):
     end = plan.configs()[-1]
     assert np.allclose([joints["arm_joint"], joints["palm_joint"]], [end.arm, end.palm], atol=0.01)
     assert world.robot.odometry.x - odom0 == pytest.approx(plan.start.distance - end.distance, abs=0.002)
+
+
+def test_papers_plan_shape_lifts_the_box_with_the_mid_pivot_robot():
+    """The TILT-UP, PUSH, LIFT plan of the mid-pivot robot (sim_bridge.worlds.corner_urdf(0.12))
+    lifts the box onto its palm alone."""
+    plan = plan_pickup(PAPER_TASK, PAPER_START, PAPER_GEOMETRY)
+    assert [s.action for s in plan.steps if not s.post][:1] == ["TILT-UP"]
+    result = run_plan(PAPER_TASK, plan, geometry=PAPER_GEOMETRY)
+    assert result.success, result.describe()
+    assert result.contacts["palm"] == pytest.approx(PAPER_TASK.weight, rel=0.05)

@@ -1,5 +1,6 @@
 """The planner on the reference corner task: order of actions, mechanics along the plan, failures."""
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -8,7 +9,7 @@ from palm_planner.actions import Action, moved
 from palm_planner.configuration import RobotConfig, Solver, Task
 from palm_planner.contact import Mode
 from palm_planner.mechanics import allowed_palm_velocities, is_stable
-from palm_planner.planner import REFERENCE_START, plan_pickup
+from palm_planner.planner import PAPER_GEOMETRY, PAPER_START, PAPER_TASK, REFERENCE_START, plan_pickup
 from palm_planner.search import SearchLimits, goal_contacts, GOAL_MODES
 
 
@@ -24,6 +25,25 @@ def test_reference_plan_shape(plan):
     assert main and set(main) <= {"PUSH", "LIFT"}
     assert post[-1] == "TILT-UP" and "PUSH" in post
     assert plan.summary().count(",") == len(plan.steps) - 1
+
+
+def test_mid_pivot_reproduces_the_papers_plan_shape():
+    """Fig. 9 / section 4.3: main actions TILT-UP, PUSH, LIFT in that order, then post-processing
+    that slides the palm under the box and a final TILT-UP; the heel-pivot robot from the same
+    start cannot begin with a TILT-UP."""
+    plan = plan_pickup(PAPER_TASK, PAPER_START, PAPER_GEOMETRY)
+    assert plan.success, plan.reason
+    assert [s.action for s in plan.steps if not s.post] == ["TILT-UP", "PUSH", "LIFT"]
+    post = [s.action for s in plan.steps if s.post]
+    assert post[-1] == "TILT-UP" and set(post[:-1]) <= {"PUSH", "LIFT"} and post[:-1]
+    tilt_up = plan.steps[0]
+    assert tilt_up.modes == ("SL", "SL", "SL")
+    solver = Solver(PAPER_TASK, PAPER_GEOMETRY)
+    start = solver.solve(PAPER_START)
+    after = solver.solve(moved(PAPER_START, Action.TILT_UP, math.radians(2.0)), near=start.tilt)
+    assert after.tilt < start.tilt  # the box turns back down: wall and floor slide left (SL)
+    heel = plan_pickup(PAPER_TASK, PAPER_START)  # same configuration, pivot at the heel
+    assert not heel.success or heel.steps[0].action != "TILT-UP"
 
 
 def test_every_main_state_is_stable_with_the_required_mode(plan):

@@ -86,6 +86,8 @@ def test_plan_pickup_service(ros):
     assert not refused.successful and refused.reason
     refused = _set(node, "distance_min", 2.0)
     assert not refused.successful and "distance_max" in refused.reason
+    refused = _set(node, "palm_pivot_offset", 0.3)  # beyond the 0.24 m plate
+    assert not refused.successful and "palm_length" in refused.reason
 
     assert _set(node, "max_states", 1).successful
     stuck = planned()

@@ -51,6 +51,8 @@ PARAMETERS = {
     "guarded_overshoot": ("arm", "guarded_overshoot", "guarded move: pi_p goal depth inside the box face (m)", 0.0, 0.2),
     "comply_force": ("arm", "comply_force", "comply: pressing force per palm (N)", 0.1, 200.0),
     "lift_force": ("arm", "lift_force", "lift: inward squeezing force per palm (N)", 0.1, 300.0),
+    "lift_speed": ("arm", "lift_speed", "lift: palms' rise speed limit (m/s)", 0.001, 0.5),
+    "lift_grip": ("arm", "lift_grip", "lift: fraction of lift_force every palm reaches before rising", 0.0, 1.0),
     "lift_tolerance": ("arm", "lift_tolerance", "lift: converged within this of the goal (m)", 0.001, 0.2),
     "reach_position_tolerance": ("arm", "reach_position_tolerance", "reach: converged within (m)", 0.001, 0.2),
     "reach_angle_tolerance": ("arm", "reach_angle_tolerance", "reach: converged within (rad)", 0.001, 0.5),

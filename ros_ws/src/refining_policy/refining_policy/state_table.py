@@ -141,12 +141,15 @@ class RefiningTable:
 
         Hysteresis: the domains of the current state and those before it are loosened by `slack`
         (a fraction of each threshold), so sensor noise at a boundary just crossed is not read as
-        leaving the state; deeper states must be entered on their exact thresholds.
+        leaving the state. A deeper state is entered on the exact thresholds of the predicates it
+        adds; those it inherits from the current state keep their loosened thresholds, so that
+        drift the current state tolerates does not block the next one.
         """
+        entered = set(self.states[current].condition) if current is not None else set()
         index = 0
         for i, state in enumerate(self.states):
-            loosened = current is not None and i <= current
-            if state.holds(situation, slack if loosened else 0.0):
+            if all(p.holds(situation, slack if (current is not None and i <= current) or p in entered else 0.0)
+                   for p in state.condition):
                 index = i
         return index
 

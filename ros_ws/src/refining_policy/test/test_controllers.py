@@ -142,6 +142,25 @@ def test_lift_moves_midpoint_up_keeping_the_squeeze(kin_template):
     assert low[0] > gains.contact_threshold   # never let go on the way up
 
 
+def test_lift_squeezes_before_it_rises(kin_template):
+    kin, q, _ = reached(kin_template)
+    gains = SOFT
+    q, _, _ = run(kin, q, GuardedMove(gains), box(), 2000)
+    lift = Lift(gains)
+    kin.update(q)
+    lift.reset(kin)
+    mid0 = np.mean([kin.pose(p.centre)[0] for p in kin.palms], axis=0)
+    before_grip = []   # rise of the midpoint while some palm squeezes less than the grip force
+
+    def watch(k, forces, centre):
+        if min(f.total for f in forces.values()) < gains.lift_grip * gains.lift_force:
+            before_grip.append(np.mean([k.pose(p.centre)[0][2] for p in k.palms]) - mid0[2])
+
+    q, res, _ = run(kin, q, lift, mid0 + [0.0, 0.0, 0.15], 1500, track_box=True, on_step=watch)
+    assert before_grip and max(abs(z) for z in before_grip) < 1e-3   # it waited, squeezing
+    assert res.converged and lift.gripped
+
+
 def test_composites_refuse_a_robot_without_two_palms():
     corner = (URDF.parent / "corner_robot.urdf").read_text()
     kin = Kinematics(corner)

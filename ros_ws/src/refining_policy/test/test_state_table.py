@@ -127,3 +127,14 @@ def test_hysteresis_keeps_an_entered_state_on_boundary_noise():
     assert table.classify(noisy, current=reach, slack=0.5) == reach
     # A real departure still counts.
     assert table.classify(dataclasses.replace(noisy, pose_error=0.2), current=reach, slack=0.5) == reach - 1
+
+
+def test_inherited_conditions_keep_their_hysteresis_into_the_next_state():
+    table = platform_table(Thresholds(pose_tolerance=0.05))
+    reach = table.index("reach")
+    # In reach, the base has drifted to 6 cm (inside the loosened 7.5 cm) and the palms arrived.
+    drifted = Situation(d_base=0.62, pose_error=0.06, heading_error=0.02, base_speed=0.0, d_palms=0.05)
+    assert table.classify(drifted, current=reach, slack=0.5) == table.index("guarded_move")
+    # The predicate the next state adds is still entered on its exact threshold.
+    far_palms = dataclasses.replace(drifted, d_palms=0.25)
+    assert table.classify(far_palms, current=reach, slack=0.5) == reach

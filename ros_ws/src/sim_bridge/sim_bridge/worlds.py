@@ -14,6 +14,9 @@ command sequence give the same trajectory; sim time keeps counting across resets
 from __future__ import annotations
 
 import math
+import os
+import tempfile
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
@@ -221,6 +224,28 @@ class World:
         return {name: s.read(self.params["wrench_noise"], self.sensor_rng) for name, s in self.wrench_sensors.items()}
 
 
+def corner_urdf(palm_pivot_offset: float) -> Path:
+    """corner_robot.urdf with the palm joint `palm_pivot_offset` from the heel along the plate (0:
+    the file itself). The level coupler carries the joint that far forward (a bracket) and
+    palm_link (face centre) moves back by as much, so at palm 0 the plate stays where it was: only
+    the tilting axis moves. Written once per offset to a temporary file."""
+    base = urdf_path(CornerWorld.urdf)
+    if palm_pivot_offset == 0.0:
+        return base
+    out = Path(tempfile.gettempdir()) / f"corner_robot_pivot_{palm_pivot_offset:.4f}.urdf"
+    if not out.is_file():
+        root = ET.parse(base).getroot()
+        joints = {j.get("name"): j for j in root.iter("joint")}
+        for name, shift in (("palm_joint", palm_pivot_offset), ("palm_face_joint", -palm_pivot_offset)):
+            origin = joints[name].find("origin")
+            xyz = [float(v) for v in origin.get("xyz").split()]
+            origin.set("xyz", f"{xyz[0] + shift:.6g} {xyz[1]:.6g} {xyz[2]:.6g}")
+        partial = out.with_suffix(f".{os.getpid()}.part")
+        ET.ElementTree(root).write(partial)
+        partial.replace(out)  # atomic: parallel test runs never read half a file
+    return out
+
+
 class CornerWorld(World):
     """The palm paper's task: the palm robot, a box on the floor against a wall."""
 
@@ -231,6 +256,12 @@ class CornerWorld(World):
     mimic = {"arm_coupler_joint": ("arm_joint", -1.0)}
     wheel_radius = 0.05
     wheel_separation = 0.34
+
+    def __init__(self, params: dict | None = None, gui: bool = False, palm_pivot_offset: float = 0.0):
+        """`palm_pivot_offset` > 0: the robot of `corner_urdf` (the planner's geometry option)."""
+        if palm_pivot_offset:
+            self.urdf = str(corner_urdf(palm_pivot_offset))  # absolute: urdf_path keeps it
+        super().__init__(params, gui)
 
     def _build(self, rng: np.random.Generator) -> int:
         prm, c = self.params, self.client

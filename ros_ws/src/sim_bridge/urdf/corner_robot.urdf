@@ -79,7 +79,7 @@
     <parent link="base_link"/><child link="camera_link"/><origin xyz="0.0 0 0.40"/>
   </joint>
 
-  <!-- arm: 0.30 m from the shoulder to the coupler (the palm pivot is 0.12 m further on its bracket); visual only (the palm is the contact surface) -->
+  <!-- arm: 0.30 m from the shoulder to the palm pivot; visual only (the palm is the contact surface) -->
   <link name="arm_link">
     <inertial><origin xyz="0.15 0 0"/><mass value="1.0"/><inertia ixx="1e-3" ixy="0" ixz="0" iyy="7.6e-3" iyz="0" izz="7.6e-3"/></inertial>
     <visual><origin xyz="0.15 0.115 0"/><geometry><box size="0.30 0.02 0.03"/></geometry><material name="orange"/></visual>
@@ -103,16 +103,15 @@
     <mimic joint="arm_joint" multiplier="-1" offset="0"/>
   </joint>
 
-  <!-- palm: the pivot (palm_joint) at the plate's middle, 0.12 m from the heel: a bracket on the
-       level coupler carries it 0.12 m forward of the arm's end, so at palm 0 the heel sits at the
-       arm's end. With the pivot between heel and tips, tipping the palm up LOWERS a contact on the
-       heel half, which lets the box turn back down (the palm paper's SL-SL-SL TILT-UP; see
-       docs/planner.md). palm_link at the face centre (= the pivot), +z the face normal. -->
+  <!-- palm: the pivot at the heel; palm_link at the face centre, +z the face normal.
+       sim_bridge.worlds.corner_urdf(offset) derives a variant with the pivot `offset` along the
+       plate (on a bracket of that length on the level coupler, so at palm 0 the plate stays put):
+       the palm paper's TILT-UP-first plan needs the pivot at the middle (docs/planner.md). -->
   <link name="palm_pivot_link">
     <inertial><mass value="0.05"/><inertia ixx="1e-5" ixy="0" ixz="0" iyy="1e-5" iyz="0" izz="1e-5"/></inertial>
   </link>
   <joint name="palm_joint" type="revolute">
-    <parent link="arm_coupler_link"/><child link="palm_pivot_link"/><origin xyz="0.12 0 0"/>
+    <parent link="arm_coupler_link"/><child link="palm_pivot_link"/><origin xyz="0 0 0"/>
     <axis xyz="0 -1 0"/><limit lower="-1.57" upper="1.57" effort="30.0" velocity="1.5"/>
     <dynamics damping="0.2"/>
   </joint>
@@ -120,7 +119,7 @@
     <inertial><mass value="0.05"/><inertia ixx="1e-5" ixy="0" ixz="0" iyy="1e-5" iyz="0" izz="1e-5"/></inertial>
   </link>
   <joint name="palm_face_joint" type="fixed">
-    <parent link="palm_pivot_link"/><child link="palm_link"/><origin xyz="0 0 0"/>
+    <parent link="palm_pivot_link"/><child link="palm_link"/><origin xyz="0.12 0 0"/>
   </joint>
   <link name="palm_heel_link">
     <inertial><origin xyz="0 0 -0.006"/><mass value="0.3"/><inertia ixx="1e-3" ixy="0" ixz="0" iyy="3.6e-4" iyz="0" izz="1.36e-3"/></inertial>
