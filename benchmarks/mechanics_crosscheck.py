@@ -66,7 +66,8 @@ def main() -> None:
     print(f"stability: {counts['stable']} stable by LP; force-dual disagreements outside the band: "
           f"{counts['stab_disagree']}, inside the band (|LP margin| < {BAND:g} or friction +-{crosscheck.FRICTION_BAND:g} flips it): {counts['stab_degenerate']}")
     print(f"kinematics: {counts['consistent']} consistent by twist space; Reuleaux disagreements outside the band: "
-          f"{counts['kin_disagree']}, inside the band |LP slack| < {BAND:g}: {counts['kin_degenerate']}")
+          f"{counts['kin_disagree']}, inside the band (|LP slack| < {BAND:g} or equality rows within {BAND:g} of "
+          f"losing rank): {counts['kin_degenerate']}")
 
 
 if __name__ == "__main__":

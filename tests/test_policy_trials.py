@@ -172,7 +172,9 @@ def test_platform_trial(tmp_path, probe):
         assert result["violations"] == [] and result["in_table_order"], result["visited"]
         assert result["visited"] == [s for s in TABLE_III if s in result["visited"]]
         assert result["visited"][-1] == "lift"
-        assert box_lift(probe.truth) > 0.08
+        # Ground truth (50 Hz, through DDS) may trail the result by a few samples; the robot keeps
+        # holding the box in lift after success, so a short bounded wait reads where it ends.
+        assert wait_until(lambda: box_lift(probe.truth) > 0.08, 10.0), box_lift(probe.truth)
         sigma = result["sigma_at_exit"]
         assert sigma["approach_object"] > sigma["lift"]
 

@@ -64,13 +64,15 @@ def edge_forces(contacts: list[Contact]) -> tuple[np.ndarray, np.ndarray]:
 
 
 def edge_use(modes_list: list[tuple[Mode, ...]]) -> np.ndarray:
-    """(M, 2n) mask of the edges each mode tuple lets act (the rules of `EDGES`)."""
-    return np.array([_edges_of(tuple(modes)) for modes in modes_list], dtype=bool).reshape(len(modes_list), -1)
+    """(M, 2n) mask of the edges each mode tuple lets act (the rules of `EDGES`), read-only."""
+    masks = b"".join([_edges_of(tuple(modes)) for modes in modes_list])
+    return np.frombuffer(masks, dtype=bool).reshape(len(modes_list), -1)
 
 
 @functools.lru_cache(maxsize=4096)
-def _edges_of(modes: tuple[Mode, ...]) -> tuple[bool, ...]:
-    return tuple(e for m in modes for e in EDGES[Mode(m)])
+def _edges_of(modes: tuple[Mode, ...]) -> bytes:
+    """One mode tuple's edge mask as bytes (cached: a planner asks about the same few tuples)."""
+    return bytes(e for m in modes for e in EDGES[Mode(m)])
 
 
 #: the axes, candidate normals of a hull that is a single point

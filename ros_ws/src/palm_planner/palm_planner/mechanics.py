@@ -6,7 +6,8 @@
   (`force_dual`, section 2.4.1).
 * `object_motion`: the velocity centre(s) and, when determined, the twist of a mode (2.4.2).
 * `analyze`: all of the above for one configuration.
-* `allowed_palm_velocities`: the palm velocities that keep a mode (section 3.1).
+* `allowed_palm_velocities`: the palm velocities that keep a mode (section 3.1);
+  `palm_velocity_cones` the same for several mode tuples of one configuration at once.
 
 Conventions (frames, normals, mode names, signs) are in `palm_planner.contact`. The palm is one
 of the contacts, named by its index; its velocity is the palm's material point velocity at the

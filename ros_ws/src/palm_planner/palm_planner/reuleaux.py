@@ -38,6 +38,9 @@ SIGN_TOL = 1e-9
 SPEED_TOL = 1e-12
 #: arrangement vertices farther than this (in units of the contacts' spread) count as parallel
 FAR = 1e6
+# small constant arrays of the arrangement and candidate assembly
+_DIMS3, _DIMS2 = np.array([2, 1, 0]), np.array([1, 0])
+_FLIP_Y, _KINDS = np.array([1.0, -1.0]), np.array([1, -1, 0])
 
 
 @dataclass(frozen=True, eq=False)
@@ -192,8 +195,6 @@ def _arrangement_points(lines: np.ndarray, extra: np.ndarray) -> tuple[np.ndarra
     return points, dims
 
 
-_DIMS3, _DIMS2 = np.array([2, 1, 0]), np.array([1, 0])
-
 
 def _circle_directions(rows: list[list[float]]) -> tuple[np.ndarray, np.ndarray]:
     """One direction on every face (arc or boundary direction) of the translation circle."""
@@ -321,9 +322,6 @@ def label_regions(contacts: list[Contact], velocities: np.ndarray) -> list[tuple
     if all(m is not None for m in rest):
         out.append((tuple(rest), CentreRegion.make("rest", 0, np.zeros((0, 3)), np.zeros((0, 3)), 0, np.zeros(0))))
     return out
-
-
-_FLIP_Y, _KINDS = np.array([1.0, -1.0]), np.array([1, -1, 0])
 
 
 @functools.lru_cache(maxsize=4096)

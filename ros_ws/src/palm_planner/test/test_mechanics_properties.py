@@ -89,6 +89,7 @@ def pick(found, index: int):
 
 
 modes3 = st.sampled_from(list(itertools.product(MODES, repeat=3)))  # one draw, not three
+modes4 = st.sampled_from(list(itertools.product(MODES, repeat=4)))  # the first len(contacts) are used
 
 
 def check_stability(contacts, modes, com):
@@ -151,7 +152,7 @@ def test_reuleaux_agrees_with_twist_space_boxes(scene, spec, index, modes):
 
 
 @fast(2000)
-@given(generic_scenes, st.lists(st.sampled_from(MODES), min_size=4, max_size=4), picks)
+@given(generic_scenes, modes4, picks)
 def test_reuleaux_agrees_with_twist_space_generic(scene, modes, index):
     contacts, v = scene
     found = {m.modes for m in consistent_modes(contacts, 0 if v is not None else None, v)}

@@ -20,7 +20,8 @@ from refining_policy.plan_execution import PlanExecutor, PlanGains, Segment, seg
 MODES = ("idle", "hold", "follow_path", "turn_drive_turn", "reach", "guarded_move", "comply", "lift",
          "execute_plan")
 BASE_MODES = ("follow_path", "turn_drive_turn", "execute_plan")
-KEEP_ON_NEW_TARGET = ("idle", "hold", "reach", "guarded_move", "comply", "lift")
+ARM_CONTROLLERS = ("reach", "guarded_move", "comply", "lift")
+KEEP_ON_NEW_TARGET = ("idle", "hold") + ARM_CONTROLLERS
 ARM_FORCE_MODES = ("guarded_move", "comply", "lift", "execute_plan")
 TARGET_FRAMES = ("odom", "base_link")
 OK, ERROR = 0, 2
@@ -109,7 +110,10 @@ class ControlLoop:
         if mode != self.mode or self.mode_fault:
             self.mode, self.mode_fault = mode, ""
             self.target_fault = ""
+            q_cmd = self.q_cmd
             self._restart()
+            if mode in ARM_CONTROLLERS:
+                self.q_cmd = q_cmd  # bumpless: the next arm controller continues from the last command
 
     def set_target(self, frame: str, position, quaternion_xyzw) -> None:
         values = np.array([*position, *quaternion_xyzw], float)
@@ -218,6 +222,7 @@ class ControlLoop:
         """Zero base velocity; joints held where they were when the refusal began."""
         self.last_twist = (0.0, 0.0)
         self.active = None
+        self.q_cmd = None
         if self.q_hold is None and self.q is not None:
             self.q_hold = self.q.copy()
         values.update(mode=self.mode, converged=False)
@@ -243,7 +248,12 @@ class ControlLoop:
         starting = self.active != key
         if starting:
             self.active = key
-            self.q_cmd = self.q.copy()
+            if mode not in ARM_CONTROLLERS:
+                self.q_cmd = None  # the other modes hold q_entry or follow the plan
+            elif self.q_cmd is None:
+                # Only then from the measured joints: restarting from them would throw away the
+                # commanded lead, and a palm pressing 1 mm into its pad would spring off the box.
+                self.q_cmd = self.q.copy()
             self.q_entry = self.q.copy()
         if mode in ("idle", "hold"):
             return self.q_entry, 0.0, 0.0, True, {}

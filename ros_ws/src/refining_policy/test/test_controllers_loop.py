@@ -102,3 +102,22 @@ def test_commands_stay_within_urdf_limits(loop):
         q = out.joint_positions
         feed(loop, (i + 1) * DT, q)
     assert out.values["converged"] is False
+
+
+def test_arm_controllers_hand_over_the_commanded_joints_and_keep_their_memory(loop):
+    # The measured joints lag the commands (a stale /joint_states): a new target or the next arm
+    # controller must continue from the last command, not jump back to the measured joints.
+    q_measured = np.full(loop.kin.dof, 0.1)
+    feed(loop, 0.0, q_measured, wrench=-2.0)
+    loop.set_mode("guarded_move")
+    loop.set_target("base_link", (0.75, 0.0, 0.9), (0, 0, 0, 1))
+    first = loop.step(0.0, DT).joint_positions
+    loop.set_target("base_link", (0.751, 0.0, 0.9), (0, 0, 0, 1))   # the policy's refined estimate
+    second = loop.step(0.01, DT).joint_positions
+    lead = np.abs(second - q_measured).max()
+    assert lead > np.abs(first - q_measured).max() > 0.0   # kept integrating: not restarted
+    assert loop.controllers["guarded_move"].touched == {"left_palm", "right_palm"}  # latch kept
+    loop.set_mode("lift")
+    loop.set_target("base_link", (0.75, 0.0, 1.02), (0, 0, 0, 1))
+    handed = loop.step(0.02, DT).joint_positions
+    assert np.abs(handed - second).max() < lead   # continues from the command, not from q_measured

@@ -100,6 +100,16 @@ class BagPlayer(Node):
             count += 1
         return count
 
+    def wait_for_subscribers(self, timeout: float, stop: StopFlag) -> list[str]:
+        """Waits until every played topic has a matched subscriber; returns those still without."""
+        deadline = time.monotonic() + timeout
+        while True:
+            lonely = sorted(t for t, pub in self.publishers_by_topic.items()
+                            if pub.get_subscription_count() == 0)
+            if not lonely or stop or time.monotonic() >= deadline:
+                return lonely
+            stop.event.wait(0.05)
+
     def wait_for_delivery(self, timeout: float) -> None:
         """Lets reliable subscribers acknowledge the last messages before the publishers go."""
         deadline = time.monotonic() + timeout
@@ -125,6 +135,9 @@ def build_parser() -> argparse.ArgumentParser:
                              "bag's own /clock is then not replayed")
     parser.add_argument("-d", "--delay", type=float, default=0.0, metavar="S",
                         help="wait S seconds after creating publishers (for discovery)")
+    parser.add_argument("--wait-for-subscribers", type=float, default=0.0, metavar="S",
+                        help="before playing, wait up to S seconds until every played topic has "
+                             "a subscriber (after --delay); topics still without one are named")
     return parser
 
 
@@ -145,8 +158,9 @@ def main(argv: list[str] | None = None) -> int:
     lo, hi = RATE_RANGE
     if not lo <= args.rate <= hi:
         parser.error(f"--rate must be in [{lo}, {hi}]")
-    if args.start_offset < 0 or args.delay < 0 or args.clock < 0:
-        parser.error("--start-offset, --delay and --clock must not be negative")
+    if min(args.start_offset, args.delay, args.clock, args.wait_for_subscribers) < 0:
+        parser.error("--start-offset, --delay, --clock and --wait-for-subscribers must not be "
+                     "negative")
     try:
         reader = BagReader(args.bag)
         summary = reader.summary()
@@ -171,6 +185,11 @@ def main(argv: list[str] | None = None) -> int:
     spinner.start()
     try:
         stop.event.wait(args.delay)
+        if args.wait_for_subscribers > 0:
+            lonely = node.wait_for_subscribers(args.wait_for_subscribers, stop)
+            if lonely:
+                print(f"bag_play: warning: no subscriber after {args.wait_for_subscribers:g} s "
+                      f"on {', '.join(lonely)}", file=sys.stderr)
         start_ns = summary.start_ns + int(args.start_offset * 1e9)
         names = {t.name for t in topics}
         while not stop:

@@ -88,8 +88,8 @@ class SimClient:
         assert wait_until(future.done, 10.0)
         return future.result().results
 
-    def reset(self, **values) -> None:
-        """New trial with these parameters; returns once fresh messages of it arrive."""
+    def reset(self, **values) -> str:
+        """New trial with these parameters; returns the reset's answer once fresh messages arrive."""
         if values:
             assert all(r.successful for r in self.set_params(**values))
         answer = self.call("/sim/reset")
@@ -100,6 +100,7 @@ class SimClient:
         for name in ("/sim/ground_truth/base", "/odom", "/scan", "/joint_states"):
             self.latest.pop(name, None)
         assert wait_until(lambda: all(self.history[n] for n in ("/sim/ground_truth/base", "/odom", "/scan")), 10.0)
+        return answer.message
 
     def command(self, **positions) -> None:
         self.joint_command.publish(JointState(name=list(positions), position=[float(v) for v in positions.values()]))

@@ -182,7 +182,7 @@ def test_round_trip_of_every_project_message_type(node, tmp_path):
     for topic, (cls, _) in SAMPLES.items():
         node.create_subscription(cls, topic, lambda data, t=topic: received[t].append(data),
                                  RELIABLE, raw=True)
-    player = tool("bag_play", tmp_path, [str(bag), "--delay", "2", "--rate", "2"])
+    player = tool("bag_play", tmp_path, [str(bag), "--wait-for-subscribers", "30", "--rate", "2"])
     try:
         assert spin_until(node, lambda: all(len(v) == COUNT for v in received.values()), 60), \
             ({t: len(v) for t, v in received.items()}, log(tmp_path, "bag_play"))

@@ -1,5 +1,6 @@
 """The sim_bridge node in the platform scenario over real DDS, driven from this test process."""
 import math
+import re
 import sys
 from pathlib import Path
 
@@ -49,9 +50,15 @@ def test_laser_sees_the_platform_obstacles(platform):
 
 def test_reset_with_the_same_seed_gives_the_same_start(platform):
     def start(seed):
-        platform.reset(seed=seed)
+        # The start pose the reset placed the robot at (its answer), and the first ground truth
+        # after it: the robot may settle on its wheels by a fraction of a millimetre.
+        answer = platform.reset(seed=seed)
+        placed = np.array([float(v) for v in re.search(
+            r"robot at x (\S+) y (\S+) yaw (\S+)", answer).groups()])
         p = platform.history["/sim/ground_truth/base"][0].pose
-        return np.array([p.position.x, p.position.y, yaw_of(p.orientation)])
+        np.testing.assert_allclose([p.position.x, p.position.y, yaw_of(p.orientation)], placed,
+                                   atol=5e-3)
+        return placed
     first = start(11)
     drive = Twist()
     drive.linear.x = 0.3
