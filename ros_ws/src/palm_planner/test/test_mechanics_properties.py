@@ -2,8 +2,9 @@
 with twist-space feasibility, over >= 10,000 random boxes, contacts and frictions (default run).
 
 Degenerate cases are handled explicitly: a disagreement is only tolerated when the case is inside
-the documented band of `crosscheck` (LP margin or slack below 1e-6, or an equilibrium answer that
-flips when the frictions move by 1e-6); such cases are counted with hypothesis.event.
+the documented band of `crosscheck` (LP margin or slack below 1e-6, an equilibrium answer that
+flips when the frictions move by 1e-6, or equality rows within 1e-6 of losing rank); such cases
+are counted with hypothesis.event.
 """
 import itertools
 import math
@@ -58,6 +59,7 @@ velocity_specs = st.one_of(_random_velocity, _random_velocity, _random_velocity,
 
 
 def palm_velocity(palm: Contact, spec: tuple) -> np.ndarray | None:
+    """The palm velocity a spec names (tangent and normal ones are the degenerate cases)."""
     if spec[0] == "zero":
         return None
     if spec[0] == "tangent":
@@ -84,6 +86,7 @@ picks = st.integers(0, 63)
 
 
 def pick(found, index: int):
+    """One of the found tuples, chosen by a drawn index (a draw that does not depend on them)."""
     ordered = sorted(found)
     return ordered[index % len(ordered)]
 
