@@ -234,6 +234,7 @@ def test_palm_velocity_cones_equal_one_tuple_at_a_time(scene):
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(0)  # about 36 CPU minutes: longer than the suite's 300 s per-test bound
 @fast(20000)
 @given(box_scenes, velocity_specs)
 def test_slow_all_mode_tuples(scene, spec):
