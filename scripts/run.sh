@@ -6,4 +6,6 @@ ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 # shellcheck disable=SC1091
 . "$ROOT/scripts/setup.sh"
 cd "$ROOT"
-exec "$ROOT/ros_ws/install/palm_bringup/lib/palm_bringup/bringup" --trial --output "$ROOT/runs" "$@"
+# Seed 3 is the demonstration trial (docs/policy.md lists the success rate over seeds); a --seed
+# given on the command line comes later and wins.
+exec "$ROOT/ros_ws/install/palm_bringup/lib/palm_bringup/bringup" --trial --seed 3 --output "$ROOT/runs" "$@"

@@ -48,7 +48,9 @@ NODE_PARAMETERS: tuple[ParamSpec, ...] = (
 NODE_SPECS = {spec.name: spec for spec in NODE_PARAMETERS}
 STREAMS = ("clock", "joint_state", "odom", "scan", "detection", "wrench", "ground_truth")
 
-STREAM_QOS = QoSProfile(depth=20, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
+# A deep history: a keep-last publisher drops unacknowledged samples once it is full, so the
+# recorder must be able to pause for ~0.3 s at 3-5x real time without losing anything.
+STREAM_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
                         durability=DurabilityPolicy.VOLATILE)
 COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
 LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
