@@ -206,6 +206,9 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser.add_argument("--output", type=Path, default=Path("runs"),
                         help="folder for this run's bag, logs and summary")
     parser.add_argument("--startup-timeout", type=float, default=60.0)
+    parser.add_argument("--drain", type=float, default=2.0,
+                        help="wall-clock seconds the graph keeps running after the trial result, "
+                        "so the recorder has every last message")
     return parser.parse_args(argv)
 
 
@@ -274,6 +277,11 @@ def run(args: argparse.Namespace) -> int:
                 probe.spin_for(0.1)
             summary["result"] = json.loads(probe.result)
             summary["states"] = probe.states
+            # The recorder takes the last messages (the result among them) before the graph stops.
+            drain_until = time.monotonic() + args.drain
+            while time.monotonic() < drain_until:
+                graph.check_alive()
+                probe.spin_for(0.1)
         else:
             deadline = None if args.duration is None else time.monotonic() + args.duration
             while deadline is None or time.monotonic() < deadline:
