@@ -122,14 +122,19 @@ def test_comply_brings_heel_and_tips_into_contact_on_both_palms(kin_template):
         assert abs(f.total - gains.comply_force) < 0.2 * gains.comply_force
 
 
-def test_lift_moves_midpoint_up_keeping_the_squeeze(kin_template):
+def touching_box_ready_to_lift(kin_template):
+    """Both palms on the box after a guarded move, a reset Lift, and the palms' start midpoint."""
     kin, q, _ = reached(kin_template)
-    gains = SOFT
-    q, _, _ = run(kin, q, GuardedMove(gains), box(), 2000)
-    lift = Lift(gains)
+    q, _, _ = run(kin, q, GuardedMove(SOFT), box(), 2000)
+    lift = Lift(SOFT)
     kin.update(q)
     lift.reset(kin)
-    mid0 = np.mean([kin.pose(p.centre)[0] for p in kin.palms], axis=0)
+    return kin, q, lift, np.mean([kin.pose(p.centre)[0] for p in kin.palms], axis=0)
+
+
+def test_lift_moves_midpoint_up_keeping_the_squeeze(kin_template):
+    kin, q, lift, mid0 = touching_box_ready_to_lift(kin_template)
+    gains = SOFT
     goal = mid0 + [0.0, 0.0, 0.15]
     low = [np.inf]
     q, res, forces = run(kin, q, lift, goal, 1500, track_box=True,
@@ -143,13 +148,8 @@ def test_lift_moves_midpoint_up_keeping_the_squeeze(kin_template):
 
 
 def test_lift_squeezes_before_it_rises(kin_template):
-    kin, q, _ = reached(kin_template)
+    kin, q, lift, mid0 = touching_box_ready_to_lift(kin_template)
     gains = SOFT
-    q, _, _ = run(kin, q, GuardedMove(gains), box(), 2000)
-    lift = Lift(gains)
-    kin.update(q)
-    lift.reset(kin)
-    mid0 = np.mean([kin.pose(p.centre)[0] for p in kin.palms], axis=0)
     before_grip = []   # rise of the midpoint while some palm squeezes less than the grip force
 
     def watch(k, forces, centre):
