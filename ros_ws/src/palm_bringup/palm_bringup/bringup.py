@@ -170,15 +170,27 @@ class GraphProbe:
         self.rclpy.try_shutdown()
 
 
-def wait_up(probe: GraphProbe, graph: Graph, spec: NodeSpec, timeout: float) -> None:
-    deadline = time.monotonic() + timeout
-    while not probe.is_up(spec):
+def run_graph(probe: GraphProbe, graph: Graph, seconds: float | None,
+              until=None, timeout_message: str | None = None) -> None:
+    """Spin the probe while every child lives, until `until()` holds or `seconds` pass.
+
+    With `timeout_message`, running out of time is an error; without it, it is the normal end.
+    `seconds=None` runs until `until()` holds (or forever, until a signal or a dying child).
+    """
+    deadline = None if seconds is None else time.monotonic() + seconds
+    while until is None or not until():
         graph.check_alive()
-        if time.monotonic() > deadline:
-            raise TimeoutError(
-                f"node '{spec.name}' not up after {timeout:.0f} s (waiting for topics "
-                f"{list(spec.ready_topics)} and services {list(spec.ready_services)})")
+        if deadline is not None and time.monotonic() > deadline:
+            if timeout_message:
+                raise TimeoutError(timeout_message)
+            return
         probe.spin_for(0.1)
+
+
+def wait_up(probe: GraphProbe, graph: Graph, spec: NodeSpec, timeout: float) -> None:
+    run_graph(probe, graph, timeout, lambda: probe.is_up(spec),
+              f"node '{spec.name}' not up after {timeout:.0f} s (waiting for topics "
+              f"{list(spec.ready_topics)} and services {list(spec.ready_services)})")
     print(f"[bringup] {spec.name} is up", flush=True)
 
 
@@ -257,36 +269,23 @@ def run(args: argparse.Namespace) -> int:
         if not args.no_record:
             # Nothing of the run may be missed: wait until the recorder has found every topic.
             topics = [topic for spec in specs for topic in spec.ready_topics]
-            deadline = time.monotonic() + args.startup_timeout
-            while not probe.subscribed_by(RECORDER.name, topics):
-                graph.check_alive()
-                if time.monotonic() > deadline:
-                    raise TimeoutError(f"the recorder did not subscribe to {topics}")
-                probe.spin_for(0.1)
+            run_graph(probe, graph, args.startup_timeout,
+                      lambda: probe.subscribed_by(RECORDER.name, topics),
+                      f"the recorder did not subscribe to {topics}")
         print(f"[bringup] scenario '{args.scenario}' is up; logs in {graph.log_dir}", flush=True)
 
         if args.trial:
             ok, message = probe.call_trigger("/refining_policy/start", timeout=30.0)
             if not ok:
                 raise RuntimeError(f"/refining_policy/start refused: {message}")
-            deadline = time.monotonic() + args.trial_timeout
-            while probe.result is None:
-                graph.check_alive()
-                if time.monotonic() > deadline:
-                    raise TimeoutError(f"no trial result after {args.trial_timeout:.0f} s")
-                probe.spin_for(0.1)
+            run_graph(probe, graph, args.trial_timeout, lambda: probe.result is not None,
+                      f"no trial result after {args.trial_timeout:.0f} s")
             summary["result"] = json.loads(probe.result)
             summary["states"] = probe.states
             # The recorder takes the last messages (the result among them) before the graph stops.
-            drain_until = time.monotonic() + args.drain
-            while time.monotonic() < drain_until:
-                graph.check_alive()
-                probe.spin_for(0.1)
+            run_graph(probe, graph, args.drain)
         else:
-            deadline = None if args.duration is None else time.monotonic() + args.duration
-            while deadline is None or time.monotonic() < deadline:
-                graph.check_alive()
-                probe.spin_for(0.1)
+            run_graph(probe, graph, args.duration)
         code = 0 if summary.get("result", {}).get("success", True) else 1
     except ChildDied as died:
         print(f"[bringup] error: {died}; stopping the other nodes "
