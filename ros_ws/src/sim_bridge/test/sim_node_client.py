@@ -27,6 +27,10 @@ TOPICS = {"/clock": Clock, "/joint_states": JointState, "/odom": Odometry, "/sca
           "/palm/heel/wrench": WrenchStamped, "/palm/tips/wrench": WrenchStamped}
 
 
+CAUGHT_UP_STREAMS = ("/joint_states", "/palm/heel/wrench", "/palm/tips/wrench")
+STREAM_LAG = 0.05  # s of sim time: one period of the slowest of those streams (25 Hz) and a margin
+
+
 class SimClient:
     """Subscribes to the simulator's streams, commands it and calls its services."""
 
@@ -34,6 +38,7 @@ class SimClient:
         self.node = rclpy.create_node("sim_test_client")
         self.latest: dict[str, object] = {}
         self.reset_time = -1.0
+        self.seen: set[str] = set()  # streams this simulator publishes (kept across resets)
         self.history: dict[str, list] = {name: [] for name in TOPICS}
         qos = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
         for name, kind in TOPICS.items():
@@ -53,6 +58,7 @@ class SimClient:
             if header is not None and header.stamp.sec + 1e-9 * header.stamp.nanosec < self.reset_time:
                 return  # in flight from before the last reset
             self.latest[name] = msg
+            self.seen.add(name)
             if name in self.history:
                 self.history[name].append(msg)
         return callback
@@ -61,15 +67,37 @@ class SimClient:
         clock = self.latest.get("/clock")
         return -1.0 if clock is None else clock.clock.sec + 1e-9 * clock.clock.nanosec
 
+    def stamp_of(self, name: str) -> float:
+        msg = self.latest.get(name)
+        return -1.0 if msg is None else msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+
     def wait_sim(self, seconds: float, drive: Twist | None = None, timeout: float = 20.0) -> None:
-        """Let `seconds` of sim time pass (re-sending `drive` so the base keeps moving)."""
+        """Let `seconds` of sim time pass (re-sending `drive` so the base keeps moving).
+
+        Returns once the joint and wrench streams have caught up with the clock too: under load
+        this process may take /clock messages before a backlog of the slower streams.
+        """
         end = self.now() + seconds
+        streams = [n for n in CAUGHT_UP_STREAMS if n in self.seen]
 
         def done():
             if drive is not None:
                 self.cmd_vel.publish(drive)
-            return self.now() >= end
-        assert wait_until(done, timeout, period=0.005), f"sim time did not reach {end:.2f}"
+            return self.now() >= end and all(self.stamp_of(n) >= end - STREAM_LAG for n in streams)
+        assert wait_until(done, timeout, period=0.005), f"sim time or streams did not reach {end:.2f}"
+
+    def drive_until(self, drive: Twist, condition, within: float, timeout: float = 30.0) -> bool:
+        """Re-send `drive` until `condition()` holds or `within` s of sim time pass; then stop the base."""
+        end = self.now() + within
+
+        def done():
+            self.cmd_vel.publish(drive)
+            return condition() or self.now() >= end
+        try:
+            assert wait_until(done, timeout, period=0.005), f"sim time did not reach {end:.2f}"
+            return bool(condition())
+        finally:
+            self.wait_sim(0.2, drive=Twist())
 
     def call(self, service: str) -> Trigger.Response:
         client = self.node.create_client(Trigger, service)
@@ -119,7 +147,10 @@ def start_sim(scenario: str, tmp_path: Path) -> NodeProcess:
     return NodeProcess("sim_bridge", "sim_bridge", params_files=[config],
                        # modest rates: one Python subscriber keeps up with some 8k messages/s
                        parameters={"real_time_factor": 10.0, "joint_state_rate": 50.0,
-                                   "wrench_rate": 25.0, "ground_truth_rate": 25.0},
+                                   "wrench_rate": 25.0, "ground_truth_rate": 25.0,
+                                   # at 10x, 0.5 s of sim time is 50 ms of wall time: a busy test
+                                   # process can miss that while it re-sends a drive command
+                                   "cmd_vel_timeout": 3.0},
                        env=isolated_environment(int(os.environ["ROS_DOMAIN_ID"])),
                        log_path=tmp_path / f"sim_{scenario}.log").start()
 

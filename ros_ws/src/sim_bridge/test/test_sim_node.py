@@ -77,15 +77,19 @@ def test_pressing_the_palm_on_the_box_raises_its_wrench_and_releasing_drops_it(c
     corner.wait_sim(0.5)
     corner.command(palm_joint=-1.5)
     corner.wait_sim(1.5)
-    assert abs(corner.latest["/palm/heel/wrench"].wrench.force.z) < 1.0
+
+    def force(sensor: str) -> float:
+        return corner.latest[f"/palm/{sensor}/wrench"].wrench.force.z
+    assert abs(force("heel")) < 1.0 and abs(force("tips")) < 1.0
     forward, back = Twist(), Twist()
     forward.linear.x, back.linear.x = 0.15, -0.15
-    corner.wait_sim(2.5, drive=forward)
-    assert corner.latest["/palm/heel/wrench"].wrench.force.z < -1.0  # above the 1 N contact threshold
+    # the palm is 0.3 m short of the box; 0.15 m/s closes that in 2 s of sim time
+    assert corner.drive_until(forward, lambda: force("heel") < -1.0, within=5.0), \
+        f"no heel contact: {corner.latest['/palm/heel/wrench'].wrench.force}"  # above the 1 N threshold
     assert corner.latest["/palm/heel/wrench"].header.frame_id == "palm_link"
-    corner.wait_sim(1.0, drive=back)
-    assert abs(corner.latest["/palm/heel/wrench"].wrench.force.z) < 1.0
-    assert abs(corner.latest["/palm/tips/wrench"].wrench.force.z) < 1.0
+    # backing off releases both sensors (the box may have leant onto the tips for a while)
+    assert corner.drive_until(back, lambda: abs(force("heel")) < 1.0 and abs(force("tips")) < 1.0, within=5.0), \
+        f"not released: heel {force('heel'):.2f} N, tips {force('tips'):.2f} N"
 
 
 def test_detection_spread_grows_with_distance_and_matches_its_covariance(corner):

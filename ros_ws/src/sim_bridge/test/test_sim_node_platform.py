@@ -63,5 +63,6 @@ def test_reset_with_the_same_seed_gives_the_same_start(platform):
     drive = Twist()
     drive.linear.x = 0.3
     platform.wait_sim(1.0, drive=drive)
+    platform.wait_sim(0.2, drive=Twist())  # no drive command left in flight across the reset
     np.testing.assert_allclose(start(11), first, atol=1e-4)
     assert np.linalg.norm(start(12) - first) > 1e-3
