@@ -23,6 +23,8 @@ setup(
     entry_points={
         "console_scripts": [
             "bringup = palm_bringup.bringup:main",
+            "run_trials = palm_bringup.trials:main",
+            "report = palm_bringup.report:main",
         ],
     },
 )

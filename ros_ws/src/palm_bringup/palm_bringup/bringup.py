@@ -194,6 +194,23 @@ def wait_up(probe: GraphProbe, graph: Graph, spec: NodeSpec, timeout: float) -> 
     print(f"[bringup] {spec.name} is up", flush=True)
 
 
+def start_trial(probe: GraphProbe, graph: Graph, timeout: float) -> None:
+    """Calls /refining_policy/start, asking again while the policy has no recent sensor data yet.
+
+    Nodes count as up when their topics exist; on a loaded machine the policy may not have heard
+    every stream by then and refuses with "no recent data on: ...". Any other refusal, or still
+    no data after `timeout` seconds, is an error.
+    """
+    deadline = time.monotonic() + timeout
+    while True:
+        ok, message = probe.call_trigger("/refining_policy/start", timeout=30.0)
+        if ok:
+            return
+        if not message.startswith("no recent data") or time.monotonic() > deadline:
+            raise RuntimeError(f"/refining_policy/start refused: {message}")
+        run_graph(probe, graph, 1.0)
+
+
 def parse_args(argv: list[str]) -> argparse.Namespace:
     parser = argparse.ArgumentParser(
         prog="bringup", description="Start the palm pickup node graph of a scenario, record a bag, "
@@ -275,9 +292,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"[bringup] scenario '{args.scenario}' is up; logs in {graph.log_dir}", flush=True)
 
         if args.trial:
-            ok, message = probe.call_trigger("/refining_policy/start", timeout=30.0)
-            if not ok:
-                raise RuntimeError(f"/refining_policy/start refused: {message}")
+            start_trial(probe, graph, args.startup_timeout)
             run_graph(probe, graph, args.trial_timeout, lambda: probe.result is not None,
                       f"no trial result after {args.trial_timeout:.0f} s")
             summary["result"] = json.loads(probe.result)

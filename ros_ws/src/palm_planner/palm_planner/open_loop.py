@@ -47,14 +47,26 @@ class Outcome:
                 f"{self.floor_clearance * 1000:.0f} mm above the floor, {self.wall_clearance * 1000:.0f} mm off the wall")
 
 
+def sim_parameters(task: Task, box_depth: float = 0.16, start: State | None = None) -> dict:
+    """Corner simulator parameters for the planner's task (box_depth across the palm); with a
+    `start` state, the robot starts at its configuration and the box at its tilt against wall
+    and floor (the simulator's `start_wall_distance` option: a palm plan's start over ROS)."""
+    params = {"box_size_x": task.width, "box_size_y": box_depth, "box_size_z": task.height,
+              "box_mass": task.mass, "wall_friction": task.mu_wall, "floor_friction": task.mu_floor,
+              "palm_friction": task.mu_palm}
+    if start is not None:
+        params.update({"box_tilt": float(start.tilt), "box_wall_gap": 0.0,
+                       "start_wall_distance": start.config.distance, "start_arm": start.config.arm,
+                       "start_palm": start.config.palm})
+    return params
+
+
 def corner_world(task: Task, box_depth: float = 0.16, seed: int = 0,
                  geometry: RobotGeometry = RobotGeometry()) -> CornerWorld:
     """A corner world whose box and frictions are the planner's task (box_depth across the palm)
     and whose robot has the geometry's palm pivot."""
-    return CornerWorld({
-        "box_size_x": task.width, "box_size_y": box_depth, "box_size_z": task.height,
-        "box_mass": task.mass, "wall_friction": task.mu_wall, "floor_friction": task.mu_floor,
-        "palm_friction": task.mu_palm, "seed": seed}, palm_pivot_offset=geometry.palm_pivot_offset)
+    return CornerWorld({**sim_parameters(task, box_depth), "seed": seed},
+                       palm_pivot_offset=geometry.palm_pivot_offset)
 
 
 def place_start(world: CornerWorld, state: State, settle: float = 0.5) -> None:

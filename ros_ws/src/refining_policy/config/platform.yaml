@@ -3,9 +3,11 @@ refining_policy:
   ros__parameters:
     scenario: platform
     # The simulator's floor obstacles lie 1.2-2.0 m from the box, inside the paper's 2.5 m: the
-    # obstacle-aware approach_region runs until 1.6 m, so turn-drive-turn (which ignores
-    # obstacles) only covers the clear stretch in front of the box.
-    region_radius: 1.6
+    # obstacle-aware approach_region runs until 1.7 m, 0.2 m before its path's goal (the via pose
+    # 1.5 m in front, reached along the front axis), so turn-drive-turn (which ignores obstacles)
+    # only covers the last 0.2-0.4 m to the via pose and the clear stretch in front of the box.
+    # (At 1.6 m the path follower's 0.1 m goal tolerance could stop the base on the boundary.)
+    region_radius: 1.7
     via_distance: 1.5
     far_radius: 1.8
     # The arms' home pose holds the palms 0.54 m ahead of the base: standing 0.8 m from the box
@@ -16,4 +18,6 @@ refining_policy:
     pose_tolerance: 0.05
     heading_tolerance: 0.05
     front_angle: 3.141592653589793
-    robot_half_width: 0.35
+    # Obstacles are grown by the base's circumscribed radius (0.6 x 0.5 m base: 0.39 m) plus 3 cm,
+    # so a path outside the grown obstacles cannot touch them whatever the heading.
+    robot_half_width: 0.42

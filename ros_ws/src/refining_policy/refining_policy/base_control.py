@@ -125,14 +125,20 @@ class TurnDriveTurnGains:
     drive_heading_tolerance: float = np.deg2rad(10.0)  # turn first if pointing further off
     min_linear: float = 0.02     # m/s, so the last centimetres do not take forever
     min_angular: float = 0.05    # rad/s
+    latch: float = 0.75          # position latched within this fraction of position_tolerance
+    near: float = 0.10           # m, the drive keeps driving (no turn on the spot) this close
 
 
 class TurnDriveTurn:
     """Table I: turn toward the goal (state 1), drive to it (state 2), turn to its yaw (state 3).
 
     State variables of eq. 1: r (distance to the goal), beta (bearing of the goal), alpha (yaw
-    error). Position is latched once within half the tolerance, so the final turn's small drift
-    does not restart the drive unless the robot leaves the tolerance.
+    error). Position is latched once within `latch` of the tolerance, so the final turn's small
+    drift does not restart the drive unless the robot leaves the tolerance. Within `near` of the
+    goal the drive never falls back to turning: there a centimetre sideways is a large bearing,
+    and turning toward it on the spot, driving, overshooting and turning again dithered for tens
+    of seconds under load; the drive instead creeps (backing up when past the goal) while its
+    steering fades with the distance.
     """
 
     def __init__(self, gains: TurnDriveTurnGains) -> None:
@@ -153,7 +159,7 @@ class TurnDriveTurn:
             # Started inside the tolerance: only the final turn is left. Turning toward a goal a
             # centimetre away would swing the base through a large, arbitrary angle.
             self.at_position = r < g.position_tolerance
-        elif r < 0.5 * g.position_tolerance:
+        elif r < g.latch * g.position_tolerance:
             self.at_position = True
         elif r > g.position_tolerance:
             self.at_position = False
@@ -163,17 +169,20 @@ class TurnDriveTurn:
                 return BaseCommand(0.0, 0.0, r < g.position_tolerance, r, alpha)
             return BaseCommand(0.0, _at_least(g.angular_gain * alpha, g.min_angular), False, r, alpha)
         beta = wrap(float(np.arctan2(dy, dx)) - pose[2])
+        near = r < g.near
         # Close to the goal and past it: back up onto it rather than turning around.
-        if r < 5 * g.position_tolerance and abs(beta) > np.pi / 2:
+        if near and abs(beta) > np.pi / 2:
             bearing, direction = wrap(beta + np.pi), -1.0
         else:
             bearing, direction = beta, 1.0
-        if self.state != 2 and abs(bearing) > g.drive_heading_tolerance / 2 or abs(bearing) > g.drive_heading_tolerance:
+        drifting = abs(bearing) > g.drive_heading_tolerance and not (self.state == 2 and near)
+        if self.state != 2 and abs(bearing) > g.drive_heading_tolerance / 2 or drifting:
             self.state = 1
             return BaseCommand(0.0, _at_least(g.angular_gain * bearing, g.min_angular), False, r, alpha)
         self.state = 2
-        v = direction * max(g.linear_gain * r * np.cos(bearing), g.min_linear)
-        return BaseCommand(float(v), g.angular_gain * bearing, False, r, alpha)
+        v = direction * max(g.linear_gain * r * abs(np.cos(bearing)), g.min_linear)
+        w = g.angular_gain * bearing * min(1.0, r / g.near)
+        return BaseCommand(float(v), float(w), False, r, alpha)
 
 
 def _at_least(value: float, minimum: float) -> float:

@@ -21,6 +21,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.interpolate import BSpline
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
 
 from refining_policy.occupancy import OccupancyGrid
 
@@ -139,17 +141,40 @@ def _first_run(mask: np.ndarray) -> tuple[int, int] | None:
 
 
 def plan_path(grid: OccupancyGrid, start: tuple[float, float, float], goal: tuple[float, float],
-              params: PathParams = PathParams()) -> PlannedPath:
-    """Plan from start (x, y, yaw) to goal (x, y), both in the grid's frame."""
+              params: PathParams = PathParams(), goal_yaw: float | None = None) -> PlannedPath:
+    """Plan from start (x, y, yaw) to goal (x, y), both in the grid's frame.
+
+    `goal_yaw` (optional) is the heading to arrive with: a control point behind the goal makes the
+    curve's last stretch run along it. The paper's greedy repair of the direct curve comes first;
+    when it cannot clear the obstacles (an obstacle right in front of the start, a gap the bumps
+    cannot thread), the repair starts again from control points along the shortest route through
+    the grid (`guide_route`), which the curve then hugs.
+    """
     p0 = np.array(start[:2], float)
     p_goal = np.array(goal, float)
     lead = min(params.min_turn_radius, 0.4 * float(np.linalg.norm(p_goal - p0)))
-    control = [p0, p0 + lead * np.array([math.cos(start[2]), math.sin(start[2])]), p_goal]
-    curve = Nurbs(np.array(control), np.ones(len(control)), params.degree)
+    head = [p0, p0 + lead * np.array([math.cos(start[2]), math.sin(start[2])])]
+    tail = [p_goal]
+    if goal_yaw is not None:
+        tail = [p_goal - lead * np.array([math.cos(goal_yaw), math.sin(goal_yaw)]), p_goal]
+    path = _repair(grid, np.array(head + tail), params)
+    if path.collision_free or path.reason == "goal is inside a grown obstacle":
+        return path
+    route = guide_route(grid, p0, p_goal, params.push_margin)
+    if route is None:
+        return path
+    guided = _repair(grid, np.vstack([p0, _resample(route, params.min_turn_radius)[1:-1], tail]), params)
+    return guided if guided.collision_free else path
+
+
+def _repair(grid: OccupancyGrid, control: np.ndarray, params: PathParams) -> PlannedPath:
+    """The greedy repair loop from a first control polygon (see the module docstring)."""
+    curve = Nurbs(np.array(control, float), np.ones(len(control)), params.degree)
     pushed: dict[int, np.ndarray] = {}  # index of an inserted point -> the way it was pushed
     spacing = 0.5 * grid.spec.resolution
     reason = "iteration limit reached"
     max_kappa = 1.0 / params.min_turn_radius
+    clear: Nurbs | None = None  # the last collision-free curve, should the radius not be met
     for iteration in range(1, params.max_iterations + 1):
         u = _samples(curve, spacing)
         points = curve.evaluate(u)[0]
@@ -161,6 +186,8 @@ def plan_path(grid: OccupancyGrid, start: tuple[float, float, float], goal: tupl
         kappa = _curvature(curve, u, points)
         if run is None and kappa.max() <= max_kappa:
             return _result(curve, u, grid, True, "clear", iteration, list(pushed))
+        if run is None:
+            clear = Nurbs(curve.control.copy(), curve.weights.copy(), curve.degree)
         g = curve.greville()
         if run is not None:
             mid = (run[0] + run[1]) // 2
@@ -206,8 +233,87 @@ def plan_path(grid: OccupancyGrid, start: tuple[float, float, float], goal: tupl
             else:
                 reason = f"cannot meet the minimum turning radius {params.min_turn_radius} m"
                 break
+    if clear is not None and reason != "goal is inside a grown obstacle":
+        curve, reason = clear, f"collision-free, but {reason} meeting the {params.min_turn_radius} m turning radius"
     u = _samples(curve, spacing)
     return _result(curve, u, grid, False, reason, iteration, list(pushed))
+
+
+def guide_route(grid: OccupancyGrid, start: np.ndarray, goal: np.ndarray, margin: float,
+                pad: float = 1.5, grown_cost: float = 50.0) -> np.ndarray | None:
+    """Corners of the shortest 8-connected route from start to goal through the grid, or None.
+
+    Obstacle cells are impassable; grown cells cost `grown_cost` times their length (a start
+    inside a grown margin leaves it the shortest way); cells within `margin` of a grown margin
+    cost up to twice their length, so the route keeps clear where it can. The search is limited
+    to the box around start and goal widened by `pad`. The route is then shortcut to the corners
+    between which the straight line stays `margin` clear of the grown obstacles.
+    """
+    res, n = grid.spec.resolution, grid.spec.cells
+    cells = np.floor((np.vstack([start, goal]) - grid.spec.origin) / res).astype(int)
+    lo = np.clip(cells.min(axis=0) - int(pad / res), 0, n - 1)
+    hi = np.clip(cells.max(axis=0) + int(pad / res), 0, n - 1) + 1
+    if (cells < 0).any() or (cells >= n).any():
+        return None
+    clearance = grid.clearance[lo[1]:hi[1], lo[0]:hi[0]]
+    rows, cols = clearance.shape
+    excess = np.clip((clearance - grid.grow_radius) / max(margin, 1e-9), 0.0, 1.0)
+    weight = np.where(clearance <= grid.grow_radius, grown_cost, 2.0 - excess)
+    passable = grid.occupied[lo[1]:hi[1], lo[0]:hi[0]] == 0
+    index = np.arange(rows * cols).reshape(rows, cols)
+    src, dst, cost = [], [], []
+    for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):
+        r0, r1 = max(0, -dr), rows - max(0, dr)
+        c0, c1 = max(0, -dc), cols - max(0, dc)
+        a = (slice(r0, r1), slice(c0, c1))
+        b = (slice(r0 + dr, r1 + dr), slice(c0 + dc, c1 + dc))
+        ok = passable[a] & passable[b]
+        length = res * math.hypot(dr, dc)
+        src.append(index[a][ok])
+        dst.append(index[b][ok])
+        cost.append(0.5 * length * (weight[a][ok] + weight[b][ok]))
+    graph = csr_matrix((np.concatenate(cost), (np.concatenate(src), np.concatenate(dst))),
+                       shape=(rows * cols, rows * cols))
+    s_cell = index[cells[0, 1] - lo[1], cells[0, 0] - lo[0]]
+    g_cell = index[cells[1, 1] - lo[1], cells[1, 0] - lo[0]]
+    dist, pred = dijkstra(graph, directed=False, indices=s_cell, return_predecessors=True)
+    if not np.isfinite(dist[g_cell]):
+        return None
+    route = [g_cell]
+    while route[-1] != s_cell:
+        route.append(pred[route[-1]])
+    r, c = np.divmod(np.array(route[::-1]), cols)
+    points = grid.spec.origin + (np.column_stack([c + lo[0], r + lo[1]]) + 0.5) * res
+    points[0], points[-1] = start, goal
+    return _shortcut(grid, points, margin)
+
+
+def _shortcut(grid: OccupancyGrid, points: np.ndarray, margin: float) -> np.ndarray:
+    """Keep only the corners between which the straight line stays `margin` clear of grown
+    obstacles (or no worse than the route itself, where the route runs inside a margin)."""
+    corners, i = [points[0]], 0
+    needed = grid.grow_radius + margin
+    while i < len(points) - 1:
+        j = len(points) - 1
+        while j > i + 1:
+            seg = np.linspace(points[i], points[j], max(2, int(np.linalg.norm(points[j] - points[i]) / 0.02) + 1))
+            route_clear = min(needed, float(grid.clearance_at(points[i:j + 1]).min()))
+            if grid.clearance_at(seg).min() >= route_clear:
+                break
+            j -= 1
+        corners.append(points[j])
+        i = j
+    return np.array(corners)
+
+
+def _resample(polyline: np.ndarray, spacing: float) -> np.ndarray:
+    """Points along a polyline at most `spacing` apart, its corners kept: a cubic B-spline with
+    control points that dense stays within a few centimetres of the polyline."""
+    out = [polyline[0]]
+    for a, b in zip(polyline[:-1], polyline[1:]):
+        k = max(1, int(math.ceil(np.linalg.norm(b - a) / spacing)))
+        out.extend(a + (b - a) * t for t in np.linspace(0, 1, k + 1)[1:])
+    return np.array(out)
 
 
 def _push_clear(grid: OccupancyGrid, point: np.ndarray, normal: np.ndarray,
@@ -249,3 +355,18 @@ def region_goal(grid: OccupancyGrid, robot: np.ndarray, target: np.ndarray, radi
             if not grid.blocked(p[None])[0]:
                 return p
     return None
+
+
+def approach_path(grid: OccupancyGrid, via: tuple[float, float, float], target: np.ndarray,
+                  params: PathParams = PathParams()) -> PlannedPath | None:
+    """The approach region's path, robot frame (robot at the origin facing +x): to the via pose
+    (x, y, yaw) arriving along its heading, so the hand-over to turn-drive-turn happens on the
+    object's front axis; if the via pose is inside a grown obstacle, to the nearest free point on
+    the circle through it around `target`, facing the target. None when nothing is free."""
+    goal, yaw = np.array(via[:2], float), via[2]
+    if grid.blocked(goal[None])[0]:
+        goal = region_goal(grid, np.zeros(2), target, float(np.linalg.norm(goal - target)))
+        if goal is None:
+            return None
+        yaw = math.atan2(target[1] - goal[1], target[0] - goal[0])
+    return plan_path(grid, (0.0, 0.0, 0.0), goal, params, goal_yaw=yaw)

@@ -22,6 +22,8 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
                                 SetParametersResult)
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import JointState, LaserScan
@@ -29,10 +31,11 @@ from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from refining_policy.approach_object import ApproachParams, approach_reference, facing_frame, front_pose, wrap
+from refining_policy.corner_stages import wall_x_in_odom
 from refining_policy.controllers import box_in_base, palm_references, squeeze_frame
 from refining_policy.estimator import EstimatorParams, ObjectEstimator, TouchContact
 from refining_policy.kinematics import Kinematics
-from refining_policy.nurbs_path import PathParams, plan_path, region_goal
+from refining_policy.nurbs_path import PathParams, approach_path
 from refining_policy.occupancy import GridSpec, Scan, build_grid, to_ros_data
 from refining_policy.state_table import TABLES, RefinementMonitor, Situation, Thresholds
 
@@ -154,6 +157,8 @@ class RefiningPolicy(Node):
         self.create_service(Trigger, "/refining_policy/start", self._on_start)
         self.create_service(Trigger, "/refining_policy/cancel", self._on_cancel)
         self.plan_client = self.create_client(Trigger, "/plan_pickup")
+        self.planner_params = AsyncParameterClient(self, "palm_planner")  # corner: the measured wall
+        self.wall_future = None
 
         self.running = False
         self.monitor: RefinementMonitor | None = None
@@ -298,6 +303,7 @@ class RefiningPolicy(Node):
             self.monitor = RefinementMonitor(self.cfg["table"])
             self.running, self.trial_start = True, self.now()
             self.plan_future, self.plan_ready, self.lift_start_z = None, False, None
+            self.wall_future = None
             self.last_tdt_target, self.sigma_at_exit, self.approach_substate = None, {}, 0
             response.success, response.message = True, f"trial started ({self.cfg['scenario']})"
         return response
@@ -507,10 +513,8 @@ class RefiningPolicy(Node):
             return np.array([c * dx + s * dy, -s * dx + c * dy])
 
         via = front_pose(facing_frame(obj, self.cfg["approach"]), self.cfg["via_distance"])
-        goal = to_robot(via[0], via[1])
-        if grid.blocked(goal[None])[0]:
-            goal = region_goal(grid, np.zeros(2), to_robot(obj[0], obj[1]), self.cfg["via_distance"])
-        path = plan_path(grid, (0.0, 0.0, 0.0), goal, self.cfg["path"]) if goal is not None else None
+        path = approach_path(grid, (*to_robot(via[0], via[1]), wrap(via[2] - robot[2])),
+                             to_robot(obj[0], obj[1]), self.cfg["path"])
         self._publish_grid(grid, robot)
         if path is None or not path.collision_free:
             self.path_info = "no collision-free path: " + (path.reason if path else "no free goal")
@@ -537,6 +541,9 @@ class RefiningPolicy(Node):
         if self.plan_future is None:
             if not self.plan_client.service_is_ready():
                 return "" if self.now() - self.monitor.entered_at < 5.0 else "/plan_pickup is not available"
+            wall = self._wall_sent() if self.cfg["scenario"] == "corner" else ""
+            if wall is None or wall:
+                return wall or ""
             self.plan_future = self.plan_client.call_async(Trigger.Request())
             self.plan_called_at = time.monotonic()
             return ""
@@ -550,6 +557,25 @@ class RefiningPolicy(Node):
         self.get_logger().info(f"plan: {answer.message}")
         self.plan_ready = True
         return ""
+
+    def _wall_sent(self) -> str | None:
+        """Corner: give the planner the wall plane measured by the laser (its `wall_x`, odom) once;
+        '' when the planner accepted it, None while waiting, else why it failed."""
+        if self.wall_future is None:
+            scan = self.scan
+            if scan is None:
+                return None
+            laser_x = float(self.kin.pose(scan.header.frame_id)[0][0]) if scan.header.frame_id else 0.0
+            wall = wall_x_in_odom(np.array(scan.ranges), scan.angle_min, scan.angle_increment, scan.range_max,
+                                  laser_x, self._robot())
+            if wall is None:
+                return "no laser return from the wall ahead"
+            self.get_logger().info(f"wall measured {wall - self._robot()[0]:.3f} m ahead (odom x {wall:.3f})")
+            self.wall_future = self.planner_params.set_parameters([Parameter("wall_x", value=wall)])
+        if not self.wall_future.done():
+            return None
+        results = self.wall_future.result().results
+        return "" if all(r.successful for r in results) else f"palm_planner refused wall_x: {results[0].reason}"
 
     def _finish(self, success: bool, outcome: str, reason: str) -> None:
         """End the trial: stop the robot unless holding a lifted box, publish the result."""

@@ -21,12 +21,14 @@ from .bag_format import (METADATA_FILE, BagError, TopicRecord, first_line, load_
 
 @dataclass(frozen=True)
 class BagMessage:
-    """One recorded message: serialized CDR bytes and its receive (log) and publish times."""
+    """One recorded message: serialized CDR bytes, its receive (log) and publish times, and the
+    publisher's sequence number (bag_record stores DDS's; 0 when unknown)."""
 
     topic: str
     log_time: int
     publish_time: int
     data: bytes
+    sequence: int = 0
 
 
 @dataclass
@@ -205,7 +207,7 @@ def _scan(path: Path, summary: FileSummary, topics: dict[str, TopicRecord],
                     _count(summary, topics[topic], message.log_time)
                     if wanted is None or topic in wanted:
                         yield BagMessage(topic, message.log_time, message.publish_time,
-                                         bytes(message.data))
+                                         bytes(message.data), message.sequence)
                 summary.readable_bytes = stream.tell()
                 if isinstance(record, Footer):
                     return

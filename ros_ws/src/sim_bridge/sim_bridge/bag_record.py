@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+from concurrent.futures import Future, ThreadPoolExecutor
 import math
 import sys
 import time
@@ -20,6 +21,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
+from rclpy.type_support import check_for_type_support
 
 from .bag_format import (BagError, TopicRecord, TopicSelection, message_class, request_qos,
                          type_hash)
@@ -54,6 +56,11 @@ class BagRecorder(Node):
         writer.chunk_interval = self.get_parameter("chunk_interval").value
         self.subscriptions_by_topic: dict[str, object] = {}
         self._skipped: set[str] = set()
+        # Loading a message type (Python modules and C type support) takes 0.1-0.5 s here; done
+        # on the executor thread it stalled every subscription, and publishers with a short
+        # history overwrote what had not been taken yet (docs/bags.md). A loader thread does it.
+        self._loader = ThreadPoolExecutor(max_workers=1, thread_name_prefix="type_loader")
+        self._types: dict[str, Future] = {}
         # Discovery runs on the steady clock: under sim time, before /clock exists, a ROS timer
         # would never fire and nothing (not even /clock) would be recorded.
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -92,10 +99,12 @@ class BagRecorder(Node):
                 self._skip(name, f"it has several types {types}")
                 continue
             try:
-                msg_type = message_class(types[0])
+                msg_type = self._loaded_type(types[0])
             except BagError as err:
                 self._skip(name, str(err))
                 continue
+            if msg_type is None:
+                continue  # still loading: subscribed at a later look
             offers = [qos_record(p.qos_profile) for p in publishers]
             # Keep-all: DDS holds (and acknowledges) every sample until we take it, so a burst
             # never overwrites unread messages while this thread is busy elsewhere.
@@ -105,6 +114,14 @@ class BagRecorder(Node):
                 msg_type, name, self._callback(name), qos_profile(request), raw=True)
             self.get_logger().info(f"recording {name} ({types[0]}, {request.reliability}, "
                                    f"{request.durability})")
+
+    def _loaded_type(self, type_name: str):
+        """The message class once the loader thread has it (None until then; BagError if unknown)."""
+        future = self._types.get(type_name)
+        if future is None:
+            self._types[type_name] = self._loader.submit(_load_type, type_name)
+            return None
+        return future.result() if future.done() else None
 
     def _skip(self, name: str, why: str) -> None:
         self._skipped.add(name)
@@ -150,10 +167,21 @@ class BagRecorder(Node):
     def stop(self) -> None:
         """Takes what DDS still holds for us, then unsubscribes, so the writer closes on it all."""
         self.destroy_timer(self._timer)
+        self._loader.shutdown(wait=False, cancel_futures=True)
         for topic in list(self.subscriptions_by_topic):
             self._take(topic, None)
         for subscription in self.subscriptions_by_topic.values():
             self.destroy_subscription(subscription)
+
+
+def _load_type(type_name: str):
+    """Imports a message class and its C type support, so subscribing to it is quick."""
+    msg_type = message_class(type_name)
+    try:
+        check_for_type_support(msg_type)
+    except Exception as err:  # noqa: BLE001 - whatever rclpy raises, the topic is not recordable
+        raise BagError(f"no type support for {type_name} ({err})") from None
+    return msg_type
 
 
 def build_parser() -> argparse.ArgumentParser:

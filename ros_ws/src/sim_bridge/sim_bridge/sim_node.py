@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import signal
+from collections import Counter
 import threading
 import time
 
@@ -16,6 +17,7 @@ from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, Twist, WrenchStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
@@ -26,6 +28,7 @@ from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from sim_bridge import world_params
+from sim_bridge.bag_loss import published_line
 from sim_bridge.physics import yaw_quaternion
 from sim_bridge.sensors import scan_angles
 from sim_bridge.world_params import ParamSpec, float_param
@@ -48,9 +51,13 @@ NODE_PARAMETERS: tuple[ParamSpec, ...] = (
 NODE_SPECS = {spec.name: spec for spec in NODE_PARAMETERS}
 STREAMS = ("clock", "joint_state", "odom", "scan", "detection", "wrench", "ground_truth")
 
-# A deep history: a keep-last publisher drops unacknowledged samples once it is full, so the
-# recorder must be able to pause for ~0.3 s at 3-5x real time without losing anything.
-STREAM_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
+# A keep-last publisher overwrites its oldest sample once `depth` are unacknowledged, and that
+# sample is lost for a subscriber that had not taken it yet. The recorder stalls for 0.5-1 s on
+# this loaded machine (importing a message type while subscribing, being descheduled), which
+# overflowed depth 100 at 100 Hz x 3 (docs/bags.md). 1000 holds 10 s of sim time of the fastest
+# (100 Hz) stream: a 2 s stall at 5x real time. Keep-all is not used: a stalled subscriber would
+# then block the simulator's publish.
+STREAM_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
                         durability=DurabilityPolicy.VOLATILE)
 COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
 LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
@@ -107,6 +114,7 @@ class SimBridge(Node):
         self.paused = False
         self.last_cmd_vel = -math.inf
         self.next_due = dict.fromkeys(STREAMS, 0.0)
+        self.published: Counter[str] = Counter()
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         pub = self.create_publisher
@@ -119,6 +127,8 @@ class SimBridge(Node):
                             for name in self.world.wrench_sensors}
         self.truth_pubs = {name: pub(PoseStamped, f"/sim/ground_truth/{name}", STREAM_QOS)
                            for name in self.world.ground_truth()}
+        self.stream_pubs = [self.clock_pub, self.joint_pub, self.odom_pub, self.scan_pub,
+                            self.detection_pub, *self.wrench_pubs.values(), *self.truth_pubs.values()]
         description = pub(String, "/robot_description", LATCHED_QOS)
         description.publish(String(data=urdf_path(self.world.urdf).read_text()))
         self.create_subscription(Twist, "/cmd_vel", self._on_cmd_vel, COMMAND_QOS)
@@ -190,12 +200,12 @@ class SimBridge(Node):
         return response
 
     # -- loop -------------------------------------------------------------------------------
-    def run(self) -> None:
-        """Step and publish until shutdown, paced to real_time_factor in wall time."""
+    def run(self, stop: threading.Event) -> None:
+        """Step and publish until `stop` or shutdown, paced to real_time_factor in wall time."""
         anchor_wall, anchor_sim, anchor_rtf = time.monotonic(), self.world.time, None
-        while rclpy.ok():
+        while rclpy.ok() and not stop.is_set():
             if self.paused:
-                time.sleep(0.01)
+                stop.wait(0.01)
                 anchor_rtf = None
                 continue
             with self.lock:
@@ -210,7 +220,7 @@ class SimBridge(Node):
             if rtf > 0.0:
                 delay = anchor_wall + (now_sim - anchor_sim) / rtf - time.monotonic()
                 if delay > 0.0:
-                    time.sleep(delay)
+                    stop.wait(delay)
                 elif delay < -0.25:  # fell behind (load): carry on from here, no burst
                     anchor_rtf = None
 
@@ -224,16 +234,16 @@ class SimBridge(Node):
     def _publish_due(self) -> None:
         s, t = self.settings, self.world.time
         if self._due("clock", s["clock_rate"]):
-            self.clock_pub.publish(Clock(clock=stamp(t)))
+            self._send(self.clock_pub, Clock(clock=stamp(t)))
         if self._due("joint_state", s["joint_state_rate"]):
             names, q, qd, effort = self.world.joint_states()
             msg = JointState(name=list(names), position=q, velocity=qd, effort=effort)
             msg.header.stamp = stamp(t)
-            self.joint_pub.publish(msg)
+            self._send(self.joint_pub, msg)
         if self._due("odom", s["odom_rate"]):
-            self.odom_pub.publish(self._odometry(t))
+            self._send(self.odom_pub, self._odometry(t))
         if self._due("scan", s["scan_rate"]):
-            self.scan_pub.publish(self._scan(t, s["scan_rate"]))
+            self._send(self.scan_pub, self._scan(t, s["scan_rate"]))
         if self._due("detection", s["detection_rate"]):
             detection = self.world.detect()
             if detection is not None:
@@ -241,17 +251,30 @@ class SimBridge(Node):
                 msg.header.stamp, msg.header.frame_id = stamp(t), "base_link"
                 msg.pose.pose = pose_stamped(t, "", (detection.position, detection.orientation)).pose
                 msg.pose.covariance = detection.covariance.flatten().tolist()
-                self.detection_pub.publish(msg)
+                self._send(self.detection_pub, msg)
         if self._due("wrench", s["wrench_rate"]):
             for name, wrench in self.world.palm_wrenches().items():
                 msg = WrenchStamped()
                 msg.header.stamp, msg.header.frame_id = stamp(t), name.split("/")[0] + "_link"
                 f, tq = msg.wrench.force, msg.wrench.torque
                 f.x, f.y, f.z, tq.x, tq.y, tq.z = (float(v) for v in wrench)
-                self.wrench_pubs[name].publish(msg)
+                self._send(self.wrench_pubs[name], msg)
         if self._due("ground_truth", s["ground_truth_rate"]):
             for name, pose in self.world.ground_truth().items():
-                self.truth_pubs[name].publish(pose_stamped(t, "world", pose))
+                self._send(self.truth_pubs[name], pose_stamped(t, "world", pose))
+
+    def _send(self, publisher, msg) -> None:
+        publisher.publish(msg)
+        self.published[publisher.topic_name] += 1
+
+    def finish_streams(self, timeout: float) -> None:
+        """Waits (bounded) until reliable subscribers (a recorder) acknowledged every stream
+        message, then logs the counts published, so a bag can be checked against them."""
+        deadline = time.monotonic() + timeout
+        pending = [p.topic_name for p in self.stream_pubs if not p.wait_for_all_acked(
+            Duration(seconds=max(0.0, deadline - time.monotonic())))]
+        self.get_logger().info(published_line(self.published) + (
+            f"; not acknowledged within {timeout} s: {' '.join(pending)}" if pending else ""))
 
     def _odometry(self, t: float) -> Odometry:
         odo = self.world.robot.odometry
@@ -277,22 +300,32 @@ class SimBridge(Node):
 
 
 def main(args=None) -> None:
-    # SIGINT and SIGTERM raise KeyboardInterrupt in the stepping thread, which then stops cleanly
-    # (set explicitly: a background shell start would otherwise leave SIGINT ignored).
-    signal.signal(signal.SIGINT, signal.default_int_handler)
-    signal.signal(signal.SIGTERM, signal.default_int_handler)
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    # SIGINT and SIGTERM end the stepping loop between two steps, so every stream message is
+    # both published and counted (set explicitly: a background shell start would otherwise
+    # leave SIGINT ignored). Before the loop runs, they still interrupt the start-up.
+    stop = threading.Event()
     node = None
+
+    def request_stop(_signum, _frame) -> None:
+        if node is None:
+            raise KeyboardInterrupt
+        stop.set()
+
+    signal.signal(signal.SIGINT, request_stop)
+    signal.signal(signal.SIGTERM, request_stop)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     executor = SingleThreadedExecutor()
     spinner = threading.Thread(target=executor.spin, daemon=True)
     try:
         node = SimBridge()
         executor.add_node(node)
         spinner.start()
-        node.run()
+        node.run(stop)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        if node is not None and rclpy.ok():
+            node.finish_streams(timeout=2.0)
         executor.shutdown(timeout_sec=2.0)
         rclpy.try_shutdown()  # wakes the spinning thread so it can be joined
         if spinner.is_alive():

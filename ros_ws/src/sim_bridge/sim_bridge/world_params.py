@@ -74,6 +74,12 @@ WORLD_PARAMETERS: tuple[ParamSpec, ...] = (
     float_param("wall_x", 2.5, 1.0, 10.0, "corner: world x of the wall plane facing the robot [m]", live=False),
     float_param("box_wall_gap", 0.0, 0.0, 1.0, "corner: gap between the wall and the box's nearest point [m]", live=False),
     float_param("box_tilt", 0.0, -0.8, 0.8, "corner: box start rotation about world y (positive leans its top to the wall) [rad]", live=False),
+    # corner: start from a palm plan's configuration (the box already on the palm) instead of far away
+    float_param("start_wall_distance", 0.0, 0.0, 3.0, "corner: > 0 starts the robot facing the wall, base_link this "
+                "far from it, arm and palm at start_arm / start_palm (a palm plan's start; 0: the random "
+                "start start_distance from the box)", live=False),
+    float_param("start_arm", 0.0, -1.05, 1.05, "corner: arm_joint at a start_wall_distance start [rad]", live=False),
+    float_param("start_palm", 0.0, -1.57, 1.57, "corner: palm_joint at a start_wall_distance start [rad]", live=False),
     float_param("platform_x", 2.5, 1.5, 6.0, "platform: world x of the platform's robot-facing edge [m]", live=False),
     float_param("platform_height", 0.75, 0.3, 1.0, "platform: height of the platform top [m]", live=False),
     float_param("box_edge_offset", 0.15, 0.05, 0.6, "platform: box centre's distance in from the platform edge [m]", live=False),

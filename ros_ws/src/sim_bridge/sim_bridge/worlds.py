@@ -269,6 +269,19 @@ class CornerWorld(World):
         self.walls = _room(c, wall_x - 4.5, wall_x, 2.5, prm["wall_friction"])
         return _make_box(c, prm, self.box_start_pose())
 
+    def reset(self, seed: int | None = None) -> None:
+        """As World.reset; with `start_wall_distance` > 0 the arm and palm start at their start values."""
+        super().reset(seed)
+        if self.params["start_wall_distance"] > 0.0:
+            self.set_arm(self.params["start_arm"], self.params["start_palm"])
+
+    def _start_pose(self, rng: np.random.Generator) -> tuple[float, float, float]:
+        """A palm plan's start (facing the wall, `start_wall_distance` from it) or the random start."""
+        distance = self.params["start_wall_distance"]
+        if distance > 0.0:
+            return self.params["wall_x"] - distance, 0.0, 0.0
+        return super()._start_pose(rng)
+
     def set_arm(self, arm: float, palm: float) -> None:
         """Teleport arm_joint and palm_joint (the coupler follows) at rest and hold them there:
         for starting a palm plan mid-way, e.g. with the box already tilted on the palm."""
@@ -302,6 +315,10 @@ class CornerWorld(World):
         return centre, (0.0, math.sin(tilt / 2), 0.0, math.cos(tilt / 2))
 
 
+START_CLEARANCE = 0.6  # m, platform obstacles' surfaces from the start pose's base origin
+OBSTACLE_HEIGHT = (0.45, 0.6)  # m, platform obstacles: seen by the laser, passed under by the arms
+
+
 class PlatformWorld(World):
     """The refinement paper's task: a two-armed robot, a box on a raised platform, obstacles."""
 
@@ -329,7 +346,10 @@ class PlatformWorld(World):
         """2-4 boxes/cylinders between start and platform, never blocking all paths.
 
         A corridor 1.0 m wide across the obstacle band stays free; obstacles keep 0.5 m from each
-        other, 0.45 m from the start pose and 0.6 m from the stance in front of the box.
+        other, 0.6 m from the start pose (the base can turn on the spot there and starts outside
+        the policy's grown obstacles) and 0.6 m from the stance in front of the box. They are
+        0.45-0.6 m tall: above the laser plane (0.35 m), below the arms (0.66 m at home), so the
+        base's footprint is the robot's footprint while it navigates (docs/simulator.md).
         """
         prm, c = self.params, self.client
         x0 = prm["platform_x"]
@@ -342,13 +362,13 @@ class PlatformWorld(World):
                 break
             r = rng.uniform(0.1, 0.18)
             xy = np.array([rng.uniform(x0 - 1.9, x0 - 1.0), rng.uniform(-2.0, 2.0)])
-            if (abs(xy[1] - corridor) < 0.5 + r or np.linalg.norm(xy - start[:2]) < 0.45 + r
+            if (abs(xy[1] - corridor) < 0.5 + r or np.linalg.norm(xy - start[:2]) < START_CLEARANCE + r
                     or np.linalg.norm(xy - stance) < 0.6 + r
                     or any(np.linalg.norm(xy - q) < 0.5 + r + rq for q, rq in placed)):
                 continue
             placed.append((xy, r))
         for xy, r in placed:
-            height = float(rng.uniform(0.5, 0.9))
+            height = float(rng.uniform(*OBSTACLE_HEIGHT))
             if rng.uniform() < 0.5:
                 body = _static_box(c, [r, r, height / 2], [xy[0], xy[1], height / 2], 0.5, (0.4, 0.5, 0.7, 1))
             else:

@@ -1,0 +1,170 @@
+"""The papers' figures from analysed trials (matplotlib, Agg, small PNGs).
+
+- Fig. 5 of the refinement paper: base and palm paths in the box frame over all trials.
+- Fig. 6: standard deviation per stage as bars (estimated box position; base and palm poses).
+- Fig. 9 of the palm paper: the corner plan as frames (drawn by palm_planner.plot_plan), and the
+  box's path during plan execution from the corner bags.
+"""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import yaml  # noqa: E402
+from ament_index_python.packages import get_package_share_directory  # noqa: E402
+
+from palm_bringup.analysis import ESTIMATE_STAGES, STAGE_ORDER  # noqa: E402
+
+DPI = 90
+
+
+def box_footprint(scenario: str) -> tuple[float, float] | None:
+    """The box's size in x and y from the simulator's scenario parameters (None if not set)."""
+    path = Path(get_package_share_directory("sim_bridge")) / "config" / f"{scenario}.yaml"
+    if not path.is_file():
+        return None
+    for section in yaml.safe_load(path.read_text()).values():
+        params = (section or {}).get("ros__parameters", {})
+        if "box_size_x" in params and "box_size_y" in params:
+            return float(params["box_size_x"]), float(params["box_size_y"])
+    return None
+
+
+def _save(fig, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+    return path
+
+
+def _draw_box(ax, scenario: str) -> None:
+    size = box_footprint(scenario)
+    if size is None:
+        ax.plot([0], [0], "ks", ms=8)
+        return
+    ax.add_patch(plt.Rectangle((-size[0] / 2, -size[1] / 2), size[0], size[1], color="tab:orange",
+                               alpha=0.7, label="box"))
+
+
+def paths_figure(trials: list[dict], path: Path) -> Path:
+    """Base paths (left) and palm paths near the box (right), box frame, every trial."""
+    scenario = trials[0]["scenario"]
+    fig, (ax_base, ax_palm) = plt.subplots(1, 2, figsize=(10, 4.2),
+                                           gridspec_kw={"width_ratios": [1.6, 1]})
+    colors = plt.cm.viridis(np.linspace(0, 0.9, max(len(trials), 1)))
+    for color, trial in zip(colors, trials):
+        paths = trial["paths"]
+        if "base" not in paths:
+            continue
+        base = paths["base"]
+        style = "-" if trial["success"] else ":"
+        ax_base.plot(base[:, 1], base[:, 2], style, color=color, lw=1)
+        ends = np.array([b["base_in_box"][:2] for b in trial["boundaries"].values()])
+        ax_base.plot(ends[:, 0], ends[:, 1], ".", color=color, ms=4)
+        # Palms from the end of the base's approach on: the arms' stages, as in Fig. 5.
+        arms_from = next((end for name, _, end in trial["intervals"] if name == "approach_object"),
+                         -np.inf)
+        for part, rows in sorted(paths.items()):
+            if part not in ("base", "box"):
+                rows = rows[rows[:, 0] >= arms_from]
+                ax_palm.plot(rows[:, 1], rows[:, 2], style, color=color, lw=0.8)
+    for ax, title in ((ax_base, "base (dots: stage boundaries)"), (ax_palm, "palms, from the end of approach object")):
+        _draw_box(ax, scenario)
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_xlabel("x in box frame [m]")
+        ax.set_ylabel("y in box frame [m]")
+        ax.set_title(title, fontsize=9)
+        ax.grid(alpha=0.3)
+    ok = sum(t["success"] for t in trials)
+    fig.suptitle(f"{scenario}: paths in the box frame, {len(trials)} trials ({ok} succeeded; "
+                 "dotted: failed)", fontsize=10)
+    return _save(fig, path)
+
+
+def spread_figure(aggregate: dict, path: Path) -> Path:
+    """Bars: std of the estimated box position per stage (Fig. 6); base and palm spread."""
+    scenario = aggregate["scenario"]
+    fig, (ax_est, ax_pose) = plt.subplots(1, 2, figsize=(10, 3.8))
+    stages = [s for s in ESTIMATE_STAGES.get(scenario, ()) if s in aggregate["estimate_std"]]
+    estimate = aggregate["estimate_std"]
+    x = np.arange(len(stages))
+    ax_est.bar(x - 0.2, [_cm(estimate[s]["std_xy"]) for s in stages], 0.4,
+               label="spread over trials of the estimate (error in box frame)")
+    ax_est.bar(x + 0.2, [_cm(estimate[s]["mean_sigma"]) for s in stages], 0.4,
+               label="estimator's own sigma (mean over trials)")
+    ax_est.set_xticks(x, [s.replace("_", " ") for s in stages], fontsize=8)
+    ax_est.set_ylabel("standard deviation [cm]")
+    ax_est.set_title("estimated box position at the end of each stage (Fig. 6)", fontsize=9)
+    ax_est.legend(fontsize=7)
+    base = aggregate["base_pose_std"]
+    order = [s for s in STAGE_ORDER.get(scenario, ()) if s in base]
+    x = np.arange(len(order))
+    ax_pose.bar(x - 0.2, [_cm(base[s]["std_xy"]) for s in order], 0.4, label="base position")
+    ax_pose.bar(x + 0.2, [_cm(base[s]["palm_std_xyz"]) for s in order], 0.4,
+                label="palm positions (mean over palms)")
+    ax_pose.set_xticks(x, [s.replace("_", "\n") for s in order], fontsize=7)
+    ax_pose.set_ylabel("standard deviation over trials [cm]")
+    ax_pose.set_title("pose relative to the box at the end of each stage", fontsize=9)
+    ax_pose.legend(fontsize=7)
+    for ax in (ax_est, ax_pose):
+        ax.grid(axis="y", alpha=0.3)
+    return _save(fig, path)
+
+
+def _cm(value: float | None) -> float:
+    return float("nan") if value is None else 100.0 * value
+
+
+def box_path_figure(trials: list[dict], path: Path, stage: str = "execute_plan") -> Path | None:
+    """The box's path (x forward from the wall side, height) during plan execution, per trial."""
+    fig, ax = plt.subplots(figsize=(5, 3.6))
+    drawn = 0
+    for trial in trials:
+        box = trial["paths"].get("box")
+        for name, start, end in trial.get("intervals", []):
+            if name != stage or box is None:
+                continue
+            rows = box[(box[:, 0] >= start) & (box[:, 0] <= end)]
+            ax.plot(100 * rows[:, 1], 100 * rows[:, 3], lw=1, label=trial["name"])
+            drawn += 1
+    if not drawn:
+        plt.close(fig)
+        return None
+    ax.set_xlabel("box x, box frame at the trial's start [cm]")
+    ax.set_ylabel("box centre height change [cm]")
+    ax.set_title(f"box path during {stage.replace('_', ' ')} ({drawn} trials)", fontsize=9)
+    ax.grid(alpha=0.3)
+    if drawn <= 10:
+        ax.legend(fontsize=6)
+    return _save(fig, path)
+
+
+def plan_figures(folder: Path) -> list[tuple[str, Path | None, str, float]]:
+    """The corner plan as frames for the reference robot and the paper's (mid-pivot) robot.
+
+    Returns (title, png or None, plan summary, planning wall time [s]) per plan; the drawing
+    is palm_planner.plot_plan's.
+    """
+    from palm_planner.configuration import RobotGeometry, Task
+    from palm_planner.planner import (PAPER_GEOMETRY, PAPER_START, PAPER_TASK, REFERENCE_START,
+                                      plan_pickup)
+    from palm_planner.plot_plan import draw
+
+    drawn = []
+    for title, task, geometry, start, name in (
+            ("reference corner robot (pivot at the heel)", Task(), RobotGeometry(),
+             REFERENCE_START, "fig9_plan_reference.png"),
+            ("the paper's task, palm pivoting at its middle", PAPER_TASK, PAPER_GEOMETRY,
+             PAPER_START, "fig9_plan_paper.png")):
+        begin = time.perf_counter()
+        plan = plan_pickup(task, start, geometry)
+        seconds = time.perf_counter() - begin
+        if plan.success:
+            draw(plan, task, geometry, str(folder / name))
+        drawn.append((title, folder / name if plan.success else None, plan.summary(), seconds))
+    return drawn

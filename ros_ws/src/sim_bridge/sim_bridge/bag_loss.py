@@ -1,0 +1,70 @@
+"""Messages lost between publishers and a bag, from the publishers' sequence numbers (no rclpy).
+
+bag_record stores each message's DDS publication sequence number, which a writer counts up by one
+per message it publishes. For a topic with one publisher, a jump between two recorded messages is
+exactly the number lost in between, whatever the topic's rate or stamps, and the first number
+tells how many were published before the recorder was subscribed (volatile topics cannot be
+recorded before that). A topic whose numbers do not increase (several publishers interleaved, or
+no numbers) cannot be checked this way and is reported as such. The simulator logs how many it
+published per topic when it stops (`published_line`), which accounts for the end of the run.
+"""
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from typing import Iterable, Mapping
+
+from .bag_reader import BagMessage
+
+_PUBLISHED = re.compile(r"published: ([^;\n]*)")
+
+
+@dataclass
+class TopicLoss:
+    """Sequence accounting of one topic in a bag."""
+
+    topic: str
+    received: int = 0
+    first: int = 0
+    last: int = 0
+    lost: int = 0
+    gaps: list[tuple[int, int]] = field(default_factory=list)  # (log_time ns after it, missing)
+    checked: bool = True
+
+    @property
+    def before_subscribed(self) -> int:
+        """Messages published before the first recorded one (missed while discovering)."""
+        return max(0, self.first - 1)
+
+    def add(self, message: BagMessage) -> None:
+        sequence = message.sequence
+        if not self.checked or sequence <= self.last:
+            self.checked = False
+        elif self.received == 0:
+            self.first = sequence
+        elif sequence > self.last + 1:
+            self.lost += sequence - self.last - 1
+            self.gaps.append((message.log_time, sequence - self.last - 1))
+        self.received += 1
+        self.last = max(self.last, sequence)
+
+
+def topic_losses(messages: Iterable[BagMessage]) -> dict[str, TopicLoss]:
+    """Loss per topic over `messages` in receive (file) order."""
+    losses: dict[str, TopicLoss] = {}
+    for message in messages:
+        losses.setdefault(message.topic, TopicLoss(message.topic)).add(message)
+    return losses
+
+
+def published_line(counts: Mapping[str, int]) -> str:
+    """The log line a publisher (sim_bridge) writes at shutdown: messages sent per topic."""
+    return "published: " + " ".join(f"{topic}={n}" for topic, n in sorted(counts.items()))
+
+
+def parse_published(log_text: str) -> dict[str, int]:
+    """The counts of the last `published_line` in a log ({} if there is none)."""
+    found = _PUBLISHED.findall(log_text)
+    if not found:
+        return {}
+    return {topic: int(n) for topic, n in (item.rsplit("=", 1) for item in found[-1].split())}

@@ -1,0 +1,108 @@
+"""No message lost between the simulator and the bag at the trials' real-time factor.
+
+Loss accounting (sim_bridge.bag_loss) on hand-made message sequences, then the real thing: the
+platform simulator at the real_time_factor the trials use (palm_bringup/config/platform.yaml)
+recorded by `bag_record` for 10 s of sim time, both child processes over real DDS. Every message
+between the first and the last recorded one of the fixed-rate streams must be in the bag (DDS
+sequence numbers without a jump, /clock stamps without a missing period) and nothing the
+simulator published after the recorder had subscribed may be missing at the end.
+"""
+from pathlib import Path
+
+import pytest
+import rclpy
+import yaml
+from ament_index_python.packages import get_package_share_directory
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+from rosgraph_msgs.msg import Clock
+
+from palm_bringup.process import NodeProcess, isolated_environment, wait_until
+from sim_bridge.bag_loss import parse_published, published_line, topic_losses
+from sim_bridge.bag_reader import BagMessage, BagReader
+from sim_bridge.physics import DT
+
+STREAMS = {"/clock": 100.0, "/joint_states": 100.0, "/odom": 50.0}  # the sim's default rates
+SIM_SECONDS = 10.0
+
+
+def message(topic: str, sequence: int, log_time: int = 0) -> BagMessage:
+    return BagMessage(topic, log_time, log_time, b"", sequence)
+
+
+def test_topic_losses_counts_jumps_per_topic():
+    messages = [message("/a", s, 10 * s) for s in (5, 6, 7, 10, 11, 15)]
+    messages += [message("/b", s) for s in (1, 2, 3)]
+    losses = topic_losses(messages)
+    a, b = losses["/a"], losses["/b"]
+    assert (a.received, a.before_subscribed, a.lost, a.gaps) == (6, 4, 5, [(100, 2), (150, 3)])
+    assert (b.received, b.before_subscribed, b.lost, b.gaps) == (3, 0, 0, [])
+    assert a.checked and b.checked
+
+
+def test_topic_losses_refuses_interleaved_publishers():
+    losses = topic_losses([message("/rosout", s) for s in (1, 2, 1, 3, 2)])
+    assert not losses["/rosout"].checked
+
+
+def test_published_line_round_trip():
+    counts = {"/clock": 1000, "/left_palm/heel/wrench": 500}
+    text = f"[INFO] [1.0] [sim_bridge]: {published_line(counts)}; not acknowledged: /x\n"
+    assert parse_published("nothing here\n" + text) == counts
+    assert parse_published("no counts\n") == {}
+
+
+def trial_real_time_factor() -> float:
+    config = Path(get_package_share_directory("palm_bringup")) / "config" / "platform.yaml"
+    return float(yaml.safe_load(config.read_text())["sim_bridge"]["ros__parameters"]["real_time_factor"])
+
+
+@pytest.fixture
+def probe():
+    rclpy.init()
+    node = rclpy.create_node("bag_loss_probe")
+    yield node
+    node.destroy_node()
+    rclpy.shutdown()
+
+
+def test_sim_recording_at_trial_rate_loses_nothing(tmp_path, probe):
+    env = isolated_environment()
+    bag, sim_log = tmp_path / "bag", tmp_path / "sim_bridge.log"
+    recorder = NodeProcess("sim_bridge", "bag_record", env=env, log_path=tmp_path / "rec.log",
+                           arguments=["-o", str(bag), "--use-sim-time", *STREAMS])
+    sim = NodeProcess("sim_bridge", "sim_bridge", env=env, log_path=sim_log, parameters={
+        "scenario": "platform", "real_time_factor": trial_real_time_factor()})
+    now = [-1.0]
+    probe.create_subscription(Clock, "/clock", lambda m: now.__setitem__(0, m.clock.sec + 1e-9 * m.clock.nanosec),
+                              QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+
+    def spin_until(condition, timeout: float) -> bool:
+        return wait_until(lambda: rclpy.spin_once(probe, timeout_sec=0.02) or condition(), timeout)
+
+    def recorder_subscribed() -> bool:
+        return all(any(info.node_name == "bag_record" for info in probe.get_subscriptions_info_by_topic(t))
+                   for t in STREAMS)
+
+    recorder.start()
+    try:
+        sim.start()
+        assert spin_until(lambda: recorder_subscribed() and now[0] >= 0.0, 90.0), \
+            "the recorder did not subscribe to the sim's streams"
+        start = now[0]
+        assert spin_until(lambda: now[0] >= start + SIM_SECONDS, 120.0), "sim time did not advance"
+    finally:
+        sim.stop(20)  # the sim waits for the recorder's acknowledgements, then logs its counts
+        recorder.stop(30)
+    published = parse_published(sim_log.read_text())
+    losses = topic_losses(BagReader(bag).messages())
+    for topic, rate in STREAMS.items():
+        loss = losses[topic]
+        assert loss.checked, topic
+        assert loss.received >= SIM_SECONDS * rate * 0.9, f"{topic}: {loss.received} messages"
+        assert (loss.lost, loss.gaps) == (0, []), f"{topic} lost {loss.lost} in the bag"
+        assert published[topic] == loss.last, f"{topic}: {published[topic] - loss.last} lost at the end"
+    clock = [deserialize_message(m.data, Clock).clock for m in BagReader(bag).messages({"/clock"})]
+    stamps = [c.sec + 1e-9 * c.nanosec for c in clock]
+    # Every period is at most one physics step longer than 1/rate (steps do not divide it).
+    assert max(b - a for a, b in zip(stamps, stamps[1:])) <= 1.0 / STREAMS["/clock"] + DT + 1e-6
