@@ -7,15 +7,15 @@
    (0: as fast as it can) to a `bag_record` child; published vs recorded counts give the loss.
 2. Player: a 3 s, 100 Hz bag is played by a `bag_play` child; arrival times here are compared
    with the recorded spacing (scaled by the rate).
-3. Full trial hook: `--trial-bag` prints per-topic counts and rates of a bag that bringup
-   recorded (`bringup --scenario ...` records every run); compare with the nodes' rates.
+3. Full trial hook: `--trial-bag` prints per-topic counts, rates and losses of a bag that
+   bringup recorded (benchmarks/trial_loss.py: sequence numbers, and the simulator's own counts
+   from the run's logs/sim_bridge.log); `trial_loss.py --seeds ...` runs the trials too.
 """
 from __future__ import annotations
 
 import argparse
 import os
 import statistics
-import subprocess
 import sys
 import tempfile
 import time
@@ -95,15 +95,6 @@ def player_run(node: Node, folder: Path, rate: float) -> list[float]:
     return [abs((t - t0) - (stamps[i] - stamps[i0]) * 1e-9 / rate) * 1e3 for t, i in arrivals]
 
 
-def trial_bag_report(path: str) -> None:
-    summary = BagReader(path).summary()
-    span = max(1e-9, (summary.end_ns - summary.start_ns) * 1e-9)
-    print(f"{path}: {summary.message_count} messages in {span:.1f} s "
-          f"({summary.message_count / span:.0f} msg/s), complete={summary.complete}")
-    for topic in sorted(summary.topics.values(), key=lambda t: -t.message_count):
-        print(f"  {topic.name:<40} {topic.message_count:>8}  {topic.message_count / span:8.1f} /s")
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--count", type=int, default=10000)
@@ -111,7 +102,9 @@ def main() -> None:
     parser.add_argument("--trial-bag", help="report on a bag recorded by bringup instead")
     args = parser.parse_args()
     if args.trial_bag:
-        trial_bag_report(args.trial_bag)
+        from trial_loss import bag_report  # beside this script
+        bag = Path(args.trial_bag)
+        bag_report(bag, bag.parent / "logs" / "sim_bridge.log")
         return
     os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 200))
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"

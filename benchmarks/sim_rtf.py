@@ -3,11 +3,15 @@
 Core: the physics core alone (sim_bridge.worlds), sensors sampled at the node's default rates.
 Node: the sim_bridge node at real_time_factor 0 (as fast as possible), all streams published,
 sim time read from /clock by a subscriber in this process.
+Profile: where a step of the core goes (physics, laser rays, contact queries, the rest), from
+cProfile over the same loop.
 Run: python benchmarks/sim_rtf.py [sim_seconds]
 """
 from __future__ import annotations
 
+import cProfile
 import os
+import pstats
 import sys
 import time
 
@@ -22,6 +26,20 @@ from sim_bridge.worlds import make_world
 RATES = {"scan": 10.0, "detect": 5.0, "palm_wrenches": 50.0, "joint_states": 100.0, "ground_truth": 50.0}
 
 
+PROFILED = {"physics": "stepSimulation", "laser": "rayTestBatch", "contacts": "getContactPoints"}
+
+
+def step_with_sensors(world, steps: int) -> None:
+    """Steps with every sensor sampled at the node's default rates."""
+    due = dict.fromkeys(RATES, world.time)
+    for _ in range(steps):
+        world.step()
+        for name, rate in RATES.items():
+            if world.time >= due[name]:
+                getattr(world, name)()
+                due[name] += 1.0 / rate
+
+
 def core(scenario: str, sim_seconds: float) -> tuple[float, float, float]:
     world = make_world(scenario)
     try:
@@ -30,18 +48,29 @@ def core(scenario: str, sim_seconds: float) -> tuple[float, float, float]:
         start = time.perf_counter()
         world.step(steps)
         bare = (time.perf_counter() - start) / steps
-        due = dict.fromkeys(RATES, world.time)
         start = time.perf_counter()
-        for _ in range(steps):
-            world.step()
-            for name, rate in RATES.items():
-                if world.time >= due[name]:
-                    getattr(world, name)()
-                    due[name] += 1.0 / rate
+        step_with_sensors(world, steps)
         full = (time.perf_counter() - start) / steps
     finally:
         world.close()
     return bare, full, DT / full
+
+
+def profile(scenario: str, sim_seconds: float) -> dict[str, float]:
+    """Share of a step with sensors spent in each PROFILED pybullet call, and in the rest."""
+    world = make_world(scenario)
+    profiler = cProfile.Profile()
+    try:
+        world.command_base(0.3, 0.2)
+        profiler.runcall(step_with_sensors, world, int(sim_seconds / DT))
+    finally:
+        world.close()
+    stats = pstats.Stats(profiler).stats
+    total = sum(tt for _, _, tt, _, _ in stats.values())
+    shares = {label: sum(tt for (_, _, func), (_, _, tt, _, _) in stats.items() if name in func) / total
+              for label, name in PROFILED.items()}
+    shares["python and other calls"] = 1.0 - sum(shares.values())
+    return shares
 
 
 def node(scenario: str, wall_seconds: float) -> float:
@@ -73,6 +102,9 @@ def main() -> None:
     for scenario in ("corner", "platform"):
         bare, full, rtf = core(scenario, sim_seconds)
         print(f"{scenario:10s} {bare * 1e3:9.3f} {full * 1e3:16.3f} {rtf:9.1f} {node(scenario, 5.0):9.1f}")
+    for scenario in ("corner", "platform"):
+        shares = profile(scenario, sim_seconds)
+        print(f"{scenario} step with sensors: " + ", ".join(f"{k} {100 * v:.0f} %" for k, v in shares.items()))
 
 
 if __name__ == "__main__":

@@ -92,8 +92,10 @@ def sim_only(folder: Path, scenario: str, rtf: float, sim_seconds: float) -> int
         probe.destroy_node()
         sim.stop(20)
         recorder.stop(30)
+    recorded = BagReader(bag).summary().message_count
     print(f"{scenario} at real_time_factor {rtf:g} (achieved {achieved:.1f}) for {wall:.1f} s wall, "
-          f"load average {os.getloadavg()[0]:.1f}, recorder CPU {100 * cpu / wall:.0f} %")
+          f"load average {os.getloadavg()[0]:.1f}, recorder CPU {100 * cpu / wall:.0f} % "
+          f"(~{1e6 * cpu / recorded:.0f} us per recorded message)")
     return bag_report(bag, log)
 
 

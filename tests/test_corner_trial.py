@@ -1,48 +1,51 @@
-"""Corner trial over DDS (sim_bridge + controller + palm_planner + refining_policy as processes).
+"""Full corner trial over DDS (sim_bridge + controller + palm_planner + refining_policy as processes).
 
-What runs: the fine stages of the corner refining sequence from the palm plan's start (the
-simulator's `start_wall_distance` option puts robot and box there: the box tilted, held by the
-palm). The policy measures the wall with the laser, gives it to the planner, calls /plan_pickup
-and has the controller execute the plan; ground truth judges that the box ends on the palm alone.
-Not yet: the coarse stages from 2.25 m, because no physical procedure reaches that start from a
-box standing flat in the corner (docs/planner.md, "Reaching the start physically").
+From the usual random start about 2.25 m from the box: approach_region (NURBS path),
+approach_object (turn-drive-turns), guarded_move (the palm's face under the raised near edge of
+the box, which rests tilted in the corner on the simulator's chocks: docs/planner.md "Reaching
+the start physically"), plan_pickup (the wall measured by the laser, the plan from odometry and
+encoders), execute_plan. Ground truth judges that the box ends on the palm alone.
 """
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
+from ament_index_python.packages import get_package_share_directory
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from scipy.spatial.transform import Rotation
 
 from palm_bringup.process import wait_until
-from palm_planner.configuration import Solver, Task
-from palm_planner.open_loop import sim_parameters
-from palm_planner.planner import REFERENCE_START
 
 sys.path.insert(0, str(Path(__file__).parent))  # the system-test helpers beside this file
 from test_policy_trials import STREAM, Probe, running_graph  # noqa: E402
 
 pytestmark = pytest.mark.ros
-TASK = Task()
-BOX_DEPTH = 0.16
-WALL_X = 2.5
+CORNER_STATES = ["approach_region", "approach_object", "guarded_move", "plan_pickup", "execute_plan"]
 
 
-def box_corners(position, quaternion) -> np.ndarray:
-    half = 0.5 * np.array([TASK.width, BOX_DEPTH, TASK.height])
+def corner_world() -> dict:
+    """The simulator's corner parameters as bringup loads them (sim_bridge config/corner.yaml)."""
+    path = Path(get_package_share_directory("sim_bridge")) / "config" / "corner.yaml"
+    return yaml.safe_load(path.read_text())["sim_bridge"]["ros__parameters"]
+
+
+def box_corners(world: dict, position, quaternion) -> np.ndarray:
+    half = 0.5 * np.array([world["box_size_x"], world["box_size_y"], world["box_size_z"]])
     signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
     return np.asarray(position) + (signs * half) @ Rotation.from_quat(quaternion).as_matrix().T
 
 
-def test_policy_plans_and_executes_the_pickup_from_the_plan_start(tmp_path):
-    state = Solver(TASK).solve(REFERENCE_START)
-    sim = {**sim_parameters(TASK, BOX_DEPTH, state), "real_time_factor": 2.0}
-    # the base stands where the approach would stop it: the box centre this far ahead
-    standoff = REFERENCE_START.distance - float(state.com[0])
-    with running_graph("corner", tmp_path, sim=sim, policy={"standoff": round(standoff, 3)}, planner=True):
+def test_corner_trial_from_far_away_ends_with_the_box_on_the_palm(tmp_path):
+    world = {**corner_world(), "real_time_factor": 3.0, "seed": 3}
+    weight = world["box_mass"] * 9.81
+    tilt, chock_x = world["box_tilt"], world["box_chock_distance"]
+    chock_top = (chock_x - world["box_size_z"] * math.sin(tilt)) * math.tan(tilt)
+    with running_graph("corner", tmp_path, sim=world, planner=True):
         probe = Probe()
         box, palm = [], {}
         probe.node.create_subscription(PoseStamped, "/sim/ground_truth/box", box.append, STREAM)
@@ -51,17 +54,17 @@ def test_policy_plans_and_executes_the_pickup_from_the_plan_start(tmp_path):
                                            lambda m, k=part: palm.__setitem__(k, -m.wrench.force.z), STREAM)
         try:
             probe.start_trial()
-            result = probe.wait_result(180.0)
+            result = probe.wait_result(600.0)
             assert result["success"], result
-            assert result["visited"] == ["plan_pickup", "execute_plan"], result["visited"]
+            assert result["visited"] == CORNER_STATES, result["visited"]
             assert result["in_table_order"] and not result["violations"], result
 
             def on_palm_alone() -> bool:
-                """Ground truth (evaluation only): clear of floor and wall; the palm carries the box."""
+                """Ground truth (evaluation only): clear of floor, chocks and wall; the palm carries it."""
                 p, q = box[-1].pose.position, box[-1].pose.orientation
-                corners = box_corners((p.x, p.y, p.z), (q.x, q.y, q.z, q.w))
-                return (corners[:, 2].min() > 0.005 and WALL_X - corners[:, 0].max() > 0.005
-                        and sum(palm.values()) > 0.8 * TASK.weight)
+                corners = box_corners(world, (p.x, p.y, p.z), (q.x, q.y, q.z, q.w))
+                return (corners[:, 2].min() > chock_top + 0.005 and world["wall_x"] - corners[:, 0].max() > 0.005
+                        and sum(palm.values()) > 0.8 * weight)
 
             assert wait_until(lambda: box and on_palm_alone(), 20.0), (box[-1:], palm)
         finally:

@@ -67,7 +67,7 @@ class Probe:
         self.node = rclpy.create_node("policy_test_probe")
         self.states: list[str] = []
         self.result: dict | None = None
-        self.truth: dict[str, list[tuple[float, float, float]]] = {}
+        self.truth: dict[str, list[tuple[float, float, float, float]]] = {}  # x, y, z, yaw
         self.cmd_vel: list[tuple[float, float, float]] = []  # (wall time, linear, angular)
         n = self.node
         n.create_subscription(String, "/refining_policy/state", self._on_state, LATCHED)
@@ -89,8 +89,9 @@ class Probe:
         self.result = json.loads(msg.data)
 
     def _on_truth(self, key: str, msg: PoseStamped) -> None:
-        p = msg.pose.position
-        self.truth.setdefault(key, []).append((p.x, p.y, p.z))
+        p, q = msg.pose.position, msg.pose.orientation
+        yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+        self.truth.setdefault(key, []).append((p.x, p.y, p.z, yaw))
 
     def _on_cmd(self, msg: Twist) -> None:
         self.cmd_vel.append((time.monotonic(), msg.linear.x, msg.angular.z))

@@ -170,7 +170,11 @@ def stage_intervals(states: list[tuple[str, float]],
     A state entered before the trial's result is still a stage when the result came (the bag
     ended before the final state was recorded): the result's time closes it.
     """
-    sequence = [(name, t) for name, t in states if name != IDLE]
+    sequence: list[tuple[str, float]] = []
+    for name, t in states:
+        # A state published again while it runs (a latched re-publish) is no new entry.
+        if name != IDLE and (not sequence or sequence[-1][0] != name):
+            sequence.append((name, t))
     if sequence and result_time is not None and sequence[-1][1] < result_time:
         sequence.append(("", result_time))
     return [(name, start, end) for (name, start), (_, end) in zip(sequence, sequence[1:])]

@@ -22,7 +22,8 @@ from palm_bringup import figures
 from palm_bringup.analysis import ESTIMATE_STAGES, STAGE_ORDER, analyse_index, numbers
 
 # The papers' reported numbers, beside which this system's are set.
-REFINEMENT_PAPER = {"trials": 8, "successes": 8, "start_distance": "about 2.25 m"}
+PAPER_TRIALS = {"platform": "refinement paper: 8 of 8, from about 2.25 m, random poses",
+                "corner": "palm paper: one execution of the plan on the robot (Fig. 9)"}
 PALM_PAPER = {"plan": "TILT-UP, PUSH, LIFT, then a small LIFT and PUSH (and post-processing: "
                       "LIFT/PUSH under the box, a final TILT-UP)",
               "planning_time": "under 15 s (C++, Sun SPARC Ultra 10)"}
@@ -64,11 +65,10 @@ def scenario_section(trials_dir: Path, index: dict, analysis: dict, folder: Path
     records = index["trials"]
     walls = [r["wall_time"] for r in records if r["wall_time"]]
     lines = [f"## `{scenario}` trials ({trials_dir})", "",
-             "| | refinement paper | this system |", "|---|---|---|",
-             f"| successes | {REFINEMENT_PAPER['successes']} of {REFINEMENT_PAPER['trials']} | "
-             f"{agg['successes']} of {agg['trials']} ({100 * agg['success_rate']:.0f}%) |",
-             f"| start | {REFINEMENT_PAPER['start_distance']}, random pose | "
-             "seeded random pose about 2.25 m away |",
+             "| | paper | this system |", "|---|---|---|",
+             f"| successes | {PAPER_TRIALS[scenario]} | "
+             f"{agg['successes']} of {agg['trials']} ({100 * agg['success_rate']:.0f}%), "
+             "seeded random starts about 2.25 m from the box |",
              f"| refinement violations (a state re-entered) | none reported | "
              f"{sum(len(v) for v in agg['violations'].values())} |",
              f"| estimate spread shrinks stage by stage | yes (Fig. 6) | "

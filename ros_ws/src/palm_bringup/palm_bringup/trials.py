@@ -12,6 +12,7 @@ import json
 import os
 import platform
 import queue
+import signal
 import sys
 import threading
 import time
@@ -87,7 +88,7 @@ class TrialRunner:
                    "--trial-timeout", str(args.timeout)]
         if args.real_time_factor is not None:
             command += ["--real-time-factor", str(args.real_time_factor)]
-        return command
+        return command + args.bringup_arg
 
     def run_one(self, record: TrialRecord) -> TrialRecord:
         """One bringup trial on a free worker slot's domain; always leaves a record."""
@@ -204,6 +205,8 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser.add_argument("--real-time-factor", type=float, default=None,
                         help="simulator real-time factor (default: the scenario's)")
     parser.add_argument("--output", type=Path, required=True, help="folder for the trials")
+    parser.add_argument("--bringup-arg", action="append", default=[],
+                        help="extra argument passed to every bringup as is (repeat for each)")
     args = parser.parse_args(argv)
     if args.trials < 1 or args.workers < 1:
         parser.error("--trials and --workers must be at least 1")
@@ -215,8 +218,15 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     return args
 
 
+def _interrupt(_signum, _frame) -> None:
+    raise KeyboardInterrupt
+
+
 def main(argv: list[str] | None = None) -> None:
     args = parse_args(sys.argv[1:] if argv is None else argv)
+    # SIGTERM too stops the running trials cleanly (and SIGINT even when started in background).
+    signal.signal(signal.SIGINT, _interrupt)
+    signal.signal(signal.SIGTERM, _interrupt)
     records = TrialRunner(args).run()
     ok = sum(r.status == "succeeded" for r in records)
     print(f"{ok}/{len(records)} trials succeeded; index: {args.output.resolve() / 'trials.json'}")

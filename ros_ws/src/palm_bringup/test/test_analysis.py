@@ -17,6 +17,7 @@ from rclpy.serialization import serialize_message
 from std_msgs.msg import String
 
 from palm_bringup.analysis import aggregate, analyse_index, analyse_trial, numbers, read_trial
+from palm_bringup.figures import box_path_figure
 from palm_bringup.report import write_report
 from palm_bringup.trials import TrialRecord, classify
 from sim_bridge.bag_format import QosRecord, TopicRecord, type_hash
@@ -27,6 +28,7 @@ TYPES = {"/refining_policy/state": "std_msgs/msg/String",
          "/sim/ground_truth/base": "geometry_msgs/msg/PoseStamped",
          "/sim/ground_truth/box": "geometry_msgs/msg/PoseStamped",
          "/sim/ground_truth/left_palm": "geometry_msgs/msg/PoseStamped",
+         "/sim/ground_truth/palm": "geometry_msgs/msg/PoseStamped",
          "/odom": "nav_msgs/msg/Odometry",
          "/object/estimate": "geometry_msgs/msg/PoseWithCovarianceStamped"}
 PLATFORM = ["approach_region", "approach_object", "reach", "guarded_move", "comply", "lift"]
@@ -85,10 +87,11 @@ def states(sequence: list[tuple[str, float]]) -> list:
     return [("/refining_policy/state", t, String(data=name)) for name, t in sequence]
 
 
-def result(t: float, success: bool, reason: str = "", failure_state=None) -> tuple:
+def result(t: float, success: bool, reason: str = "", failure_state=None,
+           scenario: str = "platform") -> tuple:
     """The policy's result, published just before its final state (at the same sim time)."""
     body = {"success": success, "outcome": "succeeded" if success else "failed",
-            "scenario": "platform", "reason": reason, "failure_state": failure_state}
+            "scenario": scenario, "reason": reason, "failure_state": failure_state}
     return ("/refining_policy/result", t, String(data=json.dumps(body)))
 
 
@@ -153,7 +156,9 @@ def test_re_entering_or_backing_up_is_a_refinement_violation(tmp_path):
                ("approach_object", 4.0), ("succeeded", 5.0)]
     backwards = [("approach_region", 1.0), ("reach", 2.0), ("approach_object", 3.0),
                  ("failed", 4.0)]
-    good = [("approach_region", 1.0), ("approach_object", 2.0), ("lift", 3.0), ("succeeded", 4.0)]
+    # Skipping forward is allowed; a state message repeated while it runs is not a re-entry.
+    good = [("approach_region", 1.0), ("approach_object", 2.0), ("approach_object", 2.5),
+            ("lift", 3.0), ("succeeded", 4.0)]
     found = {}
     for name, sequence in (("reentry", reentry), ("backwards", backwards), ("good", good)):
         bag = write_bag(tmp_path / name, [result(sequence[-1][1], True)] + states(sequence))
@@ -236,7 +241,7 @@ def test_the_same_bags_give_identical_numbers_twice(tmp_path):
 def test_report_writes_tables_and_small_figures(tmp_path):
     report = write_report([failing_folder(tmp_path / "trials")], tmp_path / "results")
     text = report.read_text()
-    assert "| successes | 8 of 8 | 1 of 3 (33%) |" in text
+    assert "| successes | refinement paper: 8 of 8, from about 2.25 m, random poses | 1 of 3 (33%)" in text
     assert "seed 3: timeout: stopped by the runner" in text
     pngs = sorted(p.name for p in report.parent.glob("*.png"))
     assert {"fig5_paths_platform.png", "fig6_std_platform.png"} <= set(pngs)
@@ -257,3 +262,25 @@ def test_report_writes_tables_and_small_figures(tmp_path):
 ])
 def test_runner_classifies_each_way_a_trial_ends(summary, code, timed_out, expected):
     assert classify(summary, code, timed_out) == expected
+
+
+def test_corner_box_path_during_plan_execution(tmp_path):
+    """Box against a wall at x = 2.5 (box frame = world): it rises 5 cm while the plan runs."""
+    sequence = [("guarded_move", 1.0), ("plan_pickup", 2.0), ("execute_plan", 3.0),
+                ("succeeded", 6.0)]
+    messages = [result(6.0, True, scenario="corner")] + states(sequence)
+    for i, t in enumerate((0.0, 2.5, 4.0, 5.0, 5.9)):
+        rise = [0.0, 0.0, 0.02, 0.04, 0.05][i]
+        messages.append(("/sim/ground_truth/box", t, truth(t, 2.4 - rise / 5, 0.0, 0.06 + rise)))
+        messages.append(("/sim/ground_truth/base", t, truth(t, 2.0, 0.0)))
+        messages.append(("/sim/ground_truth/palm", t, truth(t, 2.3, 0.0, 0.05 + rise)))
+    trial = analyse_trial(read_trial(write_bag(tmp_path / "bag", messages)), "corner 1")
+    assert trial["scenario"] == "corner" and trial["success"] and trial["violations"] == []
+    assert trial["boundaries"]["guarded_move"]["palms_in_box"]["palm"] == pytest.approx(
+        [-0.1, 0.0, -0.01])
+    box = trial["paths"]["box"]
+    during = box[(box[:, 0] >= 3.0) & (box[:, 0] <= 6.0)]
+    assert during[:, 3].tolist() == pytest.approx([0.02, 0.04, 0.05])
+    assert during[:, 1].tolist() == pytest.approx([-0.004, -0.008, -0.01])
+    png = box_path_figure([trial], tmp_path / "box.png")
+    assert png is not None and png.stat().st_size < 300_000

@@ -37,7 +37,7 @@ class Outcome:
     def success(self) -> bool:
         """The box rests on the palm alone, lifted clear (>= 5 mm) of floor and wall."""
         c = self.contacts
-        return (c["floor"] == 0.0 and c["wall"] == 0.0 and c["robot"] == 0.0
+        return (all(force == 0.0 for name, force in c.items() if name != "palm")
                 and c["palm"] > 0.5 * self.weight
                 and self.floor_clearance > 0.005 and self.wall_clearance > 0.005)
 

@@ -1,8 +1,9 @@
 """`palm_planner` node: serves /plan_pickup from the latest /joint_states and /odom.
 
-The distance from the wall is `wall_x - x` with x the robot's /odom position and `wall_x` the
-wall plane's x in the odom frame (a parameter; the corner scenario's wall is at world x = 2.5
-and odom starts at the world origin). The robot is assumed to face the wall (+x).
+The distance from the wall is `wall_x - (x cos yaw + y sin yaw)`: the robot's /odom pose projected
+on its heading, and `wall_x` the wall plane's coordinate along that heading (a parameter, which the
+corner policy sets from its laser; odom starts wherever the robot starts, so the wall's normal is
+the heading, not odom +x). The robot is assumed to face the wall.
 """
 from __future__ import annotations
 
@@ -40,7 +41,7 @@ FLOAT_PARAMS = {
     "palm_pivot_offset": (RobotGeometry.palm_pivot_offset, 0.0, 0.6,
                           "palm joint's distance from the heel along the plate (m, <= palm_length)"),
     "base_front": (RobotGeometry.base_front, 0.0, 1.0, "chassis front x in base_link (m)"),
-    "wall_x": (2.5, -100.0, 100.0, "wall plane x in the odom frame (m)"),
+    "wall_x": (2.5, -100.0, 100.0, "wall plane's coordinate along the robot's heading in odom (m)"),
     "resolution_distance": (0.005, 0.001, 0.05, "grid step of the distance from the wall (m)"),
     "resolution_arm": (math.radians(2.0), math.radians(0.2), math.radians(10.0), "grid step of the arm angle (rad)"),
     "resolution_palm": (math.radians(2.0), math.radians(0.2), math.radians(10.0), "grid step of the palm angle (rad)"),
@@ -107,7 +108,9 @@ class PalmPlannerNode(Node):
         if self._odom is None or "arm_joint" not in self._joints or "palm_joint" not in self._joints:
             response.success, response.message = False, "no state received yet (need /joint_states with arm_joint and palm_joint, and /odom)"
             return response
-        start = RobotConfig(self._p("wall_x") - self._odom.pose.pose.position.x,
+        p, q = self._odom.pose.pose.position, self._odom.pose.pose.orientation
+        yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+        start = RobotConfig(self._p("wall_x") - (p.x * math.cos(yaw) + p.y * math.sin(yaw)),
                             self._joints["arm_joint"], self._joints["palm_joint"])
         task = Task(self._p("box_width"), self._p("box_height"), self._p("box_mass"),
                     self._p("mu_wall"), self._p("mu_floor"), self._p("mu_palm"))

@@ -118,7 +118,10 @@ class PathFollower:
 
 @dataclass(frozen=True)
 class TurnDriveTurnGains:
-    linear_gain: float = 1.0     # 1/s
+    # 1/s. Below 1/(longest controller stall): a command v = k r held through a stall of T s
+    # travels k r T < r, so it cannot overshoot the goal. Under load the controller stalled for
+    # 0.8 s (sim) at RTF 3; with 1.0/s a 0.37 m/s drive then overshot by 0.2 m.
+    linear_gain: float = 0.5
     angular_gain: float = 2.0    # 1/s
     position_tolerance: float = 0.02   # m
     angle_tolerance: float = np.deg2rad(2.0)  # rad
@@ -127,6 +130,7 @@ class TurnDriveTurnGains:
     min_angular: float = 0.05    # rad/s
     latch: float = 0.75          # position latched within this fraction of position_tolerance
     near: float = 0.10           # m, the drive keeps driving (no turn on the spot) this close
+    reverse_distance: float = 0.5  # m, past a goal this close: back up onto it, do not turn round
 
 
 class TurnDriveTurn:
@@ -165,13 +169,13 @@ class TurnDriveTurn:
             self.at_position = False
         if self.at_position:
             self.state = 3
-            if abs(alpha) < g.angle_tolerance:
+            if abs(alpha) < g.latch * g.angle_tolerance:  # stop inside the tolerance, not on its edge
                 return BaseCommand(0.0, 0.0, r < g.position_tolerance, r, alpha)
             return BaseCommand(0.0, _at_least(g.angular_gain * alpha, g.min_angular), False, r, alpha)
         beta = wrap(float(np.arctan2(dy, dx)) - pose[2])
         near = r < g.near
         # Close to the goal and past it: back up onto it rather than turning around.
-        if near and abs(beta) > np.pi / 2:
+        if r < g.reverse_distance and abs(beta) > np.pi / 2:
             bearing, direction = wrap(beta + np.pi), -1.0
         else:
             bearing, direction = beta, 1.0

@@ -75,6 +75,15 @@ PARAMETERS = {
     "plan_force": ("plan", "force_reference", "execute_plan: palm normal force to keep (N)", 0.0, 100.0),
     "plan_force_gain": ("plan", "force_gain", "execute_plan: base admittance (m/s per N)", 0.0, 0.1),
     "plan_max_force_offset": ("plan", "max_force_offset", "execute_plan: max base offset for force (m)", 0.0, 0.2),
+    "corner_palm_angle": ("corner", "palm_angle", "corner guarded_move: palm pitch for the contact (rad, tips down < 0)", -1.5, 1.5),
+    "corner_contact_offset": ("corner", "contact_offset", "corner guarded_move: contact point from the palm centre towards the tips (m)", -0.12, 0.12),
+    "corner_approach_height": ("corner", "approach_height", "corner guarded_move: contact point height before the lift (m)", 0.0, 0.3),
+    "corner_approach_speed": ("corner", "approach_speed", "corner guarded_move: base speed to the edge (m/s)", 0.001, 0.3),
+    "corner_lift_rate": ("corner", "lift_rate", "corner guarded_move: arm rate until touch (rad/s)", 0.001, 0.5),
+    "corner_force_gain": ("corner", "force_gain", "corner guarded_move: arm admittance after touch (rad/s per N)", 0.0, 0.5),
+    "corner_force_reference": ("corner", "force_reference", "corner guarded_move: palm force kept after touch (N)", 0.01, 20.0),
+    "corner_contact_threshold": ("corner", "contact_threshold", "corner guarded_move: palm force that is the touch (N)", 0.01, 20.0),
+    "corner_max_lift": ("corner", "max_lift", "corner guarded_move: arm rise without a touch that fails the move (rad)", 0.01, 1.5),
 }
 
 
@@ -90,7 +99,7 @@ def _defaults() -> dict[str, float]:
 def settings_from(values: dict[str, float]) -> LoopSettings:
     """LoopSettings from a full set of parameter values."""
     base = LoopSettings()
-    groups: dict[str, dict] = {"arm": {}, "base": {}, "path": {}, "tdt": {}, "plan": {}}
+    groups: dict[str, dict] = {"arm": {}, "base": {}, "path": {}, "tdt": {}, "plan": {}, "corner": {}}
     top = {}
     for name, (group, fld, *_rest) in PARAMETERS.items():
         if fld is None:
@@ -144,6 +153,9 @@ class ControllerNode(Node):
             return SetParametersResult(successful=False, reason="status_rate must not exceed control_rate")
         if values["guarded_force"] <= values["contact_threshold"]:
             return SetParametersResult(successful=False, reason="guarded_force must exceed contact_threshold")
+        if values["corner_force_reference"] <= values["corner_contact_threshold"]:
+            return SetParametersResult(successful=False,
+                                       reason="corner_force_reference must exceed corner_contact_threshold")
         return SetParametersResult(successful=True)
 
     def _apply_parameters(self, params) -> None:

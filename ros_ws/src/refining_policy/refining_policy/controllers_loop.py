@@ -14,6 +14,7 @@ from refining_policy.base_control import (
     BaseLimits, PathFollower, PathGains, TurnDriveTurn, TurnDriveTurnGains, limit)
 from refining_policy.controllers import (
     ArmGains, Comply, GuardedMove, Lift, PalmForces, Reach, box_in_base)
+from refining_policy.corner_stages import CornerGuardedMove, CornerGuardGains, is_corner_robot
 from refining_policy.kinematics import Kinematics
 from refining_policy.plan_execution import PlanExecutor, PlanGains, Segment, segments_from
 
@@ -40,6 +41,7 @@ class LoopSettings:
     path: PathGains = field(default_factory=PathGains)
     tdt: TurnDriveTurnGains = field(default_factory=TurnDriveTurnGains)
     plan: PlanGains = field(default_factory=PlanGains)
+    corner: CornerGuardGains = field(default_factory=CornerGuardGains)
 
 
 @dataclass(frozen=True)
@@ -90,6 +92,7 @@ class ControlLoop:
         self.follower = PathFollower(settings.path)
         self.tdt = TurnDriveTurn(settings.tdt)
         self.executor = PlanExecutor(settings.plan)
+        self.corner_guard = CornerGuardedMove(settings.corner)
         self._restart()
 
     def _restart(self) -> None:
@@ -280,6 +283,8 @@ class ControlLoop:
             return self._run_plan(forces, starting, dt)
         if self.target is None:
             raise Refused(f"{mode} without a /controller/target")
+        if mode == "guarded_move" and is_corner_robot(kin):
+            return self._run_corner_guarded(forces, starting, dt)
         controller = self.controllers[mode]
         if starting:
             controller.reset(kin)
@@ -290,6 +295,18 @@ class ControlLoop:
             box = box_in_base(self.target[0], self.target[1], self.pose, self.settings.box_half_width)
             result = controller.step(kin, box, forces)
         return self._integrate(result.qdot, dt), 0.0, 0.0, result.converged, dict(result.errors)
+
+    def _run_corner_guarded(self, forces: dict[str, PalmForces], starting: bool, dt: float):
+        """The single-palm guarded move: the target is the box's near bottom edge (odom), its
+        orientation the heading to face the wall with (corner_stages.CornerGuardedMove)."""
+        if "palm" not in forces:
+            raise Refused("guarded_move needs the 'palm' heel/tips sensors")
+        if starting:
+            self.corner_guard.reset()
+        p, rot = self.target
+        cmd = self.corner_guard.step(self.kin, self.pose, p[:2], float(np.arctan2(rot[1, 0], rot[0, 0])),
+                                     forces["palm"].total, dt)
+        return self._integrate(cmd.qdot, dt), cmd.v, cmd.w, cmd.converged, cmd.errors
 
     def _run_plan(self, forces: dict[str, PalmForces], starting: bool, dt: float):
         if self.plan_fault:

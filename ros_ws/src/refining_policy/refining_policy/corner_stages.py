@@ -1,14 +1,22 @@
-"""Corner-scenario helpers of the refining policy (no rclpy).
+"""Corner-scenario stages of the refining policy and controller (no rclpy).
 
 The palm planner plans in the distance from the wall; the policy measures it with the laser
 (the rays straight ahead pass over the box, which is lower than the laser) and gives the planner
-the wall plane in the odom frame (its `wall_x` parameter) before calling /plan_pickup.
+the wall plane (its `wall_x` parameter) before calling /plan_pickup.
+
+The corner guarded move puts the palm's face under the raised near bottom edge of the box, which
+rests tilted in the corner (on the simulator's chocks: docs/planner.md "Reaching the start
+physically"), and lifts it until it touches: that contact is a start the planner plans from.
 """
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
+
+from refining_policy.base_control import wrap
+from refining_policy.kinematics import Kinematics
 
 #: rays within this angle of straight ahead measure the wall (rad)
 WALL_RAY_HALF_ANGLE = math.radians(5.0)
@@ -16,13 +24,125 @@ WALL_RAY_HALF_ANGLE = math.radians(5.0)
 
 def wall_x_in_odom(ranges: np.ndarray, angle_min: float, angle_increment: float, range_max: float,
                    laser_x: float, robot: tuple[float, float, float]) -> float | None:
-    """The wall plane's x in odom for a robot facing the wall along odom +x: the median range of
-    the valid rays ahead plus the laser's offset in base_link, projected on the heading (None when
-    no ray ahead returns)."""
+    """The wall plane's coordinate along the robot's heading in odom (x cos yaw + y sin yaw of
+    its points, the robot facing it): the robot's own coordinate plus the median range of the
+    valid rays ahead plus the laser's offset in base_link (None when no ray ahead returns). With
+    odom started at a random pose the wall's normal is the heading, not odom +x."""
     angles = angle_min + angle_increment * np.arange(len(ranges))
     r = np.asarray(ranges, float)
     ahead = (np.abs(angles) <= WALL_RAY_HALF_ANGLE) & np.isfinite(r) & (r < range_max)
     if not np.any(ahead):
         return None
-    x, _, yaw = robot
-    return float(x + (np.median(r[ahead] * np.cos(angles[ahead])) + laser_x) * math.cos(yaw))
+    x, y, yaw = robot
+    return float(x * math.cos(yaw) + y * math.sin(yaw) + np.median(r[ahead] * np.cos(angles[ahead])) + laser_x)
+
+
+def near_edge_target(box_xy: tuple[float, float], yaw: float, wall: float) -> np.ndarray:
+    """Odom (x, y) of the box's near bottom edge for a robot heading `yaw` at a wall at `wall`
+    along that heading: a box leaning in the corner (far top corner on the wall, far bottom edge
+    on the floor) has that edge twice as far from the wall as its centre, whatever its tilt."""
+    heading = np.array([math.cos(yaw), math.sin(yaw)])
+    centre = np.asarray(box_xy, float)
+    return centre - heading * (wall - float(centre @ heading))
+
+
+def is_corner_robot(kin: Kinematics) -> bool:
+    """The palm paper's robot: one palm on a parallel arm (arm_joint) with a palm_joint."""
+    return {"arm_joint", "palm_joint"} <= set(kin.joint_names) and [p.name for p in kin.palms] == ["palm"]
+
+
+@dataclass(frozen=True)
+class CornerGuardGains:
+    """The corner guarded move's set-up and limits (ROS parameters of the controller)."""
+
+    palm_angle: float = math.radians(-25.0)   # rad, absolute palm pitch (tips down) for the contact
+    contact_offset: float = 0.08              # m, contact point from the palm centre towards the tips
+    approach_height: float = 0.033            # m, contact point's height under the edge before the lift
+    approach_speed: float = 0.03              # m/s, base drive until the contact point is under the edge
+    lift_rate: float = 0.03                   # rad/s, arm rise until touch
+    force_gain: float = 0.01                  # rad/s per N of force error after the touch
+    force_reference: float = 1.5              # N, kept after the touch (above contact_threshold,
+                                              # below what lifts the box off its chocks)
+    contact_threshold: float = 1.0            # N, the touch
+    max_lift: float = 0.3                     # rad of arm rise without a touch: no box there
+    gain: float = 2.0                         # 1/s, set-up and drive proportional gains
+    joint_rate: float = 0.5                   # rad/s, set-up joint rate limit
+    heading_tolerance: float = 0.01           # rad
+    height_tolerance: float = 0.003           # m
+    angle_tolerance: float = math.radians(1.0)  # rad
+    position_tolerance: float = 0.003         # m
+
+
+@dataclass(frozen=True)
+class CornerCommand:
+    qdot: np.ndarray
+    v: float
+    w: float
+    converged: bool
+    errors: dict
+
+
+class CornerGuardedMove:
+    """Three phases, each started when the previous one has converged (none is re-entered):
+    `set` turns the base to the target heading and puts the palm at `palm_angle` with its contact
+    point at `approach_height`; `drive` moves the base until that point is under the target edge;
+    `lift` raises the arm at `lift_rate` until the palm force exceeds `contact_threshold`, then
+    keeps `force_reference` with a bounded admittance (the arm never pushes on)."""
+
+    PHASES = ("set", "drive", "lift")
+
+    def __init__(self, gains: CornerGuardGains) -> None:
+        self.gains = gains
+        self.reset()
+
+    def reset(self) -> None:
+        self.phase = "set"
+        self.touched = False
+        self.lift_from: float | None = None
+
+    def step(self, kin: Kinematics, pose: tuple[float, float, float], target_xy: np.ndarray,
+             target_yaw: float, force: float, dt: float) -> CornerCommand:
+        g = self.gains
+        ia, ip = kin.joint_names.index("arm_joint"), kin.joint_names.index("palm_joint")
+        palm = kin.palms[0]
+        centre, rot = kin.pose(palm.centre)
+        offset = rot[:, 0] * g.contact_offset
+        point = centre + offset
+        jac = kin.jacobian(palm.centre)
+        jac_point = jac[:3] - np.cross(offset, jac[3:].T).T   # v_point = v_centre + omega x offset
+        qdot = np.zeros(kin.dof)
+        v = w = 0.0
+        x, y, yaw = pose
+        heading = np.array([math.cos(yaw), math.sin(yaw)])
+        ahead = float((np.asarray(target_xy) - [x, y]) @ heading) - float(point[0])
+        heading_error = wrap(target_yaw - yaw)
+        height_error = g.approach_height - float(point[2])
+        angle_error = g.palm_angle - float(kin.q[ip])
+        if self.phase == "set":
+            w = g.gain * heading_error
+            qdot[ip] = g.gain * angle_error
+            dz = jac_point[2, ia]
+            qdot[ia] = g.gain * height_error / dz if abs(dz) > 1e-3 else 0.0
+            qdot = np.clip(qdot, -g.joint_rate, g.joint_rate)
+            if (abs(heading_error) < g.heading_tolerance and abs(height_error) < g.height_tolerance
+                    and abs(angle_error) < g.angle_tolerance):
+                self.phase = "drive"
+        elif self.phase == "drive":
+            v = float(np.clip(g.gain * ahead, -g.approach_speed, g.approach_speed))
+            w = g.gain * heading_error
+            if abs(ahead) < g.position_tolerance:
+                self.phase, self.lift_from = "lift", float(kin.q[ia])
+        else:
+            self.touched = self.touched or force > g.contact_threshold
+            if self.touched:
+                qdot[ia] = float(np.clip(g.force_gain * (g.force_reference - force), -g.lift_rate, g.lift_rate))
+            elif kin.q[ia] - self.lift_from > g.max_lift:
+                raise ValueError(f"corner guarded move: no touch within {g.max_lift:.2f} rad of arm rise")
+            else:
+                qdot[ia] = g.lift_rate
+            w = g.gain * heading_error
+        converged = self.touched and force > g.contact_threshold
+        return CornerCommand(qdot, v, w, converged, {
+            "guarded_phase": self.phase, "edge_ahead_error": ahead, "approach_height_error": height_error,
+            "palm_angle_error": angle_error, "heading_error": heading_error,
+            "force_error": g.force_reference - force if self.touched else 0.0})

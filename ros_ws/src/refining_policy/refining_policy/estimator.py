@@ -11,6 +11,7 @@ per stage, since repeating one contact would count the same information many tim
 """
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 
@@ -39,6 +40,40 @@ class TouchContact:
     point: np.ndarray
     normal: np.ndarray
     half_extent: float
+
+
+class PoseHistory:
+    """Recent odometry poses by stamp, to move a detection to `odom` with the pose of the instant
+    it was taken: under load detections arrive a few tenths of a second late, and rotated with
+    the pose at arrival while the base turned at 1 rad/s they moved the box estimate by tens of
+    centimetres (which moved the turn-drive-turn goal, which turned the base further)."""
+
+    def __init__(self, keep: float = 2.0) -> None:
+        self.keep = keep
+        self.times: list[float] = []
+        self.poses: list[tuple[float, float, float]] = []
+
+    def add(self, t: float, pose: tuple[float, float, float]) -> None:
+        if self.times and t < self.times[-1]:
+            self.times, self.poses = [], []  # time went back (a reset): start over
+        self.times.append(t)
+        self.poses.append(pose)
+        cut = next((i for i, ti in enumerate(self.times) if ti >= t - self.keep), len(self.times))
+        del self.times[:cut], self.poses[:cut]
+
+    def at(self, t: float) -> tuple[float, float, float] | None:
+        """The pose at stamp t, interpolated; the oldest/newest one outside the history; None if empty."""
+        if not self.times:
+            return None
+        i = bisect.bisect_left(self.times, t)
+        if i == 0:
+            return self.poses[0]
+        if i == len(self.times):
+            return self.poses[-1]
+        t0, t1 = self.times[i - 1], self.times[i]
+        a, b = self.poses[i - 1], self.poses[i]
+        f = 0.0 if t1 == t0 else (t - t0) / (t1 - t0)
+        return (a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]), wrap(a[2] + f * wrap(b[2] - a[2])))
 
 
 class ObjectEstimator:

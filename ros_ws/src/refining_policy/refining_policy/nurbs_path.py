@@ -121,11 +121,15 @@ def _curvature(curve: Nurbs, u: np.ndarray, points: np.ndarray) -> np.ndarray:
 
 
 def _judged_blocked(grid: OccupancyGrid, points: np.ndarray) -> np.ndarray:
-    """Blocked samples, except a run at the start: a robot inside a grown margin is leaving it."""
+    """Blocked samples, except a run at the start while it moves away from the obstacles: a robot
+    inside a grown margin is leaving it (but a curve that goes on through the obstacle is not)."""
     blocked = grid.blocked(points)
     start_run = _first_run(blocked)
     if start_run is not None and start_run[0] == 0:
-        blocked[: start_run[1] + 1] = False
+        clearance = grid.clearance_at(points[: start_run[1] + 1])
+        closing = clearance < np.maximum.accumulate(clearance) - grid.spec.resolution
+        leaving = start_run[1] + 1 if not closing.any() else int(np.argmax(closing))
+        blocked[:leaving] = False
     return blocked
 
 
@@ -141,11 +145,10 @@ def _first_run(mask: np.ndarray) -> tuple[int, int] | None:
 
 
 def plan_path(grid: OccupancyGrid, start: tuple[float, float, float], goal: tuple[float, float],
-              params: PathParams = PathParams(), goal_yaw: float | None = None) -> PlannedPath:
+              params: PathParams = PathParams()) -> PlannedPath:
     """Plan from start (x, y, yaw) to goal (x, y), both in the grid's frame.
 
-    `goal_yaw` (optional) is the heading to arrive with: a control point behind the goal makes the
-    curve's last stretch run along it. The paper's greedy repair of the direct curve comes first;
+    The paper's greedy repair of the direct curve comes first;
     when it cannot clear the obstacles (an obstacle right in front of the start, a gap the bumps
     cannot thread), the repair starts again from control points along the shortest route through
     the grid (`guide_route`), which the curve then hugs.
@@ -154,16 +157,13 @@ def plan_path(grid: OccupancyGrid, start: tuple[float, float, float], goal: tupl
     p_goal = np.array(goal, float)
     lead = min(params.min_turn_radius, 0.4 * float(np.linalg.norm(p_goal - p0)))
     head = [p0, p0 + lead * np.array([math.cos(start[2]), math.sin(start[2])])]
-    tail = [p_goal]
-    if goal_yaw is not None:
-        tail = [p_goal - lead * np.array([math.cos(goal_yaw), math.sin(goal_yaw)]), p_goal]
-    path = _repair(grid, np.array(head + tail), params)
+    path = _repair(grid, np.array(head + [p_goal]), params)
     if path.collision_free or path.reason == "goal is inside a grown obstacle":
         return path
     route = guide_route(grid, p0, p_goal, params.push_margin)
     if route is None:
         return path
-    guided = _repair(grid, np.vstack([p0, _resample(route, params.min_turn_radius)[1:-1], tail]), params)
+    guided = _repair(grid, _resample(route, params.min_turn_radius), params)
     return guided if guided.collision_free else path
 
 
@@ -268,6 +268,8 @@ def guide_route(grid: OccupancyGrid, start: np.ndarray, goal: np.ndarray, margin
         a = (slice(r0, r1), slice(c0, c1))
         b = (slice(r0 + dr, r1 + dr), slice(c0 + dc, c1 + dc))
         ok = passable[a] & passable[b]
+        if dr and dc:  # no diagonal squeeze between two obstacle cells touching at a corner
+            ok &= passable[r0 + dr:r1 + dr, c0:c1] & passable[r0:r1, c0 + dc:c1 + dc]
         length = res * math.hypot(dr, dc)
         src.append(index[a][ok])
         dst.append(index[b][ok])
@@ -357,16 +359,14 @@ def region_goal(grid: OccupancyGrid, robot: np.ndarray, target: np.ndarray, radi
     return None
 
 
-def approach_path(grid: OccupancyGrid, via: tuple[float, float, float], target: np.ndarray,
+def approach_path(grid: OccupancyGrid, via: np.ndarray, target: np.ndarray,
                   params: PathParams = PathParams()) -> PlannedPath | None:
-    """The approach region's path, robot frame (robot at the origin facing +x): to the via pose
-    (x, y, yaw) arriving along its heading, so the hand-over to turn-drive-turn happens on the
-    object's front axis; if the via pose is inside a grown obstacle, to the nearest free point on
-    the circle through it around `target`, facing the target. None when nothing is free."""
-    goal, yaw = np.array(via[:2], float), via[2]
+    """The approach region's path in the robot frame (robot at the origin facing +x): to the via
+    point; if that is inside a grown obstacle, to the nearest free point on the circle through it
+    around `target`. None when nothing on that circle is free."""
+    goal = np.asarray(via, float)
     if grid.blocked(goal[None])[0]:
         goal = region_goal(grid, np.zeros(2), target, float(np.linalg.norm(goal - target)))
         if goal is None:
             return None
-        yaw = math.atan2(target[1] - goal[1], target[0] - goal[0])
-    return plan_path(grid, (0.0, 0.0, 0.0), goal, params, goal_yaw=yaw)
+    return plan_path(grid, (0.0, 0.0, 0.0), goal, params)

@@ -31,9 +31,9 @@ from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from refining_policy.approach_object import ApproachParams, approach_reference, facing_frame, front_pose, wrap
-from refining_policy.corner_stages import wall_x_in_odom
+from refining_policy.corner_stages import near_edge_target, wall_x_in_odom
 from refining_policy.controllers import box_in_base, palm_references, squeeze_frame
-from refining_policy.estimator import EstimatorParams, ObjectEstimator, TouchContact
+from refining_policy.estimator import EstimatorParams, ObjectEstimator, PoseHistory, TouchContact
 from refining_policy.kinematics import Kinematics
 from refining_policy.nurbs_path import PathParams, approach_path
 from refining_policy.occupancy import GridSpec, Scan, build_grid, to_ros_data
@@ -95,6 +95,10 @@ def _yaw(q) -> float:
     return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
 
 
+def _stamp(header) -> float:
+    return header.stamp.sec + header.stamp.nanosec * 1e-9
+
+
 def palm_face_distance(palms_base: dict[str, np.ndarray], centre_odom: np.ndarray, yaw: float,
                        half_xy: tuple[float, float], robot: tuple[float, float, float]) -> float:
     """Table III's palm distance: the largest distance of a palm centre from the centre of the box
@@ -146,6 +150,7 @@ class RefiningPolicy(Node):
         self.seen: dict[str, float] = {}
         self.estimator = ObjectEstimator(self._estimator_params())
         self.last_odom_pose: tuple[float, float, float] | None = None
+        self.odom_history = PoseHistory()  # by odometry stamp: detections use the pose they were taken at
         self.speeds: collections.deque[tuple[float, float]] = collections.deque()  # (sim t, base speed)
         self.wrench_subs = []
         self.create_subscription(Odometry, "/odom", self._on_odom, SENSOR_QOS)
@@ -240,6 +245,7 @@ class RefiningPolicy(Node):
             d = math.hypot(pose[0] - self.last_odom_pose[0], pose[1] - self.last_odom_pose[1])
             self.estimator.predict_motion(d, abs(wrap(pose[2] - self.last_odom_pose[2])))
         self.odom, self.last_odom_pose = msg, pose
+        self.odom_history.add(_stamp(msg.header), pose)
         self.seen["odom"] = self.now()
 
     @staticmethod
@@ -286,7 +292,7 @@ class RefiningPolicy(Node):
         p = msg.pose.pose
         cov = np.array(msg.pose.covariance).reshape(6, 6)[np.ix_([0, 1, 2, 5], [0, 1, 2, 5])]
         self.estimator.update_vision(np.array([p.position.x, p.position.y, p.position.z, _yaw(p.orientation)]),
-                                     cov, self.last_odom_pose)
+                                     cov, self.odom_history.at(_stamp(msg.header)))
 
     # -- services ---------------------------------------------------------------------------------
     def _on_start(self, _req, response):
@@ -483,6 +489,10 @@ class RefiningPolicy(Node):
                     or abs(wrap(ref[2] - last[2])) > 0.02:
                 self._publish_target(np.array([ref[0], ref[1], 0.0]), ref[2])
                 self.last_tdt_target = ref
+        elif name == "guarded_move" and self.cfg["scenario"] == "corner":
+            failure = self._corner_edge_target()
+            if failure:
+                return failure
         elif name in ("reach", "guarded_move", "comply"):
             self._publish_target(self.estimator.mean[:3], self._object()[2])
         elif name == "lift":
@@ -513,8 +523,7 @@ class RefiningPolicy(Node):
             return np.array([c * dx + s * dy, -s * dx + c * dy])
 
         via = front_pose(facing_frame(obj, self.cfg["approach"]), self.cfg["via_distance"])
-        path = approach_path(grid, (*to_robot(via[0], via[1]), wrap(via[2] - robot[2])),
-                             to_robot(obj[0], obj[1]), self.cfg["path"])
+        path = approach_path(grid, to_robot(via[0], via[1]), to_robot(obj[0], obj[1]), self.cfg["path"])
         self._publish_grid(grid, robot)
         if path is None or not path.collision_free:
             self.path_info = "no collision-free path: " + (path.reason if path else "no free goal")
@@ -558,19 +567,42 @@ class RefiningPolicy(Node):
         self.plan_ready = True
         return ""
 
+    def _wall_ahead(self) -> float | None:
+        """Corner: the wall plane along the heading in odom from the latest scan (None: no scan or
+        no return ahead)."""
+        scan = self.scan
+        if scan is None:
+            return None
+        laser_x = float(self.kin.pose(scan.header.frame_id)[0][0]) if scan.header.frame_id else 0.0
+        return wall_x_in_odom(np.array(scan.ranges), scan.angle_min, scan.angle_increment, scan.range_max,
+                              laser_x, self._robot())
+
+    def _corner_edge_target(self) -> str:
+        """Corner guarded move: the target is the box's near bottom edge (from the estimate and the
+        wall), facing the approach heading; '' or why it cannot be sent."""
+        if self.scan is None:
+            return ""
+        wall = self._wall_ahead()
+        if wall is None:
+            return "no laser return from the wall ahead"
+        yaw = front_pose(facing_frame(self._object(), self.cfg["approach"]), self.cfg["standoff"])[2]
+        edge = near_edge_target(self._object()[:2], yaw, wall)
+        self._publish_target(np.array([edge[0], edge[1], 0.0]), yaw)
+        return ""
+
     def _wall_sent(self) -> str | None:
-        """Corner: give the planner the wall plane measured by the laser (its `wall_x`, odom) once;
-        '' when the planner accepted it, None while waiting, else why it failed."""
+        """Corner: give the planner the wall plane measured by the laser (its `wall_x`, the plane's
+        coordinate along the heading in odom) once; '' when the planner accepted it, None while
+        waiting, else why it failed."""
         if self.wall_future is None:
-            scan = self.scan
-            if scan is None:
+            if self.scan is None:
                 return None
-            laser_x = float(self.kin.pose(scan.header.frame_id)[0][0]) if scan.header.frame_id else 0.0
-            wall = wall_x_in_odom(np.array(scan.ranges), scan.angle_min, scan.angle_increment, scan.range_max,
-                                  laser_x, self._robot())
+            wall = self._wall_ahead()
             if wall is None:
                 return "no laser return from the wall ahead"
-            self.get_logger().info(f"wall measured {wall - self._robot()[0]:.3f} m ahead (odom x {wall:.3f})")
+            x, y, yaw = self._robot()
+            self.get_logger().info(f"wall measured {wall - x * math.cos(yaw) - y * math.sin(yaw):.3f} m ahead "
+                                   f"(along the heading {wall:.3f})")
             self.wall_future = self.planner_params.set_parameters([Parameter("wall_x", value=wall)])
         if not self.wall_future.done():
             return None

@@ -222,16 +222,21 @@ def corner_table(t: Thresholds = Thresholds()) -> RefiningTable:
 
     guarded_move brings the palm onto the box; `plan_pickup` (a service call, the robot held)
     plans from that contact; `execute_plan` runs the plan until its last segment is done.
+    From guarded_move on the base drives itself (the guarded move to the box's edge, the plan's
+    PUSHes), so these domains keep of the approach pose only the heading (held by both) and the
+    base's distance: approach_object's goal (stopped at the pose) prepares them, but they do not
+    inherit its position and stopped predicates.
     """
     at_pose = _at_pose(t)
+    facing = [Predicate("heading_error", "<", t.heading_tolerance)]
     rows = [
         ("approach_region", "follow_path", [], [Predicate("d_base", "<", t.region_radius)],
          "NURBS path through the grown occupancy grid to the region around the box"),
         ("approach_object", "turn_drive_turn", [Predicate("d_base", "<", t.region_radius)],
          [Predicate("d_base", "<", t.standoff + t.pose_tolerance)] + at_pose,
          "Table II: three turn-drive-turns to the pose directly in front of the box"),
-        ("guarded_move", "guarded_move", [Predicate("d_base", "<", t.reach_radius)] + at_pose,
-         [Predicate("c_palms", "==", True)], "palm onto the box face, stop at contact"),
+        ("guarded_move", "guarded_move", [Predicate("d_base", "<", t.reach_radius)] + facing,
+         [Predicate("c_palms", "==", True)], "palm face under the box's raised near edge, stop at touch"),
         ("plan_pickup", "hold", [Predicate("c_palms", "==", True)],
          [Predicate("plan_ready", "==", True)], "call /plan_pickup with the robot held"),
         ("execute_plan", "execute_plan", [Predicate("plan_ready", "==", True)],

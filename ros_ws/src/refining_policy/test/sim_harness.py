@@ -36,6 +36,8 @@ class Probe(Node):
         self.status: DiagnosticStatus | None = None
         self.statuses: list[DiagnosticStatus] = []
         self.truth: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        self.base_track: list[np.ndarray] = []  # every ground-truth base position received
+        self.odom_track: list[tuple[float, float, float]] = []  # every odometry pose received
         self.forces: dict[str, float] = {}
         self.odom: tuple[float, float, float] | None = None
         self.on_wrench = None
@@ -62,10 +64,13 @@ class Probe(Node):
     def _on_odom(self, msg: Odometry) -> None:
         p, q = msg.pose.pose.position, msg.pose.pose.orientation
         self.odom = (p.x, p.y, Rotation.from_quat([q.x, q.y, q.z, q.w]).as_euler("xyz")[2])
+        self.odom_track.append(self.odom)
 
     def _on_truth(self, name: str, msg: PoseStamped) -> None:
         p, q = msg.pose.position, msg.pose.orientation
         self.truth[name] = (np.array([p.x, p.y, p.z]), Rotation.from_quat([q.x, q.y, q.z, q.w]).as_matrix())
+        if name == "base":
+            self.base_track.append(self.truth[name][0])
 
     def _on_wrench(self, key: str, msg: WrenchStamped) -> None:
         self.forces[key] = -msg.wrench.force.z
@@ -79,6 +84,19 @@ class Probe(Node):
 
     def send_mode(self, mode: str) -> None:
         self.mode_pub.publish(String(data=mode))
+
+    def send_path(self, points_xy: np.ndarray) -> None:
+        """A nav_msgs/Path in odom through the given (x, y) points, each pose facing the next."""
+        msg = PathMsg()
+        msg.header.frame_id = "odom"
+        yaws = np.arctan2(*np.diff(points_xy, axis=0).T[::-1])
+        for (x, y), yaw in zip(points_xy, np.append(yaws, yaws[-1])):
+            pose = PoseStamped()
+            pose.header.frame_id = "odom"
+            pose.pose.position.x, pose.pose.position.y = float(x), float(y)
+            pose.pose.orientation.z, pose.pose.orientation.w = float(np.sin(yaw / 2)), float(np.cos(yaw / 2))
+            msg.poses.append(pose)
+        self.path_pub.publish(msg)
 
     def send_target(self, frame: str, position, rotation=np.eye(3)) -> None:
         msg = PoseStamped()

@@ -99,3 +99,54 @@ def test_limit_clamps_speed_and_acceleration():
     assert v == pytest.approx(LIMITS.max_linear_acc * DT) and w == pytest.approx(-LIMITS.max_angular_acc * DT)
     v, w = limit(5.0, 0.0, (0.5, 0.0), LIMITS, DT)
     assert v == LIMITS.max_linear
+
+
+def run_tdt(goal, pose=(0.0, 0.0, 0.0), hold_every: int = 0, hold_for: int = 0, steps: int = 6000):
+    """Turn-drive-turn on the unicycle; every `hold_every` steps the command is held `hold_for`
+    steps (a controller stalled under load while the base goes on). Returns the poses, commands,
+    states and whether it converged."""
+    tdt = TurnDriveTurn(TurnDriveTurnGains())
+    tdt.reset(goal)
+    prev, poses, cmds, states = (0.0, 0.0), [pose], [], []
+    held = 0
+    for k in range(steps):
+        if held:
+            held -= 1
+        else:
+            cmd = tdt.step(pose)
+            if cmd.converged:
+                return poses, cmds, states, True
+            prev = limit(cmd.v, cmd.w, prev, LIMITS, DT)
+            cmds.append(prev)
+            states.append(tdt.state)
+            if hold_every and k % hold_every == hold_every - 1:
+                held = hold_for
+        pose = drive(pose, *prev)
+        poses.append(pose)
+    return poses, cmds, states, False
+
+
+def test_turn_drive_turn_near_the_goal_drives_on_instead_of_turning_on_the_spot():
+    # Heading 4 deg off: it drives at once, and the lateral error shows as a growing bearing near
+    # the goal; there it must keep driving (and steer), not fall back to turning in place.
+    goal = (1.0, 0.0, 0.0)
+    poses, _, states, converged = run_tdt(goal, pose=(0.0, 0.0, np.radians(4.0)))
+    assert converged
+    near = [s for p, s in zip(poses, states) if np.hypot(p[0] - goal[0], p[1] - goal[1]) < 0.1]
+    assert 2 in near and 1 not in near[near.index(2):]
+    assert np.hypot(poses[-1][0] - 1.0, poses[-1][1]) < 0.02
+
+
+def test_turn_drive_turn_backs_up_onto_a_goal_just_behind():
+    poses, cmds, _, converged = run_tdt((-0.3, 0.0, 0.0))
+    assert converged
+    assert all(abs(w) < 1e-9 for _, w in cmds) and min(v for v, _ in cmds) < 0.0
+    assert abs(poses[-1][0] + 0.3) < 0.02 and abs(poses[-1][2]) < np.radians(2.0)
+
+
+def test_turn_drive_turn_does_not_overshoot_through_controller_stalls():
+    # 0.8 s without a new command every 0.5 s (sim), as measured under load at RTF 3.
+    goal = (1.5, 0.0, 0.0)
+    poses, _, _, converged = run_tdt(goal, hold_every=50, hold_for=80)
+    assert converged
+    assert max(p[0] for p in poses) < goal[0] + 0.02

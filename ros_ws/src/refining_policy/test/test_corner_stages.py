@@ -1,10 +1,22 @@
-"""The corner policy's wall measurement from a laser scan."""
+"""The corner policy's wall measurement from a laser scan, the near-edge target, and the corner
+guarded move in closed loop on the corner robot's URDF.
+
+The guarded move's plant: joints and base follow their commands exactly; the box's near bottom
+edge is a horizontal line at EDGE (odom x, height) and pushes back on the palm's contact point as
+a linear spring (stiffness K) once that point is under the box and above the edge's height.
+"""
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from refining_policy.corner_stages import wall_x_in_odom
+from refining_policy.corner_stages import CornerGuardedMove, CornerGuardGains, near_edge_target, wall_x_in_odom
+from refining_policy.kinematics import Kinematics
+
+URDF = Path(__file__).resolve().parents[2] / "sim_bridge" / "urdf" / "corner_robot.urdf"
+K = 2000.0   # N/m
+DT = 0.01
 
 
 def scan_of_wall(distance: float, laser_x: float, noise: float = 0.0, seed: int = 0):
@@ -20,7 +32,9 @@ def scan_of_wall(distance: float, laser_x: float, noise: float = 0.0, seed: int 
 def test_wall_plane_in_odom_from_the_rays_ahead(robot):
     ranges, a0, da = scan_of_wall(0.772, 0.05)
     wall = wall_x_in_odom(ranges, a0, da, 10.0, 0.05, robot)
-    assert wall == pytest.approx(robot[0] + 0.772 * math.cos(robot[2]), abs=1e-6)
+    # the wall's coordinate along the heading: the robot's own plus the distance ahead
+    along = robot[0] * math.cos(robot[2]) + robot[1] * math.sin(robot[2])
+    assert wall == pytest.approx(along + 0.772, abs=1e-6)
 
 
 def test_noise_is_averaged_over_the_rays_ahead():
@@ -33,3 +47,70 @@ def test_no_return_ahead_gives_none():
     ranges, a0, da = scan_of_wall(0.772, 0.05)
     ranges[:] = np.inf
     assert wall_x_in_odom(ranges, a0, da, 10.0, 0.05, (0.0, 0.0, 0.0)) is None
+
+
+@pytest.mark.parametrize("tilt_deg", [5.0, 15.0, 30.0])
+@pytest.mark.parametrize("yaw", [0.0, 0.7])
+def test_near_edge_target_is_the_leaning_boxs_near_bottom_edge(tilt_deg, yaw):
+    w, h, tilt = 0.16, 0.12, math.radians(tilt_deg)
+    centre = 0.5 * h * math.sin(tilt) + 0.5 * w * math.cos(tilt)   # from the wall, box in the corner
+    edge = h * math.sin(tilt) + w * math.cos(tilt)
+    heading = np.array([math.cos(yaw), math.sin(yaw)])
+    side = np.array([-heading[1], heading[0]])
+    wall = 3.0
+    box = heading * (wall - centre) + 0.05 * side
+    target = near_edge_target(tuple(box), yaw, wall)
+    np.testing.assert_allclose(target, heading * (wall - edge) + 0.05 * side, atol=1e-12)
+
+
+def contact_point(kin, gains):
+    centre, rot = kin.pose(kin.palms[0].centre)
+    return centre + rot[:, 0] * gains.contact_offset
+
+
+def run_guarded(edge, steps=4000, gains=CornerGuardGains()):
+    """Closed loop from the home pose facing +x; returns the move, the trace and the final state."""
+    kin = Kinematics(URDF.read_text())
+    q = np.zeros(kin.dof)
+    pose = np.array([0.0, 0.0, 0.05])
+    move = CornerGuardedMove(gains)
+    trace = []
+    force = 0.0
+    for _ in range(steps):
+        kin.update(q)
+        cmd = move.step(kin, tuple(pose), np.array([edge[0], 0.0]), 0.0, force, DT)
+        q = q + kin.clamp_velocity(q, cmd.qdot, DT) * DT
+        pose += DT * np.array([cmd.v * math.cos(pose[2]), cmd.v * math.sin(pose[2]), cmd.w])
+        kin.update(q)
+        point = contact_point(kin, gains)
+        x_odom = pose[0] + point[0] * math.cos(pose[2])
+        force = K * max(0.0, point[2] - edge[1]) if edge[1] > 0 and x_odom > edge[0] - 0.03 else 0.0
+        trace.append((move.phase, force, cmd.converged))
+        if cmd.converged and len(trace) > 50 and all(c for _, _, c in trace[-50:]):
+            break
+    return move, trace, kin, pose
+
+
+def test_corner_guarded_move_sets_up_drives_under_the_edge_and_stops_at_touch():
+    gains = CornerGuardGains()
+    edge = (0.65, 0.041)
+    move, trace, kin, pose = run_guarded(edge)
+    phases = [p for p, _, _ in trace]
+    firsts = [phases.index(p) for p in CornerGuardedMove.PHASES]
+    assert firsts == sorted(firsts)                      # set, drive, lift, each entered once
+    assert all(a <= b for a, b in zip(map(CornerGuardedMove.PHASES.index, phases),
+                                      map(CornerGuardedMove.PHASES.index, phases[1:])))
+    assert trace[-1][2], "not converged"
+    point = contact_point(kin, gains)
+    assert abs(pose[0] + point[0] - edge[0]) < 0.004     # the contact point under the edge
+    assert abs(kin.q[kin.joint_names.index("palm_joint")] - gains.palm_angle) < math.radians(1.5)
+    assert abs(pose[2]) < 0.02                           # turned to the target heading
+    forces = [f for _, f, _ in trace]
+    assert max(forces) < gains.force_reference + 1.0     # never pushed on
+    assert trace[-1][1] == pytest.approx(gains.force_reference, abs=0.3)
+    assert all(f == 0.0 for p, f, _ in trace if p != "lift")
+
+
+def test_corner_guarded_move_without_a_box_fails_instead_of_lifting_on():
+    with pytest.raises(ValueError, match="no touch"):
+        run_guarded((0.65, 0.0))

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from refining_policy.estimator import EstimatorParams, ObjectEstimator, TouchContact
+from refining_policy.estimator import EstimatorParams, ObjectEstimator, PoseHistory, TouchContact
 
 TRUE = np.array([2.0, 1.0, 0.5, 0.3])  # box in odom: x, y, z, yaw
 
@@ -100,3 +100,17 @@ def test_carried_box_follows_the_palms_and_keeps_its_covariance():
     est.carry(np.array([0.0, 0.01, 0.12]))
     assert np.allclose(est.mean[:3], mean[:3] + [0.0, 0.01, 0.12]) and est.mean[3] == mean[3]
     assert np.array_equal(est.cov, cov)
+
+
+def test_pose_history_interpolates_by_stamp_and_forgets_old_poses():
+    history = PoseHistory(keep=1.0)
+    assert history.at(0.0) is None
+    for k in range(30):   # turning on the spot at 1 rad/s through +-pi, 10 Hz
+        history.add(0.1 * k, (0.01 * k, 0.0, math.atan2(math.sin(0.1 * k + 3.0), math.cos(0.1 * k + 3.0))))
+    x, _, yaw = history.at(2.55)
+    assert x == pytest.approx(0.255)
+    assert math.cos(yaw - (2.55 + 3.0)) == pytest.approx(1.0)   # interpolated across the wrap
+    assert history.at(0.5) == history.poses[0] and history.times[0] >= 2.9 - 1.0 - 1e-9
+    assert history.at(99.0) == history.poses[-1]
+    history.add(0.0, (5.0, 5.0, 0.0))   # time went back: a reset
+    assert history.at(2.0) == (5.0, 5.0, 0.0)

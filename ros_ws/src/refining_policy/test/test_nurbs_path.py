@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 from geomdl import NURBS
 
-from refining_policy.nurbs_path import Nurbs, PathParams, plan_path, region_goal
+from refining_policy.nurbs_path import (Nurbs, PathParams, _repair, approach_path, guide_route, plan_path,
+                                        region_goal)
 from refining_policy.occupancy import GridSpec, OccupancyGrid
 
 SPEC = GridSpec(10.0, 0.05)
@@ -122,3 +123,56 @@ def test_region_goal_avoids_obstacles_and_prefers_line_of_sight():
     assert np.linalg.norm(blocked - np.array([2.0, 0.0])) > 0.3
     inside = region_goal(grid_with([]), np.array([3.0, 0.0]), target, 2.0)
     assert np.allclose(inside, [3.0, 0.0])
+
+
+def face(centre, r):
+    """The near face of a round obstacle as a laser in front of it sees it (an arc facing -x)."""
+    a = math.pi + np.linspace(-1.2, 1.2, 30)
+    return np.column_stack([centre[0] + r * np.cos(a), centre[1] + r * np.sin(a)])
+
+
+@pytest.mark.parametrize("centre, r", [((0.7, 0.0), 0.25), ((0.8, 0.0), 0.3), ((0.6, -0.1), 0.2)])
+def test_obstacle_just_ahead_of_the_start_is_passed_by_the_guided_repair(centre, r):
+    # Seed 0 of the old platform layout: the greedy bumps of the direct curve cannot clear an
+    # obstacle this close ahead; restarted from the grid route, the repair can.
+    grid = grid_with(face(centre, r), 0.42)
+    goal = np.array([1.4, 0.1])
+    direct = _repair(grid, np.array([[0.0, 0.0], [0.4, 0.0], goal]), PathParams())
+    assert not direct.collision_free
+    path = plan_path(grid, (0.0, 0.0, 0.0), goal)
+    assert path.collision_free, path.reason
+    leaving = grid.clearance_at(path.points) > grid.grow_radius
+    assert leaving.any() and grid.clearance_at(path.points[np.argmax(leaving):]).min() > grid.grow_radius
+    assert np.allclose(path.points[-1], goal)
+
+
+def test_a_start_inside_a_margin_excuses_leaving_it_not_crossing_the_obstacle():
+    grid = grid_with(face((0.55, 0.0), 0.15), 0.42)   # the start is 0.4 m from the face: inside
+    assert grid.blocked(np.zeros((1, 2)))[0]
+    path = plan_path(grid, (0.0, 0.0, 0.0), (1.4, 0.0))
+    assert path.collision_free
+    # It may only move away from the obstacle until it is clear of the margin: never closer.
+    c = grid.clearance_at(path.points)
+    assert c.min() >= c[0] - SPEC.resolution
+
+
+def test_guide_route_keeps_clear_and_reports_an_enclosed_goal():
+    grid = grid_with(disc((1.5, 0.0), 0.3), 0.3)
+    route = guide_route(grid, np.zeros(2), np.array([3.0, 0.0]), 0.1)
+    seg = np.vstack([np.linspace(a, b, 50) for a, b in zip(route[:-1], route[1:])])
+    assert not grid.blocked(seg).any() and len(route) >= 3
+    a = np.linspace(0, 2 * math.pi, 400)
+    ring = np.column_stack([3.0 + 0.6 * np.cos(a), 0.6 * np.sin(a)])   # a closed wall round the goal
+    walled = grid_with(ring, 0.1)
+    assert not walled.blocked(np.array([[3.0, 0.0]]))[0]
+    assert guide_route(walled, np.zeros(2), np.array([3.0, 0.0]), 0.1) is None
+
+
+def test_approach_path_goes_to_the_via_point_or_the_free_point_beside_it():
+    target = np.array([3.0, 0.5])
+    free = approach_path(grid_with([]), np.array([1.5, 0.5]), target)
+    assert free.ok and np.allclose(free.points[-1], [1.5, 0.5])
+    blocked = approach_path(grid_with(disc((1.5, 0.5), 0.1), 0.3), np.array([1.5, 0.5]), target)
+    end = blocked.points[-1]
+    assert np.linalg.norm(end - target) == pytest.approx(1.5, abs=1e-6)
+    assert blocked.collision_free and np.linalg.norm(end - np.array([1.5, 0.5])) > 0.3

@@ -7,12 +7,15 @@ commands, services and parameter updates. Every stamp is sim time.
 from __future__ import annotations
 
 import math
+import os
 import signal
-from collections import Counter
 import threading
 import time
+from collections import Counter
+from pathlib import Path
 
 import rclpy
+from ament_index_python.packages import get_package_share_directory
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, Twist, WrenchStamped
 from nav_msgs.msg import Odometry
@@ -55,13 +58,25 @@ STREAMS = ("clock", "joint_state", "odom", "scan", "detection", "wrench", "groun
 # sample is lost for a subscriber that had not taken it yet. The recorder stalls for 0.5-1 s on
 # this loaded machine (importing a message type while subscribing, being descheduled), which
 # overflowed depth 100 at 100 Hz x 3 (docs/bags.md). 1000 holds 10 s of sim time of the fastest
-# (100 Hz) stream: a 2 s stall at 5x real time. Keep-all is not used: a stalled subscriber would
+# (100 Hz) stream: a 2 s stall at 5x real time; a sample lost in transport is resent within the
+# 0.1 s heartbeat of config/fastdds_streams.xml. Keep-all is not used: a stalled subscriber would
 # then block the simulator's publish.
 STREAM_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
                         durability=DurabilityPolicy.VOLATILE)
 COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
 LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+PROFILE_VARIABLES = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
+
+
+def use_stream_profile() -> None:
+    """Loads config/fastdds_streams.xml (heartbeat every 0.1 s: a sample a recorder missed is
+    resent at once, not after Fast DDS's 3 s), unless the environment already names a profile."""
+    if not any(os.environ.get(name) for name in PROFILE_VARIABLES):
+        os.environ[PROFILE_VARIABLES[0]] = str(
+            Path(get_package_share_directory("sim_bridge")) / "config" / "fastdds_streams.xml")
 
 
 def descriptor(spec: ParamSpec) -> ParameterDescriptor:
@@ -270,11 +285,12 @@ class SimBridge(Node):
     def finish_streams(self, timeout: float) -> None:
         """Waits (bounded) until reliable subscribers (a recorder) acknowledged every stream
         message, then logs the counts published, so a bag can be checked against them."""
-        deadline = time.monotonic() + timeout
+        start = time.monotonic()
         pending = [p.topic_name for p in self.stream_pubs if not p.wait_for_all_acked(
-            Duration(seconds=max(0.0, deadline - time.monotonic())))]
+            Duration(seconds=max(0.0, start + timeout - time.monotonic())))]
         self.get_logger().info(published_line(self.published) + (
-            f"; not acknowledged within {timeout} s: {' '.join(pending)}" if pending else ""))
+            f"; not acknowledged within {timeout} s: {' '.join(pending)}" if pending else
+            f"; all acknowledged in {time.monotonic() - start:.2f} s"))
 
     def _odometry(self, t: float) -> Odometry:
         odo = self.world.robot.odometry
@@ -313,6 +329,7 @@ def main(args=None) -> None:
 
     signal.signal(signal.SIGINT, request_stop)
     signal.signal(signal.SIGTERM, request_stop)
+    use_stream_profile()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     executor = SingleThreadedExecutor()
     spinner = threading.Thread(target=executor.spin, daemon=True)

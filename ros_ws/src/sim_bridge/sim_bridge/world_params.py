@@ -74,6 +74,11 @@ WORLD_PARAMETERS: tuple[ParamSpec, ...] = (
     float_param("wall_x", 2.5, 1.0, 10.0, "corner: world x of the wall plane facing the robot [m]", live=False),
     float_param("box_wall_gap", 0.0, 0.0, 1.0, "corner: gap between the wall and the box's nearest point [m]", live=False),
     float_param("box_tilt", 0.0, -0.8, 0.8, "corner: box start rotation about world y (positive leans its top to the wall) [rad]", live=False),
+    float_param("box_chock_distance", 0.0, 0.0, 0.6, "corner: > 0 puts two low static chocks under a box tilted in the "
+                "corner (box_tilt > 0, box_wall_gap 0), their far top edges this far from the wall, so the box "
+                "rests tilted by itself (the palm planner's start needs the box tilted; docs/simulator.md) [m]", live=False),
+    float_param("box_chock_offset", 0.1275, 0.0, 0.5, "corner: lateral distance of each chock's centre from the box's "
+                "centre line; outside the palm's half-width (0.10 m), inside the box [m]", live=False),
     # corner: start from a palm plan's configuration (the box already on the palm) instead of far away
     float_param("start_wall_distance", 0.0, 0.0, 3.0, "corner: > 0 starts the robot facing the wall, base_link this "
                 "far from it, arm and palm at start_arm / start_palm (a palm plan's start; 0: the random "
@@ -142,6 +147,9 @@ def validate(values: dict[str, Value], scenario: str) -> str | None:
             return reason
     if values["scan_range_min"] >= values["scan_range_max"]:
         return "scan_range_min must be below scan_range_max"
+    if scenario == "corner" and values["box_chock_distance"] > 0.0 and not (
+            values["box_tilt"] > 0.0 and values["box_wall_gap"] == 0.0):
+        return "box_chock_distance needs the box tilted in the corner (box_tilt > 0, box_wall_gap 0)"
     if scenario == "platform" and values["box_edge_offset"] < values["box_size_x"] / 2 + 0.01:
         return "box_edge_offset must leave the whole box on the platform (>= box_size_x / 2 + 0.01)"
     return None

@@ -267,7 +267,22 @@ class CornerWorld(World):
         prm, c = self.params, self.client
         wall_x = prm["wall_x"]
         self.walls = _room(c, wall_x - 4.5, wall_x, 2.5, prm["wall_friction"])
+        self.chocks = self._chocks() if prm["box_chock_distance"] > 0.0 else []
         return _make_box(c, prm, self.box_start_pose())
+
+    def _chocks(self) -> list[int]:
+        """Two static chocks 2 cm long (towards the robot) and 2.5 cm wide under the tilted box,
+        beside the palm's path, their far top edges 1 mm below its bottom face: the box rests on
+        floor, chocks and wall. Tipping the box with the single palm was tried and fails
+        (docs/planner.md "Reaching the start physically")."""
+        prm = self.params
+        tilt, x = prm["box_tilt"], prm["box_chock_distance"]
+        height = (x - prm["box_size_z"] * math.sin(tilt)) * math.tan(tilt) - 0.001
+        if height <= 0.0:
+            raise ValueError("box_chock_distance must be farther from the wall than the tilted box's foot")
+        return [_static_box(self.client, [0.01, 0.0125, height / 2], [prm["wall_x"] - x - 0.01, side, height / 2],
+                            prm["floor_friction"], (0.4, 0.4, 0.4, 1))
+                for side in (prm["box_chock_offset"], -prm["box_chock_offset"])]
 
     def reset(self, seed: int | None = None) -> None:
         """As World.reset; with `start_wall_distance` > 0 the arm and palm start at their start values."""
@@ -291,14 +306,16 @@ class CornerWorld(World):
         robot.hold({"arm_joint": arm, "palm_joint": palm})
 
     def box_contacts(self) -> dict[str, float]:
-        """Total normal force [N] on the box from the "floor", the "wall"s, the "palm" and the rest
-        of the "robot" (now)."""
+        """Total normal force [N] on the box from the "floor", the "wall"s, the "chock"s, the "palm"
+        and the rest of the "robot" (now)."""
         palm = {self.robot.links[f"palm_{part}_link"] for part in ("heel", "tips")}
-        out = {"floor": 0.0, "wall": 0.0, "palm": 0.0, "robot": 0.0}
+        out = {"floor": 0.0, "wall": 0.0, "chock": 0.0, "palm": 0.0, "robot": 0.0}
         for c in p.getContactPoints(bodyA=self.box, physicsClientId=self.client):
             other, link = c[2], c[4]
             if other == self.robot.body:
                 out["palm" if link in palm else "robot"] += c[9]
+            elif other in self.chocks:
+                out["chock"] += c[9]
             else:
                 out["floor" if other == self.floor else "wall"] += c[9]
         return out

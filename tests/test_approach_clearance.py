@@ -1,0 +1,137 @@
+"""Approach region with obstacles (issue 6): from starts farther than 2.5 m with obstacles on the
+straight line to the goal, the robot reaches the approach region without touching any obstacle.
+
+sim_bridge + controller + refining_policy over DDS; the obstacle layout comes from the same
+seeded world (sim_bridge.worlds.make_world) and ground truth (/sim/ground_truth/base) gives the
+base's path. Two clearances per ground-truth sample, both logged: the base origin's distance to
+the nearest obstacle surface (the planner treats the robot as that point and keeps it outside the
+obstacles grown by `robot_half_width`: it must stay at least that far), and the base footprint's
+distance to it (must stay positive: no touch). The trial is cancelled once approach_object
+begins (the region is reached), which keeps the test short.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pybullet as p
+import pytest
+import yaml
+
+from palm_bringup.process import wait_until
+from sim_bridge.worlds import make_world
+
+sys.path.insert(0, str(Path(__file__).parent))  # the trial helpers beside this file
+from test_policy_trials import RTF, Probe, policy_params_file, running_graph  # noqa: E402
+
+pytestmark = pytest.mark.ros
+START_DISTANCE = 2.7  # m, base origin to box centre: farther than 2.5 m
+
+
+@pytest.fixture
+def probe():
+    pr = Probe()
+    try:
+        yield pr
+    finally:
+        pr.close()
+
+
+def grown_radius() -> float:
+    params = yaml.safe_load(policy_params_file("platform").read_text())
+    return float(params["refining_policy"]["ros__parameters"]["robot_half_width"])
+
+
+def layout(seed: int) -> tuple[list[tuple[np.ndarray, float, bool]], tuple[float, float]]:
+    """The seeded world's obstacles (centre, half size, is_cylinder) and the base's footprint
+    (half length, half width) from its collision boxes."""
+    world = make_world("platform", {"seed": seed, "start_distance": START_DISTANCE})
+    try:
+        obstacles = []
+        for body in world.obstacles:
+            lo, hi = p.getAABB(body, physicsClientId=world.client)
+            shape = p.getCollisionShapeData(body, -1, physicsClientId=world.client)[0][2]
+            obstacles.append((0.5 * (np.array(lo[:2]) + np.array(hi[:2])), 0.5 * (hi[0] - lo[0]),
+                              shape == p.GEOM_CYLINDER))
+        boxes = [d[3] for d in p.getCollisionShapeData(world.robot.body, -1, physicsClientId=world.client)
+                 if d[2] == p.GEOM_BOX]
+        footprint = (max(b[0] for b in boxes) / 2, max(b[1] for b in boxes) / 2)
+        return obstacles, footprint
+    finally:
+        world.close()
+
+
+def distance_to(obstacle: tuple[np.ndarray, float, bool], points: np.ndarray) -> np.ndarray:
+    """Distance of each point to the obstacle (negative inside a cylinder, 0 inside a box)."""
+    centre, half, cylinder = obstacle
+    d = points - centre
+    if cylinder:
+        return np.linalg.norm(d, axis=1) - half
+    return np.linalg.norm(np.maximum(np.abs(d) - half, 0.0), axis=1)
+
+
+def footprint_outline(x: float, y: float, yaw: float, half: tuple[float, float], step: float = 0.01) -> np.ndarray:
+    """Points every `step` along the footprint rectangle's edges, in the world."""
+    hl, hw = half
+    corners = np.array([[hl, hw], [-hl, hw], [-hl, -hw], [hl, -hw], [hl, hw]])
+    edge = np.vstack([np.linspace(a, b, int(np.linalg.norm(b - a) / step) + 1) for a, b in zip(corners[:-1], corners[1:])])
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.column_stack([x + c * edge[:, 0] - s * edge[:, 1], y + s * edge[:, 0] + c * edge[:, 1]])
+
+
+def clearances(track: list[tuple[float, float, float, float]], obstacles, half) -> tuple[float, float]:
+    """(least base-origin clearance, least footprint clearance) over the ground-truth track."""
+    centres = np.array([(x, y) for x, y, _, _ in track])
+    origin = min(float(distance_to(o, centres).min()) for o in obstacles)
+    footprint = min(float(distance_to(o, footprint_outline(x, y, yaw, half)).min())
+                    for x, y, _, yaw in track for o in obstacles)
+    return origin, footprint
+
+
+def straight_line_blocked(seed: int, obstacles) -> bool:
+    """Whether the straight line from the start to the via pose runs through an obstacle."""
+    world = make_world("platform", {"seed": seed, "start_distance": START_DISTANCE})
+    try:
+        (x, y, _), _ = world.robot.base_pose()
+        box = world.box_pose()[0]
+    finally:
+        world.close()
+    line = np.linspace([x, y], [box[0] - 1.5, box[1]], 200)
+    return any(distance_to(o, line).min() <= 0.0 for o in obstacles)
+
+
+def run_approach(tmp_path, probe: Probe, seed: int) -> None:
+    obstacles, half = layout(seed)
+    assert straight_line_blocked(seed, obstacles), "the seed must put an obstacle in the way"
+    radius = grown_radius()
+    with running_graph("platform", tmp_path, sim={"seed": seed, "real_time_factor": RTF,
+                                                  "start_distance": START_DISTANCE}):
+        probe.start_trial(60.0)
+        t0 = time.monotonic()
+        reached = wait_until(lambda: "approach_object" in probe.states or probe.result is not None, 150.0, 0.1)
+        assert reached and "approach_object" in probe.states, (probe.states, probe.result)
+        track = list(probe.truth["base"])
+        probe.call("/refining_policy/cancel")
+    start = track[0]
+    box_x = 2.5 + 0.15  # platform_x + box_edge_offset (defaults)
+    assert math.hypot(start[0] - box_x, start[1]) > 2.5
+    origin, footprint = clearances(track, obstacles, half)
+    print(f"seed {seed}: approach region reached in {time.monotonic() - t0:.1f} s wall, {len(track)} "
+          f"ground-truth samples; least clearance of the base origin {origin:.3f} m "
+          f"(grown radius {radius:.2f} m), of the base footprint {footprint:.3f} m")
+    assert len(track) > 50
+    assert origin >= radius
+    assert footprint > 0.0
+
+
+def test_approach_region_keeps_clear_of_obstacles(tmp_path, probe):
+    run_approach(tmp_path, probe, 4)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [0, 8, 14])
+def test_approach_region_keeps_clear_of_obstacles_more_seeds(tmp_path, probe, seed):
+    run_approach(tmp_path, probe, seed)
