@@ -35,11 +35,12 @@ def main() -> None:
     parser.add_argument("--cycles", type=int, default=300)
     parser.add_argument("--rays", type=int, default=1081)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--grow", type=float, default=0.42, help="obstacle growing radius (platform config)")
     args = parser.parse_args()
     rng = np.random.default_rng(args.seed)
     spec = GridSpec(10.0, 0.05)
     angles = np.linspace(-0.75 * math.pi, 0.75 * math.pi, args.rays)
-    grid_t, path_t, total, cpu, repaired, ok = [], [], [], [], 0, 0
+    grid_t, path_t, total, cpu, repaired, ok, free = [], [], [], [], 0, 0, 0
     for _ in range(args.cycles):
         obstacles = [(rng.uniform([1.0, -1.5], [3.0, 1.5]), float(rng.uniform(0.1, 0.18)))
                      for _ in range(rng.integers(2, 5))]
@@ -48,7 +49,7 @@ def main() -> None:
         goal = (float(rng.uniform(3.5, 4.2)), float(rng.uniform(-1.0, 1.0)))
         c0 = time.process_time()
         t0 = time.perf_counter()
-        grid = build_grid(scan, spec, 0.35)
+        grid = build_grid(scan, spec, args.grow)
         t1 = time.perf_counter()
         path = plan_path(grid, (0.0, 0.0, float(rng.uniform(-0.5, 0.5))), goal, PathParams())
         t2 = time.perf_counter()
@@ -58,6 +59,7 @@ def main() -> None:
         total.append(t2 - t0)
         repaired += bool(path.inserted)
         ok += path.ok
+        free += path.collision_free
     ms = lambda v, q: 1000 * float(np.percentile(v, q))  # noqa: E731
     print(f"grid {spec.cells}x{spec.cells} at {spec.resolution * 100:.0f} cm, {args.rays} rays, {args.cycles} cycles")
     print(f"grid update  median {ms(grid_t, 50):6.2f} ms   p99 {ms(grid_t, 99):6.2f} ms")
@@ -65,7 +67,8 @@ def main() -> None:
     print(f"cycle total  median {ms(total, 50):6.2f} ms   p99 {ms(total, 99):6.2f} ms   (budget 100 ms at 10 Hz)")
     print(f"cycle CPU    median {ms(cpu, 50):6.2f} ms   p99 {ms(cpu, 99):6.2f} ms   (process time: "
           "what the cycle costs when the machine is shared)")
-    print(f"paths needing repair {repaired}/{args.cycles}; planner ok (clear + radius) {ok}/{args.cycles}")
+    print(f"grown by {args.grow} m; paths needing repair {repaired}/{args.cycles}; planner ok (clear + radius) "
+          f"{ok}/{args.cycles}; collision-free {free}/{args.cycles}")
 
 
 if __name__ == "__main__":

@@ -34,6 +34,11 @@ from sim_bridge.bag_reader import BagReader
 from sim_bridge.bag_writer import BagWriter
 
 
+# As the simulator's streams (sim_node.STREAM_QOS): a keep-last publisher overwrites what the
+# recorder has not taken yet once this many are unacknowledged (docs/bags.md).
+PUBLISHER_DEPTH = 1000
+
+
 def spin_for(node: Node, seconds: float, until=lambda: False) -> bool:
     end = time.monotonic() + seconds
     while time.monotonic() < end:
@@ -47,7 +52,7 @@ def recorder_run(node: Node, folder: Path, count: int, rate: float) -> tuple[flo
     """Publishes `count` messages at `rate` (0: flat out); returns (achieved rate, sent, kept)."""
     bag = folder / f"rate_{int(rate)}"
     topic = f"/bench_{int(rate)}"
-    publisher = node.create_publisher(String, topic, QoSProfile(depth=100))
+    publisher = node.create_publisher(String, topic, QoSProfile(depth=PUBLISHER_DEPTH))
     recorder = NodeProcess("sim_bridge", "bag_record", arguments=["-o", str(bag), topic],
                            env=isolated_environment(), log_path=folder / f"rec_{int(rate)}.log")
     recorder.start()
@@ -113,7 +118,8 @@ def main() -> None:
     node = Node("bag_benchmark")
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
-        print(f"recorder, {args.count} x std_msgs/String (16 chars), publisher depth 100:")
+        print(f"recorder, {args.count} x std_msgs/String (16 chars), publisher depth {PUBLISHER_DEPTH}, "
+              f"load average {os.getloadavg()[0]:.1f}:")
         print(f"  {'target/s':>9} {'achieved/s':>11} {'published':>10} {'recorded':>9} {'lost':>5}")
         for rate in (float(r) for r in args.rates.split(",")):
             achieved, sent, kept = recorder_run(node, folder, args.count, rate)

@@ -40,7 +40,9 @@ def step_with_sensors(world, steps: int) -> None:
                 due[name] += 1.0 / rate
 
 
-def core(scenario: str, sim_seconds: float) -> tuple[float, float, float]:
+def core(scenario: str, sim_seconds: float) -> tuple[float, float, float, float]:
+    """Wall ms per bare step and per step with sensors, wall RTF, and CPU RTF (sim seconds per
+    CPU second of this process: what one free core would give, whatever the machine's load)."""
     world = make_world(scenario)
     try:
         world.command_base(0.3, 0.2)
@@ -48,12 +50,13 @@ def core(scenario: str, sim_seconds: float) -> tuple[float, float, float]:
         start = time.perf_counter()
         world.step(steps)
         bare = (time.perf_counter() - start) / steps
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         step_with_sensors(world, steps)
         full = (time.perf_counter() - start) / steps
+        cpu = (time.process_time() - cpu) / steps
     finally:
         world.close()
-    return bare, full, DT / full
+    return bare, full, DT / full, DT / cpu
 
 
 def profile(scenario: str, sim_seconds: float) -> dict[str, float]:
@@ -98,10 +101,12 @@ def node(scenario: str, wall_seconds: float) -> float:
 def main() -> None:
     sim_seconds = float(sys.argv[1]) if len(sys.argv) > 1 else 10.0
     print(f"load average at start: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
-    print(f"{'scenario':10s} {'step ms':>9s} {'step+sensors ms':>16s} {'core RTF':>9s} {'node RTF':>9s}")
+    print(f"{'scenario':10s} {'step ms':>9s} {'step+sensors ms':>16s} {'core RTF':>9s} {'CPU RTF':>8s} "
+          f"{'node RTF':>9s}")
     for scenario in ("corner", "platform"):
-        bare, full, rtf = core(scenario, sim_seconds)
-        print(f"{scenario:10s} {bare * 1e3:9.3f} {full * 1e3:16.3f} {rtf:9.1f} {node(scenario, 5.0):9.1f}")
+        bare, full, rtf, cpu_rtf = core(scenario, sim_seconds)
+        print(f"{scenario:10s} {bare * 1e3:9.3f} {full * 1e3:16.3f} {rtf:9.1f} {cpu_rtf:8.1f} "
+              f"{node(scenario, 5.0):9.1f}")
     for scenario in ("corner", "platform"):
         shares = profile(scenario, sim_seconds)
         print(f"{scenario} step with sensors: " + ", ".join(f"{k} {100 * v:.0f} %" for k, v in shares.items()))

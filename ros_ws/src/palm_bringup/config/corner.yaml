@@ -3,3 +3,8 @@
 /**:
   ros__parameters:
     use_sim_time: true
+# Trials run at 3x real time as on the platform (the corner trials were measured at 3x on the
+# loaded 2-core machine: docs/policy.md "Corner trials").
+sim_bridge:
+  ros__parameters:
+    real_time_factor: 3.0

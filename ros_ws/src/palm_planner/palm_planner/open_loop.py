@@ -116,6 +116,29 @@ def execute(world: CornerWorld, trajectory: list[tuple[float, RobotConfig]], hol
     world.command_base(0.0, 0.0)
 
 
+def lift_until_touch(world: CornerWorld, rate: float = 0.03, threshold: float = 1.0, limit: float = 10.0) -> float:
+    """Raise the arm at `rate` (rad/s), palm angle held, until the palm's normal force exceeds
+    `threshold` (N), then hold the joints there; returns that force (0 if none within `limit` s)."""
+    names, q, _, _ = world.joint_states()
+    palm = dict(zip(names, q))["palm_joint"]
+    for _ in range(int(round(limit / DT))):
+        world.command_joints(["arm_joint", "palm_joint"], velocities=[rate, 0.0])
+        world.step(1)
+        force = -sum(w[2] for w in world.palm_wrenches().values())
+        if force > threshold:
+            arm = dict(zip(*world.joint_states()[:2]))["arm_joint"]
+            world.command_joints(["arm_joint", "palm_joint"], positions=[arm, palm])
+            return force
+    return 0.0
+
+
+def measured_config(world: CornerWorld) -> RobotConfig:
+    """The robot's configuration now (ground-truth base distance from the wall, joint encoders)."""
+    joints = dict(zip(*world.joint_states()[:2]))
+    distance = world.params["wall_x"] - world.robot.base_pose()[0][0]
+    return RobotConfig(distance, joints["arm_joint"], joints["palm_joint"])
+
+
 def outcome(world: CornerWorld, task: Task) -> Outcome:
     """Contacts and clearances of the box now."""
     pos, quat = world.box_pose()

@@ -1,13 +1,20 @@
 """The reference plan works physically: executed open loop in the corner physics core (PyBullet,
 no ROS), the box ends on the palm alone, lifted clear of floor and wall."""
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
+from sim_bridge.world_params import SPECS
+from sim_bridge.worlds import CornerWorld
 
-from palm_planner.configuration import Solver, Task
-from palm_planner.open_loop import NOMINAL_SPEEDS, corner_world, execute, outcome, place_start, run_plan
-from palm_planner.planner import PAPER_GEOMETRY, PAPER_START, PAPER_TASK, REFERENCE_START, plan_pickup
+from palm_planner.configuration import RobotConfig, Solver, Task
+from palm_planner.open_loop import (
+    NOMINAL_SPEEDS, corner_world, execute, lift_until_touch, measured_config, outcome, place_start, run_plan)
+from palm_planner.planner import PAPER_GEOMETRY, PAPER_START, PAPER_TASK, REFERENCE_START, plan_pickup, start_holding
+
+SIM_CORNER = Path(__file__).resolve().parents[2] / "sim_bridge" / "config" / "corner.yaml"
 
 
 @pytest.fixture(scope="module")
@@ -79,3 +86,29 @@ def test_papers_plan_shape_lifts_the_box_with_the_mid_pivot_robot():
     result = run_plan(PAPER_TASK, plan, geometry=PAPER_GEOMETRY)
     assert result.success, result.describe()
     assert result.contacts["palm"] == pytest.approx(PAPER_TASK.weight, rel=0.05)
+
+
+def test_a_touch_under_the_chocked_boxs_raised_edge_is_a_start_whose_plan_lifts_the_box(task):
+    """The trial's world (sim config: box tilted on its chocks, resting by itself): the palm put
+    under the raised near edge (teleported 4 deg of arm below the holding configuration) and lifted
+    until it touches is a plannable start, and that plan lifts the box onto the palm alone."""
+    params = yaml.safe_load(SIM_CORNER.read_text())["sim_bridge"]["ros__parameters"]
+    world = CornerWorld({k: v for k, v in params.items() if k in SPECS} | {"start_wall_distance": 1.0})
+    try:
+        world.step(240)
+        _, quat = world.box_pose()
+        assert math.degrees(2 * math.asin(quat[1])) == pytest.approx(math.degrees(params["box_tilt"]), abs=1.5)
+        assert world.box_contacts()["chock"] > 0.5            # resting on the chocks, not on the robot
+        holding = start_holding(task, params["box_tilt"], math.radians(-25.0), 0.04)
+        world.set_robot_pose(params["wall_x"] - holding.distance, 0.0, 0.0)
+        world.set_arm(holding.arm - math.radians(4.0), holding.palm)
+        world.step(120)
+        assert world.box_contacts()["palm"] == 0.0
+        assert lift_until_touch(world) > 1.0
+        plan = plan_pickup(task, measured_config(world))
+        assert plan.success, plan.reason
+        execute(world, plan.trajectory(*NOMINAL_SPEEDS))
+        result = outcome(world, task)
+        assert result.success, result.describe()
+    finally:
+        world.close()

@@ -21,3 +21,8 @@ refining_policy:
     # Obstacles are grown by the base's circumscribed radius (0.6 x 0.5 m base: 0.39 m) plus 3 cm,
     # so a path outside the grown obstacles cannot touch them whatever the heading.
     robot_half_width: 0.42
+    # 4 s of sim time is 1.3 s wall at the trials' RTF 3: on the loaded 2-core machine the policy
+    # process was descheduled long enough for 2 s (0.7 s wall) to end a trial as "no scan data".
+    sensor_timeout: 4.0
+    # Likewise for /controller/status (20 Hz sim): 3 s ended a trial in guarded_move at load 15.
+    controller_timeout: 5.0

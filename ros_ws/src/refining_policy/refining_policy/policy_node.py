@@ -373,7 +373,8 @@ class RefiningPolicy(Node):
         if state not in ("starting", "approach_region", "approach_object"):
             needed.append("wrench")
         for name in needed:
-            age = t - self.seen.get(name, -math.inf)
+            # A stream first needed now (scan, wrench) gets its timeout from the trial's start.
+            age = t - self.seen.get(name, self.trial_start)
             if age > self.cfg["detection_timeout" if name == "detection" else "sensor_timeout"]:
                 return "sensor_lost", f"no {name} data for {age:.1f} s in state '{state}'"
         return None
@@ -433,6 +434,10 @@ class RefiningPolicy(Node):
         """Largest odometry speed over the last `stopped_time`, turning counted at the half width (m/s)."""
         return max((v for _, v in self.speeds), default=math.inf)
 
+    def _controller_mode(self) -> str:
+        """The mode the controller last reported running ('' before any status)."""
+        return next((kv.value for kv in self.status.values if kv.key == "mode"), "") if self.status else ""
+
     def _plan_progress(self) -> float:
         values = {kv.key: kv.value for kv in self.status.values} if self.status else {}
         if not self.plan_ready or values.get("mode") != "execute_plan":
@@ -490,11 +495,19 @@ class RefiningPolicy(Node):
                 self._publish_target(np.array([ref[0], ref[1], 0.0]), ref[2])
                 self.last_tdt_target = ref
         elif name == "guarded_move" and self.cfg["scenario"] == "corner":
-            failure = self._corner_edge_target()
-            if failure:
-                return failure
+            # as below: the edge target goes out once the controller has left the base modes
+            if self._controller_mode() not in ("turn_drive_turn", "follow_path"):
+                failure = self._corner_edge_target()
+                if failure:
+                    return failure
         elif name in ("reach", "guarded_move", "comply"):
-            self._publish_target(self.estimator.mean[:3], self._object()[2])
+            # The box pose goes out only once the controller has left the base modes: the mode
+            # and the target travel on different topics, and a box pose that reached a controller
+            # still in turn_drive_turn restarted that toward the box (the base drove 3-5 cm, was
+            # no longer stopped at the pose, and the trial flip-flopped between approach_object
+            # and reach under load).
+            if self._controller_mode() not in ("turn_drive_turn", "follow_path"):
+                self._publish_target(self.estimator.mean[:3], self._object()[2])
         elif name == "lift":
             mid = np.mean([p for _, p, _ in self._palms_odom()], axis=0)
             self.estimator.carry(mid - self.carried_from)  # the squeezed box rises with the palms

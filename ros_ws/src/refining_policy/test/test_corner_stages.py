@@ -13,6 +13,7 @@ import pytest
 
 from refining_policy.corner_stages import CornerGuardedMove, CornerGuardGains, near_edge_target, wall_x_in_odom
 from refining_policy.kinematics import Kinematics
+from refining_policy.state_table import Situation, Thresholds, corner_table
 
 URDF = Path(__file__).resolve().parents[2] / "sim_bridge" / "urdf" / "corner_robot.urdf"
 K = 2000.0   # N/m
@@ -114,3 +115,17 @@ def test_corner_guarded_move_sets_up_drives_under_the_edge_and_stops_at_touch():
 def test_corner_guarded_move_without_a_box_fails_instead_of_lifting_on():
     with pytest.raises(ValueError, match="no touch"):
         run_guarded((0.65, 0.0))
+
+
+def test_corner_plan_states_hold_while_the_base_drives_off_the_approach_pose():
+    """guarded_move and the plan drive the base: their domains keep the heading and the distance
+    of the approach pose, not its position or the stopped base (which the platform table keeps)."""
+    t = Thresholds(reach_radius=0.9, standoff=0.75)
+    table = corner_table(t).check()
+    pushing = Situation(d_base=0.62, pose_error=0.14, heading_error=0.01, base_speed=0.04, c_palms=True,
+                        plan_ready=True)
+    assert table.states[table.classify(pushing)].name == "execute_plan"
+    turned = Situation(**{**pushing.__dict__, "heading_error": 2 * t.heading_tolerance})
+    assert table.states[table.classify(turned)].name == "approach_object"
+    driving = Situation(d_base=0.85, pose_error=0.1, heading_error=0.01, base_speed=0.3)
+    assert table.states[table.classify(driving)].name == "guarded_move"

@@ -97,7 +97,9 @@ def contact_wrench(client: int, body: int, link: int, frame_link: int) -> np.nda
     forces = np.array([c[9] * np.asarray(c[7]) + c[10] * np.asarray(c[11]) + c[12] * np.asarray(c[13])
                        for c in contacts])
     force = forces.sum(axis=0)
-    torque = np.cross(points, forces).sum(axis=0)
+    # sum of points x forces, written out: np.cross costs ~3x more for a handful of points and
+    # runs every physics step while a palm touches something.
+    torque = (points[:, [1, 2, 0]] * forces[:, [2, 0, 1]] - points[:, [2, 0, 1]] * forces[:, [1, 2, 0]]).sum(axis=0)
     return np.concatenate([rotation.T @ force, rotation.T @ torque])
 
 

@@ -150,6 +150,9 @@ def validate(values: dict[str, Value], scenario: str) -> str | None:
     if scenario == "corner" and values["box_chock_distance"] > 0.0 and not (
             values["box_tilt"] > 0.0 and values["box_wall_gap"] == 0.0):
         return "box_chock_distance needs the box tilted in the corner (box_tilt > 0, box_wall_gap 0)"
+    foot = values["box_size_z"] * math.sin(values["box_tilt"])
+    if scenario == "corner" and 0.0 < values["box_chock_distance"] <= foot:
+        return "box_chock_distance must be farther from the wall than the tilted box's foot (box_size_z sin(box_tilt))"
     if scenario == "platform" and values["box_edge_offset"] < values["box_size_x"] / 2 + 0.01:
         return "box_edge_offset must leave the whole box on the platform (>= box_size_x / 2 + 0.01)"
     return None

@@ -277,9 +277,7 @@ class CornerWorld(World):
         (docs/planner.md "Reaching the start physically")."""
         prm = self.params
         tilt, x = prm["box_tilt"], prm["box_chock_distance"]
-        height = (x - prm["box_size_z"] * math.sin(tilt)) * math.tan(tilt) - 0.001
-        if height <= 0.0:
-            raise ValueError("box_chock_distance must be farther from the wall than the tilted box's foot")
+        height = max((x - prm["box_size_z"] * math.sin(tilt)) * math.tan(tilt) - 0.001, 0.001)
         return [_static_box(self.client, [0.01, 0.0125, height / 2], [prm["wall_x"] - x - 0.01, side, height / 2],
                             prm["floor_friction"], (0.4, 0.4, 0.4, 1))
                 for side in (prm["box_chock_offset"], -prm["box_chock_offset"])]

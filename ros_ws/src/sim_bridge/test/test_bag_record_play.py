@@ -343,11 +343,18 @@ def test_use_sim_time_stamps_messages_with_the_clock_topic(node, tmp_path):
     try:
         wait_subscribed(node, [chatter])
         assert spin_until(node, lambda: clock.get_subscription_count() > 0, 30)  # its clock
+        def hold_clock(second: int, seconds: float) -> None:
+            """Re-publish one sim time like a simulator would: the recorder's time source is
+            best effort, depth 1, so a single /clock message may be dropped under load."""
+            end = time.monotonic() + seconds
+            while time.monotonic() < end:
+                clock.publish(Clock(clock=Time(sec=second)))
+                spin_until(node, lambda: False, 0.02)
+
         for second in range(100, 105):
-            clock.publish(Clock(clock=Time(sec=second)))
-            spin_until(node, lambda: False, 0.3)
+            hold_clock(second, 1.5)
             chatter.publish(String(data=str(second)))
-            spin_until(node, lambda: False, 0.2)
+            hold_clock(second, 0.3)
         acked([chatter])
         assert stop(recorder) == 0, log(tmp_path, "bag_record")
     finally:
