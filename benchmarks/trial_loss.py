@@ -26,6 +26,7 @@ from palm_bringup.process import NodeProcess, isolated_environment, wait_until
 from sim_bridge.bag_loss import parse_published, topic_losses
 from sim_bridge.bag_reader import BagReader
 
+
 def sim_published(log: Path | None) -> dict[str, int]:
     """The per-topic counts the simulator logged at shutdown ({} if it did not)."""
     return parse_published(log.read_text(errors="replace")) if log and log.is_file() else {}

@@ -11,7 +11,11 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ament_index_python.packages import get_package_prefix
+from ament_index_python.packages import get_package_prefix, get_package_share_directory
+
+# Fast DDS profile for every child: writers heartbeat every 0.1 s (Fast DDS default: 3 s), so a
+# sample a reliable subscriber such as the bag recorder missed is resent at once (docs/bags.md).
+PROFILE_VARIABLES = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
 
 
 def executable_path(package: str, executable: str) -> Path:
@@ -23,10 +27,13 @@ def executable_path(package: str, executable: str) -> Path:
 
 
 def isolated_environment(domain_id: int | None = None, base: dict | None = None) -> dict:
-    """Environment for ROS children: localhost-only discovery and an optional ROS_DOMAIN_ID."""
+    """Environment for ROS children: localhost-only discovery, the project's Fast DDS profile
+    (unless one is set) and an optional ROS_DOMAIN_ID."""
     env = dict(os.environ if base is None else base)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env.setdefault("PYTHONUNBUFFERED", "1")
+    if not any(env.get(name) for name in PROFILE_VARIABLES):  # a user's own profile wins
+        env[PROFILE_VARIABLES[0]] = str(Path(get_package_share_directory("sim_bridge")) / "config" / "fastdds_streams.xml")
     if domain_id is not None:
         if not 0 <= domain_id <= 232:
             raise ValueError(f"ROS_DOMAIN_ID must be in [0, 232], got {domain_id}")
