@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -45,9 +46,18 @@ def grown_radius() -> float:
     return float(params["refining_policy"]["ros__parameters"]["robot_half_width"])
 
 
-def layout(seed: int) -> tuple[list[tuple[np.ndarray, float, bool]], tuple[float, float]]:
-    """The seeded world's obstacles (centre, half size, is_cylinder) and the base's footprint
-    (half length, half width) from its collision boxes."""
+@dataclass
+class Layout:
+    """The seeded world as the test needs it: obstacles (centre, half size, is_cylinder), the
+    base's footprint (half length, half width) from its collision boxes, start and box (x, y)."""
+
+    obstacles: list[tuple[np.ndarray, float, bool]]
+    footprint: tuple[float, float]
+    start: np.ndarray
+    box: np.ndarray
+
+
+def layout(seed: int) -> Layout:
     world = make_world("platform", {"seed": seed, "start_distance": START_DISTANCE})
     try:
         obstacles = []
@@ -59,7 +69,8 @@ def layout(seed: int) -> tuple[list[tuple[np.ndarray, float, bool]], tuple[float
         boxes = [d[3] for d in p.getCollisionShapeData(world.robot.body, -1, physicsClientId=world.client)
                  if d[2] == p.GEOM_BOX]
         footprint = (max(b[0] for b in boxes) / 2, max(b[1] for b in boxes) / 2)
-        return obstacles, footprint
+        return Layout(obstacles, footprint, np.array(world.robot.base_pose()[0][:2]),
+                      np.array(world.box_pose()[0][:2]))
     finally:
         world.close()
 
@@ -91,21 +102,16 @@ def clearances(track: list[tuple[float, float, float, float]], obstacles, half) 
     return origin, footprint
 
 
-def straight_line_blocked(seed: int, obstacles) -> bool:
+def straight_line_blocked(world: Layout) -> bool:
     """Whether the straight line from the start to the via pose runs through an obstacle."""
-    world = make_world("platform", {"seed": seed, "start_distance": START_DISTANCE})
-    try:
-        (x, y, _), _ = world.robot.base_pose()
-        box = world.box_pose()[0]
-    finally:
-        world.close()
-    line = np.linspace([x, y], [box[0] - 1.5, box[1]], 200)
-    return any(distance_to(o, line).min() <= 0.0 for o in obstacles)
+    line = np.linspace(world.start, world.box - np.array([1.5, 0.0]), 200)
+    return any(distance_to(o, line).min() <= 0.0 for o in world.obstacles)
 
 
 def run_approach(tmp_path, probe: Probe, seed: int) -> None:
-    obstacles, half = layout(seed)
-    assert straight_line_blocked(seed, obstacles), "the seed must put an obstacle in the way"
+    world = layout(seed)
+    assert straight_line_blocked(world), "the seed must put an obstacle in the way"
+    assert np.linalg.norm(world.start - world.box) > 2.5
     radius = grown_radius()
     with running_graph("platform", tmp_path, sim={"seed": seed, "real_time_factor": RTF,
                                                   "start_distance": START_DISTANCE}):
@@ -115,14 +121,11 @@ def run_approach(tmp_path, probe: Probe, seed: int) -> None:
         assert reached and "approach_object" in probe.states, (probe.states, probe.result)
         track = list(probe.truth["base"])
         probe.call("/refining_policy/cancel")
-    start = track[0]
-    box_x = 2.5 + 0.15  # platform_x + box_edge_offset (defaults)
-    assert math.hypot(start[0] - box_x, start[1]) > 2.5
-    origin, footprint = clearances(track, obstacles, half)
+    assert len(track) > 50 and np.linalg.norm(np.array(track[0][:2]) - world.start) < 0.01
+    origin, footprint = clearances(track, world.obstacles, world.footprint)
     print(f"seed {seed}: approach region reached in {time.monotonic() - t0:.1f} s wall, {len(track)} "
           f"ground-truth samples; least clearance of the base origin {origin:.3f} m "
           f"(grown radius {radius:.2f} m), of the base footprint {footprint:.3f} m")
-    assert len(track) > 50
     assert origin >= radius
     assert footprint > 0.0
 
@@ -132,6 +135,6 @@ def test_approach_region_keeps_clear_of_obstacles(tmp_path, probe):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("seed", [0, 8, 14])
+@pytest.mark.parametrize("seed", [8, 14, 40])
 def test_approach_region_keeps_clear_of_obstacles_more_seeds(tmp_path, probe, seed):
     run_approach(tmp_path, probe, seed)

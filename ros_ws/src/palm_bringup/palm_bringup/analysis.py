@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -30,6 +31,7 @@ BASE_TOPIC = TRUTH_PREFIX + "base"
 BOX_TOPIC = TRUTH_PREFIX + "box"
 # States that are not stages of the refining sequence: before the trial, and its end.
 IDLE = "idle"
+NO_RESULT = "no result in bag"
 # Stages whose end gives a bar of Fig. 6 (estimated box position), per scenario. A skipped stage
 # ends where the next visited stage begins (e.g. comply skipped: the start of lift).
 ESTIMATE_STAGES = {"platform": ("approach_region", "approach_object", "comply"),
@@ -213,7 +215,8 @@ def analyse_trial(data: TrialData, name: str = "") -> dict:
     trial = {
         "name": name, "scenario": data.scenario,
         "success": bool(result and result.get("success")),
-        "outcome": (result or {}).get("outcome", "no result in bag"),
+        "outcome": (result or {}).get("outcome", NO_RESULT),
+        "failure_state": (result or {}).get("failure_state"),
         "reason": (result or {}).get("reason", "") if result else
         "the bag holds no /refining_policy/result",
         "states": [state for state, _ in data.states],
@@ -328,6 +331,8 @@ def aggregate(trials: list[dict]) -> dict:
         "success_rate": len(ok) / len(trials) if trials else 0.0,
         "failures": [{"name": t["name"], "outcome": t["outcome"], "reason": t["reason"]}
                      for t in trials if not t["success"]],
+        "failures_by_state": dict(sorted(Counter(t["failure_state"] or t["outcome"] for t in trials
+                                                 if not t["success"]).items())),
         "violations": {t["name"]: t["violations"] for t in trials if t["violations"]},
         "base_pose_std": base,
         "base_spread_shrinks": _shrinks([base[s]["std_xy"] for s in order], STILL_TOLERANCE),
@@ -343,7 +348,7 @@ def aggregate(trials: list[dict]) -> dict:
 def failed_trial(name: str, scenario: str, outcome: str, reason: str) -> dict:
     """A trial without a readable bag: it counts as a failure, with the runner's reason."""
     return {"name": name, "scenario": scenario, "success": False, "outcome": outcome,
-            "reason": reason, "states": [], "durations": {}, "violations": [], "boundaries": {},
+            "failure_state": None, "reason": reason, "states": [], "durations": {}, "violations": [], "boundaries": {},
             "estimate": {}, "warnings": [], "intervals": [], "paths": {}}
 
 
@@ -362,8 +367,10 @@ def analyse_index(trials_dir: Path) -> list[dict]:
             trial = analyse_trial(read_trial(Path(trials_dir) / bag), name)
         except BagError as error:
             trial = failed_trial(name, index["scenario"], "unreadable bag", str(error))
-        if not trial["success"] and entry["status"] != "succeeded" and entry.get("reason"):
-            trial["reason"] = trial["reason"] or entry["reason"]
+        if trial["outcome"] == NO_RESULT and entry.get("reason"):
+            # The bag never got a result (the trial did not start, or the recording lost it):
+            # the runner knows why.
+            trial["outcome"], trial["reason"] = entry["status"], entry["reason"] + " (no result in the bag)"
         analysed.append(trial)
     return analysed
 

@@ -66,9 +66,10 @@ def paths_figure(trials: list[dict], path: Path) -> Path:
         ax_base.plot(base[:, 1], base[:, 2], style, color=color, lw=1)
         ends = np.array([b["base_in_box"][:2] for b in trial["boundaries"].values()])
         ax_base.plot(ends[:, 0], ends[:, 1], ".", color=color, ms=4)
-        # Palms from the end of the base's approach on: the arms' stages, as in Fig. 5.
+        # Palms from the end of the base's approach on: the arms' stages, as in Fig. 5 (none
+        # for a trial that never got there).
         arms_from = next((end for name, _, end in trial["intervals"] if name == "approach_object"),
-                         -np.inf)
+                         np.inf)
         for part, rows in sorted(paths.items()):
             if part not in ("base", "box"):
                 rows = rows[rows[:, 0] >= arms_from]

@@ -84,7 +84,9 @@ def scenario_section(trials_dir: Path, index: dict, analysis: dict, folder: Path
                      f"{agg['trial_duration']['mean']:.1f} s, max {agg['trial_duration']['max']:.1f} s |")
     lines.append("")
     if agg["failures"]:
-        lines += ["Failed trials (from the bag's result, or the runner's reason):", ""]
+        counts = ", ".join(f"{state} {n}" for state, n in agg["failures_by_state"].items())
+        lines += [f"Failed trials by the state they failed in: {counts}. Each (from the bag's "
+                  "result, or the runner's reason when the bag holds none):", ""]
         lines += [f"- {f['name']}: {f['outcome']}: {f['reason']}" for f in agg["failures"]]
         lines.append("")
     if agg["violations"]:

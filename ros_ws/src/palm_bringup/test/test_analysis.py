@@ -215,6 +215,7 @@ def test_failed_and_missing_trials_count_as_failures_with_their_reasons(tmp_path
     assert agg["failures"] == [
         {"name": "seed 2", "outcome": "failed", "reason": "no path"},
         {"name": "seed 3", "outcome": "timeout", "reason": "stopped by the runner"}]
+    assert agg["failures_by_state"] == {"approach_region": 1, "timeout": 1}
 
 
 def test_a_bag_ending_before_the_final_state_closes_the_last_stage_at_the_result(tmp_path):
@@ -225,10 +226,14 @@ def test_a_bag_ending_before_the_final_state_closes_the_last_stage_at_the_result
     assert trial["durations"] == pytest.approx({"approach_region": 1.5, "lift": 1.5})
 
 
-def test_a_bag_without_a_result_is_a_failure(tmp_path):
-    bag = write_bag(tmp_path / "bag", states([("approach_region", 1.0)]))
+def test_a_bag_without_a_result_is_a_failure_with_the_runners_reason(tmp_path):
+    bag = write_bag(tmp_path / "seed_001" / "bag", states([("approach_region", 1.0)]))
     trial = analyse_trial(read_trial(bag))
     assert not trial["success"] and trial["outcome"] == "no result in bag"
+    index(tmp_path, [TrialRecord(1, 201, "error", "start refused", 1, 9.0, "seed_001",
+                                 "seed_001/bag")])
+    [listed] = analyse_index(tmp_path)
+    assert (listed["outcome"], listed["reason"]) == ("error", "start refused (no result in the bag)")
 
 
 def test_the_same_bags_give_identical_numbers_twice(tmp_path):

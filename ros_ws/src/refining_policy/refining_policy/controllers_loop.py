@@ -99,6 +99,7 @@ class ControlLoop:
         self.active: tuple | None = None   # what the running controller was started with
         self.q_cmd: np.ndarray | None = None
         self.q_hold: np.ndarray | None = None
+        self.plan_lead: np.ndarray | None = None   # arm command lead carried into execute_plan
         self.last_twist = (0.0, 0.0)
 
     def set_robot(self, urdf: str) -> None:
@@ -115,7 +116,7 @@ class ControlLoop:
             self.target_fault = ""
             q_cmd = self.q_cmd
             self._restart()
-            if mode in ARM_CONTROLLERS:
+            if mode in ARM_CONTROLLERS + ("execute_plan",):
                 self.q_cmd = q_cmd  # bumpless: the next arm controller continues from the last command
 
     def set_target(self, frame: str, position, quaternion_xyzw) -> None:
@@ -251,6 +252,10 @@ class ControlLoop:
         starting = self.active != key
         if starting:
             self.active = key
+            # execute_plan keeps the last arm command's lead over the measured joints: it is what
+            # presses the palm on the box (the servos sag under load), and dropping it at the switch
+            # let the palm fall off the corner box's edge (contact lost, guarded_move re-entered).
+            self.plan_lead = np.zeros(len(self.q)) if self.q_cmd is None else self.q_cmd - self.q
             if mode not in ARM_CONTROLLERS:
                 self.q_cmd = None  # the other modes hold q_entry or follow the plan
             elif self.q_cmd is None:
@@ -325,7 +330,8 @@ class ControlLoop:
         cmd = self.executor.step(self.pose, self.q[ia], self.q[ip], forces["palm"].total, dt)
         # Plan joints track the plan's ramped references; the other joints hold.
         q = self.q_entry.copy()
-        q[ia], q[ip] = np.clip([cmd.arm, cmd.palm], kin.lower[[ia, ip]], kin.upper[[ia, ip]])
+        q[ia], q[ip] = np.clip(np.array([cmd.arm, cmd.palm]) + self.plan_lead[[ia, ip]],
+                               kin.lower[[ia, ip]], kin.upper[[ia, ip]])
         return q, cmd.v, cmd.w, cmd.done, {
             "plan_segment": cmd.segment, "plan_segments": len(self.plan), "plan_segment_action": cmd.action,
             "plan_segment_progress": cmd.progress, "force_error": self.executor.gains.force_reference - forces["palm"].total}

@@ -526,10 +526,18 @@ class RefiningPolicy(Node):
         if scan.header.frame_id and kin.model.existFrame(scan.header.frame_id):
             p, r = kin.pose(scan.header.frame_id)
             sx, sy, syaw = float(p[0]), float(p[1]), math.atan2(r[1, 0], r[0, 0])
-        grid = build_grid(Scan(np.array(scan.ranges), scan.angle_min, scan.angle_increment, scan.range_min,
-                               scan.range_max, sx, sy, syaw), self.cfg["grid"], self.cfg["robot_half_width"])
         robot, obj = self._robot(), self._object()
         c, s = math.cos(robot[2]), math.sin(robot[2])
+        # The laser where it was when the scan was taken, in the robot's frame now: under load a
+        # scan arrives a few tenths of a second late, and placed at the current pose while the
+        # base turned it rotated the obstacles in the grid by tens of degrees.
+        then = self.odom_history.at(_stamp(scan.header)) or robot
+        dx, dy, dyaw = then[0] - robot[0], then[1] - robot[1], wrap(then[2] - robot[2])
+        bx, by = c * dx + s * dy, -s * dx + c * dy
+        cd, sd = math.cos(dyaw), math.sin(dyaw)
+        sx, sy, syaw = bx + cd * sx - sd * sy, by + sd * sx + cd * sy, dyaw + syaw
+        grid = build_grid(Scan(np.array(scan.ranges), scan.angle_min, scan.angle_increment, scan.range_min,
+                               scan.range_max, sx, sy, syaw), self.cfg["grid"], self.cfg["robot_half_width"])
 
         def to_robot(x: float, y: float) -> np.ndarray:
             dx, dy = x - robot[0], y - robot[1]

@@ -237,8 +237,10 @@ def corner_table(t: Thresholds = Thresholds()) -> RefiningTable:
          "Table II: three turn-drive-turns to the pose directly in front of the box"),
         ("guarded_move", "guarded_move", [Predicate("d_base", "<", t.reach_radius)] + facing,
          [Predicate("c_palms", "==", True)], "palm face under the box's raised near edge, stop at touch"),
-        ("plan_pickup", "hold", [Predicate("c_palms", "==", True)],
-         [Predicate("plan_ready", "==", True)], "call /plan_pickup with the robot held"),
+        ("plan_pickup", "guarded_move", [Predicate("c_palms", "==", True)],
+         [Predicate("plan_ready", "==", True)],
+         "call /plan_pickup while the guarded move keeps the palm's touch (holding the joints where they "
+         "were measured dropped the touch: the servos sag under the load)"),
         ("execute_plan", "execute_plan", [Predicate("plan_ready", "==", True)],
          [Predicate("plan_progress", ">", 0.999)], "track the palm plan keeping palm contact"),
     ]

@@ -26,7 +26,7 @@ SIM = {"start_distance": 3.6, "start_distance_spread": 0.0, "start_bearing_sprea
        "odom_scale_error_left": 0.0, "odom_scale_error_right": 0.0}
 PALMS = ("left_palm", "right_palm")
 CROSS_TRACK_TOLERANCE = 0.05  # m, docs/controller.md
-SLIP_FRACTION = 0.04  # the simulated base's slip against its wheel odometry (docs/controller.md)
+SLIP_FRACTION = 0.06  # the simulated base's slip against its wheel odometry (docs/controller.md)
 
 
 @pytest.fixture
@@ -127,6 +127,7 @@ def test_turn_drive_turn_ends_within_2cm_2deg(probe):
     assert odom_errors[0] < 0.02 and odom_errors[1] < 2.0
     # Ground truth adds the simulated wheels' slip, which drift-free odometry does not see: the
     # simulator's base travels ~3 % farther than its wheels' rotation says and yaws ~1.5 % off in
-    # turns (docs/controller.md, measured in PyBullet alone). Bound: 2 cm / 2 deg plus that.
+    # turns (docs/controller.md, measured in PyBullet alone; over DDS up to ~4.5 %). Bound: 2 cm /
+    # 2 deg plus 6 % of the distance and of the angle turned.
     assert truth_errors[0] < 0.02 + SLIP_FRACTION * 1.5
     assert truth_errors[1] < 2.0 + SLIP_FRACTION * 270.0
