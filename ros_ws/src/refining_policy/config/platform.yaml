@@ -26,3 +26,8 @@ refining_policy:
     sensor_timeout: 4.0
     # Likewise for /controller/status (20 Hz sim): 3 s ended a trial in guarded_move at load 15.
     controller_timeout: 5.0
+    # Under load (load average 15-28 from parallel trials) the controller runs a fraction of its
+    # sim-time cycles and the arms move slower in sim time: reach and guarded moves that take
+    # 5-15 s on a quiet machine took 20-35 s; 30 s ended 9 of 20 trials there.
+    timeout_reach: 60.0
+    timeout_guarded_move: 60.0

@@ -217,18 +217,26 @@ def platform_table(t: Thresholds = Thresholds()) -> RefiningTable:
     return RefiningTable("platform", _cumulative(rows))
 
 
+#: m/s: the corner's guarded move drives at <= 0.03 m/s and the plan's PUSH at 0.03 m/s plus <= 0.01 m/s
+#: of force offset (turning counted at the half width, as for base_speed)
+CORNER_CREEP_SPEED = 0.05
+
+
 def corner_table(t: Thresholds = Thresholds()) -> RefiningTable:
     """The corner task's refining sequence: the fine stages are the palm planner's plan.
 
     guarded_move brings the palm onto the box; `plan_pickup` (a service call, the robot held)
     plans from that contact; `execute_plan` runs the plan until its last segment is done.
     From guarded_move on the base drives itself (the guarded move to the box's edge, the plan's
-    PUSHes), so these domains keep of the approach pose only the heading (held by both) and the
-    base's distance: approach_object's goal (stopped at the pose) prepares them, but they do not
-    inherit its position and stopped predicates.
+    PUSHes), so these domains keep of the approach pose only the heading (held by both), the
+    base's distance and a creeping base (below CORNER_CREEP_SPEED, which those drives stay under;
+    without it guarded_move began inside the final turn of the approach, whose overshoot then left
+    its heading domain): approach_object's goal (stopped at the pose) prepares them, but they do
+    not inherit its position and stopped predicates.
     """
     at_pose = _at_pose(t)
-    facing = [Predicate("heading_error", "<", t.heading_tolerance)]
+    facing = [Predicate("heading_error", "<", t.heading_tolerance),
+              Predicate("base_speed", "<", max(t.stopped_speed, CORNER_CREEP_SPEED))]
     rows = [
         ("approach_region", "follow_path", [], [Predicate("d_base", "<", t.region_radius)],
          "NURBS path through the grown occupancy grid to the region around the box"),

@@ -127,5 +127,7 @@ def test_corner_plan_states_hold_while_the_base_drives_off_the_approach_pose():
     assert table.states[table.classify(pushing)].name == "execute_plan"
     turned = Situation(**{**pushing.__dict__, "heading_error": 2 * t.heading_tolerance})
     assert table.states[table.classify(turned)].name == "approach_object"
-    driving = Situation(d_base=0.85, pose_error=0.1, heading_error=0.01, base_speed=0.3)
-    assert table.states[table.classify(driving)].name == "guarded_move"
+    creeping = Situation(d_base=0.85, pose_error=0.1, heading_error=0.01, base_speed=0.03)
+    assert table.states[table.classify(creeping)].name == "guarded_move"
+    turning = Situation(**{**creeping.__dict__, "base_speed": 0.3})   # still in the approach's final turn
+    assert table.states[table.classify(turning)].name == "approach_object"
