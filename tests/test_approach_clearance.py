@@ -1,5 +1,6 @@
-"""Approach region with obstacles (issue 6): from starts farther than 2.5 m with obstacles on the
-straight line to the goal, the robot reaches the approach region without touching any obstacle.
+"""Approach region with obstacles (issue 6): from starts farther than 2.5 m with an obstacle in the
+way (nearer the straight line to the goal than the grown radius, so the direct drive is not
+admissible), the robot reaches the approach region without touching any obstacle.
 
 sim_bridge + controller + refining_policy over DDS; the obstacle layout comes from the same
 seeded world (sim_bridge.worlds.make_world) and ground truth (/sim/ground_truth/base) gives the
@@ -102,17 +103,17 @@ def clearances(track: list[tuple[float, float, float, float]], obstacles, half) 
     return origin, footprint
 
 
-def straight_line_blocked(world: Layout) -> bool:
-    """Whether the straight line from the start to the via pose runs through an obstacle."""
+def straight_line_clearance(world: Layout) -> float:
+    """Least distance of the straight line from the start to the via pose to an obstacle."""
     line = np.linspace(world.start, world.box - np.array([1.5, 0.0]), 200)
-    return any(distance_to(o, line).min() <= 0.0 for o in world.obstacles)
+    return min(float(distance_to(o, line).min()) for o in world.obstacles)
 
 
 def run_approach(tmp_path, probe: Probe, seed: int) -> None:
-    world = layout(seed)
-    assert straight_line_blocked(world), "the seed must put an obstacle in the way"
+    world, radius = layout(seed), grown_radius()
+    # An obstacle in the way: the straight drive would pass it closer than the grown radius.
+    assert straight_line_clearance(world) < radius, "the seed must put an obstacle in the way"
     assert np.linalg.norm(world.start - world.box) > 2.5
-    radius = grown_radius()
     with running_graph("platform", tmp_path, sim={"seed": seed, "real_time_factor": RTF,
                                                   "start_distance": START_DISTANCE}):
         probe.start_trial(60.0)
@@ -131,10 +132,10 @@ def run_approach(tmp_path, probe: Probe, seed: int) -> None:
 
 
 def test_approach_region_keeps_clear_of_obstacles(tmp_path, probe):
-    run_approach(tmp_path, probe, 4)
+    run_approach(tmp_path, probe, 1)
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("seed", [8, 14, 40])
+@pytest.mark.parametrize("seed", [2, 10])
 def test_approach_region_keeps_clear_of_obstacles_more_seeds(tmp_path, probe, seed):
     run_approach(tmp_path, probe, seed)

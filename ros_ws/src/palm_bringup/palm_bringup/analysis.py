@@ -335,7 +335,10 @@ def aggregate(trials: list[dict]) -> dict:
                                                  if not t["success"]).items())),
         "violations": {t["name"]: t["violations"] for t in trials if t["violations"]},
         "base_pose_std": base,
-        "base_spread_shrinks": _shrinks([base[s]["std_xy"] for s in order], STILL_TOLERANCE),
+        # Spreads compare only over the same trials: the boundaries every success passed
+        # (a stage some trials skip, such as comply, has a different set).
+        "base_spread_shrinks": _shrinks([base[s]["std_xy"] for s in order
+                                         if base[s]["n"] == len(ok)], STILL_TOLERANCE),
         "estimate_std": estimate,
         "estimate_spread_shrinks": _shrinks([e["std_xy"] for e in estimate.values()]),
         "estimate_sigma_shrinks": _shrinks([e["mean_sigma"] for e in estimate.values()]),

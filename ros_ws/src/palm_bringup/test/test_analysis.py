@@ -183,6 +183,7 @@ def test_spread_over_trials_is_the_sample_standard_deviation(tmp_path):
     assert agg["estimate_std"]["approach_region"]["std_xy"] == pytest.approx(statistics.stdev(errors))
     assert agg["estimate_std"]["approach_region"]["mean_sigma"] == pytest.approx(0.05)
     assert agg["estimate_spread_shrinks"] and agg["estimate_sigma_shrinks"]
+    assert agg["base_spread_shrinks"]
     assert agg["durations"]["approach_object"]["mean"] == pytest.approx(3.0)
 
 

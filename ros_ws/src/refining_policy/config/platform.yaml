@@ -28,6 +28,6 @@ refining_policy:
     controller_timeout: 5.0
     # Under load (load average 15-28 from parallel trials) the controller runs a fraction of its
     # sim-time cycles and the arms move slower in sim time: reach and guarded moves that take
-    # 5-15 s on a quiet machine took 20-35 s; 30 s ended 9 of 20 trials there.
+    # 5-15 s on a quiet machine took 20-35 s; 30 s ended 7 of 20 trials there (docs/policy.md).
     timeout_reach: 60.0
     timeout_guarded_move: 60.0

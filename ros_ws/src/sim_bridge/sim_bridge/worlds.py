@@ -362,7 +362,8 @@ class PlatformWorld(World):
 
         A corridor 1.0 m wide across the obstacle band stays free; obstacles keep 0.5 m from each
         other, 0.6 m from the start pose (the base can turn on the spot there and starts outside
-        the policy's grown obstacles) and 0.6 m from the stance in front of the box. They are
+        the policy's grown obstacles), 0.6 m from the stance in front of the box and 0.5 m from the
+        point 1.5 m in front of the box (where the policy's base turns on the spot). They are
         0.45-0.6 m tall: above the laser plane (0.35 m), below the arms (0.66 m at home), so the
         base's footprint is the robot's footprint while it navigates (docs/simulator.md).
         """
@@ -370,6 +371,7 @@ class PlatformWorld(World):
         x0 = prm["platform_x"]
         corridor = rng.uniform(-1.0, 1.0)
         stance = np.array([x0 - 0.8, 0.0])
+        via = np.array([x0 + prm["box_edge_offset"] - 1.5, 0.0])  # the policy's pose 1.5 m in front of the box
         placed: list[tuple[np.ndarray, float]] = []
         self.obstacles: list[int] = []
         for _ in range(4000):
@@ -378,7 +380,7 @@ class PlatformWorld(World):
             r = rng.uniform(0.1, 0.18)
             xy = np.array([rng.uniform(x0 - 1.9, x0 - 1.0), rng.uniform(-2.0, 2.0)])
             if (abs(xy[1] - corridor) < 0.5 + r or np.linalg.norm(xy - start[:2]) < START_CLEARANCE + r
-                    or np.linalg.norm(xy - stance) < 0.6 + r
+                    or np.linalg.norm(xy - stance) < 0.6 + r or np.linalg.norm(xy - via) < 0.5 + r
                     or any(np.linalg.norm(xy - q) < 0.5 + r + rq for q, rq in placed)):
                 continue
             placed.append((xy, r))

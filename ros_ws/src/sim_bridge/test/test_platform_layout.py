@@ -22,5 +22,8 @@ def test_obstacles_keep_clear_of_the_start_and_below_the_arms(seed):
             assert math.hypot(centre[0] - x, centre[1] - y) - half >= START_CLEARANCE - 0.01
             assert OBSTACLE_HEIGHT[0] - 0.01 <= hi[2] <= OBSTACLE_HEIGHT[1] + 0.01
             assert hi[2] < arms   # the arms at home pass over every obstacle
+            # The policy's via pose 1.5 m in front of the box, where the base turns, stays clear.
+            via = np.array(world.box_pose()[0][:2]) - np.array([1.5, 0.0])
+            assert np.linalg.norm(centre - via) - half >= 0.5 - 0.01
     finally:
         world.close()
