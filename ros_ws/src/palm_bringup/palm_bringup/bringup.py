@@ -23,6 +23,7 @@ from ament_index_python.packages import get_package_share_directory
 from palm_bringup.process import NodeProcess, isolated_environment
 
 SCENARIOS = ("corner", "platform")
+DISCOVERY_WAIT = 1.0  # s of discovery before looking for other nodes on the domain
 
 
 @dataclass(frozen=True)
@@ -141,6 +142,12 @@ class GraphProbe:
         published = all(t in topics and self.node.count_publishers(t) > 0 for t in spec.ready_topics)
         return published and all(s in services for s in spec.ready_services)
 
+    def other_nodes(self) -> list[str]:
+        """Nodes of other processes already on this domain (DDS discovery has to have run)."""
+        own = self.node.get_fully_qualified_name()
+        return sorted(f"{ns.rstrip('/')}/{name}" for name, ns in self.node.get_node_names_and_namespaces()
+                      if f"{ns.rstrip('/')}/{name}" != own)
+
     def subscribed_by(self, node_name: str, topics: list[str]) -> bool:
         """Whether the node named `node_name` subscribes to every topic in `topics`."""
         return all(any(info.node_name == node_name
@@ -194,6 +201,22 @@ def wait_up(probe: GraphProbe, graph: Graph, spec: NodeSpec, timeout: float) -> 
     print(f"[bringup] {spec.name} is up", flush=True)
 
 
+def wait_domain_free(probe: GraphProbe, graph: Graph, timeout: float) -> None:
+    """Refuses to start on a domain where another graph runs: its nodes would answer ours.
+
+    Discovery gets DISCOVERY_WAIT seconds first. Nodes of a process that was killed stay
+    discoverable until their DDS lease runs out (Fast DDS: 20 s), hence the wait before refusing.
+    """
+    run_graph(probe, graph, DISCOVERY_WAIT)
+    if not probe.other_nodes():
+        return
+    print(f"[bringup] waiting up to {timeout:.0f} s for ROS_DOMAIN_ID {os.environ.get('ROS_DOMAIN_ID', '0')} "
+          f"to be free (nodes there: {probe.other_nodes()})", flush=True)
+    run_graph(probe, graph, timeout, lambda: not probe.other_nodes(),
+              f"ROS_DOMAIN_ID {os.environ.get('ROS_DOMAIN_ID', '0')} is in use by {probe.other_nodes()}: "
+              "another graph runs there; stop it or choose another --domain-id")
+
+
 def start_trial(probe: GraphProbe, graph: Graph, timeout: float) -> None:
     """Calls /refining_policy/start, asking again while the policy has no recent sensor data yet.
 
@@ -235,6 +258,9 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser.add_argument("--output", type=Path, default=Path("runs"),
                         help="folder for this run's bag, logs and summary")
     parser.add_argument("--startup-timeout", type=float, default=60.0)
+    parser.add_argument("--domain-wait", type=float, default=30.0,
+                        help="seconds to wait for nodes already on the domain to go away "
+                        "before refusing to start")
     parser.add_argument("--drain", type=float, default=2.0,
                         help="wall-clock seconds the graph keeps running after the trial result, "
                         "so the recorder has every last message")
@@ -270,6 +296,7 @@ def run(args: argparse.Namespace) -> int:
     bag_dir = run_dir / "bag"
     summary: dict = {"scenario": args.scenario, "run_dir": str(run_dir)}
     try:
+        wait_domain_free(probe, graph, args.domain_wait)
         if not args.no_record:
             graph.start(RECORDER, [], arguments=["-o", str(bag_dir), "--all", "--use-sim-time"])
         for spec in specs:

@@ -10,3 +10,7 @@ refining_policy:
     box_size_x: 0.16
     box_size_y: 0.34
     box_size_z: 0.12
+    # The single palm's touch (1.5 N kept by the corner guarded move, ~0.85 N at its lowest in a PUSH's
+    # first instants) dipped below the default 0.5 N release under heavy load, and the policy fell
+    # back to guarded_move (docs/policy.md "Corner trials"); 0.2 N is 4 sigma of the sensor noise.
+    contact_release: 0.2
