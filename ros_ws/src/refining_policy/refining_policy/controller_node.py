@@ -16,17 +16,13 @@ from geometry_msgs.msg import PoseStamped, Twist, WrenchStamped
 from nav_msgs.msg import Odometry, Path
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
 from refining_policy.controllers_loop import ControlLoop, LoopSettings
+from refining_policy.qos import COMMAND_QOS, LATCHED_QOS, PUBLISH_QOS, SENSOR_QOS
 
-SENSOR_QOS = QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT)
-COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
 MAX_CYCLE_GAP = 5  # control periods one cycle may integrate over
 
 # name: (settings group or None for top level, field, description, low, high)
@@ -125,9 +121,9 @@ class ControllerNode(Node):
         self.add_on_set_parameters_callback(self._check_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
 
-        self.joint_pub = self.create_publisher(JointState, "/joint_command", COMMAND_QOS)
-        self.cmd_pub = self.create_publisher(Twist, "/cmd_vel", COMMAND_QOS)
-        self.status_pub = self.create_publisher(DiagnosticStatus, "/controller/status", COMMAND_QOS)
+        self.joint_pub = self.create_publisher(JointState, "/joint_command", PUBLISH_QOS)
+        self.cmd_pub = self.create_publisher(Twist, "/cmd_vel", PUBLISH_QOS)
+        self.status_pub = self.create_publisher(DiagnosticStatus, "/controller/status", PUBLISH_QOS)
         self.create_subscription(String, "/controller/mode", lambda m: self.loop.set_mode(m.data), COMMAND_QOS)
         self.create_subscription(PoseStamped, "/controller/target", self._on_target, COMMAND_QOS)
         self.create_subscription(Path, "/controller/path", self._on_path, COMMAND_QOS)

@@ -24,7 +24,6 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import JointState, LaserScan
 from std_msgs.msg import String
@@ -38,11 +37,8 @@ from refining_policy.kinematics import Kinematics
 from refining_policy.nurbs_path import PathParams, approach_path
 from refining_policy.occupancy import GridSpec, Scan, build_grid, to_ros_data
 from refining_policy.state_table import TABLES, RefinementMonitor, Situation, Thresholds
+from refining_policy.qos import COMMAND_QOS, GRID_QOS, LATCHED_QOS, PUBLISH_QOS, SENSOR_QOS, STATE_QOS
 
-SENSOR_QOS = QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT)
-COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 STATES = {"platform": ("approach_region", "approach_object", "reach", "guarded_move", "comply", "lift"),
           "corner": ("approach_region", "approach_object", "guarded_move", "plan_pickup", "execute_plan")}
@@ -129,16 +125,16 @@ class RefiningPolicy(Node):
         self.cfg = self._read_config({})
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
-        self.state_pub = self.create_publisher(String, "/refining_policy/state", LATCHED_QOS)
+        self.state_pub = self.create_publisher(String, "/refining_policy/state", STATE_QOS)
         self.result_pub = self.create_publisher(String, "/refining_policy/result", LATCHED_QOS)
-        self.grid_pub = self.create_publisher(GridMsg, "/refining_policy/grid", COMMAND_QOS)
-        self.path_pub = self.create_publisher(Path, "/refining_policy/path", COMMAND_QOS)
-        self.estimate_pub = self.create_publisher(PoseWithCovarianceStamped, "/object/estimate", COMMAND_QOS)
-        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", COMMAND_QOS)
-        self.mode_pub = self.create_publisher(String, "/controller/mode", COMMAND_QOS)
-        self.target_pub = self.create_publisher(PoseStamped, "/controller/target", COMMAND_QOS)
-        self.cpath_pub = self.create_publisher(Path, "/controller/path", COMMAND_QOS)
-        self.cmd_pub = self.create_publisher(Twist, "/cmd_vel", COMMAND_QOS)
+        self.grid_pub = self.create_publisher(GridMsg, "/refining_policy/grid", GRID_QOS)
+        self.path_pub = self.create_publisher(Path, "/refining_policy/path", PUBLISH_QOS)
+        self.estimate_pub = self.create_publisher(PoseWithCovarianceStamped, "/object/estimate", PUBLISH_QOS)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", PUBLISH_QOS)
+        self.mode_pub = self.create_publisher(String, "/controller/mode", PUBLISH_QOS)
+        self.target_pub = self.create_publisher(PoseStamped, "/controller/target", PUBLISH_QOS)
+        self.cpath_pub = self.create_publisher(Path, "/controller/path", PUBLISH_QOS)
+        self.cmd_pub = self.create_publisher(Twist, "/cmd_vel", PUBLISH_QOS)
 
         self.odom: Odometry | None = None
         self.scan: LaserScan | None = None
