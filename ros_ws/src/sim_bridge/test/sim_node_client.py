@@ -142,7 +142,7 @@ class SimClient:
         self.node.destroy_node()
 
 
-def start_sim(scenario: str, tmp_path: Path) -> NodeProcess:
+def start_sim(scenario: str, tmp_path: Path, **overrides) -> NodeProcess:
     config = Path(get_package_share_directory("sim_bridge")) / "config" / f"{scenario}.yaml"
     return NodeProcess("sim_bridge", "sim_bridge", params_files=[config],
                        # modest rates: one Python subscriber keeps up with some 8k messages/s
@@ -150,18 +150,18 @@ def start_sim(scenario: str, tmp_path: Path) -> NodeProcess:
                                    "wrench_rate": 25.0, "ground_truth_rate": 25.0,
                                    # at 10x, 0.5 s of sim time is 50 ms of wall time: a busy test
                                    # process can miss that while it re-sends a drive command
-                                   "cmd_vel_timeout": 3.0},
+                                   "cmd_vel_timeout": 3.0, **overrides},
                        env=isolated_environment(int(os.environ["ROS_DOMAIN_ID"])),
                        log_path=tmp_path / f"sim_{scenario}.log").start()
 
 
-def running_sim(scenario: str, tmp_path: Path):
+def running_sim(scenario: str, tmp_path: Path, **overrides):
     """Generator for a module fixture: one simulator and its client, always stopped.
 
     One simulator at a time per test process: two would share this run's ROS_DOMAIN_ID.
     """
     rclpy.init()
-    sim = start_sim(scenario, tmp_path)
+    sim = start_sim(scenario, tmp_path, **overrides)
     client = SimClient()
     try:
         assert wait_until(lambda: client.now() > 0.0 or sim.poll() is not None, 40.0), "no /clock"

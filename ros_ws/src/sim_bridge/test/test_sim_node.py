@@ -17,11 +17,15 @@ from sim_node_client import running_sim, yaw_of  # noqa: E402
 pytestmark = pytest.mark.ros
 
 FACING = {"start_bearing_spread": 0.0, "start_heading_spread": 0.0, "start_distance_spread": 0.0}
+# The geometry these tests are written for (world_params' defaults), whatever corner.yaml's task
+# box is: 0.2 m deep and 0.3 m tall (taller than the laser), upright against the wall at x = 2.5.
+TEST_BOX = {"box_size_x": 0.2, "box_size_y": 0.25, "box_size_z": 0.3, "box_wall_gap": 0.0,
+            "box_tilt": 0.0, "box_chock_distance": 0.0}
 
 
 @pytest.fixture(scope="module")
 def corner(tmp_path_factory):
-    yield from running_sim("corner", tmp_path_factory.mktemp("corner"))
+    yield from running_sim("corner", tmp_path_factory.mktemp("corner"), **TEST_BOX)
 
 
 def test_robot_description_is_latched_and_names_every_joint(corner):
