@@ -23,6 +23,8 @@ from ament_index_python.packages import get_package_share_directory
 from palm_bringup.process import NodeProcess, isolated_environment
 
 SCENARIOS = ("corner", "platform")
+# the policy's refusals while it has not heard every stream yet (worth asking again)
+NOT_READY_YET = ("no recent data", "no /robot_description received yet")
 DISCOVERY_WAIT = 1.0  # s of discovery before looking for other nodes on the domain
 
 
@@ -218,18 +220,18 @@ def wait_domain_free(probe: GraphProbe, graph: Graph, timeout: float) -> None:
 
 
 def start_trial(probe: GraphProbe, graph: Graph, timeout: float) -> None:
-    """Calls /refining_policy/start, asking again while the policy has no recent sensor data yet.
+    """Calls /refining_policy/start, asking again while the policy has not heard every stream yet.
 
     Nodes count as up when their topics exist; on a loaded machine the policy may not have heard
-    every stream by then and refuses with "no recent data on: ...". Any other refusal, or still
-    no data after `timeout` seconds, is an error.
+    every stream (or the latched robot description) by then and refuses with one of
+    NOT_READY_YET. Any other refusal, or still not ready after `timeout` seconds, is an error.
     """
     deadline = time.monotonic() + timeout
     while True:
         ok, message = probe.call_trigger("/refining_policy/start", timeout=30.0)
         if ok:
             return
-        if not message.startswith("no recent data") or time.monotonic() > deadline:
+        if not message.startswith(NOT_READY_YET) or time.monotonic() > deadline:
             raise RuntimeError(f"/refining_policy/start refused: {message}")
         run_graph(probe, graph, 1.0)
 
