@@ -93,28 +93,32 @@ def spread_figure(aggregate: dict, path: Path) -> Path:
     fig, (ax_est, ax_pose) = plt.subplots(1, 2, figsize=(10, 3.8))
     stages = [s for s in ESTIMATE_STAGES.get(scenario, ()) if s in aggregate["estimate_std"]]
     estimate = aggregate["estimate_std"]
-    x = np.arange(len(stages))
-    ax_est.bar(x - 0.2, [_cm(estimate[s]["std_xy"]) for s in stages], 0.4,
-               label="spread over trials of the estimate (error in box frame)")
-    ax_est.bar(x + 0.2, [_cm(estimate[s]["mean_sigma"]) for s in stages], 0.4,
-               label="estimator's own sigma (mean over trials)")
-    ax_est.set_xticks(x, [s.replace("_", " ") for s in stages], fontsize=8)
-    ax_est.set_ylabel("standard deviation [cm]")
-    ax_est.set_title("estimated box position at the end of each stage (Fig. 6)", fontsize=9)
-    ax_est.legend(fontsize=7)
+    _paired_bars(ax_est, [s.replace("_", " ") for s in stages],
+                 ([_cm(estimate[s]["std_xy"]) for s in stages],
+                  "spread over trials of the estimate (error in box frame)"),
+                 ([_cm(estimate[s]["mean_sigma"]) for s in stages], "estimator's own sigma (mean over trials)"),
+                 "standard deviation [cm]", "estimated box position at the end of each stage (Fig. 6)", 8)
     base = aggregate["base_pose_std"]
     order = [s for s in STAGE_ORDER.get(scenario, ()) if s in base]
-    x = np.arange(len(order))
-    ax_pose.bar(x - 0.2, [_cm(base[s]["std_xy"]) for s in order], 0.4, label="base position")
-    ax_pose.bar(x + 0.2, [_cm(base[s]["palm_std_xyz"]) for s in order], 0.4,
-                label="palm positions (mean over palms)")
-    ax_pose.set_xticks(x, [s.replace("_", "\n") for s in order], fontsize=7)
-    ax_pose.set_ylabel("standard deviation over trials [cm]")
-    ax_pose.set_title("pose relative to the box at the end of each stage", fontsize=9)
-    ax_pose.legend(fontsize=7)
+    _paired_bars(ax_pose, [s.replace("_", "\n") for s in order],
+                 ([_cm(base[s]["std_xy"]) for s in order], "base position"),
+                 ([_cm(base[s]["palm_std_xyz"]) for s in order], "palm positions (mean over palms)"),
+                 "standard deviation over trials [cm]", "pose relative to the box at the end of each stage", 7)
     for ax in (ax_est, ax_pose):
         ax.grid(axis="y", alpha=0.3)
     return _save(fig, path)
+
+
+def _paired_bars(ax, labels: list[str], left: tuple[list[float], str], right: tuple[list[float], str],
+                 ylabel: str, title: str, tick_size: int) -> None:
+    """Two bars per stage side by side: (values, legend label) on the left and on the right."""
+    x = np.arange(len(labels))
+    ax.bar(x - 0.2, left[0], 0.4, label=left[1])
+    ax.bar(x + 0.2, right[0], 0.4, label=right[1])
+    ax.set_xticks(x, labels, fontsize=tick_size)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=7)
 
 
 def _cm(value: float | None) -> float:
