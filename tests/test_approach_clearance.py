@@ -122,7 +122,10 @@ def run_approach(tmp_path, probe: Probe, seed: int) -> None:
         assert reached and "approach_object" in probe.states, (probe.states, probe.result)
         track = list(probe.truth["base"])
         probe.call("/refining_policy/cancel")
-    assert len(track) > 50 and np.linalg.norm(np.array(track[0][:2]) - world.start) < 0.01
+    # the track covers the whole drive: its first sample is at the layout's start (within the few
+    # cm the base may roll before the first ground-truth message reaches this process)
+    start_offset = float(np.linalg.norm(np.array(track[0][:2]) - world.start))
+    assert len(track) > 50 and start_offset < 0.05, (len(track), start_offset)
     origin, footprint = clearances(track, world.obstacles, world.footprint)
     print(f"seed {seed}: approach region reached in {time.monotonic() - t0:.1f} s wall, {len(track)} "
           f"ground-truth samples; least clearance of the base origin {origin:.3f} m "

@@ -112,14 +112,15 @@ def test_unknown_node_subset_is_refused(tmp_path):
 def test_a_domain_where_another_graph_runs_is_refused(tmp_path):
     import rclpy
 
-    rclpy.init()
-    squatter = rclpy.create_node("other_graph_node")
+    context = rclpy.Context()  # its own: other tests of this process may hold the default one
+    context.init()
+    squatter = rclpy.create_node("other_graph_node", context=context)
     try:
         bringup = Bringup(["--scenario", "platform", "--nodes", "sim", "--domain-wait", "2"], tmp_path)
         code = bringup.finish(60)
     finally:
         squatter.destroy_node()
-        rclpy.try_shutdown()
+        context.try_shutdown()
     assert code == 1, bringup.text
     assert "is in use by ['/other_graph_node']" in bringup.text
     assert "started" not in bringup.text, "no node may start on a busy domain"
