@@ -14,3 +14,7 @@ refining_policy:
     # first instants) dipped below the default 0.5 N release under heavy load, and the policy fell
     # back to guarded_move (docs/policy.md "Corner trials"); 0.2 N is 4 sigma of the sensor noise.
     contact_release: 0.2
+    # As on the platform (config/platform.yaml): sim-time timeouts long enough for a policy process
+    # descheduled on a loaded machine; 2 s ended 1 of 20 corner trials as "no odom data for 2.4 s".
+    sensor_timeout: 4.0
+    controller_timeout: 5.0
