@@ -11,11 +11,9 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ament_index_python.packages import get_package_prefix, get_package_share_directory
+from ament_index_python.packages import get_package_prefix
 
-# Fast DDS profile for every child: writers heartbeat every 0.1 s (Fast DDS default: 3 s), so a
-# sample a reliable subscriber such as the bag recorder missed is resent at once (docs/bags.md).
-PROFILE_VARIABLES = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
+from sim_bridge.dds_profile import PROFILE_VARIABLES, with_stream_profile  # noqa: F401 (re-exported)
 
 
 def executable_path(package: str, executable: str) -> Path:
@@ -32,8 +30,7 @@ def isolated_environment(domain_id: int | None = None, base: dict | None = None)
     env = dict(os.environ if base is None else base)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env.setdefault("PYTHONUNBUFFERED", "1")
-    if not any(env.get(name) for name in PROFILE_VARIABLES):  # a user's own profile wins
-        env[PROFILE_VARIABLES[0]] = str(Path(get_package_share_directory("sim_bridge")) / "config" / "fastdds_streams.xml")
+    with_stream_profile(env)
     if domain_id is not None:
         if not 0 <= domain_id <= 232:
             raise ValueError(f"ROS_DOMAIN_ID must be in [0, 232], got {domain_id}")

@@ -21,6 +21,7 @@ from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
 from refining_policy.controllers_loop import ControlLoop, LoopSettings
+from refining_policy.messages import yaw_of
 from refining_policy.qos import COMMAND_QOS, LATCHED_QOS, PUBLISH_QOS, SENSOR_QOS
 
 MAX_CYCLE_GAP = 5  # control periods one cycle may integrate over
@@ -103,10 +104,6 @@ def settings_from(values: dict[str, float]) -> LoopSettings:
         (groups[group] if group else top)[fld] = values[name]
     return dataclasses.replace(base, **top, **{g: dataclasses.replace(getattr(base, g), **kw)
                                                for g, kw in groups.items()})
-
-
-def yaw_of(q) -> float:
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
 
 
 class ControllerNode(Node):

@@ -34,10 +34,11 @@ from refining_policy.corner_stages import near_edge_target, wall_x_in_odom
 from refining_policy.controllers import box_in_base, palm_references, squeeze_frame
 from refining_policy.estimator import EstimatorParams, ObjectEstimator, PoseHistory, TouchContact
 from refining_policy.kinematics import Kinematics
+from refining_policy.messages import yaw_of
 from refining_policy.nurbs_path import PathParams, approach_path
 from refining_policy.occupancy import GridSpec, Scan, build_grid, to_ros_data
-from refining_policy.state_table import TABLES, RefinementMonitor, Situation, Thresholds
 from refining_policy.qos import COMMAND_QOS, GRID_QOS, LATCHED_QOS, PUBLISH_QOS, SENSOR_QOS, STATE_QOS
+from refining_policy.state_table import TABLES, RefinementMonitor, Situation, Thresholds
 
 
 STATES = {"platform": ("approach_region", "approach_object", "reach", "guarded_move", "comply", "lift"),
@@ -85,10 +86,6 @@ PARAMETERS = {
 }
 TIMEOUTS = {"approach_region": 120.0, "approach_object": 90.0, "reach": 30.0, "guarded_move": 30.0,
             "comply": 20.0, "lift": 30.0, "plan_pickup": 30.0, "execute_plan": 120.0}
-
-
-def _yaw(q) -> float:
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
 
 
 def _stamp(header) -> float:
@@ -247,7 +244,7 @@ class RefiningPolicy(Node):
     @staticmethod
     def _pose_of(msg: Odometry) -> tuple[float, float, float]:
         p = msg.pose.pose
-        return p.position.x, p.position.y, _yaw(p.orientation)
+        return p.position.x, p.position.y, yaw_of(p.orientation)
 
     def _on_scan(self, msg: LaserScan) -> None:
         self.scan, self.seen["scan"] = msg, self.now()
@@ -287,7 +284,7 @@ class RefiningPolicy(Node):
             return
         p = msg.pose.pose
         cov = np.array(msg.pose.covariance).reshape(6, 6)[np.ix_([0, 1, 2, 5], [0, 1, 2, 5])]
-        self.estimator.update_vision(np.array([p.position.x, p.position.y, p.position.z, _yaw(p.orientation)]),
+        self.estimator.update_vision(np.array([p.position.x, p.position.y, p.position.z, yaw_of(p.orientation)]),
                                      cov, self.odom_history.at(_stamp(msg.header)))
 
     # -- services ---------------------------------------------------------------------------------

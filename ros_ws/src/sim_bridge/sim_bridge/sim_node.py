@@ -12,10 +12,8 @@ import signal
 import threading
 import time
 from collections import Counter
-from pathlib import Path
 
 import rclpy
-from ament_index_python.packages import get_package_share_directory
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, Twist, WrenchStamped
 from nav_msgs.msg import Odometry
@@ -32,6 +30,7 @@ from std_srvs.srv import Trigger
 
 from sim_bridge import world_params
 from sim_bridge.bag_loss import published_line
+from sim_bridge.dds_profile import with_stream_profile
 from sim_bridge.physics import yaw_quaternion
 from sim_bridge.sensors import scan_angles
 from sim_bridge.world_params import ParamSpec, float_param
@@ -66,17 +65,6 @@ STREAM_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, hist
 COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
 LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
-
-
-PROFILE_VARIABLES = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
-
-
-def use_stream_profile() -> None:
-    """Loads config/fastdds_streams.xml (heartbeat every 0.1 s: a sample a recorder missed is
-    resent at once, not after Fast DDS's 3 s), unless the environment already names a profile."""
-    if not any(os.environ.get(name) for name in PROFILE_VARIABLES):
-        os.environ[PROFILE_VARIABLES[0]] = str(
-            Path(get_package_share_directory("sim_bridge")) / "config" / "fastdds_streams.xml")
 
 
 def descriptor(spec: ParamSpec) -> ParameterDescriptor:
@@ -329,7 +317,7 @@ def main(args=None) -> None:
 
     signal.signal(signal.SIGINT, request_stop)
     signal.signal(signal.SIGTERM, request_stop)
-    use_stream_profile()
+    with_stream_profile(os.environ)
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     executor = SingleThreadedExecutor()
     spinner = threading.Thread(target=executor.spin, daemon=True)
