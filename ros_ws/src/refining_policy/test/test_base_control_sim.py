@@ -4,7 +4,9 @@ The test plays the policy (publishes /controller/mode, /controller/path, /contro
 odom) and judges by ground truth. The robot starts 3.6 m from the box, facing it, at about
 x = -0.95 m: the floor behind the obstacle band (obstacle faces at x >= 0.42 m) is free for the
 manoeuvres. Odometry's wheel-scale errors are set to zero so that ground truth measures the
-controller, not the drift (the policy's estimator is what copes with drift); wheel noise stays.
+controller, not the drift (the policy's estimator is what copes with drift); so is the wheel noise.
+The simulated wheels roll what their rotation says (docs/simulator.md "Wheels"), so the
+controller's tolerances hold in ground truth, not only in its own odometry frame.
 """
 import math
 import os
@@ -23,10 +25,9 @@ from sim_harness import running  # noqa: E402
 pytestmark = pytest.mark.ros
 SIM = {"start_distance": 3.6, "start_distance_spread": 0.0, "start_bearing_spread": 0.0,
        "start_heading_spread": 0.0, "real_time_factor": 2.0,
-       "odom_scale_error_left": 0.0, "odom_scale_error_right": 0.0}
+       "odom_scale_error_left": 0.0, "odom_scale_error_right": 0.0, "odom_noise": 0.0}
 PALMS = ("left_palm", "right_palm")
 CROSS_TRACK_TOLERANCE = 0.05  # m, docs/controller.md
-SLIP_FRACTION = 0.06  # the simulated base's slip against its wheel odometry (docs/controller.md)
 
 
 @pytest.fixture
@@ -96,10 +97,8 @@ def test_follow_path_tracks_an_arc_within_the_documented_tolerance(probe):
     print(f"follow_path arc R 1.0 m, 1.9 m long: max cross-track {odom_error * 100:.1f} cm in odometry, "
           f"{truth_error * 100:.1f} cm in ground truth; end {np.linalg.norm(track[-1] - world[-1]) * 100:.1f} cm "
           f"from the last pose")
-    # The controller tracks the path it is given (odom) within the tolerance; ground truth adds
-    # the wheels' slip, which drift-free odometry does not see.
     assert odom_error < CROSS_TRACK_TOLERANCE
-    assert truth_error < CROSS_TRACK_TOLERANCE + SLIP_FRACTION * 1.9
+    assert truth_error < CROSS_TRACK_TOLERANCE
     assert np.linalg.norm(odom[-1] - path[-1]) < 0.10 + 0.01   # path_goal_tolerance (+ noise)
 
 
@@ -123,11 +122,5 @@ def test_turn_drive_turn_ends_within_2cm_2deg(probe):
     truth_errors = math.hypot(tx - gx, ty - gy), abs(math.degrees(wrap(tyaw - gyaw)))
     print(f"turn_drive_turn 1.5 m: odometry {odom_errors[0] * 100:.2f} cm, {odom_errors[1]:.2f} deg; "
           f"ground truth {truth_errors[0] * 100:.2f} cm, {truth_errors[1]:.2f} deg from the goal")
-    # What the controller sees (odometry: what it can be held to) is within 2 cm / 2 deg.
     assert odom_errors[0] < 0.02 and odom_errors[1] < 2.0
-    # Ground truth adds the simulated wheels' slip, which drift-free odometry does not see: the
-    # simulator's base travels ~3 % farther than its wheels' rotation says and yaws ~1.5 % off in
-    # turns (docs/controller.md, measured in PyBullet alone; over DDS up to ~4.5 %). Bound: 2 cm /
-    # 2 deg plus 6 % of the distance and of the angle turned.
-    assert truth_errors[0] < 0.02 + SLIP_FRACTION * 1.5
-    assert truth_errors[1] < 2.0 + SLIP_FRACTION * 270.0
+    assert truth_errors[0] < 0.02 and truth_errors[1] < 2.0

@@ -22,11 +22,11 @@
     <collision><origin xyz="0.12 0 0.185"/><geometry><box size="0.06 0.10 0.07"/></geometry></collision>
   </link>
 
-  <!-- frictionless casters, front and back, touching the ground -->
+  <!-- frictionless casters, front and back: the visual touches the ground, the collision is 1 mm above it -->
   <link name="front_caster_link">
     <inertial><mass value="0.1"/><inertia ixx="1e-5" ixy="0" ixz="0" iyy="1e-5" iyz="0" izz="1e-5"/></inertial>
     <visual><geometry><sphere radius="0.015"/></geometry><material name="dark"/></visual>
-    <collision><geometry><sphere radius="0.015"/></geometry></collision>
+    <collision><geometry><sphere radius="0.014"/></geometry></collision>
     <contact><lateral_friction value="0.0"/><rolling_friction value="0.0"/><spinning_friction value="0.0"/></contact>
   </link>
   <joint name="front_caster_joint" type="fixed">
@@ -35,17 +35,21 @@
   <link name="rear_caster_link">
     <inertial><mass value="0.1"/><inertia ixx="1e-5" ixy="0" ixz="0" iyy="1e-5" iyz="0" izz="1e-5"/></inertial>
     <visual><geometry><sphere radius="0.015"/></geometry><material name="dark"/></visual>
-    <collision><geometry><sphere radius="0.015"/></geometry></collision>
+    <collision><geometry><sphere radius="0.014"/></geometry></collision>
     <contact><lateral_friction value="0.0"/><rolling_friction value="0.0"/><spinning_friction value="0.0"/></contact>
   </link>
   <joint name="rear_caster_joint" type="fixed">
     <parent link="base_link"/><child link="rear_caster_link"/><origin xyz="-0.15 0 0.015"/>
   </joint>
 
+  <!-- Wheel collisions are spheres of the wheel radius and the casters' collision spheres sit
+       1 mm above the floor (docs/simulator.md "Wheels"): PyBullet turns a URDF cylinder into a
+       convex hull that rolls about 2 % farther per turn than its radius says, and four rigid
+       contacts at one height let the casters take the weight off the wheels. -->
   <link name="left_wheel_link">
     <inertial><mass value="0.5"/><inertia ixx="3.8e-4" ixy="0" ixz="0" iyy="6.25e-4" iyz="0" izz="3.8e-4"/></inertial>
     <visual><origin rpy="1.5707963 0 0"/><geometry><cylinder radius="0.05" length="0.04"/></geometry><material name="dark"/></visual>
-    <collision><origin rpy="1.5707963 0 0"/><geometry><cylinder radius="0.05" length="0.04"/></geometry></collision>
+    <collision><geometry><sphere radius="0.05"/></geometry></collision>
     <contact><lateral_friction value="2.0"/><rolling_friction value="0.0"/><spinning_friction value="0.0"/></contact>
   </link>
   <joint name="left_wheel_joint" type="continuous">
@@ -55,7 +59,7 @@
   <link name="right_wheel_link">
     <inertial><mass value="0.5"/><inertia ixx="3.8e-4" ixy="0" ixz="0" iyy="6.25e-4" iyz="0" izz="3.8e-4"/></inertial>
     <visual><origin rpy="1.5707963 0 0"/><geometry><cylinder radius="0.05" length="0.04"/></geometry><material name="dark"/></visual>
-    <collision><origin rpy="1.5707963 0 0"/><geometry><cylinder radius="0.05" length="0.04"/></geometry></collision>
+    <collision><geometry><sphere radius="0.05"/></geometry></collision>
     <contact><lateral_friction value="2.0"/><rolling_friction value="0.0"/><spinning_friction value="0.0"/></contact>
   </link>
   <joint name="right_wheel_joint" type="continuous">

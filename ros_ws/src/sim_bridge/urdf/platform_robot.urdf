@@ -19,20 +19,24 @@
   </link>
   <link name="front_caster_link"><inertial><mass value="0.1"/><inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="1e-4"/></inertial>
     <visual><geometry><sphere radius="0.03"/></geometry><material name="dark"/></visual>
-    <collision><geometry><sphere radius="0.03"/></geometry></collision>
+    <collision><geometry><sphere radius="0.029"/></geometry></collision>
     <contact><lateral_friction value="0.0"/><rolling_friction value="0.0"/><spinning_friction value="0.0"/></contact>
   </link>
   <joint name="front_caster_joint" type="fixed"><parent link="base_link"/><child link="front_caster_link"/><origin xyz="0.25 0 0.03"/></joint>
   <link name="rear_caster_link"><inertial><mass value="0.1"/><inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="1e-4"/></inertial>
     <visual><geometry><sphere radius="0.03"/></geometry><material name="dark"/></visual>
-    <collision><geometry><sphere radius="0.03"/></geometry></collision>
+    <collision><geometry><sphere radius="0.029"/></geometry></collision>
     <contact><lateral_friction value="0.0"/><rolling_friction value="0.0"/><spinning_friction value="0.0"/></contact>
   </link>
   <joint name="rear_caster_joint" type="fixed"><parent link="base_link"/><child link="rear_caster_link"/><origin xyz="-0.25 0 0.03"/></joint>
+  <!-- Wheel collisions are spheres of the wheel radius and the casters' collision spheres sit
+       1 mm above the floor (docs/simulator.md "Wheels"): PyBullet turns a URDF cylinder into a
+       convex hull that rolls about 2 % farther per turn than its radius says, and four rigid
+       contacts at one height let the casters take the weight off the wheels. -->
   <link name="left_wheel_link">
     <inertial><mass value="1.5"/><inertia ixx="0.004" ixy="0" ixz="0" iyy="0.0075" iyz="0" izz="0.004"/></inertial>
     <visual><origin rpy="1.5707963 0 0"/><geometry><cylinder radius="0.1" length="0.06"/></geometry><material name="dark"/></visual>
-    <collision><origin rpy="1.5707963 0 0"/><geometry><cylinder radius="0.1" length="0.06"/></geometry></collision>
+    <collision><geometry><sphere radius="0.1"/></geometry></collision>
     <contact><lateral_friction value="2.0"/><rolling_friction value="0.0"/><spinning_friction value="0.0"/></contact>
   </link>
   <joint name="left_wheel_joint" type="continuous"><parent link="base_link"/><child link="left_wheel_link"/>
@@ -40,7 +44,7 @@
   <link name="right_wheel_link">
     <inertial><mass value="1.5"/><inertia ixx="0.004" ixy="0" ixz="0" iyy="0.0075" iyz="0" izz="0.004"/></inertial>
     <visual><origin rpy="1.5707963 0 0"/><geometry><cylinder radius="0.1" length="0.06"/></geometry><material name="dark"/></visual>
-    <collision><origin rpy="1.5707963 0 0"/><geometry><cylinder radius="0.1" length="0.06"/></geometry></collision>
+    <collision><geometry><sphere radius="0.1"/></geometry></collision>
     <contact><lateral_friction value="2.0"/><rolling_friction value="0.0"/><spinning_friction value="0.0"/></contact>
   </link>
   <joint name="right_wheel_joint" type="continuous"><parent link="base_link"/><child link="right_wheel_link"/>
