@@ -68,7 +68,12 @@ class Joint:
 
 
 class WheelOdometry:
-    """Pose in `odom` integrated from wheel angle increments, with scale error and noise (drift)."""
+    """Pose in `odom` integrated from wheel angle increments, with scale error and noise (drift).
+
+    `covariance` is the pose's (x, y, yaw) covariance propagated from the wheel noise (the
+    standard differential-drive error model), so /odom tells a fusing filter how far it has
+    drifted; the scale errors are systematic and unknown to it, as on a real robot.
+    """
 
     def __init__(self, wheel_radius: float, wheel_separation: float, rng: np.random.Generator):
         self.radius = wheel_radius
@@ -76,10 +81,15 @@ class WheelOdometry:
         self.rng = rng
         self.x = self.y = self.yaw = 0.0
         self.linear = self.angular = 0.0
+        self.covariance = np.zeros((3, 3))
+        self.twist_variance = (0.0, 0.0)  # of linear [m^2/s^2] and angular [rad^2/s^2] velocity
 
     def update(self, d_left: float, d_right: float, dt: float, params: dict) -> None:
         """Integrate one step of wheel rotation [rad] as the odometry (wrongly) believes it."""
         noise = params["odom_noise"]
+        # Variance of each wheel's rolled distance this step [m^2]: noise^2 per radian turned.
+        var_left = (noise * self.radius) ** 2 * abs(d_left)
+        var_right = (noise * self.radius) ** 2 * abs(d_right)
         if noise > 0.0:
             d_left += noise * math.sqrt(abs(d_left)) * self.rng.standard_normal()
             d_right += noise * math.sqrt(abs(d_right)) * self.rng.standard_normal()
@@ -88,10 +98,24 @@ class WheelOdometry:
         ds = 0.5 * (s_left + s_right)
         dyaw = (s_right - s_left) / self.separation
         mid = self.yaw + 0.5 * dyaw
-        self.x += ds * math.cos(mid)
-        self.y += ds * math.sin(mid)
+        c, s = math.cos(mid), math.sin(mid)
+        if var_left or var_right:
+            self._propagate(ds, c, s, var_left, var_right)
+        self.twist_variance = (0.25 * (var_left + var_right) / dt ** 2,
+                               (var_left + var_right) / (self.separation * dt) ** 2)
+        self.x += ds * c
+        self.y += ds * s
         self.yaw = math.atan2(math.sin(self.yaw + dyaw), math.cos(self.yaw + dyaw))
         self.linear, self.angular = ds / dt, dyaw / dt
+
+    def _propagate(self, ds: float, c: float, s: float, var_left: float, var_right: float) -> None:
+        """P <- F P F^T + G Q G^T for the midpoint step (F: by the pose, G: by the two wheels)."""
+        f = np.array([[1.0, 0.0, -ds * s], [0.0, 1.0, ds * c], [0.0, 0.0, 1.0]])
+        k = ds / (2.0 * self.separation)
+        g = np.array([[0.5 * c + k * s, 0.5 * c - k * s],
+                      [0.5 * s - k * c, 0.5 * s + k * c],
+                      [-1.0 / self.separation, 1.0 / self.separation]])
+        self.covariance = f @ self.covariance @ f.T + (g * (var_left, var_right)) @ g.T
 
 
 def ramp(current: float, target: float, max_step: float) -> float:

@@ -51,6 +51,7 @@ NODE_PARAMETERS: tuple[ParamSpec, ...] = (
     float_param("cmd_vel_timeout", 0.5, 0.05, 10.0, "The base stops when /cmd_vel is older than this [s sim time]"),
 )
 NODE_SPECS = {spec.name: spec for spec in NODE_PARAMETERS}
+PLANAR = (0, 1, 5)  # x, y, yaw in a 6x6 pose covariance
 STREAMS = ("clock", "joint_state", "odom", "scan", "detection", "wrench", "ground_truth")
 
 # A keep-last publisher overwrites its oldest sample once `depth` are unacknowledged, and that
@@ -288,6 +289,11 @@ class SimBridge(Node):
         o = msg.pose.pose.orientation
         o.x, o.y, o.z, o.w = yaw_quaternion(odo.yaw)
         msg.twist.twist.linear.x, msg.twist.twist.angular.z = odo.linear, odo.angular
+        # Row-major 6x6 over (x, y, z, roll, pitch, yaw); the planar base knows z, roll, pitch.
+        for i, row in zip(PLANAR, odo.covariance):
+            for j, value in zip(PLANAR, row):
+                msg.pose.covariance[i * 6 + j] = float(value)
+        msg.twist.covariance[0], msg.twist.covariance[35] = odo.twist_variance
         return msg
 
     def _scan(self, t: float, rate: float) -> LaserScan:

@@ -6,6 +6,7 @@ import pybullet as p
 import pytest
 
 from sim_bridge import world_params
+from sim_bridge.physics import WheelOdometry, quaternion_yaw
 from sim_bridge.sensors import detection_std, noisy_detection
 from sim_bridge.worlds import make_world
 
@@ -180,3 +181,53 @@ def test_invalid_parameters_are_refused_with_a_reason_and_change_nothing(corner)
     assert corner.update_params({"box_mass": 1.5}) is None and corner.params["box_mass"] == 1.5
     with pytest.raises(ValueError):
         make_world("platform", {"box_edge_offset": 0.05})
+
+
+EXACT_ODOMETRY = {"odom_scale_error_left": 0.0, "odom_scale_error_right": 0.0, "odom_noise": 0.0}
+
+
+def _base_xy_yaw(world) -> tuple[float, float, float]:
+    (x, y, _), q = world.robot.base_pose()
+    return x, y, quaternion_yaw(q)
+
+
+@pytest.mark.parametrize("scenario, pose", [("platform", (-0.7, -1.5, math.pi / 2)), ("corner", None)])
+def test_the_wheels_roll_what_their_rotation_says(scenario, pose):
+    """With odometry's modelled errors off, odometry is ground truth: no wheel slip or creep
+    (a URDF cylinder, PyBullet's convex hull, rolled about 2 % farther; docs/simulator.md)."""
+    world = make_world(scenario, EXACT_ODOMETRY)
+    try:
+        if pose:
+            world.set_robot_pose(*pose)  # free floor ahead of it
+        world.step(240)
+        for linear, angular, seconds in ((0.3, 0.0, 1.0 / 0.3), (0.0, 0.8, math.pi / 0.8)):
+            x0, y0, yaw0 = _base_xy_yaw(world)
+            odo = world.robot.odometry
+            ox, oy, oyaw = odo.x, odo.y, odo.yaw
+            world.command_base(linear, angular)
+            world.step(round(seconds * 240))
+            world.command_base(0.0, 0.0)
+            world.step(240)
+            x1, y1, yaw1 = _base_xy_yaw(world)
+            travelled = math.hypot(x1 - x0, y1 - y0)
+            assert travelled == pytest.approx(math.hypot(odo.x - ox, odo.y - oy), abs=0.002 + 0.002 * travelled)
+            turned = math.remainder(yaw1 - yaw0, math.tau)
+            assert abs(math.remainder(turned - (odo.yaw - oyaw), math.tau)) < math.radians(0.3)
+            assert travelled > 0.9 if linear else abs(turned) > math.radians(170.0)
+    finally:
+        world.close()
+
+
+def test_odometry_covariance_matches_the_spread_of_its_noise():
+    """The propagated pose covariance against 400 odometries fed the same wheel rotations."""
+    params = dict(EXACT_ODOMETRY, odom_noise=0.02)
+    steps = [(0.02, 0.02)] * 300 + [(0.01, 0.03)] * 300  # straight, then an arc to the left
+    runs = [WheelOdometry(0.1, 0.58, np.random.default_rng(k)) for k in range(400)]
+    for odo in runs:
+        for left, right in steps:
+            odo.update(left, right, 1.0 / 240.0, params)
+    sample = np.cov(np.array([[o.x, o.y, o.yaw] for o in runs]).T)
+    model = np.mean([o.covariance for o in runs], axis=0)
+    np.testing.assert_allclose(np.diag(sample), np.diag(model), rtol=0.25)
+    assert sample[1, 2] == pytest.approx(model[1, 2], rel=0.3)  # lateral error follows the heading's
+    assert np.all(np.linalg.eigvalsh(model) > 0.0)

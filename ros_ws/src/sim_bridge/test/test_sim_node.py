@@ -59,6 +59,9 @@ def test_cmd_vel_moves_odom_and_ground_truth_consistently(corner):
     turned = yaw_of(end.orientation) - yaw0
     assert yaw_of(odom.orientation) == pytest.approx(turned, abs=0.05 + 0.05 * abs(turned))
     assert abs(corner.latest["/odom"].twist.twist.linear.x) < 0.02
+    # The drift the wheel noise has built up is in the message: x, y, yaw, positive definite.
+    cov = np.array(corner.latest["/odom"].pose.covariance).reshape(6, 6)[np.ix_([0, 1, 5], [0, 1, 5])]
+    assert np.all(np.linalg.eigvalsh(cov) > 0.0)
 
 
 def test_laser_sees_the_box_and_the_side_walls_at_their_ranges(corner):
