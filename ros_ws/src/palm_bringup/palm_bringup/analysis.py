@@ -197,10 +197,14 @@ def refinement_violations(intervals: list[tuple[str, float, float]], scenario: s
 
 
 def stage_end(intervals: list[tuple[str, float, float]], stage: str, scenario: str) -> float | None:
-    """When `stage` ended, or, if it was skipped, when the next stage in table order began."""
-    for name, _, end in intervals:
-        if name == stage:
-            return end
+    """When `stage` was last left, or, if it was skipped, when the next stage in table order began.
+
+    A stage entered again (a violation, reported as such) is judged where the trial finally went
+    on from it: its first end may come moments after it began, before it did its work.
+    """
+    ends = [end for name, _, end in intervals if name == stage]
+    if ends:
+        return ends[-1]
     order = STAGE_ORDER.get(scenario, ())
     if stage not in order:
         return None
@@ -232,12 +236,12 @@ def analyse_trial(data: TrialData, name: str = "") -> dict:
         return trial
     start, finish = intervals[0][1], intervals[-1][2]
     box_start = box.at(start)
-    for stage, _, end in intervals:
-        if stage not in trial["boundaries"]:
-            trial["boundaries"][stage] = {
-                "t": end, "base_in_box": relative_pose(box.at(end), base.at(end)),
-                "palms_in_box": {part: point_in_box(box.at(end), series.at(end))
-                                 for part, series in data.poses.items() if part not in ("base", "box")}}
+    for stage in dict.fromkeys(name for name, _, _ in intervals):  # each stage once, at its last end
+        end = stage_end(intervals, stage, data.scenario)
+        trial["boundaries"][stage] = {
+            "t": end, "base_in_box": relative_pose(box.at(end), base.at(end)),
+            "palms_in_box": {part: point_in_box(box.at(end), series.at(end))
+                             for part, series in data.poses.items() if part not in ("base", "box")}}
     if data.estimate is not None and data.odom is not None:
         for stage in ESTIMATE_STAGES.get(data.scenario, ()):
             end = stage_end(intervals, stage, data.scenario)

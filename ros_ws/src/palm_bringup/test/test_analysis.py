@@ -169,6 +169,23 @@ def test_re_entering_or_backing_up_is_a_refinement_violation(tmp_path):
     assert found["good"] == []
 
 
+def test_a_re_entered_stage_is_measured_where_the_trial_finally_left_it(tmp_path):
+    """guarded_move -> execute_plan -> guarded_move -> execute_plan: the plan's boundary is its
+    last end (the base has moved by then), not the first, 0.5 s after it began."""
+    sequence = [("approach_region", 1.0), ("guarded_move", 2.0), ("execute_plan", 3.0),
+                ("guarded_move", 3.5), ("execute_plan", 4.0), ("succeeded", 6.0)]
+    messages = [result(6.0, True)] + states(sequence)
+    for t, x in ((0.0, -2.0), (3.4, -1.0), (5.9, -0.5)):
+        messages.append(("/sim/ground_truth/base", t, truth(t, x, 0.0)))
+    messages.append(("/sim/ground_truth/box", 0.0, truth(0.0, 0.0, 0.0)))
+    trial = analyse_trial(read_trial(write_bag(tmp_path / "bag", messages)))
+    assert trial["violations"] == ["re-entered guarded_move at t=3.50 s", "re-entered execute_plan at t=4.00 s"]
+    assert trial["boundaries"]["execute_plan"]["t"] == pytest.approx(6.0)
+    assert trial["boundaries"]["execute_plan"]["base_in_box"] == pytest.approx([-0.5, 0.0, 0.0])
+    assert trial["boundaries"]["guarded_move"]["t"] == pytest.approx(4.0)
+    assert trial["durations"]["execute_plan"] == pytest.approx(2.5)
+
+
 def test_spread_over_trials_is_the_sample_standard_deviation(tmp_path):
     offsets = [0.0, 0.03, -0.02]
     trials = [analyse_trial(read_trial(platform_trial(tmp_path / f"b{i}", base_y_at_region_end=dx,
