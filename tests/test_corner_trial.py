@@ -4,7 +4,9 @@ From the usual random start about 2.25 m from the box: approach_region (NURBS pa
 approach_object (turn-drive-turns), guarded_move (the palm's face under the raised near edge of
 the box, which rests tilted in the corner on the simulator's chocks: docs/planner.md "Reaching
 the start physically"), plan_pickup (the wall measured by the laser, the plan from odometry and
-encoders), execute_plan. Ground truth judges that the box ends on the palm alone.
+encoders), execute_plan. Ground truth judges that the box ends on the palm alone; the palm's
+touch must stay above the policy's contact release throughout the plan (a dip below it was the
+guarded_move re-entry of seeds 11 and 13 in runs/final/corner, docs/policy.md "Corner trials").
 """
 from __future__ import annotations
 
@@ -22,7 +24,7 @@ from scipy.spatial.transform import Rotation
 from palm_bringup.process import wait_until
 
 sys.path.insert(0, str(Path(__file__).parent))  # the system-test helpers beside this file
-from test_policy_trials import STREAM, Probe, running_graph  # noqa: E402
+from test_policy_trials import STREAM, Probe, policy_params_file, running_graph  # noqa: E402
 
 pytestmark = pytest.mark.ros
 CORNER_STATES = ["approach_region", "approach_object", "guarded_move", "plan_pickup", "execute_plan"]
@@ -45,19 +47,27 @@ def test_corner_trial_from_far_away_ends_with_the_box_on_the_palm(tmp_path):
     weight = world["box_mass"] * 9.81
     tilt, chock_x = world["box_tilt"], world["box_chock_distance"]
     chock_top = (chock_x - world["box_size_z"] * math.sin(tilt)) * math.tan(tilt)
+    policy = yaml.safe_load(policy_params_file("corner").read_text())["refining_policy"]["ros__parameters"]
     with running_graph("corner", tmp_path, sim=world, planner=True):
         probe = Probe()
-        box, palm = [], {}
+        box, palm, plan_touch = [], {}, []
+
+        def on_wrench(part: str, msg: WrenchStamped) -> None:
+            palm[part] = -msg.wrench.force.z
+            if len(palm) == 2 and probe.states[-1:] == ["execute_plan"]:
+                plan_touch.append(sum(palm.values()))   # the palm's normal force while the plan runs
+
         probe.node.create_subscription(PoseStamped, "/sim/ground_truth/box", box.append, STREAM)
         for part in ("heel", "tips"):
             probe.node.create_subscription(WrenchStamped, f"/palm/{part}/wrench",
-                                           lambda m, k=part: palm.__setitem__(k, -m.wrench.force.z), STREAM)
+                                           lambda m, k=part: on_wrench(k, m), STREAM)
         try:
             probe.start_trial()
             result = probe.wait_result(600.0)
             assert result["success"], result
             assert result["visited"] == CORNER_STATES, result["visited"]
             assert result["in_table_order"] and not result["violations"], result
+            assert plan_touch and min(plan_touch) > policy["contact_release"], (len(plan_touch), min(plan_touch, default=None))
 
             def on_palm_alone() -> bool:
                 """Ground truth (evaluation only): clear of floor, chocks and wall; the palm carries it."""

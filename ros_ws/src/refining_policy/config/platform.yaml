@@ -16,6 +16,10 @@ refining_policy:
     reach_radius: 0.9
     palm_radius: 0.075
     pose_tolerance: 0.05
+    # reach begins only once the controller has reported the turn-drive-turn goal (2 cm) reached:
+    # a base stopped inside the 5 cm by a stalled controller still had driving to do (seed 11,
+    # docs/policy.md "A stop must be seen").
+    await_arrival: true
     heading_tolerance: 0.05
     front_angle: 3.141592653589793
     # Obstacles are grown by the base's circumscribed radius (0.6 x 0.5 m base: 0.39 m) plus 3 cm,

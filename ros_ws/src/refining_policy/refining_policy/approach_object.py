@@ -94,3 +94,30 @@ def approach_reference(robot: tuple[float, float, float], obj: tuple[float, floa
     if state == 2:
         return 2, front_pose(obj, p.via_distance)
     return 3, front_pose(obj, p.standoff)
+
+
+class ArrivalWatch:
+    """Whether the controller has reported the latest turn-drive-turn goal reached.
+
+    The policy's pose tolerance (5 cm on the platform) is wider than the turn-drive-turn's (2 cm),
+    so a base standing still inside it may still have driving to do. It stands still mid-approach
+    when the controller stalls under load: the simulator stops the base 0.5 s after the last
+    /cmd_vel. Platform seed 11 (load average 13): the controller stalled 1.6 s (sim) 5 cm short of
+    its goal, the base stood still 1 s, reach began, and the resumed controller, its backlog still
+    in turn_drive_turn, turned the base 0.3 rad out of the approach pose. A report counts only if
+    received `settle` s after the target was sent, so that one about the previous target (still in
+    flight) is not taken for it.
+    """
+
+    def __init__(self) -> None:
+        self.sent_at = math.inf
+        self.arrived = False
+
+    def target_sent(self, t: float) -> None:
+        """A new turn-drive-turn target went out at sim time t: arrival must be reported anew."""
+        self.sent_at, self.arrived = t, False
+
+    def report(self, t: float, mode: str, converged: bool, settle: float) -> None:
+        """A /controller/status received at sim time t."""
+        if mode == "turn_drive_turn" and t >= self.sent_at + settle:
+            self.arrived = converged

@@ -5,6 +5,10 @@ planar pose (x, y, yaw) in `odom`.
 """
 from __future__ import annotations
 
+import bisect
+import collections
+import itertools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -192,3 +196,46 @@ class TurnDriveTurn:
 def _at_least(value: float, minimum: float) -> float:
     """Keep a nonzero command at least `minimum` in magnitude (overcomes base friction)."""
     return float(np.sign(value) * max(abs(value), minimum))
+
+
+class MotionWindow:
+    """The base's largest odometry speed over a recent window, by odometry stamps (sim time).
+
+    "Stopped" must be seen, not inferred from silence. Under load the policy was descheduled for
+    ~0.9 s (sim) while the controller finished a turn; its odometry queue (5 messages, 0.1 s) then
+    held only the last samples, all still, and a window over arrival times read that as 0.5 s at
+    rest: reach began, the turn-drive-turn's next commands turned the base at 0.13 rad/s and reach
+    was left again (platform seed 1, runs/final). So a window that is not fully observed -- it
+    reaches back less than `window` or has a gap between stamps longer than `max_gap` -- has not
+    seen the base stop, and `speed` reports it as moving (inf) unless `entered`: a state that
+    already holds the base stopped is left only on observed motion, since a gap is no evidence of
+    motion either (a stalled policy would otherwise leave every such state).
+    """
+
+    def __init__(self, keep: float = 10.0) -> None:
+        self.keep = keep
+        self.samples: collections.deque[tuple[float, float]] = collections.deque()
+
+    def add(self, stamp: float, speed: float) -> None:
+        """One odometry sample: its stamp (s) and speed (m/s, turning counted at the half width)."""
+        if self.samples and stamp < self.samples[-1][0]:
+            self.samples.clear()  # time went back (a new simulator or trial): start over
+        self.samples.append((stamp, speed))
+        while len(self.samples) > 1 and self.samples[1][0] <= stamp - self.keep:
+            self.samples.popleft()
+
+    def speed(self, window: float, max_gap: float, entered: bool = False) -> float:
+        """Largest speed over the last `window` s before the newest stamp; inf if there is none,
+        or if the window is not fully observed and not `entered`."""
+        if not self.samples:
+            return math.inf
+        times = [t for t, _ in self.samples]
+        start = times[-1] - window
+        first = bisect.bisect_left(times, start)
+        fastest = max(v for _, v in itertools.islice(self.samples, first, None))
+        if entered:
+            return fastest
+        # The sample at or before the window's start bounds it; from there on no gap may hide motion.
+        bound = first if first < len(times) and times[first] == start else first - 1
+        observed = bound >= 0 and all(b - a <= max_gap for a, b in zip(times[bound:], times[bound + 1:]))
+        return fastest if observed else math.inf

@@ -77,6 +77,7 @@ class ControlLoop:
         self.q: np.ndarray | None = None
         self.q_time = -np.inf
         self.q_fault = ""
+        self.q_out: np.ndarray | None = None   # the last joint command sent
         self.pose: tuple[float, float, float] | None = None
         self.pose_time = -np.inf
         self.forces_z: dict[tuple[str, str], tuple[float, float]] = {}  # (palm, sensor) -> (force.z, t)
@@ -105,6 +106,7 @@ class ControlLoop:
     def set_robot(self, urdf: str) -> None:
         self.kin = Kinematics(urdf)
         self.q, self.q_time = None, -np.inf
+        self.q_out = None
         self._restart()
 
     def set_mode(self, mode: str) -> None:
@@ -219,16 +221,22 @@ class ControlLoop:
             values[f"{name}_heel_force"], values[f"{name}_tips_force"] = f.heel, f.tips
         values.update(mode=self.mode, converged=converged)
         self.q_hold = None
+        self.q_out = np.array(qdot_or_q, dtype=float)
         return Output(self.kin.joint_names, qdot_or_q, v, w, OK,
                       f"{self.mode}: {'converged' if converged else 'running'}", values)
 
     def _hold_output(self, level: int, message: str, values: dict) -> Output:
-        """Zero base velocity; joints held where they were when the refusal began."""
+        """Zero base velocity; joints held at the last command (before any: where they are).
+
+        The last command, not the measured joints, so that palms pressing a box keep pressing
+        (holding the measured joints relaxes a squeeze by the servos' sag). The running controller
+        keeps its state and goes on once its inputs are back: a stale input under load is no new
+        task (restarting sent the corner guarded move back to its first phase and a half-done
+        plan back to its start: docs/controller.md).
+        """
         self.last_twist = (0.0, 0.0)
-        self.active = None
-        self.q_cmd = None
-        if self.q_hold is None and self.q is not None:
-            self.q_hold = self.q.copy()
+        if self.q_hold is None:
+            self.q_hold = self.q_out if self.q_out is not None or self.q is None else self.q.copy()
         values.update(mode=self.mode, converged=False)
         names = self.kin.joint_names if self.kin is not None and self.q_hold is not None else []
         positions = self.q_hold if names else np.zeros(0)

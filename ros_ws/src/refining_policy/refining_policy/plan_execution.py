@@ -5,10 +5,17 @@ one coordinate, which names its action. wall_distance changes are driven by the 
 to the odometry pose at plan start (robot facing the wall: a smaller distance is a drive
 forward); arm and palm changes are joint targets. Throughout, the palm's normal force is
 regulated by a bounded admittance offset on the base, so the palm keeps touching the box.
+
+The planner plans from the joints measured when /plan_pickup is called, but the guarded move keeps
+regulating the palm's touch until the execution starts (plan_pickup took up to 8 s sim under load),
+so the plan's joint coordinates are anchored at the first step: shifted to start at the measured arm
+and palm, as the base's coordinate is relative to the pose at reset. Ramping from the stale start
+instead dropped the arm 4-7.5 mrad off the box edge at the first PUSH (the palm's touch 1.2 -> 0 N,
+guarded_move re-entered: seeds 11 and 13 of runs/final/corner).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -62,6 +69,8 @@ class PlanGains:
     max_force_offset: float = 0.03  # m
     distance_tolerance: float = 0.005  # m
     joint_tolerance: float = np.deg2rad(1.0)  # rad
+    max_start_offset: float = np.deg2rad(3.0)  # rad: measured joints farther than this from the plan's
+                                              # start mean the plan is not for this configuration
 
 
 @dataclass(frozen=True)
@@ -81,14 +90,36 @@ class PlanExecutor:
 
     def __init__(self, gains: PlanGains) -> None:
         self.gains = gains
-        self.segments: list[Segment] = []
+        self.plan: list[Segment] | None = None   # the plan as given (segments_from's list)
+        self.segments: list[Segment] = []        # ... anchored at the measured joints
 
     def reset(self, segments: list[Segment], start_pose: tuple[float, float, float]) -> None:
+        """Start `segments` from `start_pose`; the plan already under way (the same list) resumes
+        instead. A cycle the controller refused (a stale input under load) or execute_plan entered
+        again is no new plan: restarted half done, it ran again from its start (seed 15 of
+        runs/final/corner: mid TILT-UP the palm stepped back 0.2 rad and the box fell 5 cm; with the
+        anchoring, seed 6 after the wheel change: refused, the robot held until the state's timeout)."""
+        if segments is self.plan:
+            return
+        self.plan = segments
         self.segments = segments
         self.start_pose = start_pose
         self.current = 0
         self.reference = segments[0].start.copy()
         self.force_offset = 0.0
+        self.anchored = False
+
+    def _anchor(self, arm: float, palm: float) -> None:
+        """Shift every segment's arm and palm so that the plan starts at the measured joints (the
+        module docstring says why); refuses a start too far from the plan's."""
+        start = self.segments[0].start
+        shift = np.array([0.0, arm - start[1], palm - start[2]])
+        if np.max(np.abs(shift)) > self.gains.max_start_offset:
+            raise ValueError(f"plan starts at arm {start[1]:.3f} / palm {start[2]:.3f} rad, the robot is at "
+                             f"{arm:.3f} / {palm:.3f} rad (more than {self.gains.max_start_offset:.3f} rad apart)")
+        self.segments = [replace(s, start=s.start + shift, end=s.end + shift) for s in self.segments]
+        self.reference = self.segments[0].start.copy()
+        self.anchored = True
 
     def _displacement(self, pose: tuple[float, float, float]) -> float:
         """Base travel along the start heading since plan start (forward positive)."""
@@ -98,6 +129,8 @@ class PlanExecutor:
     def step(self, pose: tuple[float, float, float], arm: float, palm: float, normal_force: float,
              dt: float) -> PlanCommand:
         g = self.gains
+        if not self.anchored:
+            self._anchor(arm, palm)
         wall0 = self.segments[0].start[0]
         # The force offset is deliberate, so progress is measured on what the plan asked for.
         actual = np.array([wall0 - self._displacement(pose) + self.force_offset, arm, palm])

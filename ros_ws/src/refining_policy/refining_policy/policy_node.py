@@ -6,7 +6,6 @@ The algorithms live in state_table, occupancy, nurbs_path, approach_object and e
 """
 from __future__ import annotations
 
-import collections
 import dataclasses
 import json
 import math
@@ -29,7 +28,9 @@ from sensor_msgs.msg import JointState, LaserScan
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
-from refining_policy.approach_object import ApproachParams, approach_reference, facing_frame, front_pose, wrap
+from refining_policy.approach_object import (ApproachParams, ArrivalWatch, approach_reference,
+                                             facing_frame, front_pose, wrap)
+from refining_policy.base_control import MotionWindow
 from refining_policy.corner_stages import near_edge_target, wall_x_in_odom
 from refining_policy.controllers import box_in_base, palm_references, squeeze_frame
 from refining_policy.estimator import EstimatorParams, ObjectEstimator, PoseHistory, TouchContact
@@ -38,7 +39,7 @@ from refining_policy.messages import yaw_of
 from refining_policy.nurbs_path import PathParams, approach_path
 from refining_policy.occupancy import GridSpec, Scan, build_grid, to_ros_data
 from refining_policy.qos import COMMAND_QOS, GRID_QOS, LATCHED_QOS, PUBLISH_QOS, SENSOR_QOS, STATE_QOS
-from refining_policy.state_table import TABLES, RefinementMonitor, Situation, Thresholds
+from refining_policy.state_table import TABLES, ContactSwitch, RefinementMonitor, Situation, Thresholds
 
 
 STATES = {"platform": ("approach_region", "approach_object", "reach", "guarded_move", "comply", "lift"),
@@ -62,6 +63,9 @@ PARAMETERS = {
                       "the base counts as stopped at the approach pose"),
     "stopped_time": (0.5, 0.0, 10.0, "the base speed is the largest odometry speed over this window, so a "
                      "turn reversing through zero is not a stop (s, sim)"),
+    "stopped_max_gap": (0.25, 0.02, 10.0, "odometry stamps further apart than this inside the stopped_time "
+                        "window (the policy stalled) leave the stop unseen: a state needing a stopped "
+                        "base is not entered on it (s, sim)"),
     "via_distance": (1.5, 0.3, 5.0, "Table II: first via point distance from the object (m)"),
     "far_radius": (1.8, 0.4, 6.0, "Table II: state 1 farther than this (m)"),
     "corridor_half_width": (0.12, 0.01, 1.0, "Table II state 3: lateral half-width of the front corridor (m)"),
@@ -75,6 +79,8 @@ PARAMETERS = {
     "box_size_z": (0.2794, 0.02, 1.0, "box height (m)"),
     "contact_threshold": (1.0, 0.05, 50.0, "normal force above which a sensor is in contact (N)"),
     "contact_release": (0.5, 0.0, 50.0, "normal force below which a contact is released (N)"),
+    "contact_release_time": (0.0, 0.0, 5.0, "a contact is released only after its force stayed below "
+                             "contact_release this long, so a dip of a few samples is not a loss (s, sim)"),
     "drift_per_metre": (0.02, 0.0, 1.0, "odometry drift std per metre travelled (m/sqrt(m))"),
     "touch_sigma": (0.005, 0.0005, 0.1, "touch measurement std along a face normal (m)"),
     "sensor_timeout": (2.0, 0.05, 30.0, "a needed sensor stream silent this long ends the trial (s, sim)"),
@@ -116,6 +122,10 @@ class RefiningPolicy(Node):
             self._declare_float(name, default, low, high, text)
         for state, default in TIMEOUTS.items():
             self._declare_float(f"timeout_{state}", default, 1.0, 3600.0, f"time limit of state {state} (s, sim)")
+        self.declare_parameter("await_arrival", False, ParameterDescriptor(
+            description="a state needing a stopped base is entered only once the controller has also "
+                        "reported the turn-drive-turn goal reached (a base stopped by a stalled "
+                        "controller is not at its goal)"))
         self.declare_parameter("max_path_iterations", 40, ParameterDescriptor(
             description="NURBS greedy repair iterations per cycle",
             integer_range=[IntegerRange(from_value=1, to_value=500, step=1)]))
@@ -140,11 +150,13 @@ class RefiningPolicy(Node):
         self.kin: Kinematics | None = None
         self.forces: dict[str, float] = {}
         self.contacts: dict[str, bool] = {}
+        self.contact_switches: dict[str, ContactSwitch] = {}
         self.seen: dict[str, float] = {}
         self.estimator = ObjectEstimator(self._estimator_params())
         self.last_odom_pose: tuple[float, float, float] | None = None
         self.odom_history = PoseHistory()  # by odometry stamp: detections use the pose they were taken at
-        self.speeds: collections.deque[tuple[float, float]] = collections.deque()  # (sim t, base speed)
+        self.motion = MotionWindow()  # odometry speeds by stamp, for the stopped-base predicate
+        self.arrival = ArrivalWatch()  # the controller's report that the turn-drive-turn goal is reached
         self.wrench_subs = []
         self.create_subscription(Odometry, "/odom", self._on_odom, SENSOR_QOS)
         self.create_subscription(LaserScan, "/scan", self._on_scan, SENSOR_QOS)
@@ -184,7 +196,8 @@ class RefiningPolicy(Node):
     def _read_config(self, changes: dict) -> dict:
         """All parameters with `changes` applied; raises ValueError when they are inconsistent."""
         cfg = {name: self.get_parameter(name).value for name in
-               [*PARAMETERS, *(f"timeout_{s}" for s in TIMEOUTS), "scenario", "max_path_iterations"]}
+               [*PARAMETERS, *(f"timeout_{s}" for s in TIMEOUTS), "scenario", "max_path_iterations",
+                 "await_arrival"]}
         cfg.update(changes)
         if cfg["scenario"] not in TABLES:
             raise ValueError(f"scenario must be one of {sorted(TABLES)}, got '{cfg['scenario']}'")
@@ -230,10 +243,9 @@ class RefiningPolicy(Node):
 
     def _on_odom(self, msg: Odometry) -> None:
         pose = self._pose_of(msg)
-        t, twist = self.now(), msg.twist.twist
-        self.speeds.append((t, max(abs(twist.linear.x), abs(twist.angular.z) * self.cfg["robot_half_width"])))
-        while self.speeds and self.speeds[0][0] < t - self.cfg["stopped_time"]:
-            self.speeds.popleft()
+        twist = msg.twist.twist
+        self.motion.add(_stamp(msg.header),
+                        max(abs(twist.linear.x), abs(twist.angular.z) * self.cfg["robot_half_width"]))
         if self.last_odom_pose is not None:
             d = math.hypot(pose[0] - self.last_odom_pose[0], pose[1] - self.last_odom_pose[1])
             self.estimator.predict_motion(d, abs(wrap(pose[2] - self.last_odom_pose[2])))
@@ -254,6 +266,9 @@ class RefiningPolicy(Node):
 
     def _on_status(self, msg: DiagnosticStatus) -> None:
         self.status, self.seen["controller"] = msg, self.now()
+        values = {kv.key: kv.value for kv in msg.values}
+        self.arrival.report(self.now(), values.get("mode", ""), values.get("converged") == "true",
+                            self.cfg["stopped_time"])
 
     def _on_description(self, msg: String) -> None:
         if self.kin is not None:
@@ -273,8 +288,9 @@ class RefiningPolicy(Node):
 
     def _on_wrench(self, key: str, msg: WrenchStamped) -> None:
         force = -msg.wrench.force.z
-        held = self.contacts.get(key, False)
-        self.contacts[key] = force > (self.cfg["contact_release"] if held else self.cfg["contact_threshold"])
+        switch = self.contact_switches.setdefault(key, ContactSwitch())
+        self.contacts[key] = switch.update(force, _stamp(msg.header), self.cfg["contact_threshold"],
+                                           self.cfg["contact_release"], self.cfg["contact_release_time"])
         self.forces[key] = force
         self.seen["wrench"] = self.now()
 
@@ -304,6 +320,7 @@ class RefiningPolicy(Node):
             self.plan_future, self.plan_ready, self.lift_start_z = None, False, None
             self.wall_future = None
             self.last_tdt_target, self.sigma_at_exit, self.approach_substate = None, {}, 0
+            self.arrival = ArrivalWatch()
             response.success, response.message = True, f"trial started ({self.cfg['scenario']})"
         return response
 
@@ -424,8 +441,16 @@ class RefiningPolicy(Node):
             lift_height=lift, plan_ready=self.plan_ready, plan_progress=self._plan_progress())
 
     def _base_speed(self) -> float:
-        """Largest odometry speed over the last `stopped_time`, turning counted at the half width (m/s)."""
-        return max((v for _, v in self.speeds), default=math.inf)
+        """Largest odometry speed over the last `stopped_time`, turning counted at the half width
+        (m/s); a window the policy did not fully observe, or (`await_arrival`) a turn-drive-turn not
+        reported at its goal, counts as moving until the current state already needs a stopped
+        base (MotionWindow, ArrivalWatch)."""
+        monitor = self.monitor
+        entered = monitor is not None and monitor.current is not None and any(
+            p.variable == "base_speed" for p in self.cfg["table"].states[monitor.current].condition)
+        if not entered and self.cfg["await_arrival"] and not self.arrival.arrived:
+            return math.inf  # still being driven to its goal (ArrivalWatch)
+        return self.motion.speed(self.cfg["stopped_time"], self.cfg["stopped_max_gap"], entered)
 
     def _controller_mode(self) -> str:
         """The mode the controller last reported running ('' before any status)."""
@@ -487,6 +512,7 @@ class RefiningPolicy(Node):
                     or abs(wrap(ref[2] - last[2])) > 0.02:
                 self._publish_target(np.array([ref[0], ref[1], 0.0]), ref[2])
                 self.last_tdt_target = ref
+                self.arrival.target_sent(self.now())
         elif name == "guarded_move" and self.cfg["scenario"] == "corner":
             # as below: the edge target goes out once the controller has left the base modes
             if self._controller_mode() not in ("turn_drive_turn", "follow_path"):

@@ -44,6 +44,35 @@ class Situation:
 _VARIABLES = {f.name for f in fields(Situation)}
 
 
+@dataclass
+class ContactSwitch:
+    """One contact sensor's "in contact" state from its normal force (the c_* of a Situation).
+
+    Made above `threshold`; released only once the force has stayed at or below `release` for
+    `release_time` (s, by the wrench stamps, i.e. sim time). The hysteresis keeps noise at the
+    threshold from flickering; the release time keeps a dip of a few samples (the corner palm's
+    touch at the first PUSH: one 50 Hz sample at 0.06 N, then 0.3-0.5 N, seed 13) from being read as
+    the palm leaving the box, which a real loss, lasting seconds, still is. 0 releases at once.
+    """
+
+    on: bool = False
+    below_since: float | None = None
+
+    def update(self, force: float, stamp: float, threshold: float, release: float, release_time: float) -> bool:
+        """The contact state after a sample of `force` (N) at `stamp` (s)."""
+        if not self.on:
+            self.on, self.below_since = force > threshold, None
+        elif force > release:
+            self.below_since = None
+        else:
+            if self.below_since is None:
+                self.below_since = stamp
+            self.on = stamp - self.below_since < release_time
+            if not self.on:
+                self.below_since = None
+        return self.on
+
+
 @dataclass(frozen=True)
 class Predicate:
     """`variable op value` with op one of '<', '>', '=='; booleans use '=='."""

@@ -4,8 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from refining_policy.approach_object import (ApproachParams, approach_reference, approach_state,
-                                             front_pose, wrap)
+from refining_policy.approach_object import (ApproachParams, ArrivalWatch, approach_reference,
+                                             approach_state, front_pose, wrap)
 
 OBJ = (0.0, 0.0, 0.0)  # front face normal along +x: the robot approaches from +x
 P = ApproachParams()
@@ -73,3 +73,25 @@ def test_policy_never_returns_to_an_earlier_via_point():
     assert approach_state(robot, OBJ) == 2
     state, ref = approach_reference(robot, OBJ, reached=3)
     assert state == 3 and ref == pytest.approx(front_pose(OBJ, P.standoff))
+
+
+def test_arrival_is_the_controllers_report_about_the_latest_target():
+    watch = ArrivalWatch()
+    watch.report(10.0, "turn_drive_turn", True, 0.5)
+    assert not watch.arrived                      # no target sent yet
+    watch.target_sent(10.0)
+    watch.report(10.2, "turn_drive_turn", True, 0.5)
+    assert not watch.arrived                      # may be about the previous target, still in flight
+    watch.report(12.0, "turn_drive_turn", False, 0.5)
+    assert not watch.arrived                      # seed 11: stalled 5 cm short, the base at rest
+    watch.report(14.0, "turn_drive_turn", True, 0.5)
+    assert watch.arrived
+    watch.report(14.1, "reach", False, 0.5)
+    assert watch.arrived                          # the next controller's reports are about its own goal
+    watch.target_sent(15.0)                       # the estimate moved: a new goal
+    assert not watch.arrived
+    watch.report(15.6, "turn_drive_turn", False, 0.5)
+    watch.report(16.0, "turn_drive_turn", True, 0.5)
+    assert watch.arrived
+    watch.report(16.1, "turn_drive_turn", False, 0.5)
+    assert not watch.arrived                      # driving again (it left its tolerance)

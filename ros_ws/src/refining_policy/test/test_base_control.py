@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from refining_policy.base_control import (
-    BaseLimits, PathFollower, PathGains, TurnDriveTurn, TurnDriveTurnGains, limit, wrap)
+    BaseLimits, MotionWindow, PathFollower, PathGains, TurnDriveTurn, TurnDriveTurnGains, limit, wrap)
 
 DT = 0.01
 LIMITS = BaseLimits()
@@ -150,3 +150,53 @@ def test_turn_drive_turn_does_not_overshoot_through_controller_stalls():
     poses, _, _, converged = run_tdt(goal, hold_every=50, hold_for=80)
     assert converged
     assert max(p[0] for p in poses) < goal[0] + 0.02
+
+
+ODOM_PERIOD = 0.02  # the simulator's 50 Hz /odom
+
+
+def window_with(samples):
+    motion = MotionWindow()
+    for stamp, speed in samples:
+        motion.add(stamp, speed)
+    return motion
+
+
+def test_motion_window_sees_a_stop_only_when_it_observed_the_whole_window():
+    still = [(70.0 + i * ODOM_PERIOD, 0.001) for i in range(30)]          # 0.58 s at rest
+    assert window_with(still).speed(0.5, 0.25) == pytest.approx(0.001)
+    assert window_with(still[-20:]).speed(0.5, 0.25) == np.inf           # only 0.38 s seen yet
+    assert window_with([]).speed(0.5, 0.25, entered=True) == np.inf
+
+
+def test_motion_window_counts_motion_inside_the_window_but_not_before_it():
+    turning = [(70.0 + i * ODOM_PERIOD, 0.04) for i in range(10)]
+    still = [(70.2 + i * ODOM_PERIOD, 0.001) for i in range(40)]
+    motion = window_with(turning + still[:20])
+    assert motion.speed(0.5, 0.25) == pytest.approx(0.04)                # turned 0.4 s ago
+    motion = window_with(turning + still)
+    assert motion.speed(0.5, 0.25) == pytest.approx(0.001)               # still for 0.78 s
+
+
+def test_motion_window_does_not_read_a_stalled_policy_as_a_stop():
+    """Platform seed 1 (runs/final): the policy's last sample before a 0.9 s stall showed the base
+    at rest (a controller stall had stopped it), the base then turned unseen, and after the stall
+    the 5-deep queue held 0.08 s of a base at rest again."""
+    before = [(74.0 + i * ODOM_PERIOD, 0.0005) for i in range(29)]         # to 74.56
+    after = [(75.42 + i * ODOM_PERIOD, 0.0005) for i in range(5)]          # 75.42 .. 75.50
+    motion = window_with(before + after)
+    assert motion.speed(0.5, 0.25) == np.inf
+    # A state that already needs the base stopped is not left for the gap: it saw no motion.
+    assert motion.speed(0.5, 0.25, entered=True) == pytest.approx(0.0005)
+    # Seen moving inside the window, it is left whatever the gaps.
+    motion.add(75.52, 0.056)
+    assert motion.speed(0.5, 0.25, entered=True) == pytest.approx(0.056)
+
+
+def test_motion_window_tolerates_gaps_up_to_max_gap_and_starts_over_when_time_goes_back():
+    sparse = [(70.0 + i * 0.2, 0.001) for i in range(5)]
+    assert window_with(sparse).speed(0.5, 0.25) == pytest.approx(0.001)
+    assert window_with(sparse).speed(0.5, 0.15) == np.inf
+    motion = window_with(sparse)
+    motion.add(1.0, 0.3)                                                   # a new trial's clock
+    assert list(motion.samples) == [(1.0, 0.3)]

@@ -7,6 +7,7 @@ import pytest
 from refining_policy.controllers_loop import ERROR, OK, ControlLoop, LoopSettings
 
 URDF = Path(__file__).resolve().parents[2] / "sim_bridge" / "urdf" / "platform_robot.urdf"
+CORNER_URDF = URDF.with_name("corner_robot.urdf")
 DT = 0.01
 
 
@@ -67,16 +68,67 @@ def test_stale_joint_states_and_wrench_hold(loop):
     feed(loop, 0.0)
     loop.set_mode("guarded_move")
     loop.set_target("base_link", (0.75, 0.0, 0.9), (0, 0, 0, 1))
-    assert loop.step(0.1, DT).level == OK
+    commanded = loop.step(0.1, DT)
+    assert commanded.level == OK
     out = loop.step(0.7, DT)                         # nothing for 0.7 s > input_timeout
-    assert_holding(out, np.full(loop.kin.dof, 0.1))
+    assert_holding(out, commanded.joint_positions)   # the last command, not the measured joints
     assert "stale /joint_states" in out.message
     loop.on_joint_state(loop.kin.joint_names, [0.1] * loop.kin.dof, 0.8)
     loop.on_odom(0.0, 0.0, 0.0, 0.8)
     out = loop.step(0.8, DT)
     assert out.level == ERROR and "wrench" in out.message
+    assert_holding(out, commanded.joint_positions)
     feed(loop, 0.9)
     assert loop.step(0.9, DT).level == OK            # recovers by itself
+
+
+def test_a_refused_cycle_does_not_restart_the_running_controller(loop):
+    """Stale inputs under load hold the robot; the controller then goes on where it was (the
+    guarded move keeps its touch latch, turn-drive-turn its phase) instead of starting over."""
+    feed(loop, 0.0, wrench=-2.0)
+    loop.set_mode("guarded_move")
+    loop.set_target("base_link", (0.75, 0.0, 0.9), (0, 0, 0, 1))
+    before = loop.step(0.0, DT).joint_positions
+    assert loop.controllers["guarded_move"].touched == {"left_palm", "right_palm"}
+    assert loop.step(0.7, DT).level == ERROR         # stale: held
+    feed(loop, 0.8, wrench=0.0)                      # back, with the touch dipping this sample
+    after = loop.step(0.8, DT)
+    # The touch latch survives the hold (restarted, the move would push on toward the box).
+    assert after.level == OK and loop.controllers["guarded_move"].touched == {"left_palm", "right_palm"}
+    assert np.abs(after.joint_positions - before).max() < loop.settings.max_joint_lead
+
+
+def test_a_refused_cycle_leaves_the_corner_guarded_move_in_its_lift_phase():
+    """Restarted in its lift phase, the corner guarded move went back to `set` and lowered the
+    arm to the approach height: off the box's edge. After a hold it must go on lifting."""
+    lp = ControlLoop(LoopSettings())
+    lp.set_robot(CORNER_URDF.read_text())
+    q, pose, t = np.zeros(lp.kin.dof), np.zeros(3), 0.0
+
+    def feed_corner(force: float) -> None:
+        lp.on_joint_state(lp.kin.joint_names, list(q), t)
+        lp.on_odom(*pose, t)
+        for sensor in ("heel", "tips"):
+            lp.on_wrench("palm", sensor, -0.5 * force, t)
+
+    lp.set_mode("guarded_move")
+    lp.set_target("odom", (0.5, 0.0, 0.05), (0, 0, 0, 1))   # the box's edge ahead
+    for _ in range(5000):   # a perfect robot: joints and base do what they are told
+        feed_corner(0.0)
+        out = lp.step(t, DT)
+        q = np.array(out.joint_positions)
+        pose += DT * np.array([out.v * np.cos(pose[2]), out.v * np.sin(pose[2]), out.w])
+        t += DT
+        if lp.corner_guard.phase == "lift":
+            break
+    assert lp.corner_guard.phase == "lift"
+    arm = q[lp.kin.joint_names.index("arm_joint")]
+    assert lp.step(t + 1.0, DT).level == ERROR        # stale inputs: held
+    t += 1.1
+    feed_corner(2.0)                                  # then back, touching
+    out = lp.step(t, DT)
+    assert out.level == OK and lp.corner_guard.phase == "lift"
+    assert out.joint_positions[lp.kin.joint_names.index("arm_joint")] >= arm - 1e-3   # not lowered
 
 
 def test_nan_joint_state_refused(loop):

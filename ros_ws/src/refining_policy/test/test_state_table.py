@@ -3,7 +3,7 @@ import dataclasses
 
 import pytest
 
-from refining_policy.state_table import (Predicate, RefinementMonitor, RefiningTable, Situation, State,
+from refining_policy.state_table import (ContactSwitch, Predicate, RefinementMonitor, RefiningTable, Situation, State,
                                          Thresholds, corner_table, platform_table)
 
 
@@ -138,3 +138,33 @@ def test_inherited_conditions_keep_their_hysteresis_into_the_next_state():
     # The predicate the next state adds is still entered on its exact threshold.
     far_palms = dataclasses.replace(drifted, d_palms=0.25)
     assert table.classify(far_palms, current=reach, slack=0.5) == reach
+
+
+# The corner palm's tips force at 50 Hz as the first PUSH began (seed 13 of runs/final/corner, N).
+SEED_13_TIPS = [1.21, 1.17, 0.20, 0.06, 0.34, 0.45, 0.54, 0.34, 0.9, 1.6, 2.5]
+
+
+def _switch(forces, release_time, start=0.0, period=0.02):
+    switch, states = ContactSwitch(), []
+    for k, f in enumerate(forces):
+        states.append(switch.update(f, start + k * period, threshold=1.0, release=0.2, release_time=release_time))
+    return states
+
+
+def test_contact_is_made_above_the_threshold_and_kept_down_to_the_release():
+    assert _switch([0.5, 0.9, 1.1, 0.6, 0.25], 0.0) == [False, False, True, True, True]
+
+
+def test_a_dip_of_a_few_samples_does_not_release_the_contact():
+    assert all(_switch(SEED_13_TIPS, release_time=0.3))
+    # Released at once (the trial's guarded_move re-entry) without the release time.
+    assert _switch(SEED_13_TIPS, release_time=0.0)[3] is False
+
+
+def test_a_real_loss_of_contact_is_released_after_the_release_time():
+    states = _switch([1.5] + [0.0] * 30, release_time=0.3)   # 20 ms samples
+    assert states[:15] == [True] * 15 and not any(states[16:])
+    # Released, it is made again only above the threshold, not at the release.
+    switch = ContactSwitch()
+    assert [switch.update(f, 0.02 * k, 1.0, 0.2, 0.0) for k, f in enumerate([1.5, 0.1, 0.5, 1.2])] == \
+        [True, False, False, True]
