@@ -101,3 +101,4 @@ def test_replayed_sensor_bag_drives_policy_and_controller(tmp_path):
         for node in reversed(graph):
             node.stop()
         probe.destroy_node()
+        rclpy.try_shutdown()

@@ -132,6 +132,7 @@ class Probe:
     def close(self) -> None:
         self.executor.shutdown()
         self.node.destroy_node()
+        rclpy.try_shutdown()  # leave no context behind for the next test module to trip on
 
 
 def box_lift(truth: dict) -> float:

@@ -19,10 +19,11 @@ pytestmark = pytest.mark.ros
 
 @pytest.fixture(scope="module")
 def ros():
-    planner = NodeProcess("palm_planner", "palm_planner", env=isolated_environment()).start()
-    rclpy.init()
+    rclpy.init()  # first: if it fails, nothing has been started that would outlive the test
+    planner = NodeProcess("palm_planner", "palm_planner", env=isolated_environment())
     node = rclpy.create_node("planner_test_client")
     try:
+        planner.start()
         yield planner, node
     finally:
         node.destroy_node()

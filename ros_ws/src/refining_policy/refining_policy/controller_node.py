@@ -9,8 +9,6 @@ from __future__ import annotations
 import dataclasses
 import math
 
-import rclpy
-import rclpy.executors
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Twist, WrenchStamped
 from nav_msgs.msg import Odometry, Path
@@ -23,6 +21,7 @@ from trajectory_msgs.msg import JointTrajectory
 from refining_policy.controllers_loop import ControlLoop, LoopSettings
 from refining_policy.messages import yaw_of
 from refining_policy.qos import COMMAND_QOS, LATCHED_QOS, PUBLISH_QOS, SENSOR_QOS
+from refining_policy.spin import spin_node
 
 MAX_CYCLE_GAP = 5  # control periods one cycle may integrate over
 
@@ -242,12 +241,4 @@ def _text(value) -> str:
 
 
 def main(args=None) -> None:
-    rclpy.init(args=args)
-    node = ControllerNode()
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    spin_node(ControllerNode, args)

@@ -19,7 +19,6 @@ from nav_msgs.msg import OccupancyGrid as GridMsg
 from nav_msgs.msg import Odometry, Path
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
@@ -40,6 +39,7 @@ from refining_policy.nurbs_path import PathParams, approach_path
 from refining_policy.occupancy import GridSpec, Scan, build_grid, to_ros_data
 from refining_policy.qos import COMMAND_QOS, GRID_QOS, LATCHED_QOS, PUBLISH_QOS, SENSOR_QOS, STATE_QOS
 from refining_policy.state_table import TABLES, ContactSwitch, RefinementMonitor, Situation, Thresholds
+from refining_policy.spin import spin_node
 
 
 STATES = {"platform": ("approach_region", "approach_object", "reach", "guarded_move", "comply", "lift"),
@@ -731,12 +731,4 @@ class RefiningPolicy(Node):
 
 
 def main(args=None) -> None:
-    rclpy.init(args=args)
-    node = RefiningPolicy()
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    spin_node(RefiningPolicy, args)

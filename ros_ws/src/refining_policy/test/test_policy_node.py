@@ -20,12 +20,13 @@ LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability
 
 @pytest.fixture(scope="module")
 def policy(tmp_path_factory):
+    rclpy.init()  # first: if it fails, nothing has been started that would outlive the test
     proc = NodeProcess("refining_policy", "refining_policy", name="refining_policy",
                        env=isolated_environment(int(os.environ["ROS_DOMAIN_ID"])),
-                       log_path=tmp_path_factory.mktemp("policy") / "policy.log").start()
-    rclpy.init()
+                       log_path=tmp_path_factory.mktemp("policy") / "policy.log")
     node = rclpy.create_node("policy_node_test")
     try:
+        proc.start()
         yield node
     finally:
         node.destroy_node()
