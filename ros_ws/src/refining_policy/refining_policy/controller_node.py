@@ -71,6 +71,7 @@ PARAMETERS = {
     "plan_force": ("plan", "force_reference", "execute_plan: palm normal force to keep (N)", 0.0, 100.0),
     "plan_force_gain": ("plan", "force_gain", "execute_plan: base admittance (m/s per N)", 0.0, 0.1),
     "plan_max_force_offset": ("plan", "max_force_offset", "execute_plan: max base offset for force (m)", 0.0, 0.2),
+    "plan_max_start_offset": ("plan", "max_start_offset", "execute_plan: refuse a plan whose arm/palm start is farther than this from the measured joints (rad)", 0.001, 0.5),
     "corner_palm_angle": ("corner", "palm_angle", "corner guarded_move: palm pitch for the contact (rad, tips down < 0)", -1.5, 1.5),
     "corner_contact_offset": ("corner", "contact_offset", "corner guarded_move: contact point from the palm centre towards the tips (m)", -0.12, 0.12),
     "corner_approach_height": ("corner", "approach_height", "corner guarded_move: contact point height before the lift (m)", 0.0, 0.3),
@@ -80,6 +81,7 @@ PARAMETERS = {
     "corner_force_reference": ("corner", "force_reference", "corner guarded_move: palm force kept after touch (N)", 0.01, 20.0),
     "corner_contact_threshold": ("corner", "contact_threshold", "corner guarded_move: palm force that is the touch (N)", 0.01, 20.0),
     "corner_max_lift": ("corner", "max_lift", "corner guarded_move: arm rise without a touch that fails the move (rad)", 0.01, 1.5),
+    "corner_redrive_tolerance": ("corner", "redrive_tolerance", "corner guarded_move: before the touch the arm waits while the contact point is this far off the refined edge (m)", 0.001, 0.1),
 }
 
 

@@ -71,6 +71,8 @@ class CornerGuardGains:
     height_tolerance: float = 0.003           # m
     angle_tolerance: float = math.radians(1.0)  # rad
     position_tolerance: float = 0.003         # m
+    redrive_tolerance: float = 0.01           # m, edge error in the lift (before the touch) above
+                                              # which the arm waits while the base corrects it
 
 
 @dataclass(frozen=True)
@@ -87,7 +89,14 @@ class CornerGuardedMove:
     `set` turns the base to the target heading and puts the palm at `palm_angle` with its contact
     point at `approach_height`; `drive` moves the base until that point is under the target edge;
     `lift` raises the arm at `lift_rate` until the palm force exceeds `contact_threshold`, then
-    keeps `force_reference` with a bounded admittance (the arm never pushes on)."""
+    keeps `force_reference` with a bounded admittance (the arm never pushes on).
+
+    Until the touch the lift keeps the base on the latest target (the policy refines the edge every
+    cycle), and the arm waits while the point is more than `redrive_tolerance` off it: the drive
+    latches on one noisy target, and corner seed 4 (session 3) latched 2.6 cm short of a target that
+    then stayed put, touched with the tips 1.2 cm past the edge (ground truth), and the planner had
+    no plan from there (with the palm that near its tips no stable goal state is reachable). After
+    the touch the base stays still: driving would push the box."""
 
     PHASES = ("set", "drive", "lift")
 
@@ -139,7 +148,8 @@ class CornerGuardedMove:
             elif kin.q[ia] - self.lift_from > g.max_lift:
                 raise ValueError(f"corner guarded move: no touch within {g.max_lift:.2f} rad of arm rise")
             else:
-                qdot[ia] = g.lift_rate
+                v = float(np.clip(g.gain * ahead, -g.approach_speed, g.approach_speed))
+                qdot[ia] = g.lift_rate if abs(ahead) < g.redrive_tolerance else 0.0
             w = g.gain * heading_error
         converged = self.touched and force > g.contact_threshold
         return CornerCommand(qdot, v, w, converged, {

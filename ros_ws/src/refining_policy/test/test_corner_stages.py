@@ -69,8 +69,10 @@ def contact_point(kin, gains):
     return centre + rot[:, 0] * gains.contact_offset
 
 
-def run_guarded(edge, steps=4000, gains=CornerGuardGains()):
-    """Closed loop from the home pose facing +x; returns the move, the trace and the final state."""
+def run_guarded(edge, steps=4000, gains=CornerGuardGains(), drive_target=None):
+    """Closed loop from the home pose facing +x; returns the move, the trace and the final state.
+    `drive_target`: the target's odom x until the lift begins (a noisy estimate the drive latches
+    on), the edge's from then on (the refined estimate)."""
     kin = Kinematics(URDF.read_text())
     q = np.zeros(kin.dof)
     pose = np.array([0.0, 0.0, 0.05])
@@ -79,15 +81,16 @@ def run_guarded(edge, steps=4000, gains=CornerGuardGains()):
     force = 0.0
     for _ in range(steps):
         kin.update(q)
-        cmd = move.step(kin, tuple(pose), np.array([edge[0], 0.0]), 0.0, force, DT)
+        target = edge[0] if drive_target is None or move.phase == "lift" else drive_target
+        cmd = move.step(kin, tuple(pose), np.array([target, 0.0]), 0.0, force, DT)
         q = q + kin.clamp_velocity(q, cmd.qdot, DT) * DT
         pose += DT * np.array([cmd.v * math.cos(pose[2]), cmd.v * math.sin(pose[2]), cmd.w])
         kin.update(q)
         point = contact_point(kin, gains)
         x_odom = pose[0] + point[0] * math.cos(pose[2])
         force = K * max(0.0, point[2] - edge[1]) if edge[1] > 0 and x_odom > edge[0] - 0.03 else 0.0
-        trace.append((move.phase, force, cmd.converged))
-        if cmd.converged and len(trace) > 50 and all(c for _, _, c in trace[-50:]):
+        trace.append((move.phase, force, cmd.converged, cmd.v))
+        if cmd.converged and len(trace) > 50 and all(c for _, _, c, _ in trace[-50:]):
             break
     return move, trace, kin, pose
 
@@ -96,7 +99,7 @@ def test_corner_guarded_move_sets_up_drives_under_the_edge_and_stops_at_touch():
     gains = CornerGuardGains()
     edge = (0.65, 0.041)
     move, trace, kin, pose = run_guarded(edge)
-    phases = [p for p, _, _ in trace]
+    phases = [p for p, _, _, _ in trace]
     firsts = [phases.index(p) for p in CornerGuardedMove.PHASES]
     assert firsts == sorted(firsts)                      # set, drive, lift, each entered once
     assert all(a <= b for a, b in zip(map(CornerGuardedMove.PHASES.index, phases),
@@ -106,10 +109,29 @@ def test_corner_guarded_move_sets_up_drives_under_the_edge_and_stops_at_touch():
     assert abs(pose[0] + point[0] - edge[0]) < 0.004     # the contact point under the edge
     assert abs(kin.q[kin.joint_names.index("palm_joint")] - gains.palm_angle) < math.radians(1.5)
     assert abs(pose[2]) < 0.02                           # turned to the target heading
-    forces = [f for _, f, _ in trace]
+    forces = [f for _, f, _, _ in trace]
     assert max(forces) < gains.force_reference + 1.0     # never pushed on
     assert trace[-1][1] == pytest.approx(gains.force_reference, abs=0.3)
-    assert all(f == 0.0 for p, f, _ in trace if p != "lift")
+    assert all(f == 0.0 for p, f, _, _ in trace if p != "lift")
+
+
+@pytest.mark.parametrize("error", [-0.026, 0.02])
+def test_corner_guarded_move_lifts_under_the_refined_edge_not_the_latched_one(error):
+    """Corner seed 4 (session 3): the drive latched on a target 2.6 cm short of the edge the
+    refined estimate then gave; the touch was that far off and the planner found no plan. The
+    lift keeps the base on the latest target until the touch, in either direction."""
+    gains = CornerGuardGains()
+    edge = (0.65, 0.041)
+    move, trace, kin, pose = run_guarded(edge, drive_target=edge[0] + error)
+    phases = [p for p, _, _, _ in trace]
+    assert all(a <= b for a, b in zip(map(CornerGuardedMove.PHASES.index, phases),
+                                      map(CornerGuardedMove.PHASES.index, phases[1:])))
+    assert trace[-1][2], "not converged"
+    point = contact_point(kin, gains)
+    assert abs(pose[0] + point[0] - edge[0]) < 0.004     # under the refined edge
+    touch = next(i for i, (_, f, _, _) in enumerate(trace) if f > gains.contact_threshold)
+    assert all(v == 0.0 for _, _, _, v in trace[touch + 1:])   # the base stays still once touched
+    assert max(f for _, f, _, _ in trace) < gains.force_reference + 1.0
 
 
 def test_corner_guarded_move_without_a_box_fails_instead_of_lifting_on():

@@ -44,8 +44,10 @@ def box_clearances(probe, wall_x: float = 2.5) -> tuple[float, float]:
     return float(corners[:, 2].min()), float(wall_x - corners[:, 0].max())
 
 
-def plan_pickup(node, timeout: float = 60.0) -> Trigger.Response:
-    """Call /plan_pickup, again while the planner has not yet received the robot's state."""
+def plan_pickup(node, timeout: float = 90.0) -> Trigger.Response:
+    """Call /plan_pickup, again while the planner has not yet received the robot's state, and
+    again when an answer does not come (a response DDS dropped before the client's reader had
+    matched: fastdds_streams.xml)."""
     client = node.create_client(Trigger, "/plan_pickup")
     assert client.wait_for_service(timeout_sec=30.0), "no /plan_pickup"
     answer = None
@@ -53,11 +55,12 @@ def plan_pickup(node, timeout: float = 60.0) -> Trigger.Response:
     def answered() -> bool:
         nonlocal answer
         future = client.call_async(Trigger.Request())
-        assert wait_until(future.done, timeout), "/plan_pickup did not answer"
+        if not wait_until(future.done, 30.0):
+            return False
         answer = future.result()
         return answer.success or not answer.message.startswith("no state received")
 
-    wait_until(answered, timeout, period=0.5)
+    assert wait_until(answered, timeout, period=0.5), "/plan_pickup did not answer"
     return answer
 
 
