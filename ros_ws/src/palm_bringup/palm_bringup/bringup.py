@@ -20,7 +20,7 @@ from pathlib import Path
 import yaml
 from ament_index_python.packages import get_package_share_directory
 
-from palm_bringup.process import NodeProcess, isolated_environment
+from palm_bringup.process import NodeProcess, isolated_environment, stop_all
 
 SCENARIOS = ("corner", "platform")
 # the policy's refusals while it has not heard every stream yet (worth asking again)
@@ -78,7 +78,7 @@ class ChildDied(RuntimeError):
 
 
 class Graph:
-    """Started children, in start order; stops them in reverse order."""
+    """Started children; stops the nodes together, then the recorder (it records their last words)."""
 
     def __init__(self, env: dict, log_dir: Path):
         self.env = env
@@ -102,8 +102,9 @@ class Graph:
                 raise ChildDied(child.label, code)
 
     def stop(self) -> None:
-        for child in reversed(self.children):
-            child.stop()
+        recorders = [c for c in self.children if c.label == RECORDER.name]
+        stop_all([c for c in self.children if c not in recorders])
+        stop_all(recorders)
 
 
 class GraphProbe:
@@ -301,6 +302,8 @@ def run(args: argparse.Namespace) -> int:
         wait_domain_free(probe, graph, args.domain_wait)
         if not args.no_record:
             graph.start(RECORDER, [], arguments=["-o", str(bag_dir), "--all", "--use-sim-time"])
+        # All nodes start at once (each copes with partners that come later: latched robot
+        # description, NOT_READY_YET), so the start-up costs the slowest node's, not the sum.
         for spec in specs:
             overrides = {}
             if spec.key == "sim":
@@ -311,6 +314,7 @@ def run(args: argparse.Namespace) -> int:
                 if args.gui:
                     overrides["gui"] = True
             graph.start(spec, parameter_files(spec.package, args.scenario), parameters=overrides)
+        for spec in specs:
             wait_up(probe, graph, spec, args.startup_timeout)
         if not args.no_record:
             # Nothing of the run may be missed: wait until the recorder has found every topic.

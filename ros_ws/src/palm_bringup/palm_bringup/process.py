@@ -82,20 +82,28 @@ class NodeProcess:
 
     def stop(self, timeout: float = 10.0) -> int | None:
         """SIGINT (rclpy's clean shutdown), then SIGTERM, then SIGKILL, each with a bounded wait."""
-        if self.process is None:
-            return None
-        for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, 3.0), (signal.SIGKILL, 3.0)):
-            if self.process.poll() is not None:
-                break
+        stop_all([self], timeout)
+        return self.poll()
+
+
+def stop_all(children: list[NodeProcess], timeout: float = 10.0) -> None:
+    """Stop the children together: SIGINT to all, then SIGTERM, then SIGKILL to those still
+    running, each step waiting at most its bound for all of them (not the sum over children)."""
+    for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, 3.0), (signal.SIGKILL, 3.0)):
+        running = [c.process for c in children if c.process is not None and c.process.poll() is None]
+        if not running:
+            return
+        for process in running:
             try:
-                self.process.send_signal(sig)
+                process.send_signal(sig)
             except ProcessLookupError:
-                break
+                pass
+        deadline = time.monotonic() + wait
+        for process in running:
             try:
-                self.process.wait(wait)
+                process.wait(max(0.0, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
-                continue
-        return self.process.poll()
+                pass
 
 
 def _param_literal(value) -> str:
