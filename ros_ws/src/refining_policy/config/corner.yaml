@@ -14,10 +14,7 @@ refining_policy:
     # first instants) dipped below the default 0.5 N release under heavy load, and the policy fell
     # back to guarded_move (docs/policy.md "Corner trials"); 0.2 N is 4 sigma of the sensor noise.
     contact_release: 0.2
-    # ... and only after 0.3 s below it (sim, by the wrench stamps; 15 samples at 50 Hz, 3 policy cycles):
-    # a single 50 Hz sample at 0.06 N as the first PUSH began released the touch (seed 13), a real
-    # loss lasts seconds (docs/policy.md "Corner trials").
-    contact_release_time: 0.3
+    # (and, as on the platform, only after contact_release_time, 0.3 s, below it: docs/policy.md)
     # As on the platform (config/platform.yaml): sim-time timeouts long enough for a policy process
     # descheduled on a loaded machine; 2 s ended 1 of 20 corner trials as "no odom data for 2.4 s".
     sensor_timeout: 4.0

@@ -79,7 +79,7 @@ PARAMETERS = {
     "box_size_z": (0.2794, 0.02, 1.0, "box height (m)"),
     "contact_threshold": (1.0, 0.05, 50.0, "normal force above which a sensor is in contact (N)"),
     "contact_release": (0.5, 0.0, 50.0, "normal force below which a contact is released (N)"),
-    "contact_release_time": (0.0, 0.0, 5.0, "a contact is released only after its force stayed below "
+    "contact_release_time": (0.3, 0.0, 5.0, "a contact is released only after its force stayed below "
                              "contact_release this long, so a dip of a few samples is not a loss (s, sim)"),
     "drift_per_metre": (0.02, 0.0, 1.0, "odometry drift std per metre travelled (m/sqrt(m))"),
     "touch_sigma": (0.005, 0.0005, 0.1, "touch measurement std along a face normal (m)"),
