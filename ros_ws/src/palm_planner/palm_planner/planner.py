@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .actions import PAPER_ACTIONS, Action, mode_holds
-from .configuration import RobotConfig, RobotGeometry, Solver, Task, box_polygon
+from .configuration import RobotConfig, RobotGeometry, Solver, State, Task, box_polygon
 from .search import SearchLimits, Step, astar, config_for_heel
 
 
@@ -60,12 +60,27 @@ def plan_pickup(task: Task, start: RobotConfig, geometry: RobotGeometry = RobotG
     state = solver.solve(start)
     if state is None:
         return Plan(start, reason="start configuration is invalid: the palm does not hold the box "
-                                  "against wall and floor there (or something penetrates)")
+                                  f"against wall and floor there (or something penetrates); {describe_start(start)}")
     if not any(mode_holds(solver, state, a) for a in actions):
         return Plan(start, start_tilt=state.tilt,
-                    reason="start configuration is not statically stable under any action's mode")
+                    reason="start configuration is not statically stable under any action's mode; "
+                           + describe_start(start, state))
     result = astar(solver, state, actions, limits)
-    return Plan(start, result.steps, result.explored, result.reason, state.tilt)
+    reason = f"{result.reason}; {describe_start(start, state)}" if result.reason else ""
+    return Plan(start, result.steps, result.explored, reason, state.tilt)
+
+
+def describe_start(start: RobotConfig, state: State | None = None) -> str:
+    """The start in words, for failure reasons: a user sees whether the touch was where a plan
+    can begin (e.g. the contact too near the palm's tips, docs/planner.md)."""
+    text = (f"start {start.distance * 100:.1f} cm from the wall, arm {math.degrees(start.arm):.1f} deg, "
+            f"palm {math.degrees(start.palm):.1f} deg")
+    if state is None:
+        return text
+    palm = state.palm
+    from_tips = min(float((palm.tip - state.contacts[i].point) @ palm.direction) for i in state.palm_indices)
+    return (f"{text}: box tilt {math.degrees(state.tilt):.1f} deg, {state.palm_type.value} contact "
+            f"{from_tips * 100:.1f} cm from the palm's tips")
 
 
 def start_holding(task: Task, tilt: float, palm: float, from_tip: float,

@@ -142,19 +142,47 @@ def heuristic(config: RobotConfig, bounds: tuple[np.ndarray, np.ndarray], resolu
     return float(np.linalg.norm(gap))
 
 
+#: sub-steps of one grid step searched for the goal surface when the whole step is invalid
+GOAL_BRACKET_SAMPLES = 8
+
+
+def _goal_bracket(solver: Solver, state: State, action: Action, step: float) -> tuple[float, float, float] | None:
+    """(lo, hi, tilt at lo): amounts of `action` within one grid step between which the flush
+    error changes sign, the box followed continuously from `state`. The whole step is tried
+    first; when it is invalid, the step is searched in GOAL_BRACKET_SAMPLES sub-steps: past the
+    flush surface the palm's tip turns the box up fast, so the step's end can be beyond the
+    contact's continuation while the surface itself lies a fraction of a millimetre in (corner
+    seed 1, session 3: the surface 0.4 mm into a 5 mm PUSH, the end invalid, "no plan")."""
+    end = solver.solve(moved(state.config, action, step), near=state.tilt)
+    if end is not None:
+        return (0.0, step, state.tilt) if flush_error(end) >= 0.0 else None
+    lo, near = 0.0, state.tilt
+    for k in range(1, GOAL_BRACKET_SAMPLES):
+        amount = step * k / GOAL_BRACKET_SAMPLES
+        s = solver.solve(moved(state.config, action, amount), near=near)
+        if s is None:
+            return None
+        if flush_error(s) >= 0.0:
+            return lo, amount, near
+        lo, near = amount, s.tilt
+    return None
+
+
 def partial_goal(solver: Solver, state: State, action: Action, step: float, samples: int) -> tuple[float, State] | None:
     """The exact partial step (< one grid step) of `action` from `state` onto the goal surface."""
-    end = solver.solve(moved(state.config, action, step), near=state.tilt)
-    e0 = flush_error(state)
-    if end is None or e0 >= 0.0 or flush_error(end) < 0.0:
+    if flush_error(state) >= 0.0:
         return None
+    bracket = _goal_bracket(solver, state, action, step)
+    if bracket is None:
+        return None
+    lo, hi, near = bracket
 
     def err(amount: float) -> float:
-        s = solver.solve(moved(state.config, action, amount), near=state.tilt)
+        s = solver.solve(moved(state.config, action, amount), near=near)
         return math.nan if s is None else flush_error(s)
 
     try:
-        amount = brentq(err, 0.0, step, xtol=1e-7)
+        amount = brentq(err, lo, hi, xtol=1e-7)
     except ValueError:
         return None
     # stop just short of the surface so the contact is still the face-on-corner one

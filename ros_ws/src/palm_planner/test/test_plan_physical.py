@@ -79,7 +79,7 @@ def test_joints_follow_the_trajectory(task, plan, world):
 
 
 def test_papers_plan_shape_lifts_the_box_with_the_mid_pivot_robot():
-    """The TILT-UP, PUSH, LIFT plan of the mid-pivot robot (sim_bridge.worlds.corner_urdf(0.12))
+    """The plan of the mid-pivot robot (TILT-UP first, then LIFT: docs/planner.md) (sim_bridge.worlds.corner_urdf(0.12))
     lifts the box onto its palm alone."""
     plan = plan_pickup(PAPER_TASK, PAPER_START, PAPER_GEOMETRY)
     assert [s.action for s in plan.steps if not s.post][:1] == ["TILT-UP"]

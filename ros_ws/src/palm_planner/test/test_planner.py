@@ -9,8 +9,10 @@ from palm_planner.actions import Action, moved
 from palm_planner.configuration import RobotConfig, Solver, Task
 from palm_planner.contact import Mode
 from palm_planner.mechanics import allowed_palm_velocities, is_stable
-from palm_planner.planner import PAPER_GEOMETRY, PAPER_START, PAPER_TASK, REFERENCE_START, plan_pickup
-from palm_planner.search import SearchLimits, goal_contacts, GOAL_MODES
+from palm_planner.actions import apply
+from palm_planner.planner import (PAPER_GEOMETRY, PAPER_START, PAPER_TASK, REFERENCE_START, plan_pickup,
+                                   start_holding)
+from palm_planner.search import SearchLimits, flush_error, goal_contacts, GOAL_MODES, is_goal, partial_goal
 
 
 @pytest.fixture(scope="module")
@@ -28,12 +30,15 @@ def test_reference_plan_shape(plan):
 
 
 def test_mid_pivot_reproduces_the_papers_plan_shape():
-    """Fig. 9 / section 4.3: main actions TILT-UP, PUSH, LIFT in that order, then post-processing
-    that slides the palm under the box and a final TILT-UP; the heel-pivot robot from the same
-    start cannot begin with a TILT-UP."""
+    """Fig. 9 / section 4.3: main actions in the order TILT-UP, PUSH, LIFT (the shortest plan
+    needs no PUSH: the LIFT reaches the goal surface inside a grid step, docs/planner.md), then
+    post-processing that slides the palm under the box and a final TILT-UP; the heel-pivot robot
+    from the same start cannot begin with a TILT-UP."""
     plan = plan_pickup(PAPER_TASK, PAPER_START, PAPER_GEOMETRY)
     assert plan.success, plan.reason
-    assert [s.action for s in plan.steps if not s.post] == ["TILT-UP", "PUSH", "LIFT"]
+    main = [s.action for s in plan.steps if not s.post]
+    assert main[0] == "TILT-UP" and main[-1] == "LIFT"
+    assert main in (["TILT-UP", "LIFT"], ["TILT-UP", "PUSH", "LIFT"])
     post = [s.action for s in plan.steps if s.post]
     assert post[-1] == "TILT-UP" and set(post[:-1]) <= {"PUSH", "LIFT"} and post[:-1]
     tilt_up = plan.steps[0]
@@ -53,7 +58,7 @@ def test_every_main_state_is_stable_with_the_required_mode(plan):
     res = SearchLimits().resolution
     for step in [s for s in plan.steps if not s.post]:
         action = Action.from_label(step.action)
-        n = int(round(step.amount / res[action.value.axis]))
+        n = int(step.amount / res[action.value.axis] + 1e-6)  # whole grid steps, then the partial one
         amounts = [res[action.value.axis]] * n + [step.amount - n * res[action.value.axis]]
         for amount in amounts:
             if amount <= 1e-12:
@@ -80,10 +85,53 @@ def test_search_limit_failure_says_how_many_states():
     assert not out.success and "explored" in out.reason
 
 
+def _named(start: RobotConfig) -> list[str]:
+    return [f"{start.distance * 100:.1f} cm from the wall", f"arm {math.degrees(start.arm):.1f} deg",
+            f"palm {math.degrees(start.palm):.1f} deg"]
+
+
 def test_invalid_start_is_refused():
     far = RobotConfig(REFERENCE_START.distance + 0.4, REFERENCE_START.arm, REFERENCE_START.palm)
     out = plan_pickup(Task(), far)
     assert not out.success and "start configuration" in out.reason
+    assert all(part in out.reason for part in _named(far)), out.reason
+
+
+def test_no_plan_names_the_start_and_where_the_palm_touches_the_box():
+    """A failure says from where: wall distance, arm and palm, the box's tilt and how far from the
+    palm's tips the contact is (a touch too near the tips has no plan, docs/planner.md)."""
+    for from_tip in (0.04, 0.025):
+        start = start_holding(Task(), math.radians(15.0), math.radians(-25.0), from_tip)
+        out = plan_pickup(Task(), start, limits=SearchLimits(max_states=1))
+        assert not out.success and "explored" in out.reason
+        expected = _named(start) + ["box tilt 15.0 deg", f"contact {from_tip * 100:.1f} cm from the palm's tips"]
+        assert all(part in out.reason for part in expected), out.reason
+
+
+#: corner seed 1's /plan_pickup start (session 3, runs/s3/corner: wall from the laser, odometry,
+#: encoders), from which the search once ended "no plan: the reachable space is exhausted"
+SEED1_START = RobotConfig(0.7792, -0.2997, -0.4292)
+
+
+def test_the_goal_surface_inside_a_step_whose_end_is_invalid_is_reached():
+    """Seven PUSHes from seed 1's start the palm is 0.1 deg from flush; the surface lies 0.4 mm
+    into the next 5 mm PUSH, but that step's end is invalid (past flush the box turns up fast,
+    beyond the contact's continuation). The goal is still reached, and seed 1's start plans."""
+    solver = Solver(Task())
+    state = solver.solve(SEED1_START)
+    for _ in range(7):
+        state = apply(solver, state, Action.PUSH, 0.005, 2)
+    assert -math.radians(0.5) < flush_error(state) < 0.0
+    assert solver.solve(moved(state.config, Action.PUSH, 0.005), near=state.tilt) is None
+    hit = partial_goal(solver, state, Action.PUSH, 0.005, 2)
+    assert hit is not None
+    amount, reached = hit
+    assert 0.0 < amount < 0.001
+    assert is_goal(solver, moved(state.config, Action.PUSH, amount))
+    assert abs(flush_error(reached)) < math.radians(0.01)
+    plan = plan_pickup(Task(), SEED1_START)
+    assert plan.success, plan.reason
+    assert plan.steps[-1].action == "TILT-UP" and plan.steps[-1].end.palm == pytest.approx(0.0)
 
 
 def test_trajectory_times_follow_the_nominal_speeds(plan):

@@ -93,6 +93,7 @@ def test_plan_pickup_service(ros):
     assert _set(node, "max_states", 1).successful
     stuck = planned()
     assert not stuck.success and "explored" in stuck.message
+    assert f"{REFERENCE_START.distance * 100:.1f} cm from the wall" in stuck.message  # names the start
     assert _set(node, "max_states", 2000).successful
     assert planned().success  # the node keeps serving
     assert planner.poll() is None
