@@ -173,6 +173,7 @@ class RefiningPolicy(Node):
         self.running = False
         self.monitor: RefinementMonitor | None = None
         self.trial_start = 0.0
+        self.stale_last_cycle = False
         self.plan_future = None
         self.plan_called_at = 0.0
         self.plan_ready = False
@@ -316,7 +317,7 @@ class RefiningPolicy(Node):
         else:
             self.estimator = ObjectEstimator(self._estimator_params())
             self.monitor = RefinementMonitor(self.cfg["table"])
-            self.running, self.trial_start = True, self.now()
+            self.running, self.trial_start, self.stale_last_cycle = True, self.now(), False
             self.plan_future, self.plan_ready, self.lift_start_z = None, False, None
             self.wall_future = None
             self.last_tdt_target, self.sigma_at_exit, self.approach_substate = None, {}, 0
@@ -340,8 +341,16 @@ class RefiningPolicy(Node):
         table, monitor = self.cfg["table"], self.monitor
         current = table.states[monitor.current].name if monitor.current is not None else "starting"
         stale = self._stale(current, t)
-        if stale:
+        if stale and self.stale_last_cycle:
             self._finish(False, stale[0], stale[1])
+            return
+        # Silence counts only when the next cycle still finds it: after this process itself
+        # stalled, the executor runs the due timer before the messages already queued for it,
+        # and that one cycle would see silence that is not there (corner seeds 4 and 18, platform
+        # seed 16 of session 3's final runs: "no /controller/status for 5.0 s" under load 13-19,
+        # while the bags show the status stream's wall-time gaps under 1 s).
+        self.stale_last_cycle = stale is not None
+        if stale:
             return
         if self.estimator.mean is None:
             return  # the first detection after start is at most a sensor period away
