@@ -24,6 +24,7 @@ from refining_policy.qos import COMMAND_QOS, LATCHED_QOS, PUBLISH_QOS, SENSOR_QO
 from refining_policy.spin import spin_node
 
 MAX_CYCLE_GAP = 5  # control periods one cycle may integrate over
+STALL_GAP = 0.2  # s sim without a cycle: this process stalled (skipped ticks are shorter)
 
 # name: (settings group or None for top level, field, description, low, high)
 PARAMETERS = {
@@ -211,11 +212,20 @@ class ControllerNode(Node):
         # motion down. Capped so that a stalled process does not jump when it resumes.
         if self.last_tick is not None and now < self.last_tick:
             self.last_tick = None  # sim time started again (a new simulator)
-        dt = period if self.last_tick is None else min(now - self.last_tick, MAX_CYCLE_GAP * period)
-        if dt <= 0.0:
+        gap = period if self.last_tick is None else now - self.last_tick
+        if gap <= 0.0:
             return  # no sim time passed since the last cycle (a second tick on the same /clock)
         self.last_tick = now
-        out = self.loop.step(now, dt)
+        if gap > STALL_GAP:
+            # This process stalled. rclpy runs the due timer before the messages queued meanwhile
+            # (a new mode or target, fresh odometry), so this cycle would act on stale inputs: it
+            # once restarted a superseded turn-drive-turn after the policy had switched to reach,
+            # and the simulator drove that command for its 0.5 s cmd_vel timeout (platform seed
+            # 17, session 3). Stop the base for this cycle; the next one has the queued inputs.
+            self.loop.brake()
+            self.cmd_pub.publish(Twist())
+            return
+        out = self.loop.step(now, min(gap, MAX_CYCLE_GAP * period))
         stamp = self.get_clock().now().to_msg()
         if out.joint_names:
             js = JointState()

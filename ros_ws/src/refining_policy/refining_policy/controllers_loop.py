@@ -225,6 +225,10 @@ class ControlLoop:
         return Output(self.kin.joint_names, qdot_or_q, v, w, OK,
                       f"{self.mode}: {'converged' if converged else 'running'}", values)
 
+    def brake(self) -> None:
+        """The node sent zero base velocity for a cycle it skipped: accelerate from rest again."""
+        self.last_twist = (0.0, 0.0)
+
     def _hold_output(self, level: int, message: str, values: dict) -> Output:
         """Zero base velocity; joints held at the last command (before any: where they are).
 
