@@ -24,7 +24,7 @@ from refining_policy.qos import COMMAND_QOS, LATCHED_QOS, PUBLISH_QOS, SENSOR_QO
 from refining_policy.spin import spin_node
 
 MAX_CYCLE_GAP = 5  # control periods one cycle may integrate over
-STALL_GAP = 0.2  # s sim without a cycle: this process stalled (skipped ticks are shorter)
+STALL_GAP = 0.5  # s sim without a cycle: this process stalled (skipped ticks are shorter)
 
 # name: (settings group or None for top level, field, description, low, high)
 PARAMETERS = {
@@ -134,6 +134,7 @@ class ControllerNode(Node):
         self.timer = None
         self.last_status = -math.inf
         self.last_tick: float | None = None
+        self.braked = False  # the last cycle only stopped the base after a stall
         self._start_timer()
 
     # --- parameters ----------------------------------------------------------------------------
@@ -216,7 +217,8 @@ class ControllerNode(Node):
         if gap <= 0.0:
             return  # no sim time passed since the last cycle (a second tick on the same /clock)
         self.last_tick = now
-        if gap > STALL_GAP:
+        stalled, self.braked = gap > STALL_GAP and not self.braked, False
+        if stalled:
             # This process stalled. rclpy runs the due timer before the messages queued meanwhile
             # (a new mode or target, fresh odometry), so this cycle would act on stale inputs: it
             # once restarted a superseded turn-drive-turn after the policy had switched to reach,
@@ -224,6 +226,7 @@ class ControllerNode(Node):
             # 17, session 3). Stop the base for this cycle; the next one has the queued inputs.
             self.loop.brake()
             self.cmd_pub.publish(Twist())
+            self.braked = True  # the next cycle runs, however late it comes
             return
         out = self.loop.step(now, min(gap, MAX_CYCLE_GAP * period))
         stamp = self.get_clock().now().to_msg()
