@@ -18,7 +18,7 @@ refining_policy:
     # As on the platform (config/platform.yaml): sim-time timeouts long enough for a policy process
     # descheduled on a loaded machine; 2 s ended 1 of 20 corner trials as "no odom data for 2.4 s".
     sensor_timeout: 4.0
-    controller_timeout: 5.0
+    controller_timeout: 10.0
     # guarded_move (base creeping, heading kept, no position: the guarded move drives itself) is
     # entered only once the controller has reported the approach's turn-drive-turn at its goal:
     # seed 10 (session 3) began it on a base the simulator had stopped under a stalled controller

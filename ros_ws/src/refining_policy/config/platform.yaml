@@ -28,8 +28,10 @@ refining_policy:
     # 4 s of sim time is 1.3 s wall at the trials' RTF 3: on the loaded 2-core machine the policy
     # process was descheduled long enough for 2 s (0.7 s wall) to end a trial as "no scan data".
     sensor_timeout: 4.0
-    # Likewise for /controller/status (20 Hz sim): 3 s ended a trial in guarded_move at load 15.
-    controller_timeout: 5.0
+    # Likewise for /controller/status (20 Hz sim): 3 s ended a trial in guarded_move at load 15,
+    # and 5 s (1.7 s wall at 3x) 1-2 of 20 at load 13-19: the bags show the controller's output
+    # silent for up to 4.2 s sim in session 2 and 6.5 s in session 3 (docs/policy.md).
+    controller_timeout: 10.0
     # Under load (load average 15-28 from parallel trials) the controller runs a fraction of its
     # sim-time cycles and the arms move slower in sim time: reach and guarded moves that take
     # 5-15 s on a quiet machine took 20-35 s; 30 s ended 7 of 20 trials there (docs/policy.md).
