@@ -24,3 +24,7 @@ refining_policy:
     # seed 10 (session 3) began it on a base the simulator had stopped under a stalled controller
     # 8 cm short, and the resumed turn (0.58 rad/s) left it again (docs/policy.md "Corner trials").
     await_arrival: true
+    # The guarded move's set phase lifts the arm to the approach height at its joint rate; started
+    # low and on a first edge target 0.6 m off it took 22 s sim, and 30 s ended 2 of 20 corner
+    # trials in session 3's final run (load 13). As on the platform: 60 s.
+    timeout_guarded_move: 60.0
