@@ -217,8 +217,7 @@ class ControllerNode(Node):
         if gap <= 0.0:
             return  # no sim time passed since the last cycle (a second tick on the same /clock)
         self.last_tick = now
-        stalled, self.braked = gap > STALL_GAP and not self.braked, False
-        if stalled:
+        if gap > STALL_GAP and not self.braked:
             # This process stalled. rclpy runs the due timer before the messages queued meanwhile
             # (a new mode or target, fresh odometry), so this cycle would act on stale inputs: it
             # once restarted a superseded turn-drive-turn after the policy had switched to reach,
@@ -228,6 +227,7 @@ class ControllerNode(Node):
             self.cmd_pub.publish(Twist())
             self.braked = True  # the next cycle runs, however late it comes
             return
+        self.braked = False
         out = self.loop.step(now, min(gap, MAX_CYCLE_GAP * period))
         stamp = self.get_clock().now().to_msg()
         if out.joint_names:
