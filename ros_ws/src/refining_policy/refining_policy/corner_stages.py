@@ -14,6 +14,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.optimize import brentq
 
 from refining_policy.base_control import wrap
 from refining_policy.kinematics import Kinematics
@@ -44,6 +45,42 @@ def near_edge_target(box_xy: tuple[float, float], yaw: float, wall: float) -> np
     heading = np.array([math.cos(yaw), math.sin(yaw)])
     centre = np.asarray(box_xy, float)
     return centre - heading * (wall - float(centre @ heading))
+
+
+@dataclass(frozen=True)
+class LeaningBox:
+    """The corner box as the palm's touch places it: centre along the heading and height (odom, m)
+    and tilt (rad, near side raised)."""
+
+    centre_along: float
+    centre_height: float
+    tilt: float
+
+
+def box_from_touch(palm_point: np.ndarray, palm_normal: np.ndarray, wall: float, yaw: float,
+                   depth: float, height: float) -> LeaningBox | None:
+    """The box whose near bottom edge lies on the palm's face, from the palm (a point of its face
+    and its normal, odom) and the wall plane along the heading `yaw`; `depth` is the box's extent
+    along the heading. Leaning in the corner (far top edge on the wall, far bottom edge on the
+    floor) at tilt t, the near bottom edge sits wall - h sin t - d cos t along the heading and
+    d sin t high, and the centre halfway along the diagonal to the wall: the touch fixes the tilt,
+    the wall the position (the centre moves only (h cos t - d sin t) / 2, 3.8 mm per 10 deg of
+    tilt for the 16 x 12 cm box, so a tilt error hardly moves it). None when no tilt between
+    flat and balanced puts the edge on the palm's face (the palm is not under the edge)."""
+    heading = np.array([math.cos(yaw), math.sin(yaw)])
+    point_along, point_z = float(np.asarray(palm_point)[:2] @ heading), float(palm_point[2])
+    normal_along, normal_z = float(np.asarray(palm_normal)[:2] @ heading), float(palm_normal[2])
+
+    def edge_off_face(tilt: float) -> float:
+        edge_along = wall - height * math.sin(tilt) - depth * math.cos(tilt)
+        return normal_along * (edge_along - point_along) + normal_z * (depth * math.sin(tilt) - point_z)
+
+    balanced = math.atan2(depth, height)
+    if edge_off_face(0.0) * edge_off_face(balanced) > 0.0:
+        return None
+    tilt = float(brentq(edge_off_face, 0.0, balanced, xtol=1e-9))
+    return LeaningBox(wall - (height * math.sin(tilt) + depth * math.cos(tilt)) / 2,
+                      (depth * math.sin(tilt) + height * math.cos(tilt)) / 2, tilt)
 
 
 def is_corner_robot(kin: Kinematics) -> bool:

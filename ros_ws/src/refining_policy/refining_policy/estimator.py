@@ -6,8 +6,9 @@ its covariance rotated with it. Odometry drift makes a static object wander in `
 adds process noise in proportion to the distance and angle travelled: the covariance stays honest
 (it bounds the real error) instead of shrinking to zero. Touch adds plane constraints: a palm
 pressed on a box face puts the box centre half the box's extent behind the palm face along the
-face normal, and the face normal gives the yaw modulo 90 degrees. Each such update is applied once
-per stage, since repeating one contact would count the same information many times.
+face normal, and the face normal gives the yaw modulo 90 degrees; in the corner, the palm under
+the leaning box's edge and the wall place the centre along the heading. Each such update is
+applied once per stage, since repeating one contact would count the same information many times.
 """
 from __future__ import annotations
 
@@ -137,6 +138,17 @@ class ObjectEstimator:
                 residuals.append(self._yaw_residual(math.atan2(n[1], n[0]) - self.mean[YAW]))
                 variances.append(self.params.touch_yaw_sigma ** 2)
         self._update(np.array(rows), np.array(residuals), np.diag(variances))
+
+    def update_along(self, direction: np.ndarray, measured: float, sigma: float) -> None:
+        """Fuse a measurement of the centre's coordinate along a horizontal direction (odom): the
+        corner's touch under the box's edge, with the wall, places the centre along the heading
+        (corner_stages.box_from_touch) and says nothing across it."""
+        if self.mean is None:
+            return
+        n = np.asarray(direction, float)[:2]
+        n = n / np.linalg.norm(n)
+        self._update(np.array([[n[0], n[1], 0.0, 0.0]]), np.array([measured - float(n @ self.mean[:2])]),
+                     np.array([[sigma ** 2]]))
 
     def _yaw_residual(self, angle: float) -> float:
         """The residual modulo the box's symmetry period, in [-period/2, period/2)."""

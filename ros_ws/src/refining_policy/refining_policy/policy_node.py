@@ -30,7 +30,7 @@ from std_srvs.srv import Trigger
 from refining_policy.approach_object import (ApproachParams, ArrivalWatch, approach_reference,
                                              facing_frame, front_pose, wrap)
 from refining_policy.base_control import MotionWindow
-from refining_policy.corner_stages import near_edge_target, wall_x_in_odom
+from refining_policy.corner_stages import box_from_touch, near_edge_target, wall_x_in_odom
 from refining_policy.controllers import box_in_base, palm_references, squeeze_frame
 from refining_policy.estimator import EstimatorParams, ObjectEstimator, PoseHistory, TouchContact
 from refining_policy.kinematics import Kinematics
@@ -493,6 +493,9 @@ class RefiningPolicy(Node):
             self._publish_target(goal, self._object()[2])
 
     def _touch_update(self, with_yaw: bool) -> None:
+        if self.cfg["scenario"] == "corner":
+            self._corner_touch_update()
+            return
         obj = self._object()
         half = np.array([self.cfg["box_size_x"], self.cfg["box_size_y"]]) / 2
         c, s = math.cos(obj[2]), math.sin(obj[2])
@@ -504,6 +507,27 @@ class RefiningPolicy(Node):
             extent = abs(c * n[0] + s * n[1]) * half[0] + abs(-s * n[0] + c * n[1]) * half[1]
             contacts.append(TouchContact(point, n, float(extent)))
         self.estimator.update_touch(contacts, with_yaw)
+
+    def _corner_touch_update(self) -> None:
+        """Corner: the palm touching the leaning box's near bottom edge and the wall from the laser
+        give the box centre along the heading. The platform's face model does not apply here: the
+        palm's face is under an edge, not on a face, and taking its normal's horizontal part for a
+        face normal moved the estimate 2.4-4.3 cm off the box (session 3's 20 corner bags)."""
+        wall = self._wall_ahead()
+        touching = [(p, n) for name, p, n in self._palms_odom()
+                    if self.contacts.get(f"{name}/heel") or self.contacts.get(f"{name}/tips")]
+        if wall is None or not touching:
+            return
+        yaw = self._robot()[2]
+        box = box_from_touch(touching[0][0], touching[0][1], wall, yaw,
+                             self.cfg["box_size_x"], self.cfg["box_size_z"])
+        if box is None:
+            self.get_logger().warning("touch: the palm's face is not under a leaning box's edge; estimate unchanged")
+            return
+        self.estimator.update_along(np.array([math.cos(yaw), math.sin(yaw)]), box.centre_along,
+                                    self.cfg["touch_sigma"])
+        self.get_logger().info(f"touch: box tilt {math.degrees(box.tilt):.1f} deg, its centre "
+                               f"{(wall - box.centre_along) * 100:.1f} cm from the wall")
 
     def _run(self, name: str, controller: str, situation: Situation) -> str:
         """Drive the state's controller for one cycle; returns a failure reason or ''."""

@@ -11,7 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from refining_policy.corner_stages import CornerGuardedMove, CornerGuardGains, near_edge_target, wall_x_in_odom
+from refining_policy.corner_stages import (CornerGuardedMove, CornerGuardGains, box_from_touch, near_edge_target,
+                                          wall_x_in_odom)
 from refining_policy.kinematics import Kinematics
 from refining_policy.state_table import Situation, Thresholds, corner_table
 
@@ -62,6 +63,38 @@ def test_near_edge_target_is_the_leaning_boxs_near_bottom_edge(tilt_deg, yaw):
     box = heading * (wall - centre) + 0.05 * side
     target = near_edge_target(tuple(box), yaw, wall)
     np.testing.assert_allclose(target, heading * (wall - edge) + 0.05 * side, atol=1e-12)
+
+
+def leaning_edge(wall: float, tilt: float, depth: float = 0.16, height: float = 0.12) -> tuple[float, float]:
+    """The near bottom edge (along the heading, height) of a box leaning in the corner."""
+    return wall - height * math.sin(tilt) - depth * math.cos(tilt), depth * math.sin(tilt)
+
+
+@pytest.mark.parametrize("tilt_deg", [5.0, 14.4, 30.0])
+@pytest.mark.parametrize("palm_deg", [-10.0, -25.0, -45.0])
+@pytest.mark.parametrize("yaw", [0.0, 2.2])
+def test_the_touch_under_the_edge_and_the_wall_give_the_leaning_boxs_centre(tilt_deg, palm_deg, yaw):
+    tilt, palm = math.radians(tilt_deg), math.radians(palm_deg)
+    heading = np.array([math.cos(yaw), math.sin(yaw)])
+    wall = 1.7
+    edge_along, edge_z = leaning_edge(wall, tilt)
+    # the palm's face through the edge, its centre 5 cm behind the edge along the face
+    tips = math.cos(palm) * np.append(heading, 0.0) + np.array([0.0, 0.0, math.sin(palm)])
+    normal = -math.sin(palm) * np.append(heading, 0.0) + np.array([0.0, 0.0, math.cos(palm)])
+    point = np.append(edge_along * heading, edge_z) - 0.05 * tips + 0.3 * np.array([-heading[1], heading[0], 0.0])
+    box = box_from_touch(point, normal, wall, yaw, 0.16, 0.12)
+    assert box.tilt == pytest.approx(tilt, abs=1e-6)
+    centre_from_wall = 0.06 * math.sin(tilt) + 0.08 * math.cos(tilt)
+    assert box.centre_along == pytest.approx(wall - centre_from_wall, abs=1e-9)
+    assert box.centre_height == pytest.approx(0.08 * math.sin(tilt) + 0.06 * math.cos(tilt), abs=1e-9)
+    # the same box near_edge_target aims the guarded move at
+    target = near_edge_target(tuple(box.centre_along * heading), yaw, wall)
+    np.testing.assert_allclose(target, edge_along * heading, atol=1e-9)
+
+
+def test_a_palm_above_any_leaning_box_places_none():
+    normal = np.array([math.sin(0.4), 0.0, math.cos(0.4)])
+    assert box_from_touch(np.array([1.5, 0.0, 0.4]), normal, 1.7, 0.0, 0.16, 0.12) is None
 
 
 def contact_point(kin, gains):
@@ -132,6 +165,23 @@ def test_corner_guarded_move_lifts_under_the_refined_edge_not_the_latched_one(er
     touch = next(i for i, (_, f, _, _) in enumerate(trace) if f > gains.contact_threshold)
     assert all(v == 0.0 for _, _, _, v in trace[touch + 1:])   # the base stays still once touched
     assert max(f for _, f, _, _ in trace) < gains.force_reference + 1.0
+
+
+def test_the_touch_of_the_guarded_move_places_the_box_it_touched():
+    """Closed loop on the corner robot's kinematics: the palm's face pressed 1.5 N under the
+    edge of a box leaning 14.4 deg (the trial's chocked box) gives back its tilt and centre."""
+    wall, tilt = 0.85, math.radians(14.4)
+    move, trace, kin, pose = run_guarded(leaning_edge(wall, tilt))
+    assert trace[-1][2], "not converged"
+    centre, rot = kin.pose(kin.palms[0].centre)
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    in_odom = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    point = in_odom @ centre + np.array([pose[0], pose[1], 0.0])
+    box = box_from_touch(point, in_odom @ rot[:, 2], wall, pose[2], 0.16, 0.12)
+    # 1 deg: the plant presses at the contact point, up to 4 mm along the face from the edge, and
+    # gives 0.75 mm; the centre hardly depends on the tilt (3.8 mm per 10 deg)
+    assert box.tilt == pytest.approx(tilt, abs=math.radians(1.0))
+    assert box.centre_along == pytest.approx(wall - 0.06 * math.sin(tilt) - 0.08 * math.cos(tilt), abs=0.001)
 
 
 def test_corner_guarded_move_without_a_box_fails_instead_of_lifting_on():

@@ -114,3 +114,16 @@ def test_pose_history_interpolates_by_stamp_and_forgets_old_poses():
     assert history.at(99.0) == history.poses[-1]
     history.add(0.0, (5.0, 5.0, 0.0))   # time went back: a reset
     assert history.at(2.0) == (5.0, 5.0, 0.0)
+
+
+def test_a_position_measured_along_one_direction_refines_only_that_direction():
+    """The corner's touch: the centre along the heading known to 5 mm, nothing across it."""
+    est = ObjectEstimator()
+    est.update_vision(TRUE + np.array([0.03, 0.02, 0.0, 0.0]), np.diag([0.02 ** 2] * 2 + [1e-4, 0.01]), (0, 0, 0))
+    heading = np.array([math.cos(0.5), math.sin(0.5)])
+    across = np.array([-heading[1], heading[0]])
+    across_before = across @ est.cov[:2, :2] @ across
+    est.update_along(heading, float(heading @ TRUE[:2]), 0.005)
+    assert math.sqrt(heading @ est.cov[:2, :2] @ heading) < 0.005
+    assert abs(heading @ (est.mean[:2] - TRUE[:2])) < 0.003
+    assert across @ est.cov[:2, :2] @ across == pytest.approx(across_before)
