@@ -29,9 +29,9 @@ from rclpy.serialization import serialize_message
 from std_msgs.msg import String
 
 from palm_bringup.process import NodeProcess, executable_path, isolated_environment
-from sim_bridge.bag_format import TopicRecord
-from sim_bridge.bag_reader import BagReader
-from sim_bridge.bag_writer import BagWriter
+from palm_bags.bag_format import TopicRecord
+from palm_bags.bag_reader import BagReader
+from palm_bags.bag_writer import BagWriter
 
 
 # As the simulator's streams (sim_node.STREAM_QOS): a keep-last publisher overwrites what the
@@ -53,7 +53,7 @@ def recorder_run(node: Node, folder: Path, count: int, rate: float) -> tuple[flo
     bag = folder / f"rate_{int(rate)}"
     topic = f"/bench_{int(rate)}"
     publisher = node.create_publisher(String, topic, QoSProfile(depth=PUBLISHER_DEPTH))
-    recorder = NodeProcess("sim_bridge", "bag_record", arguments=["-o", str(bag), topic],
+    recorder = NodeProcess("palm_bags", "bag_record", arguments=["-o", str(bag), topic],
                            env=isolated_environment(), log_path=folder / f"rec_{int(rate)}.log")
     recorder.start()
     try:
@@ -88,7 +88,7 @@ def player_run(node: Node, folder: Path, rate: float) -> list[float]:
     node.create_subscription(
         String, "/bench_play", lambda m: arrivals.append((time.monotonic(), int(m.data))),
         QoSProfile(depth=1000))
-    player = NodeProcess("sim_bridge", "bag_play", env=isolated_environment(),
+    player = NodeProcess("palm_bags", "bag_play", env=isolated_environment(),
                          arguments=[str(bag), "--delay", "2", "--rate", str(rate)],
                          log_path=folder / f"play_{rate}.log")
     player.start()
@@ -113,7 +113,7 @@ def main() -> None:
         return
     os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 200))
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    executable_path("sim_bridge", "bag_record")  # fails early if the workspace is not sourced
+    executable_path("palm_bags", "bag_record")  # fails early if the workspace is not sourced
     rclpy.init()
     node = Node("bag_benchmark")
     with tempfile.TemporaryDirectory() as tmp:

@@ -4,7 +4,7 @@
     python benchmarks/trial_loss.py --sim-only 20 --rtf 3,5               # sim + recorder only
     python benchmarks/trial_loss.py --bag RUN_DIR/bag [--sim-log RUN_DIR/logs/sim_bridge.log]
 
-Inside the bag, loss is counted from the publishers' DDS sequence numbers (sim_bridge.bag_loss):
+Inside the bag, loss is counted from the publishers' DDS sequence numbers (palm_bags.bag_loss):
 a jump is a lost message, on every single-publisher topic whatever its rate. At the ends, the
 simulator logs how many messages it published per topic when it stops (after waiting for the
 recorder's acknowledgements), which gives the messages missed after the last recorded one; the
@@ -23,8 +23,8 @@ import time
 from pathlib import Path
 
 from palm_bringup.process import NodeProcess, isolated_environment, wait_until
-from sim_bridge.bag_loss import parse_published, topic_losses
-from sim_bridge.bag_reader import BagReader
+from palm_bags.bag_loss import parse_published, topic_losses
+from palm_bags.bag_reader import BagReader
 
 
 def sim_published(log: Path | None) -> dict[str, int]:
@@ -70,7 +70,7 @@ def sim_only(folder: Path, scenario: str, rtf: float, sim_seconds: float) -> int
 
     env = isolated_environment(int(os.environ["ROS_DOMAIN_ID"]))
     bag, log = folder / f"sim_{rtf:g}", folder / f"sim_{rtf:g}.log"
-    recorder = NodeProcess("sim_bridge", "bag_record", arguments=["-o", str(bag), "--all", "--use-sim-time"],
+    recorder = NodeProcess("palm_bags", "bag_record", arguments=["-o", str(bag), "--all", "--use-sim-time"],
                            env=env, log_path=folder / f"rec_{rtf:g}.log").start()
     sim = NodeProcess("sim_bridge", "sim_bridge", env=env, log_path=log,
                       parameters={"scenario": scenario, "real_time_factor": rtf})

@@ -3,7 +3,7 @@
 # the same entry point as `scripts/run.sh`. Build from the repository root:
 #   docker build -f docker/Dockerfile -t palm-pickup .
 #   docker run --rm -v "$PWD/runs:/ws/runs" palm-pickup            # one corner trial + bag
-#   docker run --rm palm-pickup ros2 run sim_bridge bag_info /ws/runs/<run>/bag
+#   docker run --rm palm-pickup ros2 run palm_bags bag_info /ws/runs/<run>/bag
 FROM ros:jazzy
 
 RUN apt-get update && apt-get install -y --no-install-recommends \

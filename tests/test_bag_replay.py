@@ -23,7 +23,7 @@ from std_srvs.srv import Trigger
 from ament_index_python.packages import get_package_share_directory
 
 from palm_bringup.process import NodeProcess, isolated_environment, wait_until
-from sim_bridge.bag_reader import BagReader
+from palm_bags.bag_reader import BagReader
 
 pytestmark = pytest.mark.ros
 
@@ -38,7 +38,7 @@ def test_replayed_sensor_bag_drives_policy_and_controller(tmp_path):
     sim = NodeProcess("sim_bridge", "sim_bridge", name="sim_bridge", env=env,
                       log_path=tmp_path / "sim.log",
                       parameters={"scenario": "platform", "seed": 2, "real_time_factor": 3.0})
-    recorder = NodeProcess("sim_bridge", "bag_record", name="bag_recorder", env=env,
+    recorder = NodeProcess("palm_bags", "bag_record", name="bag_recorder", env=env,
                            log_path=tmp_path / "record.log",
                            arguments=["-o", str(bag), *SENSOR_TOPICS])
     try:
@@ -75,7 +75,7 @@ def test_replayed_sensor_bag_drives_policy_and_controller(tmp_path):
                     log_path=tmp_path / "policy.log", parameters={"use_sim_time": True},
                     params_files=[Path(get_package_share_directory("refining_policy"))
                                   / "config" / "platform.yaml"]),
-        NodeProcess("sim_bridge", "bag_play", name="bag_player", env=env,
+        NodeProcess("palm_bags", "bag_play", name="bag_player", env=env,
                     log_path=tmp_path / "play.log", arguments=[str(bag), "--delay", "2"]),
     ]
     try:

@@ -82,7 +82,7 @@ def test_ctrl_c_stops_every_child_and_closes_the_bag(tmp_path):
     assert summary["error"] == "interrupted by SIGINT"
     bag = Path(summary["bag"])
     assert (bag / "metadata.yaml").is_file(), sorted(p.name for p in bag.iterdir())
-    info = subprocess.run([str(executable_path("sim_bridge", "bag_info")), str(bag)],
+    info = subprocess.run([str(executable_path("palm_bags", "bag_info")), str(bag)],
                           capture_output=True, text=True, timeout=60)
     assert info.returncode == 0, info.stderr
     assert "/joint_states" in info.stdout and "/clock" in info.stdout

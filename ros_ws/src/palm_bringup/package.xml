@@ -11,6 +11,7 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>sim_bridge</exec_depend>
+  <exec_depend>palm_bags</exec_depend>
   <exec_depend>palm_planner</exec_depend>
   <exec_depend>refining_policy</exec_depend>
 

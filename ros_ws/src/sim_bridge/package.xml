@@ -3,7 +3,7 @@
 <package format="3">
   <name>sim_bridge</name>
   <version>0.1.0</version>
-  <description>PyBullet hardware emulation of the palm pickup robots over standard ROS 2 topics, and MCAP bag record/play/info tools compatible with rosbag2.</description>
+  <description>PyBullet hardware emulation of the palm pickup robots over standard ROS 2 topics.</description>
   <maintainer email="maintainers@palm-pickup.dev">Palm pickup maintainers</maintainer>
   <license>Apache-2.0</license>
 

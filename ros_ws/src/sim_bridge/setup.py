@@ -19,14 +19,11 @@ setup(
     zip_safe=True,
     maintainer="Palm pickup maintainers",
     maintainer_email="maintainers@palm-pickup.dev",
-    description="PyBullet hardware emulation of the palm pickup robots over standard ROS 2 topics, and MCAP bag record/play/info tools compatible with rosbag2.",
+    description="PyBullet hardware emulation of the palm pickup robots over standard ROS 2 topics.",
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
             "sim_bridge = sim_bridge.sim_node:main",
-            "bag_record = sim_bridge.bag_record:main",
-            "bag_play = sim_bridge.bag_play:main",
-            "bag_info = sim_bridge.bag_info:main",
         ],
     },
 )

@@ -19,8 +19,8 @@ from pathlib import Path
 import numpy as np
 from rosbags.typesys import Stores, get_typestore
 
-from sim_bridge.bag_format import BagError
-from sim_bridge.bag_reader import BagReader
+from palm_bags.bag_format import BagError
+from palm_bags.bag_reader import BagReader
 
 STATE_TOPIC = "/refining_policy/state"
 RESULT_TOPIC = "/refining_policy/result"

@@ -56,6 +56,26 @@ def load_graph(scenario: str) -> list[NodeSpec]:
     return specs
 
 
+def parameter_overrides(entries: list[str], specs: list[NodeSpec]) -> dict[str, dict[str, str]]:
+    """`--param NODE:NAME:=VALUE` entries by node key (NODE: a key of config/graph.yaml or a name).
+
+    The value stays text: the node reads it as ROS reads any `-p NAME:=VALUE` (YAML), so a float
+    parameter needs 2.0, not 2. A node outside the started graph is an error, not a silent no-op.
+    """
+    keys = {spec.name: spec.key for spec in specs} | {spec.key: spec.key for spec in specs}
+    overrides: dict[str, dict[str, str]] = {}
+    for entry in entries:
+        node, _, rest = entry.partition(":")
+        name, assign, value = rest.partition(":=")
+        if not (node and name and assign):
+            raise ValueError(f"--param '{entry}': expected NODE:NAME:=VALUE")
+        if node not in keys:
+            raise ValueError(f"--param '{entry}': no node '{node}' in this graph "
+                             f"(choose from {sorted(keys)})")
+        overrides.setdefault(keys[node], {})[name] = value
+    return overrides
+
+
 def parameter_files(package: str, scenario: str) -> list[Path]:
     """The package's own scenario defaults (if it ships them), then the shared scenario file."""
     files = [Path(get_package_share_directory(package)) / "config" / f"{scenario}.yaml",
@@ -63,7 +83,7 @@ def parameter_files(package: str, scenario: str) -> list[Path]:
     return [path for path in files if path.is_file()]
 
 
-RECORDER = NodeSpec("recorder", "sim_bridge", "bag_record", "bag_recorder")
+RECORDER = NodeSpec("recorder", "palm_bags", "bag_record", "bag_recorder")
 
 
 class ChildDied(RuntimeError):
@@ -105,6 +125,12 @@ class Graph:
         recorders = [c for c in self.children if c.label == RECORDER.name]
         stop_all([c for c in self.children if c not in recorders])
         stop_all(recorders)
+
+
+def is_hidden(name: str, namespace: str) -> bool:
+    """Hidden nodes (a name part starting with '_', as the ros2 daemon's and tools' are) are
+    not another graph: they answer no topic or service of ours."""
+    return any(part.startswith("_") for part in [*namespace.split("/"), name] if part)
 
 
 class GraphProbe:
@@ -149,7 +175,7 @@ class GraphProbe:
         """Nodes of other processes already on this domain (DDS discovery has to have run)."""
         own = self.node.get_fully_qualified_name()
         return sorted(f"{ns.rstrip('/')}/{name}" for name, ns in self.node.get_node_names_and_namespaces()
-                      if f"{ns.rstrip('/')}/{name}" != own)
+                      if f"{ns.rstrip('/')}/{name}" != own and not is_hidden(name, ns))
 
     def subscribed_by(self, node_name: str, topics: list[str]) -> bool:
         """Whether the node named `node_name` subscribes to every topic in `topics`."""
@@ -251,6 +277,9 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser.add_argument("--real-time-factor", type=float, default=None,
                         help="simulator real-time factor (0 = as fast as possible)")
     parser.add_argument("--gui", action="store_true", help="PyBullet GUI instead of DIRECT")
+    parser.add_argument("--param", action="append", default=[], metavar="NODE:NAME:=VALUE",
+                        help="parameter override for one node (its key in config/graph.yaml or "
+                        "its name), e.g. sim:box_mass:=2.0; repeatable, wins over the options above")
     parser.add_argument("--trial", action="store_true",
                         help="start one trial and stop when its result arrives")
     parser.add_argument("--trial-timeout", type=float, default=600.0,
@@ -279,6 +308,7 @@ def run(args: argparse.Namespace) -> int:
             raise ValueError(f"unknown node(s) {unknown} for scenario '{args.scenario}' "
                              f"(choose from {[spec.key for spec in specs]})")
         specs = [spec for spec in specs if spec.key in chosen]
+    extra_parameters = parameter_overrides(args.param, specs)
     stamp = time.strftime("%Y%m%d-%H%M%S")
     run_dir = (args.output / f"{args.scenario}-{stamp}").resolve()
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -313,6 +343,7 @@ def run(args: argparse.Namespace) -> int:
                     overrides["real_time_factor"] = args.real_time_factor
                 if args.gui:
                     overrides["gui"] = True
+            overrides.update(extra_parameters.get(spec.key, {}))
             graph.start(spec, parameter_files(spec.package, args.scenario), parameters=overrides)
         for spec in specs:
             wait_up(probe, graph, spec, args.startup_timeout)
@@ -365,8 +396,8 @@ def run(args: argparse.Namespace) -> int:
 
 def bag_topic_counts(bag_dir: Path) -> dict[str, int] | str:
     """Messages per topic in the run's bag, or why the bag could not be read."""
-    from sim_bridge.bag_format import BagError
-    from sim_bridge.bag_reader import BagReader
+    from palm_bags.bag_format import BagError
+    from palm_bags.bag_reader import BagReader
 
     try:
         topics = BagReader(bag_dir).summary().topics
@@ -388,7 +419,7 @@ def print_summary(summary: dict) -> None:
     if "error" in summary:
         print(f"error:    {summary['error']}")
     if "bag" in summary:
-        print(f"bag:      {summary['bag']}  (inspect: ros2 run sim_bridge bag_info {summary['bag']})")
+        print(f"bag:      {summary['bag']}  (inspect: ros2 run palm_bags bag_info {summary['bag']})")
         counts = summary["bag_topics"]
         if isinstance(counts, str):
             print(f"          {counts}")

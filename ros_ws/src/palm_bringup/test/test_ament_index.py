@@ -9,7 +9,7 @@ import pytest
 from ament_index_python.packages import get_package_prefix, get_packages_with_prefixes
 
 WORKSPACE_SRC = Path(__file__).resolve().parents[2]
-PACKAGES = ("palm_bringup", "palm_planner", "refining_policy", "sim_bridge")
+PACKAGES = ("palm_bags", "palm_bringup", "palm_planner", "refining_policy", "sim_bridge")
 
 
 def declared_executables(package: str) -> list[str]:

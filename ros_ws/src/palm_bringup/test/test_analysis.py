@@ -20,8 +20,8 @@ from palm_bringup.analysis import aggregate, analyse_index, analyse_trial, numbe
 from palm_bringup.figures import box_path_figure
 from palm_bringup.report import write_report
 from palm_bringup.trials import TrialRecord, classify
-from sim_bridge.bag_format import QosRecord, TopicRecord, type_hash
-from sim_bridge.bag_writer import BagWriter
+from palm_bags.bag_format import QosRecord, TopicRecord, type_hash
+from palm_bags.bag_writer import BagWriter
 
 TYPES = {"/refining_policy/state": "std_msgs/msg/String",
          "/refining_policy/result": "std_msgs/msg/String",

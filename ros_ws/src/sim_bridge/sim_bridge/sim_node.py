@@ -29,7 +29,7 @@ from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from sim_bridge import world_params
-from sim_bridge.bag_loss import published_line
+from sim_bridge.published import published_line
 from sim_bridge.dds_profile import with_stream_profile
 from sim_bridge.physics import yaw_quaternion
 from sim_bridge.sensors import scan_angles

@@ -28,7 +28,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
 
 from palm_bringup.process import NodeProcess, executable_path, isolated_environment, wait_until
-from sim_bridge.bag_reader import BagReader
+from palm_bags.bag_reader import BagReader
 
 COUNT = 20
 RELIABLE = QoSProfile(depth=1000)
@@ -89,7 +89,7 @@ def node():
 
 
 def tool(name: str, tmp_path: Path, arguments: list[str], **kw) -> NodeProcess:
-    return NodeProcess("sim_bridge", name, arguments=arguments, env=isolated_environment(),
+    return NodeProcess("palm_bags", name, arguments=arguments, env=isolated_environment(),
                        log_path=tmp_path / f"{name}.log", **kw).start()
 
 
@@ -282,21 +282,21 @@ def test_sigkill_leaves_every_finished_chunk_readable(node, tmp_path):
     values = [sequence(m.data) for m in reader.messages()]
     assert values == list(range(len(values))) and 1000 <= len(values) <= 1300, len(values)
     assert not reader.summary().complete
-    info = subprocess.run([str(executable_path("sim_bridge", "bag_info")), str(bag)],
+    info = subprocess.run([str(executable_path("palm_bags", "bag_info")), str(bag)],
                           capture_output=True, text=True, timeout=60)
     assert info.returncode == 0 and f"Count: {len(values)}" in info.stdout
     assert f"recovered {len(values)} messages" in info.stderr
 
 
 def run_tool(name: str, *arguments: str) -> subprocess.CompletedProcess:
-    return subprocess.run([str(executable_path("sim_bridge", name)), *arguments],
+    return subprocess.run([str(executable_path("palm_bags", name)), *arguments],
                           capture_output=True, text=True, timeout=60, env=isolated_environment())
 
 
 @pytest.fixture
 def small_bag(tmp_path) -> Path:
-    from sim_bridge.bag_format import TopicRecord
-    from sim_bridge.bag_writer import BagWriter
+    from palm_bags.bag_format import TopicRecord
+    from palm_bags.bag_writer import BagWriter
     writer = BagWriter(tmp_path / "small")
     writer.add_topic(TopicRecord("/chatter", "std_msgs/msg/String"))
     for i in range(50):

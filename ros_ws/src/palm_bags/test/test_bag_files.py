@@ -11,9 +11,9 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 from std_msgs.msg import String
 
-from sim_bridge.bag_format import BagError, QosRecord, TopicRecord, type_hash
-from sim_bridge.bag_reader import BagReader
-from sim_bridge.bag_writer import BagWriter, QueuedBagWriter
+from palm_bags.bag_format import BagError, QosRecord, TopicRecord, type_hash
+from palm_bags.bag_reader import BagReader
+from palm_bags.bag_writer import BagWriter, QueuedBagWriter
 
 T0 = 1_700_000_000_000_000_000
 LATCHED = [QosRecord(history="unknown", depth=0, durability="transient_local")]

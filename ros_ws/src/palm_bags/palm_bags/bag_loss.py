@@ -6,13 +6,14 @@ exactly the number lost in between, whatever the topic's rate or stamps, and the
 tells how many were published before the recorder was subscribed (volatile topics cannot be
 recorded before that). A topic whose numbers do not increase (several publishers interleaved, or
 no numbers) cannot be checked this way and is reported as such. The simulator logs how many it
-published per topic when it stops (`published_line`), which accounts for the end of the run.
+published per topic when it stops (`sim_bridge.published.published_line`), which accounts for
+the end of the run; `parse_published` reads that line.
 """
 from __future__ import annotations
 
 import re
 from dataclasses import dataclass, field
-from typing import Iterable, Mapping
+from typing import Iterable
 
 from .bag_reader import BagMessage
 
@@ -57,13 +58,8 @@ def topic_losses(messages: Iterable[BagMessage]) -> dict[str, TopicLoss]:
     return losses
 
 
-def published_line(counts: Mapping[str, int]) -> str:
-    """The log line a publisher (sim_bridge) writes at shutdown: messages sent per topic."""
-    return "published: " + " ".join(f"{topic}={n}" for topic, n in sorted(counts.items()))
-
-
 def parse_published(log_text: str) -> dict[str, int]:
-    """The counts of the last `published_line` in a log ({} if there is none)."""
+    """The counts of the last `published: /topic=N ...` line in a log ({} if there is none)."""
     found = _PUBLISHED.findall(log_text)
     if not found:
         return {}

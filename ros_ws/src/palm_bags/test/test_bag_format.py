@@ -2,10 +2,10 @@
 import pytest
 from rosbags.typesys import Stores, get_typestore, get_types_from_msg
 
-from sim_bridge.bag_format import (DEFINITION_SEPARATOR, BagError, QosRecord, TopicSelection,
+from palm_bags.bag_format import (DEFINITION_SEPARATOR, BagError, QosRecord, TopicSelection,
                                    message_class, message_definition, parse_qos, qos_yaml,
                                    replay_qos, request_qos, type_hash)
-from sim_bridge.bag_playback import PlaybackClock, unknown_topics
+from palm_bags.bag_playback import PlaybackClock, unknown_topics
 
 PROJECT_TYPES = [
     "std_msgs/msg/String", "rosgraph_msgs/msg/Clock", "sensor_msgs/msg/JointState",

@@ -1,6 +1,6 @@
 """No message lost between the simulator and the bag at the trials' real-time factor.
 
-Loss accounting (sim_bridge.bag_loss) on hand-made message sequences, then the real thing: the
+Loss accounting (palm_bags.bag_loss) on hand-made message sequences, then the real thing: the
 platform simulator at the real_time_factor the trials use (palm_bringup/config/platform.yaml)
 recorded by `bag_record` for 10 s of sim time, both child processes over real DDS. Every message
 between the first and the last recorded one of the fixed-rate streams must be in the bag (DDS
@@ -18,9 +18,10 @@ from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 
 from palm_bringup.process import NodeProcess, isolated_environment, wait_until
-from sim_bridge.bag_loss import parse_published, published_line, topic_losses
-from sim_bridge.bag_reader import BagMessage, BagReader
+from palm_bags.bag_loss import parse_published, topic_losses
+from palm_bags.bag_reader import BagMessage, BagReader
 from sim_bridge.physics import DT
+from sim_bridge.published import published_line
 
 STREAMS = {"/clock": 100.0, "/joint_states": 100.0, "/odom": 50.0}  # the sim's default rates
 SIM_SECONDS = 10.0
@@ -69,7 +70,7 @@ def probe():
 def test_sim_recording_at_trial_rate_loses_nothing(tmp_path, probe):
     env = isolated_environment()
     bag, sim_log = tmp_path / "bag", tmp_path / "sim_bridge.log"
-    recorder = NodeProcess("sim_bridge", "bag_record", env=env, log_path=tmp_path / "rec.log",
+    recorder = NodeProcess("palm_bags", "bag_record", env=env, log_path=tmp_path / "rec.log",
                            arguments=["-o", str(bag), "--use-sim-time", *STREAMS])
     sim = NodeProcess("sim_bridge", "sim_bridge", env=env, log_path=sim_log, parameters={
         "scenario": "platform", "real_time_factor": trial_real_time_factor()})

@@ -22,7 +22,7 @@ PROFILE = "ros2"
 SCHEMA_ENCODING = "ros2msg"
 MESSAGE_ENCODING = "cdr"
 ROS_DISTRO = "jazzy"
-LIBRARY = "palm_pickup sim_bridge bag_record"
+LIBRARY = "palm_pickup palm_bags bag_record"
 # rosbag2 stores the bag's metadata in every MCAP file under this metadata record name and key.
 MCAP_METADATA_NAME = "rosbag2"
 MCAP_METADATA_KEY = "serialized_metadata"

@@ -1,0 +1,27 @@
+"""ament_python package palm_bags."""
+from setuptools import find_packages, setup
+
+PACKAGE = "palm_bags"
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
+        ("share/" + PACKAGE, ["package.xml"]),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="Palm pickup maintainers",
+    maintainer_email="maintainers@palm-pickup.dev",
+    description="MCAP bag tools compatible with rosbag2: record, play and info.",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "bag_record = palm_bags.bag_record:main",
+            "bag_play = palm_bags.bag_play:main",
+            "bag_info = palm_bags.bag_info:main",
+        ],
+    },
+)
