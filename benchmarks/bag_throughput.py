@@ -1,10 +1,11 @@
 """Benchmark of the bag tools: recorder throughput with zero loss, and player timing accuracy.
 
-    python benchmarks/bag_throughput.py [--count N] [--rates 2000,4000,8000,0]
+    python benchmarks/bag_throughput.py [--rates 2000,5000,10000] [--no-player]
     python benchmarks/bag_throughput.py --trial-bag RUN_DIR/bag   # a bringup trial's bag
 
-1. Recorder: this process publishes N small std_msgs/String messages at each target rate
-   (0: as fast as it can) to a `bag_record` child; published vs recorded counts give the loss.
+1. Recorder: this process publishes 64 B std_msgs/String messages at each target rate for 4 s
+   to a `bag_record` child and, in the same run, a plain rclpy subscriber child; published vs
+   recorded (received) counts give the loss, /proc the CPU microseconds per message of each.
 2. Player: a 3 s, 100 Hz bag is played by a `bag_play` child; arrival times here are compared
    with the recorded spacing (scaled by the rate).
 3. Full trial hook: `--trial-bag` prints per-topic counts, rates and losses of a bag that
@@ -15,7 +16,9 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -23,12 +26,14 @@ from pathlib import Path
 
 import rclpy
 from rclpy.duration import Duration
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rclpy.serialization import serialize_message
 from std_msgs.msg import String
 
-from palm_bringup.process import NodeProcess, executable_path, isolated_environment
+from palm_bringup.process import (NodeProcess, executable_path, isolated_environment,
+                                  with_stream_profile)
 from palm_bags.bag_format import TopicRecord
 from palm_bags.bag_reader import BagReader
 from palm_bags.bag_writer import BagWriter
@@ -37,6 +42,8 @@ from palm_bags.bag_writer import BagWriter
 # As the simulator's streams (sim_node.STREAM_QOS): a keep-last publisher overwrites what the
 # recorder has not taken yet once this many are unacknowledged (docs/bags.md).
 PUBLISHER_DEPTH = 1000
+PAYLOAD = "x" * 55  # a std_msgs/String of 64 bytes serialized (CDR header, length, text, NUL)
+SECONDS = 4.0  # publishing time per rate: enough CPU ticks (10 ms each) for a per-message cost
 
 
 def spin_for(node: Node, seconds: float, until=lambda: False) -> bool:
@@ -48,31 +55,68 @@ def spin_for(node: Node, seconds: float, until=lambda: False) -> bool:
     return until()
 
 
-def recorder_run(node: Node, folder: Path, count: int, rate: float) -> tuple[float, int, int]:
-    """Publishes `count` messages at `rate` (0: flat out); returns (achieved rate, sent, kept)."""
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time of a process (all its threads), from /proc."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def plain_subscriber(topic: str) -> None:
+    """A plain rclpy subscriber (SingleThreadedExecutor, one callback per message), the baseline
+    the recorder runs beside; prints how many it received when interrupted."""
+    rclpy.init()
+    node = Node("plain_subscriber")
+    count = [0]
+    node.create_subscription(String, topic, lambda _m: count.__setitem__(0, count[0] + 1),
+                             QoSProfile(depth=PUBLISHER_DEPTH))
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    print(f"received {count[0]}", flush=True)
+
+
+def recorder_run(node: Node, folder: Path, rate: float) -> dict:
+    """Publishes 64 B messages at `rate` for SECONDS to a `bag_record` child and a plain rclpy
+    subscriber; returns sent, achieved rate, and for each: received, CPU us per message."""
     bag = folder / f"rate_{int(rate)}"
     topic = f"/bench_{int(rate)}"
+    count = int(rate * SECONDS)
     publisher = node.create_publisher(String, topic, QoSProfile(depth=PUBLISHER_DEPTH))
     recorder = NodeProcess("palm_bags", "bag_record", arguments=["-o", str(bag), topic],
                            env=isolated_environment(), log_path=folder / f"rec_{int(rate)}.log")
+    plain_log = folder / f"plain_{int(rate)}.log"
+    plain = subprocess.Popen([sys.executable, __file__, "--plain-subscriber", topic],
+                             env=isolated_environment(), stdout=open(plain_log, "wb"))
     recorder.start()
     try:
-        if not spin_for(node, 30, lambda: publisher.get_subscription_count() > 0):
-            raise RuntimeError("recorder did not subscribe")
-        spin_for(node, 1.0)  # let discovery finish on the recorder's side too
-        message = String(data="x" * 16)
+        if not spin_for(node, 30, lambda: publisher.get_subscription_count() >= 2):
+            raise RuntimeError("recorder or plain subscriber did not subscribe")
+        spin_for(node, 1.0)  # let discovery finish on the subscribers' side too
+        message = String(data=PAYLOAD)
+        cpu_start = {"recorder": cpu_seconds(recorder.process.pid), "plain": cpu_seconds(plain.pid)}
         start = time.monotonic()
-        for i in range(count):
-            if rate > 0:
-                while time.monotonic() < start + i / rate:
-                    pass
-            publisher.publish(message)
+        sent = 0
+        while sent < count:  # on schedule, in 1 ms batches: a busy loop would take a core
+            due = min(count, int((time.monotonic() - start) * rate) + 1)
+            for _ in range(due - sent):
+                publisher.publish(message)
+            sent = due
+            time.sleep(0.001)
         achieved = count / (time.monotonic() - start)
         publisher.wait_for_all_acked(Duration(seconds=30))
+        time.sleep(0.2)
+        cpu = {"recorder": cpu_seconds(recorder.process.pid) - cpu_start["recorder"],
+               "plain": cpu_seconds(plain.pid) - cpu_start["plain"]}
     finally:
         recorder.stop(30)
+        plain.send_signal(signal.SIGINT)
+        plain.wait(30)
         node.destroy_publisher(publisher)
-    return achieved, count, BagReader(bag).summary().message_count
+    received = int(plain_log.read_text().split("received")[-1])
+    return {"sent": count, "achieved": achieved,
+            "recorder": (BagReader(bag).summary().message_count, cpu["recorder"] / count * 1e6),
+            "plain": (received, cpu["plain"] / count * 1e6)}
 
 
 def player_run(node: Node, folder: Path, rate: float) -> list[float]:
@@ -102,10 +146,14 @@ def player_run(node: Node, folder: Path, rate: float) -> list[float]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--count", type=int, default=10000)
-    parser.add_argument("--rates", default="2000,4000,8000,0")
+    parser.add_argument("--rates", default="2000,5000,10000")
+    parser.add_argument("--no-player", action="store_true", help="only the recorder figures")
+    parser.add_argument("--plain-subscriber", metavar="TOPIC", help=argparse.SUPPRESS)
     parser.add_argument("--trial-bag", help="report on a bag recorded by bringup instead")
     args = parser.parse_args()
+    if args.plain_subscriber:
+        plain_subscriber(args.plain_subscriber)
+        return
     if args.trial_bag:
         from trial_loss import bag_report  # beside this script
         bag = Path(args.trial_bag)
@@ -113,18 +161,24 @@ def main() -> None:
         return
     os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 200))
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    with_stream_profile(os.environ)  # the publisher heartbeats as the simulator's streams do
     executable_path("palm_bags", "bag_record")  # fails early if the workspace is not sourced
     rclpy.init()
     node = Node("bag_benchmark")
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
-        print(f"recorder, {args.count} x std_msgs/String (16 chars), publisher depth {PUBLISHER_DEPTH}, "
-              f"load average {os.getloadavg()[0]:.1f}:")
-        print(f"  {'target/s':>9} {'achieved/s':>11} {'published':>10} {'recorded':>9} {'lost':>5}")
+        print(f"recorder beside a plain rclpy subscriber, std_msgs/String of 64 B for {SECONDS:g} s "
+              f"per rate, publisher depth {PUBLISHER_DEPTH}, load average {os.getloadavg()[0]:.1f}:")
+        print(f"  {'target/s':>9} {'achieved/s':>11} {'published':>10} | {'recorded':>9} "
+              f"{'lost':>5} {'CPU us/msg':>10} | {'plain got':>9} {'lost':>5} {'CPU us/msg':>10}")
         for rate in (float(r) for r in args.rates.split(",")):
-            achieved, sent, kept = recorder_run(node, folder, args.count, rate)
-            target = f"{rate:.0f}" if rate > 0 else "max"
-            print(f"  {target:>9} {achieved:11.0f} {sent:10d} {kept:9d} {sent - kept:5d}")
+            run = recorder_run(node, folder, rate)
+            (kept, rec_us), (got, plain_us) = run["recorder"], run["plain"]
+            print(f"  {rate:9.0f} {run['achieved']:11.0f} {run['sent']:10d} | {kept:9d} "
+                  f"{run['sent'] - kept:5d} {rec_us:10.1f} | {got:9d} {run['sent'] - got:5d} "
+                  f"{plain_us:10.1f}", flush=True)
+        if args.no_player:
+            return
         print("player, 300 messages at 100 Hz, |arrival - recorded spacing / rate|:")
         for rate in (1.0, 5.0):
             errors = player_run(node, folder, rate)

@@ -3,7 +3,7 @@
 <package format="3">
   <name>palm_bags</name>
   <version>0.1.0</version>
-  <description>MCAP bag tools compatible with rosbag2: record, play and info, with loss accounting from DDS sequence numbers.</description>
+  <description>MCAP bag tools compatible with rosbag2: record, play, info and reindex, with loss accounting from DDS sequence numbers.</description>
   <maintainer email="maintainers@palm-pickup.dev">Palm pickup maintainers</maintainer>
   <license>Apache-2.0</license>
 

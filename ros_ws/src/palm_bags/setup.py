@@ -15,13 +15,14 @@ setup(
     zip_safe=True,
     maintainer="Palm pickup maintainers",
     maintainer_email="maintainers@palm-pickup.dev",
-    description="MCAP bag tools compatible with rosbag2: record, play and info.",
+    description="MCAP bag tools compatible with rosbag2: record, play, info and reindex.",
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
             "bag_record = palm_bags.bag_record:main",
             "bag_play = palm_bags.bag_play:main",
             "bag_info = palm_bags.bag_info:main",
+            "bag_reindex = palm_bags.bag_reindex:main",
         ],
     },
 )

@@ -1,1 +1,1 @@
-"""MCAP bag tools in the rosbag2 layout: record, play, info; loss from sequence numbers."""
+"""MCAP bag tools in the rosbag2 layout: record, play, info, reindex; loss from sequence numbers."""

@@ -38,14 +38,17 @@ class TopicLoss:
         return max(0, self.first - 1)
 
     def add(self, message: BagMessage) -> None:
-        sequence = message.sequence
+        self.count(message.sequence, message.log_time)
+
+    def count(self, sequence: int, log_time: int) -> None:
+        """Accounts for the next message received on the topic."""
         if not self.checked or sequence <= self.last:
             self.checked = False
         elif self.received == 0:
             self.first = sequence
         elif sequence > self.last + 1:
             self.lost += sequence - self.last - 1
-            self.gaps.append((message.log_time, sequence - self.last - 1))
+            self.gaps.append((log_time, sequence - self.last - 1))
         self.received += 1
         self.last = max(self.last, sequence)
 

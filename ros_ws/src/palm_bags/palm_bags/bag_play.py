@@ -23,11 +23,15 @@ from rosgraph_msgs.msg import Clock
 
 from .bag_format import BagError, TopicRecord, message_class, replay_qos
 from .bag_playback import PlaybackClock, unknown_topics
-from .bag_reader import BagReader
-from .bag_ros import StopFlag, parse_cli, qos_profile
+from .bag_reader import BagReader, BagSummary
+from .bag_cli import StopFlag, parse_cli
+from .bag_ros import qos_profile
 
 RATE_RANGE = (0.01, 100.0)
 CLOCK_TOPIC = "/clock"
+# Exit codes (docs/bags.md): 0 all played, 1 error, 2 bad arguments (argparse), and these two.
+EXIT_SKIPPED = 3  # damaged chunks or a truncated end were skipped; every intact chunk was played
+EXIT_NOTHING = 4  # the bag is readable but no message was played
 
 
 class BagPlayer(Node):
@@ -76,15 +80,21 @@ class BagPlayer(Node):
         self.clock_publisher.publish(msg)
 
     def play_once(self, messages, start_ns: int, stop: StopFlag) -> int:
-        """Publishes `messages` (from bag time `start_ns` on) on schedule; returns how many."""
-        self.playback = PlaybackClock(start_ns, time.monotonic(),
-                                      self.get_parameter("rate").value)
+        """Publishes `messages` (from bag time `start_ns` on) on schedule; returns how many.
+
+        The schedule starts at the first played message, not at the bag's start, so a loop wraps
+        without a pause; messages stamped 0 (received before a sim clock existed) go out at once.
+        """
+        self.playback = None
         next_tick = time.monotonic()
         count = 0
         for message in messages:
             if message.log_time < start_ns or message.topic not in self.publishers_by_topic:
                 continue
-            while not stop:
+            if self.playback is None and message.log_time > 0:
+                self.playback = PlaybackClock(message.log_time, time.monotonic(),
+                                              self.get_parameter("rate").value)
+            while self.playback is not None and not stop:
                 now = time.monotonic()
                 due = self.playback.wall_time(message.log_time)
                 if self.clock_publisher is not None and next_tick <= now:
@@ -192,11 +202,13 @@ def main(argv: list[str] | None = None) -> int:
                       f"on {', '.join(lonely)}", file=sys.stderr)
         start_ns = summary.start_ns + int(args.start_offset * 1e9)
         names = {t.name for t in topics}
+        total = 0
         while not stop:
             played = node.play_once(reader.messages(names), start_ns, stop)
+            total += played
             print(f"bag_play: played {played} messages", file=sys.stderr)
             shown = _show_warnings(reader, shown)
-            if not args.loop:
+            if not args.loop or played == 0:
                 break
         if not stop:
             node.wait_for_delivery(5.0)
@@ -209,6 +221,21 @@ def main(argv: list[str] | None = None) -> int:
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
+    return _exit_code(summary, total)
+
+
+def _exit_code(summary: BagSummary, played: int) -> int:
+    """EXIT_SKIPPED when damage made anything unplayable, EXIT_NOTHING when nothing played."""
+    damaged = sum(len(f.damaged) for f in summary.files)
+    truncated = [f.path.name for f in summary.files if f.truncated]
+    if damaged or truncated:
+        print(f"bag_play: skipped {damaged} damaged chunk(s)"
+              + (f" and the unreadable end of {', '.join(truncated)}" if truncated else "")
+              + " (see the warnings above)", file=sys.stderr)
+        return EXIT_SKIPPED
+    if played == 0:
+        print("bag_play: nothing was played", file=sys.stderr)
+        return EXIT_NOTHING
     return 0
 
 

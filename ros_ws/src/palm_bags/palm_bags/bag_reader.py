@@ -1,8 +1,10 @@
 """Reading rosbag2 MCAP bags, including bags whose recorder was killed.
 
-A complete file is summarised from its MCAP summary section; a file without one (SIGKILL,
-full disk) is read record by record up to its last intact chunk, and the reader says how much
-it recovered. Every problem is a `BagError` with a one-line message, never a traceback.
+Every chunk's CRC is checked. A complete file is read chunk by chunk through its chunk index, so
+a damaged chunk is skipped (and named, with its time range) while every intact one is read; a
+file without a summary (SIGKILL, full disk) is read record by record, skipping damaged chunks the
+same way, up to where its records stop (truncation, reported with the byte it stops at, a cut
+end magic included). Every problem is a `BagError` with a one-line message, never a traceback.
 """
 from __future__ import annotations
 
@@ -11,9 +13,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterator
 
+from mcap.data_stream import ReadDataStream
 from mcap.reader import make_reader
-from mcap.records import Channel, Chunk, Footer, Message, Schema
+from mcap.records import Channel, Chunk, ChunkIndex, Footer, Message, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
+
+MAGIC = b"\x89MCAP0\r\n"
 
 from .bag_format import (METADATA_FILE, BagError, TopicRecord, first_line, load_metadata,
                          parse_qos)
@@ -31,9 +36,25 @@ class BagMessage:
     sequence: int = 0
 
 
+@dataclass(frozen=True)
+class DamagedChunk:
+    """A chunk whose CRC (or content) did not check: its messages are not read."""
+
+    index: int  # 0-based position among the file's chunks
+    offset: int  # byte offset of the chunk record
+    start_ns: int
+    end_ns: int
+    reason: str
+
+    def describe(self, file_name: str) -> str:
+        return (f"{file_name}: chunk {self.index} at byte {self.offset} is damaged "
+                f"({self.reason}): messages logged {self.start_ns / 1e9:.9f} to "
+                f"{self.end_ns / 1e9:.9f} s skipped")
+
+
 @dataclass
 class FileSummary:
-    """What one MCAP file holds, and whether it was closed properly."""
+    """What one MCAP file holds, which chunks are damaged, and whether it ends properly."""
 
     path: Path
     size: int
@@ -42,15 +63,23 @@ class FileSummary:
     end_ns: int = 0
     chunks: int = 0
     compression: set[str] = field(default_factory=set)
-    complete: bool = True
+    damaged: list[DamagedChunk] = field(default_factory=list)
+    truncated: str = ""  # why the file ends early ("" when it ends with footer and magic)
+    indexed: bool = False  # read through its summary's chunk index
     readable_bytes: int = 0
-    error: str = ""
 
-    def recovery_note(self) -> str:
-        """The warning for a truncated file: how much of it could be read."""
-        return (f"{self.path.name} is truncated or corrupt ({self.error}): recovered "
-                f"{self.message_count} messages in {self.chunks} chunks, "
-                f"{self.readable_bytes} of {self.size} bytes")
+    @property
+    def complete(self) -> bool:
+        return not self.damaged and not self.truncated
+
+    def notes(self) -> list[str]:
+        """One line per problem: each damaged chunk, then the truncation."""
+        lines = [chunk.describe(self.path.name) for chunk in self.damaged]
+        if self.truncated:
+            lines.append(f"{self.path.name} is truncated ({self.truncated}): recovered "
+                         f"{self.message_count} messages in {self.chunks} intact chunks, "
+                         f"{self.readable_bytes} of {self.size} bytes")
+        return lines
 
 
 @dataclass
@@ -88,28 +117,29 @@ class BagReader:
         self._summary: BagSummary | None = None
 
     def summary(self) -> BagSummary:
-        """Files, topics and counts: from each file's summary, or by reading a truncated file."""
+        """Files, topics and counts of what is readable, every chunk's CRC checked."""
         if self._summary is None:
             files, topics = [], {}
             for path in self.files:
-                summary = _summary_from_index(path, topics)
-                if summary is None:
-                    summary = FileSummary(path=path, size=path.stat().st_size)
-                    for _ in _scan(path, summary, topics, None):
-                        pass
-                    if not summary.complete:
-                        self.warnings.append(summary.recovery_note())
+                summary = FileSummary(path=path, size=path.stat().st_size)
+                for _ in read_file(path, summary, topics, None):
+                    pass
+                self._note(summary)
                 files.append(summary)
             self._summary = BagSummary(files, topics)
         return self._summary
 
     def messages(self, topics: set[str] | None = None) -> Iterator[BagMessage]:
-        """Every message (of `topics`, if given) in file order, up to the last intact chunk."""
+        """Every readable message (of `topics`, if given) in file order, damaged chunks skipped."""
         for path in self.files:
-            scan = FileSummary(path=path, size=path.stat().st_size)
-            yield from _scan(path, scan, {}, topics)
-            if not scan.complete and scan.recovery_note() not in self.warnings:
-                self.warnings.append(scan.recovery_note())
+            summary = FileSummary(path=path, size=path.stat().st_size)
+            yield from read_file(path, summary, {}, topics)
+            self._note(summary)
+
+    def _note(self, summary: FileSummary) -> None:
+        for line in summary.notes():
+            if line not in self.warnings:
+                self.warnings.append(line)
 
     def _resolve_files(self) -> list[Path]:
         path = self.path
@@ -130,7 +160,7 @@ class BagReader:
             if missing:
                 raise BagError(f"bag '{path}' lists missing file(s): {', '.join(missing)}")
             return files
-        files = sorted(path.glob("*.mcap"), key=_split_index)
+        files = sorted(path.glob("*.mcap"), key=split_index)
         if not files:
             raise BagError(f"'{path}' holds no {METADATA_FILE} and no .mcap files")
         self.warnings.append(f"'{path}' has no {METADATA_FILE} (the recorder did not close it); "
@@ -138,7 +168,7 @@ class BagReader:
         return files
 
 
-def _split_index(path: Path) -> tuple[int, str]:
+def split_index(path: Path) -> tuple[int, str]:
     match = re.search(r"_(\d+)\.mcap$", path.name)
     return (int(match.group(1)) if match else 0, path.name)
 
@@ -155,75 +185,129 @@ def _topic(channel: Channel, schemas: dict[int, Schema]) -> TopicRecord:
                        type_hash=channel.metadata.get("topic_type_hash", ""))
 
 
-def _summary_from_index(path: Path, topics: dict[str, TopicRecord]) -> FileSummary | None:
-    """The file's summary section, or None when it has none (then the file must be scanned)."""
+def read_file(path: Path, summary: FileSummary, topics: dict[str, TopicRecord],
+              wanted: set[str] | None, seen: dict[str, tuple] | None = None
+              ) -> Iterator[BagMessage]:
+    """A file's readable messages, filling `summary` and `topics` (and `seen`: topic -> its
+    (Schema, Channel) records, for rewriting the file): through its chunk index when it has a
+    summary, else record by record."""
+    seen = {} if seen is None else seen
+    with open(path, "rb") as stream:
+        index = _summary(stream)
+        if index is not None and index.chunk_indexes:
+            summary.indexed = True
+            yield from _read_indexed(stream, index, summary, topics, wanted, seen)
+        else:
+            stream.seek(0)
+            yield from _scan(stream, summary, topics, wanted, seen)
+
+
+def _summary(stream):
+    """The file's MCAP summary (None without one: killed writer, cut end, damaged footer)."""
     try:
-        with open(path, "rb") as stream:
-            summary = make_reader(stream).get_summary()
+        return make_reader(stream).get_summary()
     # A damaged end of file fails in many ways (struct, EOF, magic): all mean "scan it instead".
     except Exception:  # noqa: BLE001
         return None
-    if summary is None or summary.statistics is None:
-        return None
-    stats = summary.statistics
-    result = FileSummary(path=path, size=path.stat().st_size, message_count=stats.message_count,
-                         start_ns=stats.message_start_time, end_ns=stats.message_end_time,
-                         chunks=stats.chunk_count, readable_bytes=path.stat().st_size,
-                         compression={c.compression or "none" for c in summary.chunk_indexes})
-    for channel_id, channel in summary.channels.items():
-        record = topics.setdefault(channel.topic, _topic(channel, summary.schemas))
-        record.message_count += stats.channel_message_counts.get(channel_id, 0)
-    return result
 
 
-def _scan(path: Path, summary: FileSummary, topics: dict[str, TopicRecord],
-          wanted: set[str] | None) -> Iterator[BagMessage]:
-    """Reads a file record by record, filling `summary`; stops quietly at the first bad record."""
+def _read_indexed(stream, index, summary: FileSummary, topics: dict[str, TopicRecord],
+                  wanted: set[str] | None, seen: dict[str, tuple]) -> Iterator[BagMessage]:
+    schemas = dict(index.schemas)
+    channels = {}
+    for channel_id, channel in index.channels.items():
+        channels[channel_id] = channel.topic
+        topics.setdefault(channel.topic, _topic(channel, schemas))
+        seen.setdefault(channel.topic, (schemas.get(channel.schema_id), channel))
+    chunk_indexes: list[ChunkIndex] = sorted(index.chunk_indexes,
+                                             key=lambda c: c.chunk_start_offset)
+    for i, chunk_index in enumerate(chunk_indexes):
+        try:
+            stream.seek(chunk_index.chunk_start_offset + 1 + 8)  # opcode, record length
+            chunk = Chunk.read(ReadDataStream(stream))
+            records = breakup_chunk(chunk, validate_crc=True)
+        except Exception as err:  # noqa: BLE001 - any decoding failure means a damaged chunk
+            summary.damaged.append(DamagedChunk(i, chunk_index.chunk_start_offset,
+                                                chunk_index.message_start_time,
+                                                chunk_index.message_end_time, first_line(err)))
+            continue
+        summary.chunks += 1
+        summary.compression.add(chunk.compression or "none")
+        yield from _messages(records, schemas, channels, summary, topics, wanted, seen)
+    summary.readable_bytes = summary.size
+
+
+def _scan(stream, summary: FileSummary, topics: dict[str, TopicRecord],
+          wanted: set[str] | None, seen: dict[str, tuple]) -> Iterator[BagMessage]:
+    """Reads a file record by record, skipping damaged chunks, up to where its records stop."""
     schemas: dict[int, Schema] = {}
     channels: dict[int, str] = {}
-    with open(path, "rb") as stream:
-        reader = StreamReader(stream, emit_chunks=True)
-        records = reader.records
-        try:
-            for record in records:
-                if isinstance(record, Chunk):
+    reader = StreamReader(stream, emit_chunks=True)
+    chunk_number = 0
+    try:
+        for record in reader.records:
+            if isinstance(record, Chunk):
+                offset = summary.readable_bytes
+                chunk_number += 1
+                try:
                     inner = breakup_chunk(record, validate_crc=True)
-                    summary.chunks += 1
-                    summary.compression.add(record.compression or "none")
-                else:
-                    inner = [record]
-                messages = []
-                for item in inner:
-                    if isinstance(item, Schema):
-                        schemas[item.id] = item
-                    elif isinstance(item, Channel):
-                        channels[item.id] = item.topic
-                        topics.setdefault(item.topic, _topic(item, schemas))
-                    elif isinstance(item, Message):
-                        messages.append(item)
-                # A chunk counts only once all of it decoded: its messages go out together.
-                for message in messages:
-                    topic = channels[message.channel_id]
-                    _count(summary, topics[topic], message.log_time)
-                    if wanted is None or topic in wanted:
-                        yield BagMessage(topic, message.log_time, message.publish_time,
-                                         bytes(message.data), message.sequence)
-                summary.readable_bytes = stream.tell()
-                if isinstance(record, Footer):
-                    return
-        except BagError:
-            raise
-        # Any failure to decode past this point is damage (truncation, corruption): what was
-        # read so far is kept, the rest of the file is reported as lost.
-        except Exception as err:  # noqa: BLE001
-            if summary.readable_bytes == 0:
-                raise BagError(f"{path.name} is not a readable MCAP file: {first_line(err)}") \
-                    from None
-            summary.complete = False
-            summary.error = first_line(err) if not isinstance(err, StopIteration) else "ends early"
+                except Exception as err:  # noqa: BLE001 - a damaged chunk; its framing held
+                    summary.damaged.append(DamagedChunk(
+                        chunk_number - 1, offset, record.message_start_time,
+                        record.message_end_time, first_line(err)))
+                    summary.readable_bytes = stream.tell()
+                    continue
+                summary.chunks += 1
+                summary.compression.add(record.compression or "none")
+            else:
+                inner = [record]
+            yield from _messages(inner, schemas, channels, summary, topics, wanted, seen)
+            summary.readable_bytes = stream.tell()
+            if isinstance(record, Footer):
+                break
+        else:
+            summary.truncated = "no footer: the writer did not close it"
             return
-    summary.complete = False
-    summary.error = "no footer"
+    except BagError:
+        raise
+    # A record that does not decode ends what can be read: truncation (or damage to a record's
+    # framing); what was read so far is kept.
+    except Exception as err:  # noqa: BLE001
+        if summary.readable_bytes == 0:
+            raise BagError(f"{summary.path.name} is not a readable MCAP file: {first_line(err)}") \
+                from None
+        if summary.readable_bytes == summary.size:
+            summary.truncated = "no footer: the writer did not close it"
+        elif isinstance(err, (EOFError, StopIteration)) or "EndOfFile" in type(err).__name__:
+            summary.truncated = f"ends inside a record at byte {summary.readable_bytes}"
+        else:
+            summary.truncated = f"{first_line(err)} at byte {summary.readable_bytes}"
+        return
+    tail = stream.read(len(MAGIC))
+    if tail != MAGIC:
+        summary.truncated = f"end magic cut: {len(tail)} of {len(MAGIC)} bytes"
+
+
+def _messages(records, schemas: dict[int, Schema], channels: dict[int, str],
+              summary: FileSummary, topics: dict[str, TopicRecord],
+              wanted: set[str] | None, seen: dict[str, tuple]) -> Iterator[BagMessage]:
+    """The messages among decoded records (whole chunks: a chunk counts once it all decoded)."""
+    messages = []
+    for item in records:
+        if isinstance(item, Schema):
+            schemas[item.id] = item
+        elif isinstance(item, Channel):
+            channels[item.id] = item.topic
+            topics.setdefault(item.topic, _topic(item, schemas))
+            seen.setdefault(item.topic, (schemas.get(item.schema_id), item))
+        elif isinstance(item, Message):
+            messages.append(item)
+    for message in messages:
+        topic = channels[message.channel_id]
+        _count(summary, topics[topic], message.log_time)
+        if wanted is None or topic in wanted:
+            yield BagMessage(topic, message.log_time, message.publish_time,
+                             bytes(message.data), message.sequence)
 
 
 def _count(summary: FileSummary, topic: TopicRecord, log_time: int) -> None:

@@ -1,14 +1,8 @@
-"""What the bag nodes share with rclpy: QoS conversion, CLI parsing and a clean stop on signals."""
+"""What the bag nodes share with rclpy: QoS conversion."""
 from __future__ import annotations
-
-import argparse
-import signal
-import sys
-import threading
 
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
                        ReliabilityPolicy)
-from rclpy.utilities import remove_ros_args
 
 from .bag_format import INFINITE_NS, QosRecord
 
@@ -34,26 +28,3 @@ def qos_profile(record: QosRecord) -> QoSProfile:
                       reliability=ReliabilityPolicy[record.reliability.upper()],
                       durability=DurabilityPolicy[record.durability.upper()],
                       liveliness=LivelinessPolicy.AUTOMATIC)
-
-
-def parse_cli(parser: argparse.ArgumentParser, argv: list[str] | None) -> argparse.Namespace:
-    """The tool's own arguments, with everything after --ros-args left for rclpy."""
-    argv = sys.argv if argv is None else argv
-    return parser.parse_args(remove_ros_args(argv)[1:])
-
-
-class StopFlag:
-    """Set by SIGINT or SIGTERM, so a tool finishes its bag instead of dying mid-write."""
-
-    def __init__(self) -> None:
-        self.event = threading.Event()
-        self.signal: int | None = None
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(sig, self._on_signal)
-
-    def _on_signal(self, signum, _frame) -> None:
-        self.signal = signum
-        self.event.set()
-
-    def __bool__(self) -> bool:
-        return self.event.is_set()

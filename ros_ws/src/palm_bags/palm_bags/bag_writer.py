@@ -5,6 +5,7 @@ only appends to a queue (chunk compression and disk writes never delay the subsc
 """
 from __future__ import annotations
 
+import heapq
 import os
 import queue
 import threading
@@ -18,6 +19,7 @@ from .bag_format import (LIBRARY, MCAP_METADATA_KEY, MCAP_METADATA_NAME, MESSAGE
                          METADATA_FILE, PROFILE, SCHEMA_ENCODING, BagError, FileRecord,
                          TopicRecord, dump_metadata, message_definition, metadata_dict, qos_yaml,
                          serialized_metadata, split_file_name)
+from .bag_loss import TopicLoss
 
 COMPRESSIONS = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
                 "none": CompressionType.NONE}
@@ -141,10 +143,13 @@ class BagWriter:
 
 
 class QueuedBagWriter:
-    """A `BagWriter` driven from its own thread through a queue; `write` never blocks.
+    """A `BagWriter` driven from its own thread through a queue; `write_batches` never blocks.
 
-    The queue keeps arrival order (topic declarations and messages alike), and the thread closes
-    the chunk in progress whenever it is older than `chunk_interval` seconds.
+    The queue keeps arrival order (topic declarations and batches alike), and the thread closes
+    the chunk in progress whenever it is older than `chunk_interval` seconds. It also counts,
+    per topic, the messages lost before they reached us (jumps in the publishers' sequence
+    numbers, `bag_loss.TopicLoss`), so the recorder can warn while recording and report at the
+    end.
     """
 
     _STOP = object()
@@ -154,17 +159,29 @@ class QueuedBagWriter:
         self.chunk_interval = chunk_interval
         self.received = 0
         self.error: str | None = None
+        self.losses: dict[str, TopicLoss] = {}
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
         self._thread = threading.Thread(target=self._run, name="bag_writer", daemon=True)
         self._thread.start()
 
-    def add_topic(self, topic: TopicRecord) -> None:
-        self._queue.put((topic,))
+    @property
+    def lost(self) -> int:
+        """Messages lost so far on every topic whose sequence numbers could be checked."""
+        return sum(loss.lost for loss in list(self.losses.values()) if loss.checked)
 
-    def write(self, topic: str, log_time: int, publish_time: int, data: bytes,
-              sequence: int = 0) -> None:
-        self.received += 1
-        self._queue.put((topic, log_time, publish_time, data, sequence))
+    @property
+    def backlog(self) -> int:
+        """Queued items the writer thread has not written yet (topic declarations or batches)."""
+        return self._queue.qsize()
+
+    def add_topic(self, topic: TopicRecord) -> None:
+        self._queue.put(topic)
+
+    def write_batches(self, batches: list[tuple[str, list[tuple[int, int, bytes, int]]]]) -> None:
+        """Queues one take: per topic, its messages in receipt order, (log_time, publish_time,
+        data, sequence) each; they are written merged by log_time."""
+        self.received += sum(len(items) for _, items in batches)
+        self._queue.put(batches)
 
     def close(self, timeout: float = 60.0) -> dict:
         """Writes everything still queued, then closes the bag; raises BagError on a write error."""
@@ -187,15 +204,31 @@ class QueuedBagWriter:
                     item = None
                 if item is self._STOP:
                     break
-                if item is not None:
-                    if len(item) == 1:
-                        writer.add_topic(item[0])
-                    else:
-                        writer.write(*item)
-                        chunk_started = chunk_started or time.monotonic()
+                if isinstance(item, TopicRecord):
+                    writer.add_topic(item)
+                elif item is not None:
+                    self._write(item)
+                    chunk_started = chunk_started or time.monotonic()
                 if chunk_started and time.monotonic() - chunk_started >= self.chunk_interval:
                     writer.flush_chunk()
                     chunk_started = None
             self._result = writer.close()
         except (OSError, ValueError, KeyError) as err:
             self.error = f"writing the bag failed: {err}"
+
+    def _write(self, batches: list[tuple[str, list[tuple[int, int, bytes, int]]]]) -> None:
+        write = self.writer.write
+        for topic, items in batches:
+            if topic not in self.losses:
+                self.losses[topic] = TopicLoss(topic)
+            count = self.losses[topic].count
+            for log_time, _, _, sequence in items:
+                count(sequence, log_time)
+        if len(batches) == 1:
+            topic, items = batches[0]
+            merged = ((topic, item) for item in items)
+        else:
+            merged = heapq.merge(*([(topic, item) for item in items] for topic, items in batches),
+                                 key=lambda entry: entry[1][0])
+        for topic, (log_time, publish_time, data, sequence) in merged:
+            write(topic, log_time, publish_time, data, sequence)

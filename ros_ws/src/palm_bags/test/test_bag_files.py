@@ -123,7 +123,8 @@ def test_killed_recorder_bag_keeps_every_closed_chunk(tmp_path):
     summary = reader.summary()
     assert not summary.complete and summary.message_count == 120
     assert any("no metadata.yaml" in w for w in reader.warnings)
-    assert any("recovered 120 messages in 1 chunks" in w for w in reader.warnings)
+    assert any("truncated (no footer: the writer did not close it): recovered 120 messages" in w
+               for w in reader.warnings)
     assert [(m.topic, m.log_time, m.data) for m in reader.messages()] == flushed
 
 
@@ -145,20 +146,47 @@ def test_any_truncation_recovers_a_prefix_of_whole_chunks(tmp_path):
     assert len(seen_counts) >= full_chunks - 1  # each closed chunk adds to what is recovered
 
 
-def test_corrupt_chunk_stops_reading_there(tmp_path):
+@pytest.mark.parametrize("summary", [True, False], ids=["indexed", "no-summary"])
+def test_a_damaged_chunk_is_named_and_skipped_and_every_intact_one_read(tmp_path, summary):
     bag = tmp_path / "b"
     messages = stream(200)
     write_bag(bag, messages, chunk_size=800, compression="none").close()
     path = bag / "b_0.mcap"
     data = bytearray(path.read_bytes())
-    position = data.index(b"m151")  # payload inside a later chunk
-    data[position] ^= 0xFF
+    data[data.index(b"m151")] ^= 0xFF  # one flipped byte in a message inside a later chunk
+    if not summary:
+        data = data[:data.rindex(b"m199") + 4]  # and the end cut off, as a SIGKILL leaves it
     path.write_bytes(bytes(data))
-    shutil.copy(path, tmp_path / "alone.mcap")
-    reader = BagReader(tmp_path / "alone.mcap")
+    reader = BagReader(path)
     got = [(m.topic, m.log_time, m.data) for m in reader.messages()]
-    assert 0 < len(got) <= 151 and got == messages[:len(got)]
-    assert f"recovered {len(got)} messages" in reader.warnings[0]
+    assert 0 < len(got) < 200 and set(got) <= set(messages)
+    read_up_to = messages.index(got[-1]) + 1  # without a summary, a cut end loses the tail too
+    assert read_up_to == 200 or not summary
+    missing = [m for m in messages[:read_up_to] if m not in got]
+    assert ("/chatter", T0 + 151 * 1_000_000, messages[151][2]) in missing
+    # exactly one chunk is lost: consecutive messages around the flipped byte, nothing else
+    first, last = messages.index(missing[0]), messages.index(missing[-1])
+    assert missing == messages[first:last + 1] and first <= 151 <= last
+    file = reader.summary().files[0]
+    assert len(file.damaged) == 1 and file.message_count == len(got)
+    chunk = file.damaged[0]
+    assert (chunk.start_ns, chunk.end_ns) == (missing[0][1], missing[-1][1])
+    assert any(f"chunk {chunk.index} at byte {chunk.offset} is damaged" in w and
+               f"{missing[0][1] / 1e9:.9f} to {missing[-1][1] / 1e9:.9f} s skipped" in w
+               for w in reader.warnings)
+    assert bool(file.truncated) == (not summary)
+
+
+def test_a_cut_end_magic_is_reported_as_truncation(tmp_path):
+    bag = tmp_path / "b"
+    messages = stream(50)
+    write_bag(bag, messages).close()
+    path = bag / "b_0.mcap"
+    path.write_bytes(path.read_bytes()[:-3])
+    reader = BagReader(bag)
+    assert [(m.topic, m.log_time, m.data) for m in reader.messages()] == messages
+    assert reader.summary().files[0].truncated == "end magic cut: 5 of 8 bytes"
+    assert not reader.summary().complete
 
 
 @pytest.mark.parametrize("make, message", [
@@ -204,11 +232,13 @@ def test_queued_writer_keeps_order_and_closes_chunks_by_age(tmp_path):
     queued = QueuedBagWriter(BagWriter(bag), chunk_interval=0.05)
     queued.add_topic(TopicRecord("/chatter", "std_msgs/msg/String"))
     chatter = [m for m in stream(60) if m[0] == "/chatter"]
-    for batch in (chatter[:10], chatter[10:20], chatter[20:]):
-        for topic, stamp, data in batch:
-            queued.write(topic, stamp, stamp, data)
+    skipped = 25  # one sequence number never arrives: the writer counts it lost
+    for first, end in ((0, 10), (10, 20), (20, 40)):
+        queued.write_batches([("/chatter", [(stamp, stamp, data, i + 1 + (i >= skipped)) for i, (_, stamp, data)
+                                            in enumerate(chatter[first:end], first)])])
         time.sleep(0.3)  # longer than the chunk interval: the open chunk must be closed
     info = queued.close()
     assert info["message_count"] == queued.received == 40
+    assert (queued.lost, queued.losses["/chatter"].gaps) == (1, [(chatter[skipped][1], 1)])
     assert [m.data for m in BagReader(bag).messages()] == [d for _, _, d in chatter]
     assert BagReader(bag).summary().files[0].chunks == 3  # 1 MiB chunks: closed by age only

@@ -15,6 +15,7 @@ from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import (Point, Pose, PoseStamped, PoseWithCovariance,
                                PoseWithCovarianceStamped, Twist, Vector3, Wrench, WrenchStamped)
 from nav_msgs.msg import MapMetaData, OccupancyGrid, Odometry, Path as PathMsg
+from mcap.reader import make_reader
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
@@ -286,6 +287,20 @@ def test_sigkill_leaves_every_finished_chunk_readable(node, tmp_path):
                           capture_output=True, text=True, timeout=60)
     assert info.returncode == 0 and f"Count: {len(values)}" in info.stdout
     assert f"recovered {len(values)} messages" in info.stderr
+    with pytest.raises(Exception):  # noqa: B017 - rosbags refuses a bag without metadata.yaml
+        AnyReader([bag], default_typestore=get_typestore(Stores.EMPTY)).open()
+    reindexed = run_tool("bag_reindex", str(bag))
+    assert reindexed.returncode == 0 and f"{len(values)} messages" in reindexed.stderr, \
+        reindexed.stderr
+    with AnyReader([bag], default_typestore=get_typestore(Stores.EMPTY)) as rosbags:
+        decoded = [int(rosbags.deserialize(raw, c.msgtype).data)
+                   for c, _, raw in rosbags.messages()]
+    assert decoded == values  # every recovered message, in order, from the bag's own schema
+    with open(sorted(bag.glob("*.mcap"))[0], "rb") as stream:  # an indexed MCAP reader too
+        indexed = make_reader(stream)
+        assert indexed.get_summary().statistics.message_count == len(values)
+        assert len(list(indexed.iter_messages())) == len(values)
+    assert BagReader(bag).summary().complete
 
 
 def run_tool(name: str, *arguments: str) -> subprocess.CompletedProcess:
@@ -328,11 +343,44 @@ def test_truncated_bag_plays_up_to_its_last_good_chunk(tmp_path, small_bag):
     (small_bag / "metadata.yaml").unlink()
     (small_bag / "small_0.mcap").write_bytes(data[:len(data) - 200])  # summary section cut
     played = run_tool("bag_play", str(small_bag), "--rate", "10")
-    assert played.returncode == 0, played.stderr
-    assert "recovered 50 messages in 1 chunks" in played.stderr
-    assert "played 50 messages" in played.stderr
+    assert played.returncode == 3, played.stderr  # EXIT_SKIPPED: the unreadable end
+    assert "recovered 50 messages in 1 intact chunks" in played.stderr
+    assert "played 50 messages" in played.stderr and "unreadable end of small_0.mcap" in played.stderr
     info = run_tool("bag_info", str(small_bag))
     assert info.returncode == 0 and "Count: 50" in info.stdout and "INCOMPLETE" in info.stdout
+    assert "Truncated:" in info.stdout and "small_0.mcap" in info.stdout
+
+
+def test_play_skips_a_damaged_chunk_plays_the_others_and_exits_non_zero(tmp_path):
+    from palm_bags.bag_format import TopicRecord
+    from palm_bags.bag_writer import BagWriter
+    writer = BagWriter(tmp_path / "d", compression="none", chunk_size=600)
+    writer.add_topic(TopicRecord("/chatter", "std_msgs/msg/String"))
+    for i in range(60):
+        writer.write("/chatter", 10**18 + i * 10**6, 10**18, serialize_message(String(data=f"m{i:02d}")))
+    writer.close()
+    path = tmp_path / "d" / "d_0.mcap"
+    data = bytearray(path.read_bytes())
+    data[data.index(b"m30")] ^= 0xFF
+    path.write_bytes(bytes(data))
+    summary = BagReader(tmp_path / "d").summary()
+    (damaged,) = summary.files[0].damaged
+    intact = summary.message_count
+    assert 0 < intact < 60
+    info = run_tool("bag_info", str(tmp_path / "d"))
+    assert info.returncode == 0 and f"chunk {damaged.index} at byte {damaged.offset}" in info.stdout
+    played = run_tool("bag_play", str(tmp_path / "d"), "--rate", "100")
+    assert played.returncode == 3, played.stderr
+    assert f"played {intact} messages" in played.stderr
+    assert "skipped 1 damaged chunk(s)" in played.stderr and f"chunk {damaged.index}" in played.stderr
+    nothing = run_tool("bag_play", str(tmp_path / "d"), "--topics", "/chatter",
+                       "--start-offset", "100")
+    assert nothing.returncode == 3  # damage wins over "nothing played"
+
+
+def test_play_exits_non_zero_when_nothing_was_played(small_bag):
+    played = run_tool("bag_play", str(small_bag), "--start-offset", "10")
+    assert played.returncode == 4 and "played 0 messages" in played.stderr, played.stderr
 
 
 def test_use_sim_time_stamps_messages_with_the_clock_topic(node, tmp_path):

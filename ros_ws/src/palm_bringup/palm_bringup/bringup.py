@@ -388,6 +388,8 @@ def run(args: argparse.Namespace) -> int:
 
     if not args.no_record and bag_dir.exists():
         summary["bag"] = str(bag_dir)
+        from palm_bags.bag_reindex import reindex_unclosed  # a killed recorder left no index
+        summary["bag_reindexed"] = reindex_unclosed(bag_dir)
         summary["bag_topics"] = bag_topic_counts(bag_dir)
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
     print_summary(summary)
