@@ -21,6 +21,7 @@ recession cone.
 from __future__ import annotations
 
 import functools
+import math
 
 import numpy as np
 
@@ -134,9 +135,16 @@ def margins(contacts: list[Contact], modes_list: list[tuple[Mode, ...]], com: np
     dual (-1, 0), and all dual coordinates are O(1). The margin is the least slack of the
     target against the supporting lines (+inf if the part is the plane, -inf if empty).
     """
-    if not np.isfinite(weight) or weight <= 0:
-        raise ValueError(f"weight must be finite and > 0, got {weight}")
-    com = np.asarray(com, dtype=float)
+    try:
+        finite = not isinstance(weight, (bool, np.bool_)) and math.isfinite(float(weight)) and float(weight) > 0
+    except (TypeError, ValueError):
+        finite = False
+    if not finite:
+        raise ValueError(f"weight must be finite and > 0, got {weight!r}")
+    try:
+        com = np.asarray(com, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"centre of mass must be a finite 2-vector, got {com!r}") from exc
     if com.shape != (2,) or not np.isfinite(com).all():
         raise ValueError(f"centre of mass must be a finite 2-vector, got {com!r}")
     for modes in modes_list:

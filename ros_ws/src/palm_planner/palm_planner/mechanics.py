@@ -23,10 +23,11 @@ import numpy as np
 
 from .contact import Contact, Mode, cross2, cross3, index_pairs
 from .force_dual import DUAL_TOL, margins
-from .reuleaux import CentreRegion, label_regions, tuple_rows
+from .reuleaux import SIGN_TOL, CentreRegion, label_regions, tuple_rows
 
-#: angular tolerance (rad) of palm-velocity cone membership
-CONE_TOL = 1e-9
+#: angular tolerance (rad) of palm-velocity cone membership: the sign tolerance of
+#: `consistent_modes`, so that both answer alike down to a box 1e-9 rad from flat or upright
+CONE_TOL = SIGN_TOL
 
 
 @dataclass(frozen=True)
@@ -130,39 +131,69 @@ def _in_open_cone(rays: np.ndarray, u: np.ndarray) -> bool:
 
 
 def _vector(value: object, what: str) -> np.ndarray:
-    arr = np.asarray(value, dtype=float).reshape(-1)
+    try:
+        arr = np.asarray(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{what} must be a finite 2-vector of numbers, got {value!r}") from exc
     if arr.shape != (2,) or not np.all(np.isfinite(arr)):
         raise ValueError(f"{what} must be a finite 2-vector, got {value!r}")
     return arr
 
 
-def _check_contacts(contacts: list[Contact], palm_index: int | None) -> None:
+def _check_contacts(contacts: list[Contact], palm_index: object, needs_palm: bool = False) -> int | None:
+    """Validates the contacts and the palm index; returns the index as an int (or None).
+
+    A bool, float or string index is refused rather than converted: True would silently name
+    contact 1 and 2.0 would fail deep inside with an IndexError."""
+    if isinstance(contacts, (str, bytes)) or not hasattr(contacts, "__len__"):
+        raise ValueError(f"contacts must be a list of Contact objects, got {contacts!r}")
     if len(contacts) == 0:
         raise ValueError("the object needs at least one contact")
     for c in contacts:
         if not isinstance(c, Contact):
             raise ValueError(f"contacts must be Contact objects, got {type(c).__name__}")
-    if palm_index is not None and not (0 <= palm_index < len(contacts)):
+    if palm_index is None:
+        if needs_palm:
+            raise ValueError("palm_index is required: the index of the palm's contact")
+        return None
+    if isinstance(palm_index, (bool, np.bool_)) or not isinstance(palm_index, (int, np.integer)):
+        raise ValueError(f"palm_index must be an int (the palm's contact index), got {palm_index!r}")
+    if not 0 <= palm_index < len(contacts):
         raise ValueError(f"palm_index {palm_index} is out of range for {len(contacts)} contacts")
+    return int(palm_index)
 
 
-def _check_modes(contacts: list[Contact], modes: tuple[Mode, ...]) -> tuple[Mode, ...]:
+def _check_modes(contacts: list[Contact], modes: object) -> tuple[Mode, ...]:
+    if isinstance(modes, (str, bytes)) or not hasattr(modes, "__len__"):
+        raise ValueError(f"modes must be a sequence of contact modes (ST, SL, SR, BR), got {modes!r}")
     if len(modes) != len(contacts):
         raise ValueError(f"{len(modes)} modes given for {len(contacts)} contacts")
     try:
         return tuple(Mode(m) for m in modes)
-    except ValueError as exc:
+    except (TypeError, ValueError) as exc:
         raise ValueError(f"unknown contact mode in {modes!r}; use ST, SL, SR or BR") from exc
 
 
-def _velocities(contacts: list[Contact], palm_index: int | None, palm_velocity) -> np.ndarray:
-    _check_contacts(contacts, palm_index)
+def _weight(weight: object) -> float:
+    if isinstance(weight, (bool, np.bool_)):
+        raise ValueError(f"weight must be a number, got {weight!r}")
+    try:
+        value = float(weight)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"weight must be a number, got {weight!r}") from exc
+    if not math.isfinite(value) or value <= 0:
+        raise ValueError(f"weight must be finite and > 0, got {weight!r}")
+    return value
+
+
+def _velocities(contacts: list[Contact], palm_index: object, palm_velocity) -> tuple[np.ndarray, int | None]:
+    palm_index = _check_contacts(contacts, palm_index)
     vel = np.zeros((len(contacts), 2))
     if palm_velocity is not None:
         if palm_index is None:
             raise ValueError("a palm velocity needs the palm's contact index (palm_index)")
         vel[palm_index] = _vector(palm_velocity, "palm velocity")
-    return vel
+    return vel, palm_index
 
 
 def consistent_modes(contacts: list[Contact], palm_index: int | None = None,
@@ -171,7 +202,11 @@ def consistent_modes(contacts: list[Contact], palm_index: int | None = None,
 
     Without a palm velocity every contact is fixed (a palm at rest is a fixed contact).
     """
-    vel = _velocities(contacts, palm_index, palm_velocity)
+    return _consistent(contacts, _velocities(contacts, palm_index, palm_velocity)[0])
+
+
+def _consistent(contacts: list[Contact], vel: np.ndarray) -> list[ModeRegion]:
+    """`consistent_modes` of validated arguments (each contact's other-body velocity)."""
     grouped: dict[tuple[Mode, ...], list[CentreRegion]] = {}
     for modes, region in label_regions(contacts, vel):
         grouped.setdefault(modes, []).append(region)
@@ -182,7 +217,8 @@ def stability_margin(contacts: list[Contact], modes: tuple[Mode, ...], com: np.n
                      weight: float = 1.0) -> float:
     """Force-dual equilibrium margin (dual-plane units of the normalised scene; > 0 stable)."""
     _check_contacts(contacts, None)
-    return float(margins(contacts, [_check_modes(contacts, modes)], _vector(com, "centre of mass"), weight)[0])
+    return float(margins(contacts, [_check_modes(contacts, modes)], _vector(com, "centre of mass"),
+                         _weight(weight))[0])
 
 
 def is_stable(contacts: list[Contact], modes: tuple[Mode, ...], com: np.ndarray, weight: float = 1.0) -> bool:
@@ -224,8 +260,9 @@ def object_motion(contacts: list[Contact], modes: tuple[Mode, ...], com: np.ndar
                   weight: float = 1.0) -> Motion:
     """Velocity centre(s) of the object under `modes` given the palm velocity; `unique` flags a
     single centre (section 2.4.2: all-sliding/breaking modes may have a set of centres)."""
+    vel, palm_index = _velocities(contacts, palm_index, palm_velocity)
     modes = _check_modes(contacts, modes)
-    found = [r for r in consistent_modes(contacts, palm_index, palm_velocity) if r.modes == modes]
+    found = [r for r in _consistent(contacts, vel) if r.modes == modes]
     regions = found[0].regions if found else ()
     vel = None if palm_velocity is None else _vector(palm_velocity, "palm velocity")
     stable = is_stable(contacts, modes, _vector(com, "centre of mass"), weight)
@@ -236,7 +273,9 @@ def analyze(contacts: list[Contact], com: np.ndarray, weight: float = 1.0, palm_
             palm_velocity: np.ndarray | None = None) -> Analysis:
     """Consistent modes, the stable ones, and the motion of the single stable mode."""
     com = _vector(com, "centre of mass")
-    consistent = consistent_modes(contacts, palm_index, palm_velocity)
+    weight = _weight(weight)
+    vel, palm_index = _velocities(contacts, palm_index, palm_velocity)
+    consistent = _consistent(contacts, vel)
     ok = margins(contacts, [r.modes for r in consistent], com, weight) >= -DUAL_TOL
     stable = [r for r, s in zip(consistent, ok) if s]
     motion = None
@@ -256,7 +295,7 @@ def _cone_rays(pos: np.ndarray, zero: np.ndarray) -> tuple[np.ndarray | None, bo
     a positive combination of all generators lies in the relative interior)."""
     if len(zero):
         _, s, vt = np.linalg.svd(_unit_rows(zero))
-        basis = vt[int(np.count_nonzero(s > 1e-9)):]
+        basis = vt[int(np.count_nonzero(s > SIGN_TOL)):]
     else:
         basis = _EYE3
     if len(basis) == 0:
@@ -274,17 +313,17 @@ def _cone_rays(pos: np.ndarray, zero: np.ndarray) -> tuple[np.ndarray | None, bo
         cand = np.outer(cand @ basis[0], basis[0])
     cand = np.concatenate([cand, -cand])
     norms = np.sqrt((cand * cand).sum(axis=1))
-    keep = norms > 1e-9
+    keep = norms > SIGN_TOL
     cand = cand[keep] / norms[keep, None]
     if len(pos) == 0:
         return (cand if len(cand) else None), len(cand) > 0
     unit = _unit_rows(pos)
-    cand = cand[(cand @ unit.T >= -1e-9).all(axis=1)]
+    cand = cand[(cand @ unit.T >= -SIGN_TOL).all(axis=1)]
     if len(cand) == 0:
         return None, False
     inside = cand.sum(axis=0)
     size = math.sqrt(float(inside @ inside))
-    return cand, size > 1e-9 and bool((unit @ inside > 1e-9 * size).all())
+    return cand, size > SIGN_TOL and bool((unit @ inside > SIGN_TOL * size).all())
 
 
 _EYE3 = np.eye(3)
@@ -303,9 +342,11 @@ def palm_velocity_cones(contacts: list[Contact], modes_list: list[tuple[Mode, ..
     """`allowed_palm_velocities` of several mode tuples of one configuration (e.g. every action
     at a planner state) at once: one vectorised stability call for all of them, and the fixed
     contacts' twist cone once per distinct tuple of fixed-contact modes."""
-    _check_contacts(contacts, palm_index)
+    palm_index = _check_contacts(contacts, palm_index, needs_palm=True)
+    if isinstance(modes_list, (str, bytes)) or not hasattr(modes_list, "__iter__"):
+        raise ValueError(f"modes_list must be a list of mode tuples, got {modes_list!r}")
     modes_list = [_check_modes(contacts, modes) for modes in modes_list]
-    stable = (margins(contacts, modes_list, _vector(com, "centre of mass"), weight) >= -DUAL_TOL).tolist()
+    stable = (margins(contacts, modes_list, _vector(com, "centre of mass"), _weight(weight)) >= -DUAL_TOL).tolist()
     fixed = [c for i, c in enumerate(contacts) if i != palm_index]
     palm = contacts[palm_index]
     velocities: dict[tuple[Mode, ...], np.ndarray | None] = {}

@@ -32,15 +32,15 @@ import numpy as np
 
 from .contact import MODES, Contact, Mode, cross3, index_pairs
 
-#: sign tolerance on unit twists against unit rows (geometry normalised to unit size)
-SIGN_TOL = 1e-9
+#: sign tolerance on unit twists against unit rows (geometry normalised to unit size): above
+#: rounding (1e-15) and below the features of a box 1e-9 rad from flat or upright (1e-10)
+SIGN_TOL = 1e-12
 #: speeds below this are zero; a palm velocity within this angle (rad) of the tangent is tangent
 SPEED_TOL = 1e-12
-#: arrangement vertices farther than this (in units of the contacts' spread) count as parallel
-FAR = 1e6
 # small constant arrays of the arrangement and candidate assembly
-_DIMS3, _DIMS2 = np.array([2, 1, 0]), np.array([1, 0])
-_FLIP_Y, _KINDS = np.array([1.0, -1.0]), np.array([1, -1, 0])
+_DIMS3 = np.array([2, 1, 0])
+_FLIP_X, _SWAP = np.array([1.0, -1.0, 0.0]), np.array([1, 0, 2])
+_EX, _EY, _EZ = np.array([[1.0, 0.0, 0.0]]), np.array([[0.0, 1.0, 0.0]]), np.array([[0.0, 0.0, 1.0]])
 
 
 @dataclass(frozen=True, eq=False)
@@ -142,74 +142,66 @@ def tuple_rows(points: np.ndarray, normals: np.ndarray, modes: tuple[Mode, ...])
     return np.array(pos, dtype=float).reshape(-1, 3), np.array(zer, dtype=float).reshape(-1, 3)
 
 
-def _arrangement_points(lines: np.ndarray, extra: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """One point on every face of the arrangement of the rows' centre lines, with face dims.
+def _sphere_points(circles: np.ndarray, through: np.ndarray, boundary: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """One unit twist on every face (cell, arc, vertex) of the arrangement of great circles on the
+    sphere of twists, with the face dims.
 
-    `lines`: twist rows whose zero sets are arrangement lines; `extra`: points that split lines
-    (the contact points, where a row that only matters on another row's line changes sign).
-    The arrays are tiny (about 7 lines): numpy for the pairwise parts, plain Python per line.
+    `circles`: unit rows whose zero sets bound faces; the equator (omega = 0: the translations,
+    centres at infinity) is added, so rotations about far centres and translations are one
+    arrangement and no centre is too far to be found (a box 1e-9 rad from flat has centres 1e9
+    sizes away). `through`: unit twists of the rotations about the contacts, where every row of
+    a contact vanishes (a pair of circles through one contact meets there: taken as is, not from
+    their cross product, which is ill-conditioned for nearly equal circles). `boundary`: every
+    row, whose zero sets split the equator. The arrays are tiny (about 8 circles).
     """
-    # each row's line a . c + b = 0 with a = R90 of its first two entries, unit, a canonical sign
-    homog: list[tuple[float, float, float]] = []
-    seen: set[tuple] = set()
-    for r0, r1, r2 in lines.tolist():
-        norm = math.hypot(r1, r0)
-        a0, a1, b = -r1 / norm, r0 / norm, r2 / norm
-        if a0 < -1e-12 or (abs(a0) <= 1e-12 and a1 < 0):
-            a0, a1, b = -a0, -a1, -b
-        key = (round(a0, 9), round(a1, 9), round(b, 9))
-        if key not in seen:
-            seen.add(key)
-            homog.append((a0, a1, b))
-    m = len(homog)
-    lh = np.array(homog)
+    circles = np.concatenate([circles, _EZ])
+    m = len(circles)
     i, j = index_pairs(m)
-    meet = cross3(lh.take(i, axis=0), lh.take(j, axis=0))  # homogeneous intersections
-    meet = meet[np.abs(meet[:, 2]) > 1e-9]
-    verts = meet[:, :2] / meet[:, 2:]
-    verts = np.concatenate([verts[np.hypot(verts[:, 0], verts[:, 1]) < FAR], extra])
-    ones = np.ones((len(verts), 1))
-    on = (np.abs(np.concatenate([verts, ones], axis=1) @ lh.T) < 1e-9).T.tolist()
-    along = (verts @ np.array([[-a1, a0] for a0, a1, _ in homog]).T).round(12).T.tolist()
-    # per line: its vertices by parameter (merged when equal to 1e-12), a point beyond both ends
-    # and between consecutive vertices; a line without vertices: one point
-    edges: list[tuple[float, float, float]] = []
-    edge_line: list[int] = []
-    for k, (a0, a1, b) in enumerate(homog):
-        s = sorted({x for x, o in zip(along[k], on[k]) if o})
-        if s:
-            span = max(1.0, s[-1] - s[0])
-            s = [s[0] - span] + [0.5 * (p + q) for p, q in zip(s, s[1:])] + [s[-1] + span]
-        else:
-            s = [0.0]
-        edges += [(-b * a0 - t * a1, -b * a1 + t * a0, 1.0) for t in s]
-        edge_line += [k] * len(s)
-    eh = np.array(edges)
-    dist = np.abs(eh @ lh.T)
-    dist[np.arange(len(eh)), edge_line] = np.inf
-    eps = 0.5 * dist.min(axis=1)
-    off = np.where(eps < np.inf, eps, 1.0)[:, None] * lh[edge_line, :2]
-    edges2 = eh[:, :2]
-    points = np.concatenate([edges2 + off, edges2 - off, edges2, verts])
-    dims = np.repeat(_DIMS3, [2 * len(eh), len(eh), len(verts)])
-    return points, dims
-
-
-
-def _circle_directions(rows: list[list[float]]) -> tuple[np.ndarray, np.ndarray]:
-    """One direction on every face (arc or boundary direction) of the translation circle."""
+    at_contact = np.abs(circles @ through.T) <= SIGN_TOL
+    apart = ~(at_contact.take(i, axis=0) & at_contact.take(j, axis=0)).any(axis=1)
+    i, j = i[apart], j[apart]
+    meet = cross3(circles.take(i, axis=0), circles.take(j, axis=0))
+    verts = np.concatenate([meet, boundary.take(_SWAP, axis=1) * _FLIP_X, through])
+    norm = np.sqrt((verts * verts).sum(axis=1))
+    keep = norm > 1e-12
+    verts = verts[keep] / norm[keep, None]
+    verts = np.concatenate([verts, -verts])
+    # incidence: numerically on a circle, or on both circles that made it (by construction)
+    on = np.abs(verts @ circles.T) <= SIGN_TOL
+    made = np.zeros((len(keep), m), bool)
+    made[np.arange(len(i)), i] = made[np.arange(len(i)), j] = True
+    made[len(i) + len(boundary):, :] = at_contact.T
+    made = made[keep]
+    on |= np.concatenate([made, made])
+    # an orthonormal basis (e1, e2) of each circle's plane; the equator's is (x, y)
+    e1 = cross3(circles, np.where(np.abs(circles[:, :1]) < 0.9, _EX, _EY))
+    e1[-1] = _EX[0]
+    e1 /= np.sqrt((e1 * e1).sum(axis=1, keepdims=True))
+    e2 = cross3(circles, e1)
+    ang = np.arctan2(verts @ e2.T, verts @ e1.T).round(12).T.tolist()
+    on_t = on.T.tolist()
+    ks: list[int] = []
+    mids: list[float] = []
     two_pi = 2 * math.pi
-    found = set()
-    for r0, r1, _ in rows:
-        if math.hypot(r0, r1) > 1e-12:  # the row's boundary directions +-R90(r0, r1)
-            found.add(round(math.atan2(r0, -r1) % two_pi, 12))
-            found.add(round(math.atan2(-r0, r1) % two_pi, 12))
-    ang = sorted(found) or [0.0]
-    mids = [0.5 * (p + q) for p, q in zip(ang, ang[1:] + [ang[0] + two_pi])]
-    every = np.array(mids + ang)
-    dirs = np.empty((len(every), 2))
-    dirs[:, 0], dirs[:, 1] = np.cos(every), np.sin(every)
-    return dirs, np.repeat(_DIMS2, [len(mids), len(ang)])
+    for k in range(m):
+        s = sorted({a for a, o in zip(ang[k], on_t[k]) if o})
+        if s:
+            mid = [0.5 * (p + q) for p, q in zip(s, s[1:])] + [0.5 * (s[-1] + s[0] + two_pi)]
+        else:
+            mid = [0.0]
+        mids += mid
+        ks += [k] * len(mid)
+    mids_a = np.array(mids)
+    ks_a = np.array(ks)
+    edges = np.cos(mids_a)[:, None] * e1.take(ks_a, axis=0) + np.sin(mids_a)[:, None] * e2.take(ks_a, axis=0)
+    dist = np.abs(edges @ circles.T)
+    dist[np.arange(len(edges)), ks_a] = np.inf
+    eps = 0.5 * dist.min(axis=1)
+    off = np.where(eps < np.inf, eps, 0.5)[:, None] * circles.take(ks_a, axis=0)
+    cells = np.concatenate([edges + off, edges - off])
+    cells /= np.sqrt((cells * cells).sum(axis=1, keepdims=True))
+    points = np.concatenate([cells, edges, verts])
+    return points, np.repeat(_DIMS3, [len(cells), len(edges), len(verts)])
 
 
 def label_regions(contacts: list[Contact], velocities: np.ndarray) -> list[tuple[tuple[Mode, ...], CentreRegion]]:
@@ -260,19 +252,21 @@ def label_regions(contacts: list[Contact], velocities: np.ndarray) -> list[tuple
         index.append(per_mode)
     rows = np.array(raw)
     unit = rows / np.sqrt((rows * rows).sum(axis=1, keepdims=True))
+    line_of = [_line_key(r) for r in unit.tolist()]
     # the same rows in world coordinates: p = origin + scale p'
     world = rows @ np.array([[1.0, 0.0, -oy], [0.0, 1.0, ox], [0.0, 0.0, scale]])
 
-    centres, cdims = _arrangement_points(unit.take(sorted(line_ids), axis=0), np.array(local))
-    dirs, ddims = _circle_directions(raw)
-    nc, nd = len(centres), len(dirs)
-    xi_c = np.concatenate([centres[:, 1::-1] * _FLIP_Y, np.ones((nc, 1))], axis=1)
-    xi_c /= np.sqrt((xi_c * xi_c).sum(axis=1, keepdims=True))
-    xi = np.concatenate([xi_c, -xi_c, np.concatenate([dirs, np.zeros((nd, 1))], axis=1)])
-    kind = np.repeat(_KINDS, [nc, nc, nd])
-    dim = np.concatenate([cdims, cdims, ddims])
-    world_centres = centres * scale + np.array([ox, oy])
-    where = np.concatenate([world_centres, world_centres, dirs])
+    through = np.array([(y, -x, 1.0) for x, y in local])
+    through /= np.sqrt((through * through).sum(axis=1, keepdims=True))
+    xi, dim = _sphere_points(unit.take(sorted(line_ids), axis=0), through, unit)
+    omega = xi[:, 2]
+    kind = (omega > SIGN_TOL).astype(int) - (omega < -SIGN_TOL)
+    # examples: a rotation's centre (in world coordinates), a translation's unit direction
+    rot = kind != 0
+    om = np.where(rot, omega, 1.0)[:, None]
+    centres = np.concatenate([-xi[:, 1:2] / om, xi[:, :1] / om], axis=1) * scale + np.array([ox, oy])
+    dirs = xi[:, :2] / np.maximum(np.sqrt((xi[:, :2] * xi[:, :2]).sum(axis=1, keepdims=True)), 1e-300)
+    where = np.where(rot[:, None], centres, dirs)
     order = (-dim).argsort(kind="stable")  # higher-dimensional faces first: generic examples
     xi, kind, dim, where = xi.take(order, axis=0), kind.take(order), dim.take(order), where.take(order, axis=0)
     vals = xi @ unit.T
@@ -309,19 +303,30 @@ def label_regions(contacts: list[Contact], velocities: np.ndarray) -> list[tuple
         middle = len(ids)
         for j, m in mode_idx:
             ids += index[j][m][1]
-        tuples[cd] = (modes, start, middle, len(ids))
+        # a region's dim is at most what its zero rows leave (distinct lines; a translation
+        # with any zero row is one direction): a candidate within the tolerance of a line it is
+        # not on must not make a single centre look like a set
+        lines = len({line_of[q] for q in ids[middle:]})
+        tuples[cd] = (modes, start, middle, len(ids), (2 - min(lines, 2), 0 if lines else 1))
     gathered = world.take(np.array(ids, dtype=np.intp), axis=0)
     gathered.flags.writeable = False
     out = []
     for cd, k, d, example in zip(codes, kind.take(cands).tolist(), dim.take(cands).tolist(),
                                  where.take(cands, axis=0)):
-        modes, s0, s1, s2 = tuples[cd]
+        modes, s0, s1, s2, cap = tuples[cd]
         out.append((modes, CentreRegion.make("translation" if k == 0 else "rotation", k, gathered[s0:s1],
-                                             gathered[s1:s2], d, example)))
+                                             gathered[s1:s2], min(d, cap[k == 0]), example)))
     rest = [rest_mode(c, v) for c, v in zip(contacts, vel)]
     if all(m is not None for m in rest):
         out.append((tuple(rest), CentreRegion.make("rest", 0, np.zeros((0, 3)), np.zeros((0, 3)), 0, np.zeros(0))))
     return out
+
+
+def _line_key(r: list[float]) -> tuple[float, float, float]:
+    """The same key for a unit row and its negation (one line, or great circle, of centres)."""
+    first = next((x for x in r if abs(x) > 1e-12), 1.0)
+    sign = 1.0 if first > 0 else -1.0
+    return (round(sign * r[0], 9), round(sign * r[1], 9), round(sign * r[2], 9))
 
 
 @functools.lru_cache(maxsize=4096)

@@ -131,15 +131,17 @@ def check_kinematics(contacts, modes, palm_index, v, found):
 
 def test_nearly_dependent_rows_are_in_the_degenerate_band():
     """Found by the slow run: the palm on the box's bottom-right corner, normal along the bottom
-    face, so its normal line passes through the sticking floor contact to 1e-9, and sliding along
-    its tangent. Reuleaux (and the LP) find BR-ST-SL consistent, Fourier-Motzkin's rank tolerance
-    does not: the band must say the case is degenerate."""
+    face, so its normal line passes 1e-9 beside the sticking floor contact, and sliding along its
+    tangent. Fourier-Motzkin's rank tolerance and the LP's decide this case differently: the band
+    must say it is degenerate. Reuleaux resolves offsets that small (it must, for a box 1e-9 rad
+    from flat) and finds BR-ST-SL inconsistent, as exact rational arithmetic does
+    (test_mechanics_exact.py)."""
     wall = Contact([0.0, 1.9378248434212895], [1.0, 0.0], 0.0, "wall")
     floor = Contact([0.4948079185090459, 0.0], [0.0, 1.0], 0.0, "floor")
     palm = Contact([1.4637203397248828, 0.24740396119234778], [-0.9689124217106447, -0.24740395925452296],
                    0.0, "palm")
     contacts, v, modes = [wall, floor, palm], -palm.tangent, (Mode.BR, Mode.ST, Mode.SL)
-    assert modes in {m.modes for m in consistent_modes(contacts, 2, v)}
+    assert modes not in {m.modes for m in consistent_modes(contacts, 2, v)}
     assert crosscheck.kinematics_degenerate(contacts, modes, 2, v)
 
 
