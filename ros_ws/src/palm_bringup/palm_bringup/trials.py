@@ -1,30 +1,57 @@
-"""`run_trials`: N seeded trials of a scenario through the bringup, in parallel, one bag each.
+"""`run_trials`: seeded trials of a scenario, or of every cell of a parameter sweep, as Ray tasks.
 
-Each trial is one `bringup --trial` child process (its own graph of nodes and recorder) on the
-ROS_DOMAIN_ID of its worker slot, so parallel trials never hear each other. A trial that fails,
-dies or runs out of time is recorded with its reason and the run goes on. The index
-`<output>/trials.json` is rewritten after every trial, so an interrupted run still says what it did.
+Each trial is one `bringup --trial` child process (its own graph of nodes and recorder, one bag)
+run by a Ray task that reserves `--cpus-per-trial` CPUs. A local Ray instance is started by
+default (listening on localhost only, no dashboard unless asked); `--address` submits to an
+existing cluster, whose nodes must share the output folder. On each host a trial holds a
+ROS_DOMAIN_ID through a file lock no other trial on that host holds at the same time, so parallel
+trials never hear each other. A trial that fails, dies or runs out of time is recorded with its
+reason and never run again; a trial whose worker was lost is run again by Ray. The index
+`<output>/trials.json` is rewritten as trials finish, so an interrupted run still says what it did.
 """
 from __future__ import annotations
 
 import argparse
+import ctypes
+import fcntl
+import itertools
 import json
+import logging
+import math
 import os
 import platform
-import queue
+import resource
 import signal
+import socket
+import subprocess
 import sys
-import threading
+import tempfile
 import time
-from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
-from dataclasses import asdict, dataclass
+import uuid
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
-from palm_bringup.bringup import SCENARIOS
+from palm_bringup.bringup import SCENARIOS, load_graph
 from palm_bringup.process import NodeProcess, executable_path, isolated_environment
 
 # Wall seconds a bringup gets beyond its trial timeout to start its nodes and stop them again.
 STARTUP_AND_STOP = 120.0
+# A trial's processes (simulator, controller, policy, recorder, bringup) took 1.2 cores at the
+# scenarios' real-time factor of 3 (docs/experiments.md, "Ray overhead"): one trial per CPU keeps
+# today's two trials at once on a 2-core machine.
+DEFAULT_CPUS_PER_TRIAL = 1.0
+# Ray runs a trial again only when the worker running it was lost (process or node died);
+# a trial that ends in any other way, a failure included, is recorded and never retried.
+LOST_WORKER_RETRIES = 3
+# Away from the test runs' 1..200 (conftest.py); 32 trials at once per host.
+DOMAINS = range(201, 233)
+LOCK_DIR = Path(tempfile.gettempdir()) / "palm_pickup_domains"
+DOMAIN_WAIT = 600.0  # s a trial waits for a free domain id on its host before it is an error
+# Ray serves on the node's IP address; with this set before Ray is imported that address is the
+# loopback, so a local instance listens on localhost only (it is meant for macOS and Windows).
+LOOPBACK_VARIABLE = "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"
+NAMESPACE = "palm_pickup"
 
 
 @dataclass
@@ -39,13 +66,98 @@ class TrialRecord:
     wall_time: float = 0.0
     run_dir: str = ""
     bag: str = ""
+    cell: int = 0
+    parameters: dict[str, str] = field(default_factory=dict)
+    host: str = ""
+    node: str = ""  # Ray node id (first 12 hex digits)
+    attempts: int = 0  # more than 1: the worker of an earlier attempt was lost
+    started: float = 0.0  # wall clock (epoch s) when the last attempt began
+    cpu_time: float = 0.0  # CPU seconds of the bringup and its nodes
 
 
+@dataclass(frozen=True)
+class TrialSpec:
+    """What a task needs to run one trial; `folder` is relative to `output`."""
+
+    seed: int
+    cell: int
+    parameters: dict[str, str]
+    output: str
+    folder: str
+    run_id: str
+    bringup_arguments: tuple[str, ...]
+    timeout: float  # wall seconds the bringup may run in all
+
+
+class DomainsExhausted(RuntimeError):
+    """Every domain id of the range stayed held by other trials on this host."""
+
+
+class DomainLease:
+    """A ROS_DOMAIN_ID held through an exclusive flock on LOCK_DIR/domain_NNN.lock.
+
+    The kernel drops the lock when every holder of the open file is gone: a trial killed with its
+    worker frees its id at once, and a bringup that outlives its worker (it inherits the
+    descriptor) keeps it until it has stopped its nodes.
+    """
+
+    def __init__(self, domains: range = DOMAINS, wait: float = DOMAIN_WAIT,
+                 lock_dir: Path = LOCK_DIR):
+        self.domains, self.wait, self.lock_dir = domains, wait, lock_dir
+        self.fd = -1
+        self.domain_id = -1
+
+    def __enter__(self) -> "DomainLease":
+        self.lock_dir.mkdir(parents=True, exist_ok=True)
+        deadline = time.monotonic() + self.wait
+        while True:
+            for domain in self.domains:
+                fd = os.open(self.lock_dir / f"domain_{domain:03d}.lock", os.O_RDWR | os.O_CREAT, 0o666)
+                try:
+                    fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                except BlockingIOError:
+                    os.close(fd)
+                    continue
+                self.fd, self.domain_id = fd, domain
+                return self
+            if time.monotonic() > deadline:
+                raise DomainsExhausted(f"no free ROS_DOMAIN_ID in {self.domains.start}.."
+                                       f"{self.domains.stop - 1} on {socket.gethostname()} "
+                                       f"for {self.wait:.0f} s")
+            time.sleep(0.5)
+
+    def __exit__(self, *_exc) -> None:
+        os.close(self.fd)
+
+
+_LIBC = ctypes.CDLL(None, use_errno=True)
+_PR_SET_PDEATHSIG = 1
+
+
+def _terminate_with_parent() -> None:
+    """In the bringup child: SIGTERM (its clean stop) when the worker that started it dies."""
+    _LIBC.prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+
+
+@dataclass
 class BringupProcess(NodeProcess):
-    """The bringup script as a child: started and stopped like a node (SIGINT, TERM, KILL)."""
+    """The bringup script as a child: started and stopped like a node (SIGINT, TERM, KILL).
+
+    It keeps the domain lease's descriptor and is stopped when its Ray worker dies.
+    """
+
+    keep_fds: tuple[int, ...] = ()
 
     def command(self) -> list[str]:
         return [str(executable_path(self.package, self.executable)), *self.arguments]
+
+    def start(self) -> "BringupProcess":
+        self.log_path.parent.mkdir(parents=True, exist_ok=True)
+        with open(self.log_path, "wb") as log:
+            self.process = subprocess.Popen(
+                self.command(), env=self.env, stdout=log, stderr=subprocess.STDOUT,
+                start_new_session=True, pass_fds=self.keep_fds, preexec_fn=_terminate_with_parent)
+        return self
 
 
 def classify(summary: dict | None, exit_code: int | None, timed_out: bool) -> tuple[str, str]:
@@ -63,75 +175,189 @@ def classify(summary: dict | None, exit_code: int | None, timed_out: bool) -> tu
     return ("timeout" if "no trial result" in error else "error"), error
 
 
-class TrialRunner:
-    """Runs the trials of one experiment and keeps its index up to date."""
+Trial = Callable[[TrialSpec, DomainLease, Path, TrialRecord], None]
 
-    def __init__(self, args: argparse.Namespace):
+
+def bringup_trial(spec: TrialSpec, lease: DomainLease, folder: Path, record: TrialRecord) -> None:
+    """One `bringup --trial` on the lease's domain, its run folder in `folder`; fills `record`."""
+    output = Path(spec.output)
+    child = BringupProcess(
+        package="palm_bringup", executable="bringup",
+        arguments=[*spec.bringup_arguments, "--domain-id", str(lease.domain_id),
+                   "--output", str(folder)],
+        env=isolated_environment(lease.domain_id), log_path=folder / "bringup.log",
+        keep_fds=(lease.fd,))
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    child.start()
+    deadline = time.monotonic() + spec.timeout
+    try:
+        while child.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.5)
+        timed_out = child.poll() is None
+    finally:  # also when Ray cancels the task (KeyboardInterrupt): the bringup stops cleanly
+        record.exit_code = child.stop(timeout=60.0)
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    record.cpu_time = (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
+    summaries = sorted(folder.glob("*/summary.json"))
+    summary = json.loads(summaries[-1].read_text()) if summaries else None
+    record.status, record.reason = classify(summary, record.exit_code, timed_out)
+    if summaries:
+        run_dir = summaries[-1].parent
+        record.run_dir = str(run_dir.relative_to(output))
+        if (run_dir / "bag").is_dir():
+            record.bag = str((run_dir / "bag").relative_to(output))
+
+
+def _attempt_folder(spec: TrialSpec) -> tuple[int, Path]:
+    """This attempt's number and folder: the trial's folder, then retry_K for a retried trial."""
+    base = Path(spec.output) / spec.folder
+    earlier = [p for p in [base / "attempt.json", *base.glob("retry_*/attempt.json")]
+               if p.is_file() and json.loads(p.read_text()).get("run_id") == spec.run_id]
+    attempt = len(earlier) + 1
+    folder = base if attempt == 1 else base / f"retry_{attempt}"
+    folder.mkdir(parents=True, exist_ok=True)
+    return attempt, folder
+
+
+def run_on_host(spec: TrialSpec, domains: range = DOMAINS, trial: Trial = bringup_trial) -> TrialRecord:
+    """A trial on this host under a domain id it holds alone; always returns its record.
+
+    Run as a Ray task by the runner, or called directly (the overhead benchmark). The attempt's
+    start goes to its folder's attempt.json, which gives the runner its time left.
+    """
+    attempt, folder = _attempt_folder(spec)
+    record = TrialRecord(seed=spec.seed, domain_id=-1, cell=spec.cell, parameters=spec.parameters,
+                         host=socket.gethostname(), attempts=attempt, started=time.time())
+    if "ray" in sys.modules and sys.modules["ray"].is_initialized():
+        record.node = sys.modules["ray"].get_runtime_context().get_node_id()[:12]
+    (folder / "attempt.json").write_text(json.dumps(
+        {"run_id": spec.run_id, "attempt": attempt, "started": record.started,
+         "host": record.host, "node": record.node}))
+    begin = time.monotonic()
+    try:
+        with DomainLease(domains) as lease:
+            record.domain_id = lease.domain_id
+            trial(spec, lease, folder, record)
+    except DomainsExhausted as error:
+        record.status, record.reason = "error", str(error)
+    finally:
+        record.wall_time = time.monotonic() - begin
+    return record
+
+
+def parse_sweep(entries: list[str], scenario: str) -> dict[str, list[str]]:
+    """`NAME=V1,V2,...` entries: a world parameter of the simulator or NODE:PARAM of the graph.
+
+    World parameters are checked against the simulator's table (range and type) here, so a typo
+    fails before any trial runs, and written with their type (a float as 2.0, which ROS needs).
+    NODE:PARAM values go to the node as written.
+    """
+    from sim_bridge.world_params import SPECS
+
+    nodes = {spec.key for spec in load_graph(scenario)} | {spec.name for spec in load_graph(scenario)}
+    sweep: dict[str, list[str]] = {}
+    for entry in entries:
+        name, _, values = entry.partition("=")
+        texts = [v.strip() for v in values.split(",") if v.strip()]
+        if not name or not texts:
+            raise ValueError(f"--sweep '{entry}': expected NAME=VALUE,VALUE,...")
+        if name in sweep:
+            raise ValueError(f"--sweep: {name} is swept twice")
+        if ":" in name:
+            node = name.split(":", 1)[0]
+            if node not in nodes:
+                raise ValueError(f"--sweep '{entry}': no node '{node}' in the {scenario} graph "
+                                 f"(choose from {sorted(nodes)})")
+        elif name == "seed":
+            raise ValueError("--sweep: seeds come from --first-seed and --trials")
+        elif name in SPECS:
+            kind = type(SPECS[name].default)
+            try:
+                typed = [kind(v) if kind is not bool else v.lower() == "true" for v in texts]
+            except ValueError as error:
+                raise ValueError(f"--sweep '{entry}': {error}") from None
+            problems = [p for v in typed if (p := SPECS[name].check(v))]
+            if problems:
+                raise ValueError(f"--sweep '{entry}': {'; '.join(problems)}")
+            texts = [str(v).lower() if kind is bool else str(v) for v in typed]
+        else:
+            raise ValueError(f"--sweep '{entry}': '{name}' is neither a simulator world parameter "
+                             "(docs/simulator.md) nor NODE:PARAM")
+        sweep[name] = texts
+    return sweep
+
+
+def sweep_cells(sweep: dict[str, list[str]]) -> list[dict[str, str]]:
+    """Every combination of the swept values (the first parameter varies slowest); one empty
+    cell without a sweep."""
+    return [dict(zip(sweep, values)) for values in itertools.product(*sweep.values())]
+
+
+def param_arguments(parameters: dict[str, str]) -> list[str]:
+    """A cell's parameters as bringup `--param NODE:NAME:=VALUE` options (world ones: the sim)."""
+    arguments = []
+    for name, value in parameters.items():
+        arguments += ["--param", f"{name if ':' in name else 'sim:' + name}:={value}"]
+    return arguments
+
+
+def start_ray(address: str | None, cpus: int, dashboard: bool):
+    """Ray, connected: a new local instance on localhost (address None) or an existing cluster."""
+    os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+    if address is None:
+        os.environ[LOOPBACK_VARIABLE] = "0"
+    import ray
+
+    if address is None:
+        ray.init(address="local", num_cpus=cpus, include_dashboard=dashboard,
+                 dashboard_host="127.0.0.1", namespace=NAMESPACE, log_to_driver=False,
+                 logging_level=logging.WARNING, object_store_memory=100 * 2**20)
+    else:
+        ray.init(address=address, namespace=NAMESPACE, log_to_driver=False,
+                 logging_level=logging.WARNING)
+    return ray
+
+
+class TrialRunner:
+    """Runs the trials of one experiment (every cell x every seed) and keeps its index up to date."""
+
+    def __init__(self, args: argparse.Namespace, trial: Trial = bringup_trial):
         self.args = args
+        self.trial = trial
         self.output: Path = args.output.resolve()
         self.output.mkdir(parents=True, exist_ok=True)
-        seeds = range(args.first_seed, args.first_seed + args.trials)
-        self.records = [TrialRecord(seed=s, domain_id=-1) for s in seeds]
-        self.slots: queue.SimpleQueue = queue.SimpleQueue()
-        for slot in range(args.workers):
-            self.slots.put(args.domain_base + slot)
-        self.begun: dict[int, float] = {}
-        self.lock = threading.Lock()
-        self.stopping = threading.Event()
+        self.cells = sweep_cells(args.sweep)
+        run_id = uuid.uuid4().hex
+        self.records: list[TrialRecord] = []
+        self.specs: list[TrialSpec] = []
+        for cell, parameters in enumerate(self.cells):
+            for seed in range(args.first_seed, args.first_seed + args.trials):
+                folder = f"seed_{seed:03d}" if not args.sweep else f"cell_{cell:03d}/seed_{seed:03d}"
+                self.records.append(TrialRecord(seed=seed, domain_id=-1, cell=cell,
+                                                parameters=parameters))
+                self.specs.append(TrialSpec(
+                    seed=seed, cell=cell, parameters=parameters, output=str(self.output),
+                    folder=folder, run_id=run_id, bringup_arguments=tuple(self.bringup_arguments(
+                        seed, parameters)), timeout=args.timeout + STARTUP_AND_STOP))
+        self.slots = 1
+        self.ray_info: dict = {}
         self.started = time.monotonic()
-        self.started_at = time.strftime("%Y-%m-%d %H:%M:%S")
+        self.started_at = ""
 
-    def bringup_arguments(self, record: TrialRecord, folder: Path) -> list[str]:
+    def bringup_arguments(self, seed: int, parameters: dict[str, str]) -> list[str]:
         args = self.args
-        command = ["--trial", "--scenario", args.scenario, "--seed", str(record.seed),
-                   "--domain-id", str(record.domain_id), "--output", str(folder),
+        command = ["--trial", "--scenario", args.scenario, "--seed", str(seed),
                    "--trial-timeout", str(args.timeout)]
         if args.real_time_factor is not None:
             command += ["--real-time-factor", str(args.real_time_factor)]
-        return command + args.bringup_arg
-
-    def run_one(self, record: TrialRecord) -> TrialRecord:
-        """One bringup trial on a free worker slot's domain; always leaves a record."""
-        record.domain_id = self.slots.get()
-        folder = self.output / f"seed_{record.seed:03d}"
-        begin = time.monotonic()
-        try:
-            if self.stopping.is_set():
-                record.status, record.reason = "interrupted", "the run was interrupted"
-                return record
-            child = BringupProcess(
-                package="palm_bringup", executable="bringup",
-                arguments=self.bringup_arguments(record, folder),
-                env=isolated_environment(record.domain_id), log_path=folder / "bringup.log")
-            with self.lock:
-                child.start()
-                self.begun[record.seed] = begin
-            deadline = begin + self.args.timeout + STARTUP_AND_STOP
-            while child.poll() is None and time.monotonic() < deadline and not self.stopping.is_set():
-                time.sleep(0.5)
-            timed_out = child.poll() is None and not self.stopping.is_set()
-            record.exit_code = child.stop(timeout=60.0)
-            summaries = sorted(folder.glob("*/summary.json"))
-            summary = json.loads(summaries[-1].read_text()) if summaries else None
-            record.status, record.reason = classify(summary, record.exit_code, timed_out)
-            if self.stopping.is_set() and record.status != "succeeded":
-                record.status, record.reason = "interrupted", "the run was interrupted"
-            if summaries:
-                run_dir = summaries[-1].parent
-                record.run_dir = str(run_dir.relative_to(self.output))
-                if (run_dir / "bag").is_dir():
-                    record.bag = str((run_dir / "bag").relative_to(self.output))
-        finally:
-            record.wall_time = time.monotonic() - begin
-            with self.lock:
-                self.begun.pop(record.seed, None)
-            self.slots.put(record.domain_id)
-        return record
+        return command + param_arguments(parameters) + args.bringup_arg
 
     def write_index(self) -> None:
         index = {
-            "scenario": self.args.scenario, "workers": self.args.workers,
+            "scenario": self.args.scenario, "workers": self.slots,
+            "cpus_per_trial": self.args.cpus_per_trial, "ray": self.ray_info,
             "timeout": self.args.timeout, "real_time_factor": self.args.real_time_factor,
+            "sweep": self.args.sweep, "cells": self.cells,
             "started": self.started_at, "wall_time": time.monotonic() - self.started,
             "load_average": list(os.getloadavg()),
             "machine": {"cpu_count": os.cpu_count(), "python": platform.python_version(),
@@ -142,20 +368,34 @@ class TrialRunner:
         tmp.write_text(json.dumps(index, indent=2))
         os.replace(tmp, self.output / "trials.json")
 
-    def progress(self, final: bool = False) -> None:
+    def running_for(self, pending: list[int]) -> list[float]:
+        """Seconds each pending trial that has begun has run (from its attempt.json)."""
+        now, times = time.time(), []
+        for i in pending:
+            spec = self.specs[i]
+            base = Path(spec.output) / spec.folder
+            for path in [base / "attempt.json", *base.glob("retry_*/attempt.json")]:
+                try:
+                    attempt = json.loads(path.read_text())
+                except (OSError, ValueError):
+                    continue
+                if attempt.get("run_id") == spec.run_id:
+                    times.append(now - attempt["started"])
+                    break
+        return times
+
+    def progress(self, pending: list[int], final: bool = False) -> None:
         done = [r for r in self.records if r.status != "pending"]
         ok = sum(r.status == "succeeded" for r in done)
         total = len(self.records)
-        now = time.monotonic()
-        elapsed = now - self.started
+        elapsed = time.monotonic() - self.started
         eta = None
         if done:
             # Work left: a mean trial for each one waiting, the rest of one for each running.
             mean = sum(r.wall_time for r in done) / len(done)
-            with self.lock:
-                running = [now - begin for begin in self.begun.values()]
+            running = self.running_for(pending) if pending else []
             waiting = total - len(done) - len(running)
-            eta = (waiting * mean + sum(max(mean - t, 0.0) for t in running)) / self.args.workers
+            eta = (waiting * mean + sum(max(mean - t, 0.0) for t in running)) / self.slots
         width = 30
         filled = int(width * len(done) / total) if total else width
         line = (f"\r[{'#' * filled}{'.' * (width - filled)}] {len(done)}/{total} trials, "
@@ -164,24 +404,64 @@ class TrialRunner:
         sys.stderr.write(line + ("\n" if final else ""))
         sys.stderr.flush()
 
-    def run(self) -> list[TrialRecord]:
-        self.write_index()
-        with ThreadPoolExecutor(max_workers=self.args.workers, thread_name_prefix="trial") as pool:
-            futures: set[Future] = {pool.submit(self.run_one, r) for r in self.records}
+    def collect(self, ray, refs: dict, ready: list) -> None:
+        """Records of finished tasks; a task that raised (its worker lost too often, or the
+        trial function failed) is an error with Ray's reason."""
+        for ref in ready:
+            i = refs.pop(ref)
             try:
-                while futures:
-                    finished, futures = wait(futures, timeout=5.0, return_when=FIRST_COMPLETED)
-                    if finished:
+                self.records[i] = ray.get(ref)
+            except ray.exceptions.TaskCancelledError:
+                self.records[i].status, self.records[i].reason = "interrupted", "the run was interrupted"
+            except ray.exceptions.RayError as error:
+                # A trial function's own exception is its cause; a lost worker has none.
+                cause = getattr(error, "cause", None) or error
+                lines = str(cause).strip().splitlines()
+                self.records[i].status = "error"
+                self.records[i].reason = f"{type(cause).__name__}: {lines[0] if lines else ''}"
+
+    def run(self) -> list[TrialRecord]:
+        args = self.args
+        self.started, self.started_at = time.monotonic(), time.strftime("%Y-%m-%d %H:%M:%S")
+        cpus = math.ceil(args.workers * args.cpus_per_trial) if args.address is None else 0
+        ray = start_ray(args.address, cpus, args.dashboard)
+        refs: dict = {}
+        try:
+            self.slots = max(1, int(ray.cluster_resources().get("CPU", 0) // args.cpus_per_trial))
+            alive = [n for n in ray.nodes() if n["Alive"]]
+            self.ray_info = {"address": args.address or "local", "version": ray.__version__,
+                             "nodes": len(alive),
+                             "node_ips": sorted({n["NodeManagerAddress"] for n in alive})}
+            self.write_index()
+            task = ray.remote(run_on_host).options(
+                num_cpus=args.cpus_per_trial, max_retries=LOST_WORKER_RETRIES,
+                retry_exceptions=False, scheduling_strategy="SPREAD")
+            domains = range(args.domains[0], args.domains[1] + 1)
+            # Seed-major order: every cell has trials early, so a stopped sweep still maps.
+            order = sorted(range(len(self.specs)), key=lambda i: (self.specs[i].seed, self.specs[i].cell))
+            refs = {task.remote(self.specs[i], domains, self.trial): i for i in order}
+            try:
+                while refs:
+                    ready, _ = ray.wait(list(refs), num_returns=1, timeout=5.0)
+                    if ready:
+                        self.collect(ray, refs, ready)
                         self.write_index()
-                    if futures:
-                        self.progress()
+                    if refs:
+                        self.progress(sorted(refs.values()))
             except KeyboardInterrupt:
-                self.stopping.set()
                 sys.stderr.write("\n[run_trials] interrupted: stopping the running trials\n")
-                wait(futures)
-            finally:
-                self.write_index()
-                self.progress(final=True)
+                for ref in refs:
+                    ray.cancel(ref)
+                ready, _ = ray.wait(list(refs), num_returns=len(refs), timeout=90.0)
+                self.collect(ray, refs, ready)
+                for i in refs.values():
+                    self.records[i] = replace(self.records[i], status="interrupted",
+                                              reason="the run was interrupted")
+                refs.clear()
+        finally:
+            self.write_index()
+            self.progress([], final=True)
+            ray.shutdown()
         return self.records
 
 
@@ -190,16 +470,36 @@ def _clock(seconds: float) -> str:
     return f"{minutes}:{secs:02d}"
 
 
+def _domain_range(text: str) -> tuple[int, int]:
+    low, _, high = text.partition("-")
+    return int(low), int(high or low)
+
+
 def parse_args(argv: list[str]) -> argparse.Namespace:
     parser = argparse.ArgumentParser(
-        prog="run_trials", description="Run N seeded trials of a scenario through the bringup, "
-        "in parallel worker processes, one bag per trial; writes <output>/trials.json.")
+        prog="run_trials", description="Run seeded trials of a scenario (or of every cell of a "
+        "parameter sweep) through the bringup as Ray tasks, one bag per trial; writes "
+        "<output>/trials.json.")
     parser.add_argument("--scenario", default="platform", choices=SCENARIOS)
-    parser.add_argument("--trials", type=int, default=20, help="number of trials")
+    parser.add_argument("--trials", type=int, default=20, help="seeds (trials per cell)")
     parser.add_argument("--first-seed", type=int, default=1, help="seeds are first..first+N-1")
-    parser.add_argument("--workers", type=int, default=2, help="trials run at the same time")
-    parser.add_argument("--domain-base", type=int, default=None,
-                        help="ROS_DOMAIN_ID of worker 0 (worker k uses base+k; default from pid)")
+    parser.add_argument("--sweep", action="append", default=[], metavar="NAME=V1,V2,...",
+                        help="swept parameter: a simulator world parameter (box_mass, "
+                        "floor_friction, start_distance, scan_noise, ...) or NODE:PARAM of a node "
+                        "of the graph (policy:..., controller:...); repeat for a grid")
+    parser.add_argument("--cpus-per-trial", type=float, default=DEFAULT_CPUS_PER_TRIAL,
+                        help=f"Ray CPUs each trial reserves (default {DEFAULT_CPUS_PER_TRIAL})")
+    parser.add_argument("--workers", type=int, default=None,
+                        help="local Ray instance: trials at the same time (its CPUs are workers x "
+                        "cpus-per-trial; default: this machine's CPUs / cpus-per-trial)")
+    parser.add_argument("--address", default=None,
+                        help="an existing Ray cluster (host:port or ray://...) instead of a local "
+                        "instance; its nodes must share --output")
+    parser.add_argument("--dashboard", action="store_true",
+                        help="local Ray instance: start Ray's dashboard (on localhost)")
+    parser.add_argument("--domains", type=_domain_range, default=(DOMAINS.start, DOMAINS.stop - 1),
+                        metavar="LOW-HIGH", help="ROS_DOMAIN_IDs the trials of a host take from "
+                        f"(default {DOMAINS.start}-{DOMAINS.stop - 1})")
     parser.add_argument("--timeout", type=float, default=300.0,
                         help="wall seconds a trial may take once its nodes are up")
     parser.add_argument("--real-time-factor", type=float, default=None,
@@ -208,13 +508,21 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser.add_argument("--bringup-arg", action="append", default=[],
                         help="extra argument passed to every bringup as is (repeat for each)")
     args = parser.parse_args(argv)
-    if args.trials < 1 or args.workers < 1:
-        parser.error("--trials and --workers must be at least 1")
-    if args.domain_base is None:
-        # Away from the test runs' 1..200 (conftest.py) unless the pid says otherwise.
-        args.domain_base = 201 + (os.getpid() % max(1, 30 - args.workers))
-    if not 0 <= args.domain_base <= 232 - args.workers + 1:
-        parser.error(f"--domain-base must leave room for {args.workers} domains in 0..232")
+    if args.trials < 1 or args.cpus_per_trial <= 0:
+        parser.error("--trials must be at least 1 and --cpus-per-trial positive")
+    if args.address is not None and (args.workers is not None or args.dashboard):
+        parser.error("--workers and --dashboard are for the local instance; a cluster has its own")
+    if args.workers is None:
+        args.workers = max(1, int((os.cpu_count() or 1) // args.cpus_per_trial))
+    if args.workers < 1:
+        parser.error("--workers must be at least 1")
+    low, high = args.domains
+    if not 0 <= low <= high <= 232:
+        parser.error("--domains must lie in 0-232")
+    try:
+        args.sweep = parse_sweep(args.sweep, args.scenario)
+    except ValueError as error:
+        parser.error(str(error))
     return args
 
 
@@ -232,9 +540,13 @@ def main(argv: list[str] | None = None) -> None:
     print(f"{ok}/{len(records)} trials succeeded; index: {args.output.resolve() / 'trials.json'}")
     for r in records:
         if r.status != "succeeded":
-            print(f"  seed {r.seed}: {r.status}: {r.reason}")
+            where = f" {r.parameters}" if r.parameters else ""
+            print(f"  seed {r.seed}{where}: {r.status}: {r.reason}")
     sys.exit(0 if ok == len(records) else 1)
 
 
 if __name__ == "__main__":
-    main()
+    # Run from the imported module, not __main__: Ray's workers import the task function by name.
+    from palm_bringup.trials import main as imported_main
+
+    imported_main()
