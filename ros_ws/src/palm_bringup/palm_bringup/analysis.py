@@ -10,6 +10,7 @@ same numbers: messages are read in file order and every reduction is determinist
 """
 from __future__ import annotations
 
+import itertools
 import json
 import math
 from collections import Counter
@@ -364,26 +365,77 @@ def analyse_index(trials_dir: Path) -> list[dict]:
     index = json.loads((Path(trials_dir) / "trials.json").read_text())
     analysed = []
     for entry in index["trials"]:
-        name = f"seed {entry['seed']}"
+        parameters = entry.get("parameters", {})
+        name = f"seed {entry['seed']}" + (f" ({cell_label(parameters)})" if parameters else "")
         bag = entry.get("bag")
         if not bag:
-            analysed.append(failed_trial(name, index["scenario"], entry["status"],
-                                         entry.get("reason", "")))
-            continue
-        try:
-            trial = analyse_trial(read_trial(Path(trials_dir) / bag), name)
-        except BagError as error:
-            trial = failed_trial(name, index["scenario"], "unreadable bag", str(error))
-        if trial["outcome"] == NO_RESULT and entry.get("reason"):
-            # The bag never got a result (the trial did not start, or the recording lost it):
-            # the runner knows why.
-            trial["outcome"], trial["reason"] = entry["status"], entry["reason"] + " (no result in the bag)"
+            trial = failed_trial(name, index["scenario"], entry["status"], entry.get("reason", ""))
+        else:
+            try:
+                trial = analyse_trial(read_trial(Path(trials_dir) / bag), name)
+            except BagError as error:
+                trial = failed_trial(name, index["scenario"], "unreadable bag", str(error))
+            if trial["outcome"] == NO_RESULT and entry.get("reason"):
+                # The bag never got a result (the trial did not start, or the recording lost
+                # it): the runner knows why.
+                trial["outcome"], trial["reason"] = entry["status"], entry["reason"] + " (no result in the bag)"
+        trial["cell"], trial["parameters"] = entry.get("cell", 0), parameters
         analysed.append(trial)
     return analysed
 
 
-def numbers(trials: list[dict]) -> dict:
-    """The JSON-ready analysis: aggregate plus per-trial numbers (paths left out)."""
-    return {"aggregate": aggregate(trials),
-            "trials": [{k: v for k, v in t.items() if k != "paths"}
-                       for t in trials]}
+def cell_label(parameters: dict[str, str]) -> str:
+    return ", ".join(f"{name}={value}" for name, value in parameters.items())
+
+
+def sweep_analysis(trials: list[dict], sweep: dict[str, list[str]]) -> dict:
+    """A sweep's robustness numbers from its analysed trials.
+
+    cells: per combination of swept values (the runner's order), the trial count, successes,
+    failure outcomes and the estimate's spread per stage over the cell's successes.
+    maps: per pair of swept parameters (one parameter: itself alone), successes and trials over
+    every cell with those two values, rows the second parameter's values, columns the first's.
+    by_value: per parameter and value, the estimate's spread per stage over the successes of
+    every cell with that value (what the parameter does, whatever the others are).
+    """
+    names = list(sweep)
+    cells = []
+    for values in itertools.product(*sweep.values()):
+        parameters = dict(zip(names, values))
+        members = [t for t in trials if t["parameters"] == parameters]
+        failures = [t for t in members if not t["success"]]
+        cells.append({"parameters": parameters, "trials": len(members),
+                      "successes": len(members) - len(failures),
+                      "outcomes": dict(sorted(Counter(t["failure_state"] or t["outcome"]
+                                                      for t in failures).items())),
+                      "estimate_std": _estimate_spreads(members)})
+    maps = []
+    for pair in itertools.combinations(names, 2) if len(names) > 1 else [(names[0], None)]:
+        x, y = pair
+        rows = sweep[y] if y else [None]
+        grid = [[[t for t in trials if t["parameters"][x] == vx and (y is None or t["parameters"][y] == vy)]
+                 for vx in sweep[x]] for vy in rows]
+        maps.append({"x": x, "y": y, "x_values": sweep[x], "y_values": sweep[y] if y else [],
+                     "successes": [[sum(t["success"] for t in c) for c in row] for row in grid],
+                     "trials": [[len(c) for c in row] for row in grid]})
+    by_value = {name: {value: _estimate_spreads([t for t in trials if t["parameters"][name] == value])
+                       for value in values} for name, values in sweep.items()}
+    return {"parameters": names, "cells": cells, "maps": maps, "by_value": by_value}
+
+
+def _estimate_spreads(trials: list[dict]) -> dict[str, float | None]:
+    """The estimate's spread (std of the box-frame error, xy) per stage over the successes."""
+    if not trials:
+        return {}
+    return {stage: e["std_xy"] for stage, e in aggregate(trials)["estimate_std"].items()}
+
+
+def numbers(trials: list[dict], sweep: dict[str, list[str]] | None = None) -> dict:
+    """The JSON-ready analysis: aggregate plus per-trial numbers (paths left out), and a sweep's
+    robustness numbers when the trials are one."""
+    result = {"aggregate": aggregate(trials),
+              "trials": [{k: v for k, v in t.items() if k != "paths"}
+                         for t in trials]}
+    if sweep:
+        result["sweep"] = sweep_analysis(trials, sweep)
+    return result

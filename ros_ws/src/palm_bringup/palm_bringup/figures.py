@@ -4,6 +4,8 @@
 - Fig. 6: standard deviation per stage as bars (estimated box position; base and palm poses).
 - Fig. 9 of the palm paper: the corner plan as frames (drawn by palm_planner.plot_plan), and the
   box's path during plan execution from the corner bags.
+- Robustness maps of a sweep: success rate per cell as heat maps, failure outcomes per cell, and
+  the estimate's spread per stage against each swept parameter.
 """
 from __future__ import annotations
 
@@ -146,6 +148,72 @@ def box_path_figure(trials: list[dict], path: Path, stage: str = "execute_plan")
     ax.grid(alpha=0.3)
     if drawn <= 10:
         ax.legend(fontsize=6)
+    return _save(fig, path)
+
+
+def robustness_figure(sweep: dict, scenario: str, path: Path) -> Path:
+    """Success rate per cell as a heat map for each pair of swept parameters, k/n in each cell."""
+    maps = sweep["maps"]
+    fig, axes = plt.subplots(1, len(maps), figsize=(4.2 * len(maps), 3.6), squeeze=False)
+    for ax, grid in zip(axes[0], maps):
+        ok, n = np.array(grid["successes"], float), np.array(grid["trials"], float)
+        rate = np.divide(ok, n, out=np.full_like(ok, np.nan), where=n > 0)
+        image = ax.imshow(rate, cmap="RdYlGn", vmin=0.0, vmax=1.0, origin="lower", aspect="auto")
+        for (row, col), value in np.ndenumerate(ok):
+            ax.text(col, row, f"{int(value)}/{int(n[row, col])}", ha="center", va="center", fontsize=8)
+        ax.set_xticks(range(len(grid["x_values"])), grid["x_values"], fontsize=7)
+        ax.set_xlabel(grid["x"], fontsize=8)
+        if grid["y"]:
+            ax.set_yticks(range(len(grid["y_values"])), grid["y_values"], fontsize=7)
+            ax.set_ylabel(grid["y"], fontsize=8)
+        else:
+            ax.set_yticks([])
+    fig.colorbar(image, ax=list(axes[0]), label="success rate", shrink=0.9)
+    fig.suptitle(f"{scenario}: successes / trials per cell", fontsize=10)
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+    return path
+
+
+def outcomes_figure(sweep: dict, scenario: str, path: Path) -> Path:
+    """Per cell, its trials by outcome (succeeded, or the state or way it failed) as a stacked bar."""
+    cells = sweep["cells"]
+    kinds = sorted({kind for cell in cells for kind in cell["outcomes"]})
+    fig, ax = plt.subplots(figsize=(7, 0.9 + 0.28 * len(cells)))
+    y = np.arange(len(cells))
+    left = np.array([cell["successes"] for cell in cells], float)
+    ax.barh(y, left, color="tab:green", label="succeeded")
+    colors = plt.cm.tab10(np.linspace(0, 1, max(len(kinds), 1)))
+    for color, kind in zip(colors, kinds):
+        counts = np.array([cell["outcomes"].get(kind, 0) for cell in cells], float)
+        ax.barh(y, counts, left=left, color=color, label=kind)
+        left += counts
+    ax.set_yticks(y, [", ".join(f"{k}={v}" for k, v in c["parameters"].items()) for c in cells],
+                  fontsize=7)
+    ax.invert_yaxis()
+    ax.set_xlabel("trials")
+    ax.set_title(f"{scenario}: outcome of each cell's trials", fontsize=9)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    ax.grid(axis="x", alpha=0.3)
+    return _save(fig, path)
+
+
+def sweep_spread_figure(sweep: dict, scenario: str, path: Path) -> Path:
+    """The estimate's spread at the end of each stage against each swept parameter's values."""
+    names = sweep["parameters"]
+    stages = ESTIMATE_STAGES.get(scenario, ())
+    fig, axes = plt.subplots(1, len(names), figsize=(4.2 * len(names), 3.4), squeeze=False)
+    for ax, name in zip(axes[0], names):
+        values = list(sweep["by_value"][name])
+        for stage in stages:
+            ax.plot(range(len(values)), [_cm(sweep["by_value"][name][v].get(stage)) for v in values],
+                    "o-", label=stage.replace("_", " "))
+        ax.set_xticks(range(len(values)), values, fontsize=7)
+        ax.set_xlabel(name, fontsize=8)
+        ax.set_ylabel("estimate spread over successes [cm]", fontsize=8)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.suptitle(f"{scenario}: estimate spread per stage against the swept values", fontsize=10)
     return _save(fig, path)
 
 

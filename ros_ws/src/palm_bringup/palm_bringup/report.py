@@ -19,7 +19,7 @@ from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
 from palm_bringup import figures
-from palm_bringup.analysis import ESTIMATE_STAGES, STAGE_ORDER, analyse_index, numbers
+from palm_bringup.analysis import ESTIMATE_STAGES, STAGE_ORDER, analyse_index, cell_label, numbers
 
 # The papers' reported numbers, beside which this system's are set.
 PAPER_TRIALS = {"platform": "refinement paper: 8 of 8, from about 2.25 m, random poses",
@@ -130,6 +130,33 @@ def scenario_section(trials_dir: Path, index: dict, analysis: dict, folder: Path
             drawn.append(("the box's path during plan execution (simulation)", box))
     for title, png in drawn:
         lines += [f"![{title}]({png.name})", "", f"*{scenario}: {title}.*", ""]
+    if "sweep" in analysis:
+        lines += sweep_section(scenario, analysis["sweep"], folder)
+    return lines
+
+
+def sweep_section(scenario: str, sweep: dict, folder: Path) -> list[str]:
+    """A sweep's robustness maps: the table of cells and its three figures."""
+    stages = ESTIMATE_STAGES.get(scenario, ())
+    lines = [f"### Robustness map: {' x '.join(sweep['parameters'])}", "",
+             "Every cell ran the same seeds; estimate spreads are over the cell's successes "
+             "(n/a with fewer than two).", "",
+             "| cell | trials | successes | failures by outcome | " +
+             " | ".join(f"estimate spread, {s} [cm]" for s in stages) + " |",
+             "|---|---|---|---|" + "---|" * len(stages)]
+    for cell in sweep["cells"]:
+        failures = ", ".join(f"{kind} {n}" for kind, n in cell["outcomes"].items()) or "-"
+        spreads = " | ".join(_cm(cell["estimate_std"].get(s)) for s in stages)
+        lines.append(f"| {cell_label(cell['parameters'])} | {cell['trials']} | {cell['successes']} | "
+                     f"{failures} | {spreads} |")
+    lines.append("")
+    for title, png in (
+            ("success rate per cell (successes / trials)",
+             figures.robustness_figure(sweep, scenario, folder / f"robustness_{scenario}.png")),
+            ("failure outcomes per cell", figures.outcomes_figure(sweep, scenario, folder / f"outcomes_{scenario}.png")),
+            ("estimate spread per stage against the swept values",
+             figures.sweep_spread_figure(sweep, scenario, folder / f"sweep_spread_{scenario}.png"))):
+        lines += [f"![{title}]({png.name})", "", f"*{scenario} sweep: {title}.*", ""]
     return lines
 
 
@@ -156,7 +183,7 @@ def write_report(trial_dirs: list[Path], output: Path) -> Path:
     for trials_dir in trial_dirs:
         index = json.loads((trials_dir / "trials.json").read_text())
         trials = analyse_index(trials_dir)
-        analysis = numbers(trials)
+        analysis = numbers(trials, index.get("sweep"))
         (output / f"analysis_{index['scenario']}.json").write_text(
             json.dumps(analysis, indent=1, sort_keys=True))
         analysis["_trials"] = trials

@@ -307,3 +307,73 @@ def test_corner_box_path_during_plan_execution(tmp_path):
     assert during[:, 1].tolist() == pytest.approx([-0.004, -0.008, -0.01])
     png = box_path_figure([trial], tmp_path / "box.png")
     assert png is not None and png.stat().st_size < 300_000
+
+
+def sweep_folder(tmp_path: Path) -> Path:
+    """A 2 x 2 sweep, two seeds per cell. Seed 2 of box_mass=2.0 fails in reach; every cell of
+    floor_friction=0.3 loses seed 1 to a timeout without a bag. A success's estimate error at
+    approach_region is 1 cm x (seed + 2 x mass index) (box-frame y = -error)."""
+    sweep = {"box_mass": ["0.5", "2.0"], "floor_friction": ["0.3", "0.5"]}
+    records = []
+    for cell, (mass, friction) in enumerate([(m, f) for m in sweep["box_mass"] for f in sweep["floor_friction"]]):
+        parameters = {"box_mass": mass, "floor_friction": friction}
+        for seed in (1, 2):
+            folder = f"cell_{cell:03d}/seed_{seed:03d}"
+            record = TrialRecord(seed, 201, cell=cell, parameters=parameters, run_dir=folder)
+            if friction == "0.3" and seed == 1:
+                record.status, record.reason, record.run_dir = "timeout", "stopped by the runner", ""
+            elif mass == "2.0" and seed == 2:
+                write_bag(tmp_path / folder / "bag", [result(4.0, False, "palms stuck", "reach")] +
+                          states([("approach_region", 1.0), ("reach", 2.0), ("failed", 4.0)]))
+                record.status, record.bag = "failed", f"{folder}/bag"
+            else:
+                error = 0.01 * (seed + 2 * sweep["box_mass"].index(mass))
+                platform_trial(tmp_path / folder / "bag", estimate_error=error)
+                record.status, record.bag = "succeeded", f"{folder}/bag"
+            records.append(record)
+    (tmp_path / "trials.json").write_text(json.dumps({
+        "scenario": "platform", "workers": 2, "timeout": 300.0, "real_time_factor": None,
+        "started": "2026-01-01 00:00:00", "wall_time": 120.0, "load_average": [2.0, 2.0, 2.0],
+        "sweep": sweep, "trials": [asdict(r) for r in records]}))
+    return tmp_path
+
+
+def test_a_sweep_is_mapped_per_cell_pair_and_value(tmp_path):
+    folder = sweep_folder(tmp_path / "trials")
+    trials = analyse_index(folder)
+    assert trials[0]["name"] == "seed 1 (box_mass=0.5, floor_friction=0.3)"
+    sweep = numbers(trials, json.loads((folder / "trials.json").read_text())["sweep"])["sweep"]
+    cells = {tuple(c["parameters"].values()): c for c in sweep["cells"]}
+    assert [(c["trials"], c["successes"], c["outcomes"]) for c in sweep["cells"]] == [
+        (2, 1, {"timeout": 1}), (2, 2, {}), (2, 0, {"reach": 1, "timeout": 1}), (2, 1, {"reach": 1})]
+    # Two successes in cell (0.5, 0.5): errors 1 and 2 cm; one success elsewhere: no spread.
+    assert cells[("0.5", "0.5")]["estimate_std"]["approach_region"] == pytest.approx(
+        statistics.stdev([0.01, 0.02]))
+    assert cells[("0.5", "0.3")]["estimate_std"]["approach_region"] is None
+    [grid] = sweep["maps"]
+    assert (grid["x"], grid["y"]) == ("box_mass", "floor_friction")
+    assert grid["successes"] == [[1, 0], [2, 1]] and grid["trials"] == [[2, 2], [2, 2]]
+    # box_mass=0.5 pools both frictions: successes with errors 2 (seed 2, 0.3), 1 and 2 cm.
+    assert sweep["by_value"]["box_mass"]["0.5"]["approach_region"] == pytest.approx(
+        statistics.stdev([0.02, 0.01, 0.02]))
+    assert sweep["by_value"]["box_mass"]["2.0"]["approach_region"] is None  # one success only
+    assert sweep["by_value"]["floor_friction"]["0.5"]["approach_region"] == pytest.approx(
+        statistics.stdev([0.01, 0.02, 0.03]))
+
+    report = write_report([folder], tmp_path / "results")
+    text = report.read_text()
+    assert "### Robustness map: box_mass x floor_friction" in text
+    assert "| box_mass=2.0, floor_friction=0.3 | 2 | 0 | reach 1, timeout 1 |" in text
+    for png in ("robustness_platform.png", "outcomes_platform.png", "sweep_spread_platform.png"):
+        assert f"]({png})" in text
+        assert 0 < (report.parent / png).stat().st_size < 300_000
+
+
+def test_a_one_parameter_sweep_maps_a_single_row(tmp_path):
+    folder = sweep_folder(tmp_path)
+    index = json.loads((folder / "trials.json").read_text())
+    trials = [t for t in analyse_index(folder) if t["parameters"]["floor_friction"] == "0.5"]
+    for t in trials:
+        t["parameters"] = {"box_mass": t["parameters"]["box_mass"]}
+    [grid] = numbers(trials, {"box_mass": index["sweep"]["box_mass"]})["sweep"]["maps"]
+    assert grid["y"] is None and grid["successes"] == [[2, 1]] and grid["trials"] == [[2, 2]]
