@@ -1,4 +1,4 @@
-"""The QoS profiles of the policy and controller nodes, in one place.
+"""The QoS profiles of every node, by meaning, in one place.
 
 Publishers keep a deep history (PUBLISH_QOS): a reliable reader that stalls for a moment, the bag
 recorder above all, is resent what it missed instead of having it overwritten (docs/bags.md).
@@ -16,3 +16,11 @@ LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
 # /refining_policy/state: every transition of a trial reaches a late or briefly stalled reader
 STATE_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# The simulator's sensor streams. A keep-last writer overwrites its oldest sample once `depth`
+# are unacknowledged, and that sample is lost for a reader that had not taken it yet: the
+# recorder stalled for 0.5-1 s on the loaded machine (importing a message type while
+# subscribing), which overflowed depth 100 at 100 Hz x 3 (docs/bags.md). 1000 holds 10 s of sim
+# time of the fastest (100 Hz) stream; a sample lost in transport is resent within the 0.1 s
+# heartbeat of sim_bridge's config/fastdds_streams.xml. Keep-all is not used: a stalled reader
+# would then block the simulator's publish.
+STREAM_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)

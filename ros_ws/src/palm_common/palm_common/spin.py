@@ -1,11 +1,32 @@
-"""Running a node until Ctrl-C or shutdown, shared by the policy and the controller executables."""
+"""Running a node until Ctrl-C or shutdown, the same way in every executable of the project.
+
+The executor is rclpy's EventsExecutor: its waiting and dispatch are C++, about a third of the
+CPU per received message of the SingleThreadedExecutor (benchmarks/rclpy_message_cost.py,
+docs/performance.md). It runs timers on sim time and services as the other executors do. Its
+`spin()` in this rclpy (7.1.6) runs no timer and never returns, even after shutdown (checked:
+a 100 Hz timer never fired, `rclpy.shutdown()` from a timer or a thread did not end it), while
+`spin_once` works; so `spin_until_shutdown` loops over `spin_once`.
+"""
 from __future__ import annotations
 
 from collections.abc import Callable
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
+
+
+def make_executor() -> EventsExecutor:
+    """The project's executor (one place to change it)."""
+    return EventsExecutor()
+
+
+def spin_until_shutdown(executor: EventsExecutor, period: float = 0.25) -> None:
+    """Spin until the context shuts down (Ctrl-C does that); each `spin_once` waits at most
+    `period` and releases the GIL while it waits."""
+    while rclpy.ok():
+        executor.spin_once(timeout_sec=period)
 
 
 def spin_node(make_node: Callable[[], Node], args: list[str] | None = None) -> None:
@@ -17,13 +38,16 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None) -> N
     """
     rclpy.init(args=args)
     node = make_node()
+    executor = make_executor()
+    executor.add_node(node)
     try:
-        rclpy.spin(node)
+        spin_until_shutdown(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RuntimeError:
         if rclpy.ok():
             raise
     finally:
+        executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()

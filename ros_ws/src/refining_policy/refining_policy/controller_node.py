@@ -20,8 +20,8 @@ from trajectory_msgs.msg import JointTrajectory
 
 from refining_policy.controllers_loop import ControlLoop, LoopSettings
 from refining_policy.messages import yaw_of
-from refining_policy.qos import COMMAND_QOS, LATCHED_QOS, PUBLISH_QOS, SENSOR_QOS
-from refining_policy.spin import spin_node
+from palm_common.qos import COMMAND_QOS, LATCHED_QOS, PUBLISH_QOS, SENSOR_QOS
+from palm_common.spin import spin_node
 
 MAX_CYCLE_GAP = 5  # control periods one cycle may integrate over
 STALL_GAP = 0.5  # s sim without a cycle: this process stalled (skipped ticks are shorter)

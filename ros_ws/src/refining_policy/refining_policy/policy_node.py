@@ -37,9 +37,9 @@ from refining_policy.kinematics import Kinematics
 from refining_policy.messages import yaw_of
 from refining_policy.nurbs_path import PathParams, approach_path
 from refining_policy.occupancy import GridSpec, Scan, build_grid, to_ros_data
-from refining_policy.qos import COMMAND_QOS, GRID_QOS, LATCHED_QOS, PUBLISH_QOS, SENSOR_QOS, STATE_QOS
+from palm_common.qos import COMMAND_QOS, GRID_QOS, LATCHED_QOS, PUBLISH_QOS, SENSOR_QOS, STATE_QOS
 from refining_policy.state_table import TABLES, ContactSwitch, RefinementMonitor, Situation, Thresholds
-from refining_policy.spin import spin_node
+from palm_common.spin import spin_node
 
 
 STATES = {"platform": ("approach_region", "approach_object", "reach", "guarded_move", "comply", "lift"),

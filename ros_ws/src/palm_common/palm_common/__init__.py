@@ -1,0 +1,1 @@
+"""ROS glue shared by every palm pickup node (no algorithm lives here)."""

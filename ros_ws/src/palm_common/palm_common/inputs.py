@@ -1,0 +1,76 @@
+"""Inputs a node reads when it needs them, instead of being called for every message.
+
+rclpy runs a Python callback for every message a subscription receives; at the simulator's
+rates (joint states at 100 Hz, four wrench sensors at 50 Hz, times the real-time factor) that
+per-message executor cost was most of what the 10 Hz policy and the planner spent
+(docs/performance.md). A `Polled` subscription leaves the messages in the DDS reader's
+keep-last history, which costs no Python at all, and its node takes them at its own cycle:
+`take_latest` for a stream only sampled (older samples were overwritten inside DDS), `take_all`
+for one whose every sample counts (odometry speeds, contact switches).
+
+The subscriptions belong to a hidden companion node (`_<node>_inputs`) that no executor spins, so
+no executor ever waits on them. Topic names are resolved by the owning node first, so its
+namespace and command-line remappings (`-r /odom:=/robot/odom`) apply to them as to its own.
+"""
+from __future__ import annotations
+
+from typing import Generic, TypeVar
+
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+MsgT = TypeVar("MsgT")
+
+
+class Polled(Generic[MsgT]):
+    """One polled subscription: the messages received since the last take, at most `depth`."""
+
+    def __init__(self, subscription):
+        self._subscription = subscription
+
+    @property
+    def topic(self) -> str:
+        return self._subscription.topic_name
+
+    def take_all(self) -> list[MsgT]:
+        """Every message waiting, oldest first (the reader keeps the newest `depth`)."""
+        out: list[MsgT] = []
+        sub = self._subscription
+        with sub.handle:
+            while True:
+                taken = sub.handle.take_message(sub.msg_type, sub.raw)
+                if taken is None:
+                    return out
+                out.append(taken[0])
+
+    def take_latest(self) -> MsgT | None:
+        """The newest message waiting (None if none arrived since the last take)."""
+        messages = self.take_all()
+        return messages[-1] if messages else None
+
+
+class PolledInputs:
+    """The polled subscriptions of one node, on its hidden companion node."""
+
+    def __init__(self, owner: Node):
+        self._owner = owner
+        self._reader = Node(f"_{owner.get_name()}_inputs", namespace=owner.get_namespace(),
+                            context=owner.context, use_global_arguments=False,
+                            enable_rosout=False, start_parameter_services=False)
+
+    def subscribe(self, msg_type: type[MsgT], topic: str, depth: int,
+                  reliable: bool = False) -> Polled[MsgT]:
+        """A subscription keeping the newest `depth` messages until taken; best effort unless
+        `reliable` (a reliable reader also matches only reliable writers' full history)."""
+        qos = QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE if reliable
+                         else ReliabilityPolicy.BEST_EFFORT)
+        name = self._owner.resolve_topic_name(topic)
+        return Polled(self._reader.create_subscription(msg_type, name, _never_called, qos))
+
+    def destroy(self) -> None:
+        self._reader.destroy_node()
+
+
+def _never_called(_msg) -> None:
+    """The callback rclpy requires; no executor spins the companion node, so it never runs."""
+    raise AssertionError("a polled subscription's callback ran: its node is being spun")
