@@ -2,12 +2,15 @@
 
 10 m x 10 m grid at 5 cm cells (200 x 200), a 1081-ray 270 deg laser in a room with 2-4 random
 obstacles between the robot and a goal 3-4.5 m ahead. Prints median and p99 over many cycles,
-and how many cycles needed collision repair. Run: python benchmarks/approach_region_cycle.py
+how many cycles needed collision repair or the lines-and-arcs fallback, and how many paths the
+policy would follow (collision-free) that miss the turning radius (there should be none).
+Run: python benchmarks/approach_region_cycle.py
 """
 from __future__ import annotations
 
 import argparse
 import math
+import os
 import time
 
 import numpy as np
@@ -40,7 +43,7 @@ def main() -> None:
     rng = np.random.default_rng(args.seed)
     spec = GridSpec(10.0, 0.05)
     angles = np.linspace(-0.75 * math.pi, 0.75 * math.pi, args.rays)
-    grid_t, path_t, total, cpu, repaired, ok, free = [], [], [], [], 0, 0, 0
+    grid_t, path_t, total, cpu, repaired, ok, free, arcs, loose = [], [], [], [], 0, 0, 0, 0, []
     for _ in range(args.cycles):
         obstacles = [(rng.uniform([1.0, -1.5], [3.0, 1.5]), float(rng.uniform(0.1, 0.18)))
                      for _ in range(rng.integers(2, 5))]
@@ -58,8 +61,11 @@ def main() -> None:
         path_t.append(t2 - t1)
         total.append(t2 - t0)
         repaired += bool(path.inserted)
+        arcs += path.reason.startswith("clear (lines and arcs")
         ok += path.ok
         free += path.collision_free
+        if path.collision_free and not path.ok:
+            loose.append(len(total) - 1)
     ms = lambda v, q: 1000 * float(np.percentile(v, q))  # noqa: E731
     print(f"grid {spec.cells}x{spec.cells} at {spec.resolution * 100:.0f} cm, {args.rays} rays, {args.cycles} cycles")
     print(f"grid update  median {ms(grid_t, 50):6.2f} ms   p99 {ms(grid_t, 99):6.2f} ms")
@@ -67,8 +73,10 @@ def main() -> None:
     print(f"cycle total  median {ms(total, 50):6.2f} ms   p99 {ms(total, 99):6.2f} ms   (budget 100 ms at 10 Hz)")
     print(f"cycle CPU    median {ms(cpu, 50):6.2f} ms   p99 {ms(cpu, 99):6.2f} ms   (process time: "
           "what the cycle costs when the machine is shared)")
-    print(f"grown by {args.grow} m; paths needing repair {repaired}/{args.cycles}; planner ok (clear + radius) "
-          f"{ok}/{args.cycles}; collision-free {free}/{args.cycles}")
+    print(f"grown by {args.grow} m; paths needing repair {repaired}/{args.cycles}; lines-and-arcs fallback "
+          f"{arcs}/{args.cycles}; planner ok (clear + radius) {ok}/{args.cycles}; collision-free {free}/{args.cycles}")
+    print(f"collision-free but missing the radius (the policy would follow them): {len(loose)} {loose}")
+    print(f"load average at the end: {os.getloadavg()[0]:.2f} (wall figures include waiting for a core)")
 
 
 if __name__ == "__main__":

@@ -36,6 +36,9 @@ class PathParams:
     max_iterations: int = 40
     push_margin: float = 0.10
     min_weight: float = 0.2
+    #: greedy repair iterations of the direct curve before the lines-and-arcs fallback is tried
+    #: (236 of the benchmark's 300 layouts need at most 4; up to 36 more bought 16 more, at 0.4 ms each)
+    fallback_after: int = 4
 
 
 @dataclass
@@ -45,20 +48,26 @@ class Nurbs:
     control: np.ndarray
     weights: np.ndarray
     degree: int = 3
+    #: explicit clamped knots (the lines-and-arcs fallback); None: uniform
+    knot_vector: np.ndarray | None = None
 
     @property
     def order(self) -> int:
         return min(self.degree, len(self.control) - 1)
 
     def knots(self) -> np.ndarray:
+        if self.knot_vector is not None:
+            return self.knot_vector
         n, k = len(self.control), self.order
         inner = np.linspace(0.0, 1.0, n - k + 1)
         return np.concatenate([np.zeros(k), inner, np.ones(k)])
 
     def greville(self) -> np.ndarray:
-        """Parameter at which each control point has most influence."""
+        """Parameter at which each control point has most influence (knot averages)."""
         t, k = self.knots(), self.order
-        return np.array([t[i + 1:i + k + 1].mean() for i in range(len(self.control))])
+        total = np.concatenate([[0.0], np.cumsum(t)])
+        i = np.arange(len(self.control))
+        return (total[i + k + 1] - total[i + 1]) / k
 
     def evaluate(self, u: np.ndarray, derivatives: int = 0) -> list[np.ndarray]:
         """Points and up to two derivatives d^i C / du^i at parameters u."""
@@ -138,44 +147,147 @@ def _first_run(mask: np.ndarray) -> tuple[int, int] | None:
     idx = np.flatnonzero(mask)
     if not len(idx):
         return None
-    end = idx[0]
-    while end + 1 < len(mask) and mask[end + 1]:
-        end += 1
-    return int(idx[0]), int(end)
+    after = np.flatnonzero(~mask[idx[0]:])
+    return int(idx[0]), int(idx[0] + after[0] - 1 if len(after) else len(mask) - 1)
 
 
 def plan_path(grid: OccupancyGrid, start: tuple[float, float, float], goal: tuple[float, float],
               params: PathParams = PathParams()) -> PlannedPath:
     """Plan from start (x, y, yaw) to goal (x, y), both in the grid's frame.
 
-    The paper's greedy repair of the direct curve comes first;
-    when it cannot clear the obstacles (an obstacle right in front of the start, a gap the bumps
-    cannot thread), the repair starts again from control points along the shortest route through
-    the grid (`guide_route`), which the curve then hugs.
+    The paper's greedy repair of the direct curve comes first, for at most `fallback_after`
+    iterations. When that gives no clear curve that keeps the turning radius (the greedy bumps
+    and fairing do not always converge; an obstacle right in front of the start or a narrow gap
+    defeats them), fallbacks are tried in order of cost and the first `ok` one is returned: the
+    shortest route through the grid (`guide_route`, shortcut to line-of-sight corners) joined by
+    arcs of the turning radius (`_arc_path`: the radius holds by construction, the clearance is
+    checked as for any curve); then the greedy repair restarted from control points along that
+    route. If none is ok, the best path found is returned (collision-free first), not ok, with
+    its reason.
     """
     p0 = np.array(start[:2], float)
     p_goal = np.array(goal, float)
     lead = min(params.min_turn_radius, 0.4 * float(np.linalg.norm(p_goal - p0)))
     head = [p0, p0 + lead * np.array([math.cos(start[2]), math.sin(start[2])])]
-    path = _repair(grid, np.array(head + [p_goal]), params)
-    if path.collision_free or path.reason == "goal is inside a grown obstacle":
+    path = _repair(grid, np.array(head + [p_goal]), params, params.fallback_after)
+    if path.ok or path.reason == "goal is inside a grown obstacle":
         return path
+    tried = [path]
     route = guide_route(grid, p0, p_goal, params.push_margin)
-    if route is None:
-        return path
-    guided = _repair(grid, _resample(route, params.min_turn_radius), params)
-    return guided if guided.collision_free else path
+    if route is not None:
+        arcs = _arc_path(grid, route, params, path.iterations)
+        if arcs is not None and arcs.ok:
+            return arcs
+        guided = _repair(grid, _resample(route, params.min_turn_radius), params, params.max_iterations)
+        if guided.ok:
+            return guided
+        tried += [guided] + ([arcs] if arcs is not None else [])
+    return max(tried, key=lambda p: (p.collision_free, p.min_radius >= params.min_turn_radius, p.min_clearance))
 
 
-def _repair(grid: OccupancyGrid, control: np.ndarray, params: PathParams) -> PlannedPath:
-    """The greedy repair loop from a first control polygon (see the module docstring)."""
+#: the arcs' radius over the minimum: sampled arcs turn a little faster between samples than
+#: their radius (the discrete turning rate of `_curvature`), and the check must not fail on that
+ARC_RADIUS_FACTOR = 1.05
+
+
+def _arc_path(grid: OccupancyGrid, corners: np.ndarray, params: PathParams,
+              iterations: int) -> PlannedPath | None:
+    """The corners joined by straight lines and arcs of the turning radius, judged like any curve;
+    None when two corners are too close for their arcs."""
+    curve = lines_and_arcs(corners, ARC_RADIUS_FACTOR * params.min_turn_radius)
+    if curve is None:
+        return None
+    u = _samples(curve, 0.5 * grid.spec.resolution)
+    path = _result(curve, u, grid, False, "", iterations, [])
+    path.ok = path.collision_free and path.min_radius >= params.min_turn_radius
+    path.reason = "clear (lines and arcs along the route)" if path.ok else (
+        "lines and arcs along the route " + ("miss the turning radius" if path.collision_free
+                                             else "cut into a grown obstacle"))
+    return path
+
+
+def lines_and_arcs(corners: np.ndarray, radius: float) -> Nurbs | None:
+    """Straight lines between the corners, each interior corner replaced by the arc of `radius`
+    tangent to both of its lines, as one exact rational quadratic NURBS (an arc of angle a is a
+    Bezier piece with the corner as middle point, weight cos(a / 2); knots doubled at the joints
+    and spaced by length). Corners too close for their arcs are merged first (`_room_for_arcs`);
+    None when that leaves a reversal."""
+    pts = _room_for_arcs(np.asarray(corners, float), radius)
+    if pts is None:
+        return None
+    seg, unit, turn, cut = _fillet_lengths(pts, radius)
+    control, weights, lengths = [pts[0]], [1.0], []
+    for k in range(len(seg)):
+        a, b = pts[k] + cut[k] * unit[k], pts[k + 1] - cut[k + 1] * unit[k]
+        if np.linalg.norm(b - a) > 1e-9 or len(seg) == 1:
+            control += [0.5 * (a + b), b]
+            weights += [1.0, 1.0]
+            lengths.append(float(np.linalg.norm(b - a)))
+        if k + 1 < len(seg) and turn[k] > 1e-9:
+            control += [pts[k + 1], pts[k + 1] + cut[k + 1] * unit[k + 1]]
+            weights += [math.cos(0.5 * turn[k]), 1.0]
+            lengths.append(radius * float(turn[k]))
+    ends = np.cumsum(lengths)[:-1] / sum(lengths)
+    knots = np.concatenate([[0.0] * 3, np.repeat(ends, 2), [1.0] * 3])
+    return Nurbs(np.array(control), np.array(weights), 2, knots)
+
+
+def _fillet_lengths(pts: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Per segment its length and direction; per interior corner its turn angle; per point the
+    length of line its arc takes from each side (0 at the ends)."""
+    d = np.diff(pts, axis=0)
+    seg = np.linalg.norm(d, axis=1)
+    unit = d / seg[:, None]
+    turn = np.arccos(np.clip((unit[:-1] * unit[1:]).sum(axis=1), -1.0, 1.0))
+    return seg, unit, turn, np.concatenate([[0.0], radius * np.tan(0.5 * np.minimum(turn, 3.1)), [0.0]])
+
+
+def _room_for_arcs(pts: np.ndarray, radius: float) -> np.ndarray | None:
+    """The corners with room for every arc: while a segment is shorter than the lines its two
+    arcs take, its corners are merged. Two interior corners become the meeting point of the
+    lines before and after them (outside the turn, away from the obstacle a grid route bends
+    round), or their midpoint when those lines do not meet ahead; a corner next to the start or
+    the goal is dropped (the start heading is free). None at a reversal (turn near 180 deg)."""
+    pts = pts[np.concatenate([[True], np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-6])]
+    if len(pts) < 2:
+        return None
+    while True:
+        seg, unit, turn, cut = _fillet_lengths(pts, radius)
+        if (turn > math.pi - 1e-3).any():
+            return None
+        short = np.flatnonzero(cut[:-1] + cut[1:] > seg + 1e-9)
+        if not len(short):
+            return pts
+        k = int(short[0])  # segment k joins points k and k + 1
+        if k == 0 or k + 1 == len(pts) - 1:
+            pts = np.delete(pts, 1 if k == 0 else k, axis=0)
+            continue
+        a, b = unit[k - 1], unit[k + 1]
+        det = a[0] * b[1] - a[1] * b[0]
+        meet = None
+        if abs(det) > 1e-9:
+            gap = pts[k + 1] - pts[k]
+            s_a = (gap[0] * b[1] - gap[1] * b[0]) / det  # pts[k] + s_a a = pts[k + 1] - s_b b
+            s_b = (gap[0] * a[1] - gap[1] * a[0]) / det
+            if s_a >= 0 and -s_b >= 0:
+                meet = pts[k] + s_a * a
+        merged = meet if meet is not None else 0.5 * (pts[k] + pts[k + 1])
+        pts = np.concatenate([pts[:k], merged[None], pts[k + 2:]])
+        pts = pts[np.concatenate([[True], np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-6])]
+        if len(pts) < 2:
+            return None
+
+
+def _repair(grid: OccupancyGrid, control: np.ndarray, params: PathParams, budget: int | None = None) -> PlannedPath:
+    """The greedy repair loop from a first control polygon (see the module docstring), for at
+    most `budget` iterations (default `max_iterations`)."""
     curve = Nurbs(np.array(control, float), np.ones(len(control)), params.degree)
     pushed: dict[int, np.ndarray] = {}  # index of an inserted point -> the way it was pushed
     spacing = 0.5 * grid.spec.resolution
     reason = "iteration limit reached"
     max_kappa = 1.0 / params.min_turn_radius
     clear: Nurbs | None = None  # the last collision-free curve, should the radius not be met
-    for iteration in range(1, params.max_iterations + 1):
+    for iteration in range(1, (params.max_iterations if budget is None else budget) + 1):
         u = _samples(curve, spacing)
         points = curve.evaluate(u)[0]
         blocked = _judged_blocked(grid, points)
@@ -183,10 +295,10 @@ def _repair(grid: OccupancyGrid, control: np.ndarray, params: PathParams) -> Pla
             reason = "goal is inside a grown obstacle"
             break
         run = _first_run(blocked)
-        kappa = _curvature(curve, u, points)
-        if run is None and kappa.max() <= max_kappa:
+        kappa = _curvature(curve, u, points) if run is None else None  # needed only when clear
+        if kappa is not None and kappa.max() <= max_kappa:
             return _result(curve, u, grid, True, "clear", iteration, list(pushed))
-        if run is None:
+        if kappa is not None:
             clear = Nurbs(curve.control.copy(), curve.weights.copy(), curve.degree)
         g = curve.greville()
         if run is not None:
@@ -240,14 +352,17 @@ def _repair(grid: OccupancyGrid, control: np.ndarray, params: PathParams) -> Pla
 
 
 def guide_route(grid: OccupancyGrid, start: np.ndarray, goal: np.ndarray, margin: float,
-                pad: float = 1.5, grown_cost: float = 50.0) -> np.ndarray | None:
+                pad: float = 1.5, grown_cost: float = 50.0, step: int = 2) -> np.ndarray | None:
     """Corners of the shortest 8-connected route from start to goal through the grid, or None.
 
     Obstacle cells are impassable; grown cells cost `grown_cost` times their length (a start
     inside a grown margin leaves it the shortest way); cells within `margin` of a grown margin
     cost up to twice their length, so the route keeps clear where it can. The search is limited
-    to the box around start and goal widened by `pad`. The route is then shortcut to the corners
-    between which the straight line stays `margin` clear of the grown obstacles.
+    to the box around start and goal widened by `pad`, on blocks of `step` x `step` cells (a
+    block is an obstacle if any of its cells is, its clearance is theirs least: 4 times fewer
+    nodes, the search was most of a fallback's cost). The route is then shortcut, on the grid's
+    own cells, to the corners between which the straight line stays `margin` clear of the grown
+    obstacles.
     """
     res, n = grid.spec.resolution, grid.spec.cells
     cells = np.floor((np.vstack([start, goal]) - grid.spec.origin) / res).astype(int)
@@ -255,11 +370,15 @@ def guide_route(grid: OccupancyGrid, start: np.ndarray, goal: np.ndarray, margin
     hi = np.clip(cells.max(axis=0) + int(pad / res), 0, n - 1) + 1
     if (cells < 0).any() or (cells >= n).any():
         return None
-    clearance = grid.clearance[lo[1]:hi[1], lo[0]:hi[0]]
-    rows, cols = clearance.shape
+    extra = [(0, (-(hi[1] - lo[1])) % step), (0, (-(hi[0] - lo[0])) % step)]  # whole blocks
+    clearance = np.pad(grid.clearance[lo[1]:hi[1], lo[0]:hi[0]], extra, mode="edge")
+    occupied = np.pad(grid.occupied[lo[1]:hi[1], lo[0]:hi[0]], extra)
+    rows, cols = clearance.shape[0] // step, clearance.shape[1] // step
+    clearance = clearance.reshape(rows, step, cols, step).min(axis=(1, 3))
+    passable = ~occupied.reshape(rows, step, cols, step).any(axis=(1, 3))
+    res = res * step
     excess = np.clip((clearance - grid.grow_radius) / max(margin, 1e-9), 0.0, 1.0)
     weight = np.where(clearance <= grid.grow_radius, grown_cost, 2.0 - excess)
-    passable = grid.occupied[lo[1]:hi[1], lo[0]:hi[0]] == 0
     index = np.arange(rows * cols).reshape(rows, cols)
     src, dst, cost = [], [], []
     for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):
@@ -276,8 +395,8 @@ def guide_route(grid: OccupancyGrid, start: np.ndarray, goal: np.ndarray, margin
         cost.append(0.5 * length * (weight[a][ok] + weight[b][ok]))
     graph = csr_matrix((np.concatenate(cost), (np.concatenate(src), np.concatenate(dst))),
                        shape=(rows * cols, rows * cols))
-    s_cell = index[cells[0, 1] - lo[1], cells[0, 0] - lo[0]]
-    g_cell = index[cells[1, 1] - lo[1], cells[1, 0] - lo[0]]
+    block = (cells - lo) // step
+    s_cell, g_cell = index[block[0, 1], block[0, 0]], index[block[1, 1], block[1, 0]]
     dist, pred = dijkstra(graph, directed=False, indices=s_cell, return_predecessors=True)
     if not np.isfinite(dist[g_cell]):
         return None
@@ -285,24 +404,29 @@ def guide_route(grid: OccupancyGrid, start: np.ndarray, goal: np.ndarray, margin
     while route[-1] != s_cell:
         route.append(pred[route[-1]])
     r, c = np.divmod(np.array(route[::-1]), cols)
-    points = grid.spec.origin + (np.column_stack([c + lo[0], r + lo[1]]) + 0.5) * res
+    points = grid.spec.origin + lo * grid.spec.resolution + (np.column_stack([c, r]) + 0.5) * res
     points[0], points[-1] = start, goal
     return _shortcut(grid, points, margin)
 
 
 def _shortcut(grid: OccupancyGrid, points: np.ndarray, margin: float) -> np.ndarray:
     """Keep only the corners between which the straight line stays `margin` clear of grown
-    obstacles (or no worse than the route itself, where the route runs inside a margin)."""
-    corners, i = [points[0]], 0
+    obstacles (or no worse than the route itself, where the route runs inside a margin).
+    From each corner, the lines to every later point are sampled (2 cm apart) in one go."""
     needed = grid.grow_radius + margin
+    clearance = grid.clearance_at(points)
+    corners, i = [points[0]], 0
     while i < len(points) - 1:
-        j = len(points) - 1
-        while j > i + 1:
-            seg = np.linspace(points[i], points[j], max(2, int(np.linalg.norm(points[j] - points[i]) / 0.02) + 1))
-            route_clear = min(needed, float(grid.clearance_at(points[i:j + 1]).min()))
-            if grid.clearance_at(seg).min() >= route_clear:
-                break
-            j -= 1
+        j = i + 1
+        later = points[i + 2:]
+        if len(later):
+            reach = later - points[i]
+            k = max(2, int(np.linalg.norm(reach, axis=1).max() / 0.02) + 1)
+            t = np.linspace(0.0, 1.0, k)[None, :, None]
+            line_clear = grid.clearance_at((points[i] + t * reach[:, None, :]).reshape(-1, 2)).reshape(len(later), k)
+            route_clear = np.minimum(needed, np.minimum.accumulate(clearance[i:])[2:])
+            good = np.flatnonzero(line_clear.min(axis=1) >= route_clear)
+            j = i + 2 + int(good[-1]) if len(good) else j
         corners.append(points[j])
         i = j
     return np.array(corners)

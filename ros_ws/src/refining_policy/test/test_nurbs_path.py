@@ -1,13 +1,14 @@
-"""NURBS path: exact NURBS against geomdl, collision repair, minimum turning radius, failures."""
+"""NURBS path: exact NURBS against geomdl, collision repair, minimum turning radius, failures, and the
+lines-and-arcs fallback on the benchmark layouts where the greedy repair failed."""
 import math
 
 import numpy as np
 import pytest
 from geomdl import NURBS
 
-from refining_policy.nurbs_path import (Nurbs, PathParams, _repair, approach_path, guide_route, plan_path,
-                                        region_goal)
-from refining_policy.occupancy import GridSpec, OccupancyGrid
+from refining_policy.nurbs_path import (Nurbs, PathParams, _repair, approach_path, guide_route, lines_and_arcs,
+                                        plan_path, region_goal)
+from refining_policy.occupancy import GridSpec, OccupancyGrid, Scan, build_grid
 
 SPEC = GridSpec(10.0, 0.05)
 
@@ -176,3 +177,103 @@ def test_approach_path_goes_to_the_via_point_or_the_free_point_beside_it():
     end = blocked.points[-1]
     assert np.linalg.norm(end - target) == pytest.approx(1.5, abs=1e-6)
     assert blocked.collision_free and np.linalg.norm(end - np.array([1.5, 0.5])) > 0.3
+
+
+# --- the benchmark's layouts where the greedy repair alone failed, and the fallback ------------
+
+def ray_cast(obstacles, angles, room):
+    """Ranges from the origin to circles and to a square room (benchmarks/approach_region_cycle.py)."""
+    d = np.column_stack([np.cos(angles), np.sin(angles)])
+    with np.errstate(divide="ignore"):
+        ranges = np.min(np.abs(room / np.where(np.abs(d) > 1e-12, d, 1e-12)), axis=1)
+    for centre, r in obstacles:
+        b = d @ centre
+        disc = b * b - (centre @ centre - r * r)
+        hit = np.where(disc >= 0, b - np.sqrt(np.maximum(disc, 0)), np.inf)
+        ranges = np.minimum(ranges, np.where(hit > 0, hit, np.inf))
+    return ranges
+
+
+def benchmark_layouts(wanted):
+    """The layouts `benchmarks/approach_region_cycle.py` draws with its default seed 0 (the same
+    random draws in the same order): {index: (grid grown by 0.42 m, start yaw, goal)}."""
+    rng = np.random.default_rng(0)
+    angles = np.linspace(-0.75 * math.pi, 0.75 * math.pi, 1081)
+    out = {}
+    for k in range(max(wanted) + 1):
+        obstacles = [(rng.uniform([1.0, -1.5], [3.0, 1.5]), float(rng.uniform(0.1, 0.18)))
+                     for _ in range(rng.integers(2, 5))]
+        ranges = ray_cast(obstacles, angles, 4.5) + rng.normal(0, 0.005, len(angles))
+        goal = (float(rng.uniform(3.5, 4.2)), float(rng.uniform(-1.0, 1.0)))
+        yaw = float(rng.uniform(-0.5, 0.5))
+        if k in wanted:
+            scan = Scan(ranges, angles[0], angles[1] - angles[0], 0.05, 10.0, 0.26, 0.0, 0.0)
+            out[k] = (build_grid(scan, SPEC, 0.42), yaw, goal)
+    return out
+
+
+#: before the fallback, the planner returned these 12 of the 300 not ok: 146 with a collision
+#: (iteration limit), the others collision-free but tighter than the 0.4 m radius
+FAILED = (56, 62, 70, 72, 108, 114, 122, 131, 146, 163, 188, 285)
+
+
+@pytest.fixture(scope="module")
+def failed_layouts():
+    return benchmark_layouts(set(FAILED))
+
+
+@pytest.mark.parametrize("index", FAILED)
+def test_benchmark_layouts_the_greedy_repair_failed_get_a_clear_path_with_the_radius(index, failed_layouts):
+    grid, yaw, goal = failed_layouts[index]
+    params = PathParams()
+    lead = 0.4 * np.array([math.cos(yaw), math.sin(yaw)])
+    greedy = _repair(grid, np.array([[0.0, 0.0], lead, goal]), params)  # all 40 iterations
+    assert not greedy.ok
+    path = plan_path(grid, (0.0, 0.0, yaw), goal, params)
+    assert path.ok and path.collision_free, path.reason
+    assert path.min_radius >= params.min_turn_radius
+    assert not grid.blocked(path.points).any() and path.min_clearance > grid.grow_radius
+    assert np.allclose(path.points[0], 0.0) and np.allclose(path.points[-1], goal)
+    # the reported figures are the path's own: radius from its curvature, clearance from the grid
+    assert path.min_clearance == pytest.approx(float(grid.clearance_at(path.points).min()))
+    assert path.min_radius <= 1.0 / path.curve.curvature(np.linspace(0, 1, 400)).max() + 1e-9
+
+
+def test_approach_path_falls_back_inside_the_library(failed_layouts):
+    """The policy calls approach_path and follows any collision-free path: on the layout whose
+    greedy curve collided (146) it gets a usable path that also keeps the radius."""
+    grid, _, goal = failed_layouts[146]
+    path = approach_path(grid, np.array(goal), np.array(goal) + np.array([1.5, 0.0]))
+    assert path.collision_free and path.ok and path.min_radius >= PathParams().min_turn_radius
+    assert len(path.yaws()) == len(path.points)
+
+
+def test_lines_and_arcs_is_an_exact_nurbs_of_lines_and_arcs():
+    """Curvature 0 on the lines and 1 / radius on the arcs, tangent where they join, and the same
+    curve as geomdl's evaluation of the same control points, weights and (non-uniform) knots."""
+    corners = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 2.0], [4.0, 3.0]])
+    curve = lines_and_arcs(corners, 0.5)
+    u = np.linspace(0, 1, 401)
+    pts, d1, _ = curve.evaluate(u, 2)
+    kappa = curve.curvature(u)
+    assert np.all((np.abs(kappa) < 1e-6) | (np.abs(kappa - 2.0) < 1e-6))
+    assert (np.abs(kappa - 2.0) < 1e-6).sum() > 50
+    heading = np.unwrap(np.arctan2(d1[:, 1], d1[:, 0]))
+    assert np.abs(np.diff(heading)).max() < 0.05  # no kink at the joints
+    assert np.allclose(pts[0], corners[0]) and np.allclose(pts[-1], corners[-1])
+    ref = NURBS.Curve()
+    ref.degree = 2
+    ref.ctrlptsw = [[x * w, y * w, w] for (x, y), w in zip(curve.control, curve.weights)]
+    ref.knotvector = curve.knots().tolist()
+    assert np.allclose(pts[::20], [ref.evaluate_single(float(v)) for v in u[::20]], atol=1e-9)
+
+
+def test_lines_and_arcs_merges_corners_too_close_for_their_arcs():
+    # two 45 deg corners 0.1 m apart cannot both take an arc of 0.5 m: they become one corner
+    # where the outer lines meet, and the path turns 90 deg on one arc
+    corners = np.array([[0.0, 0.0], [2.0, 0.0], [2.0 + 0.1 / math.sqrt(2), 0.1 / math.sqrt(2)], [2.1, 2.0]])
+    curve = lines_and_arcs(corners, 0.5)
+    assert curve is not None
+    kappa = curve.curvature(np.linspace(0, 1, 400))
+    assert kappa.max() == pytest.approx(2.0, abs=1e-6)
+    assert lines_and_arcs(np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 0.0001]]), 0.5) is None  # a reversal
