@@ -1,12 +1,16 @@
-"""No message lost between the simulator and the bag at the trials' real-time factor.
+"""No message lost between the simulator and the bag at the trials' real-time factor, and a
+right time axis: each message's log_time is the recorder's sim clock when it was received.
 
 Loss accounting (palm_bags.bag_loss) on hand-made message sequences, then the real thing: the
 platform simulator at the real_time_factor the trials use (palm_bringup/config/platform.yaml)
 recorded by `bag_record` for 10 s of sim time, both child processes over real DDS. Every message
 between the first and the last recorded one of the fixed-rate streams must be in the bag (DDS
 sequence numbers without a jump, /clock stamps without a missing period) and nothing the
-simulator published after the recorder had subscribed may be missing at the end.
+simulator published after the recorder had subscribed may be missing at the end. On the same
+recording: `log_time - header.stamp` of /odom and the wrenches within two simulator steps, no
+/clock logged before the time it holds, and no long runs of one log_time (bursts stamped alike).
 """
+import itertools
 from pathlib import Path
 
 import pytest
@@ -15,6 +19,8 @@ import yaml
 from ament_index_python.packages import get_package_share_directory
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
+from geometry_msgs.msg import WrenchStamped
+from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 
 from palm_bringup.process import NodeProcess, isolated_environment, wait_until
@@ -25,6 +31,8 @@ from sim_bridge.published import published_line
 
 STREAMS = {"/clock": 100.0, "/joint_states": 100.0, "/odom": 50.0}  # the sim's default rates
 SIM_SECONDS = 10.0
+WRENCHES = "/.*/wrench"  # the palms' force sensors, 50 Hz each
+MAX_SHARED_LOG_TIME = 3  # consecutive messages of one topic with the same log_time, at most
 
 
 def message(topic: str, sequence: int, log_time: int = 0) -> BagMessage:
@@ -71,7 +79,7 @@ def test_sim_recording_at_trial_rate_loses_nothing(tmp_path, probe):
     env = isolated_environment()
     bag, sim_log = tmp_path / "bag", tmp_path / "sim_bridge.log"
     recorder = NodeProcess("palm_bags", "bag_record", env=env, log_path=tmp_path / "rec.log",
-                           arguments=["-o", str(bag), "--use-sim-time", *STREAMS])
+                           arguments=["-o", str(bag), "--use-sim-time", *STREAMS, "--regex", WRENCHES])
     sim = NodeProcess("sim_bridge", "sim_bridge", env=env, log_path=sim_log, parameters={
         "scenario": "platform", "real_time_factor": trial_real_time_factor()})
     now = [-1.0]
@@ -107,3 +115,30 @@ def test_sim_recording_at_trial_rate_loses_nothing(tmp_path, probe):
     stamps = [c.sec + 1e-9 * c.nanosec for c in clock]
     # Every period is at most one physics step longer than 1/rate (steps do not divide it).
     assert max(b - a for a, b in zip(stamps, stamps[1:])) <= 1.0 / STREAMS["/clock"] + DT + 1e-6
+    assert_time_axis(bag)
+
+
+def assert_time_axis(bag: Path) -> None:
+    """log_time is the sim clock at receipt for every message (messages received before the
+    recorder's first /clock carry 0, as rosbag2 stamps them, and come only before it)."""
+    reader = BagReader(bag)
+    topics = {m.topic for m in reader.messages()}
+    wrenches = sorted(t for t in topics if t.endswith("/wrench"))
+    assert wrenches, topics
+    first_clock = min(m.log_time for m in reader.messages({"/clock"}))
+    for topic, cls in [("/odom", Odometry)] + [(w, WrenchStamped) for w in wrenches]:
+        messages = list(reader.messages({topic}))
+        timed = [m for m in messages if m.log_time > 0]
+        assert len(timed) >= len(messages) - 5, f"{topic}: {len(messages) - len(timed)} unstamped"
+        offsets = []
+        for m in timed:
+            header = deserialize_message(m.data, cls).header.stamp
+            offsets.append(m.log_time - (header.sec * 1_000_000_000 + header.nanosec))
+        assert max(abs(o) for o in offsets) <= 2 * DT * 1e9, \
+            f"{topic}: log_time - stamp in [{min(offsets) / 1e9}, {max(offsets) / 1e9}] s"
+        assert first_clock > 0
+        runs = [len(list(group)) for _, group in itertools.groupby(m.log_time for m in messages)]
+        assert max(runs) <= MAX_SHARED_LOG_TIME, f"{topic}: {max(runs)} messages share a log_time"
+    for m in reader.messages({"/clock"}):
+        held = deserialize_message(m.data, Clock).clock
+        assert m.log_time >= held.sec * 1_000_000_000 + held.nanosec
