@@ -151,8 +151,9 @@ def _sphere_points(circles: np.ndarray, through: np.ndarray, boundary: np.ndarra
     arrangement and no centre is too far to be found (a box 1e-9 rad from flat has centres 1e9
     sizes away). `through`: unit twists of the rotations about the contacts, where every row of
     a contact vanishes (a pair of circles through one contact meets there: taken as is, not from
-    their cross product, which is ill-conditioned for nearly equal circles). `boundary`: every
-    row, whose zero sets split the equator. The arrays are tiny (about 8 circles).
+    their cross product, which is ill-conditioned for nearly equal circles). `boundary`: the
+    other rows, whose zero sets split the equator too (a translation's label changes there).
+    The arrays are tiny (about 8 circles).
     """
     circles = np.concatenate([circles, _EZ])
     m = len(circles)
@@ -178,21 +179,23 @@ def _sphere_points(circles: np.ndarray, through: np.ndarray, boundary: np.ndarra
     e1[-1] = _EX[0]
     e1 /= np.sqrt((e1 * e1).sum(axis=1, keepdims=True))
     e2 = cross3(circles, e1)
-    ang = np.arctan2(verts @ e2.T, verts @ e1.T).round(12).T.tolist()
-    on_t = on.T.tolist()
-    ks: list[int] = []
-    mids: list[float] = []
-    two_pi = 2 * math.pi
-    for k in range(m):
-        s = sorted({a for a, o in zip(ang[k], on_t[k]) if o})
-        if s:
-            mid = [0.5 * (p + q) for p, q in zip(s, s[1:])] + [0.5 * (s[-1] + s[0] + two_pi)]
-        else:
-            mid = [0.0]
-        mids += mid
-        ks += [k] * len(mid)
-    mids_a = np.array(mids)
-    ks_a = np.array(ks)
+    # per circle its vertices' angles, sorted, equal ones (to 1e-12) once; an arc's midpoint
+    # between each and the next (the last one's next is the first, a turn later)
+    ang = np.where(on.T, np.arctan2(verts @ e2.T, verts @ e1.T).round(12).T, np.inf)
+    ang.sort(axis=1)
+    distinct = np.isfinite(ang)
+    distinct[:, 1:] &= ang[:, 1:] > ang[:, :-1]
+    ks_a, col = distinct.nonzero()
+    vals = ang[ks_a, col]
+    last = np.ones(len(ks_a), bool)
+    last[:-1] = ks_a[1:] != ks_a[:-1]
+    first = np.flatnonzero(np.concatenate([[True], last[:-1]]))
+    nxt = np.arange(1, len(vals) + 1)
+    nxt[last] = first
+    mids_a = 0.5 * (vals + vals.take(nxt % max(len(vals), 1)) + np.where(last, 2 * math.pi, 0.0))
+    bare = np.flatnonzero(~distinct.any(axis=1))  # a circle no other meets: one point on it
+    if len(bare):
+        ks_a, mids_a = np.concatenate([ks_a, bare]), np.concatenate([mids_a, np.zeros(len(bare))])
     edges = np.cos(mids_a)[:, None] * e1.take(ks_a, axis=0) + np.sin(mids_a)[:, None] * e2.take(ks_a, axis=0)
     dist = np.abs(edges @ circles.T)
     dist[np.arange(len(edges)), ks_a] = np.inf
@@ -252,23 +255,21 @@ def label_regions(contacts: list[Contact], velocities: np.ndarray) -> list[tuple
         index.append(per_mode)
     rows = np.array(raw)
     unit = rows / np.sqrt((rows * rows).sum(axis=1, keepdims=True))
-    line_of = [_line_key(r) for r in unit.tolist()]
+    # one key per line of centres (a row and its negation are one line): the unit row, signed
+    # so that its first non-zero entry is positive, to 9 decimals
+    lead = np.take_along_axis(unit, (np.abs(unit) > 1e-12).argmax(axis=1)[:, None], axis=1)
+    line_of = list(map(tuple, (unit * np.where(lead < 0, -1.0, 1.0)).round(9).tolist()))
     # the same rows in world coordinates: p = origin + scale p'
     world = rows @ np.array([[1.0, 0.0, -oy], [0.0, 1.0, ox], [0.0, 0.0, scale]])
 
     through = np.array([(y, -x, 1.0) for x, y in local])
     through /= np.sqrt((through * through).sum(axis=1, keepdims=True))
-    xi, dim = _sphere_points(unit.take(sorted(line_ids), axis=0), through, unit)
-    omega = xi[:, 2]
-    kind = (omega > SIGN_TOL).astype(int) - (omega < -SIGN_TOL)
-    # examples: a rotation's centre (in world coordinates), a translation's unit direction
-    rot = kind != 0
-    om = np.where(rot, omega, 1.0)[:, None]
-    centres = np.concatenate([-xi[:, 1:2] / om, xi[:, :1] / om], axis=1) * scale + np.array([ox, oy])
-    dirs = xi[:, :2] / np.maximum(np.sqrt((xi[:, :2] * xi[:, :2]).sum(axis=1, keepdims=True)), 1e-300)
-    where = np.where(rot[:, None], centres, dirs)
+    lines = sorted(line_ids)
+    others = sorted(set(range(len(raw))) - line_ids)
+    xi, dim = _sphere_points(unit.take(lines, axis=0), through, unit.take(others, axis=0))
     order = (-dim).argsort(kind="stable")  # higher-dimensional faces first: generic examples
-    xi, kind, dim, where = xi.take(order, axis=0), kind.take(order), dim.take(order), where.take(order, axis=0)
+    xi, dim = xi.take(order, axis=0), dim.take(order)
+    kind = (xi[:, 2] > SIGN_TOL).astype(int) - (xi[:, 2] < -SIGN_TOL)
     vals = xi @ unit.T
     # met[c, j, m]: candidate c satisfies contact j's label in mode m (all its rows' signs)
     which = [(w * len(raw) + r, 4 * j + m) for j, per_mode in enumerate(index)
@@ -292,6 +293,12 @@ def label_regions(contacts: list[Contact], velocities: np.ndarray) -> list[tuple
     first = first.take(np.lexsort((key.take(first), cand.take(first))))
     cands = cand.take(first)
     codes = code.take(first).tolist()
+    # examples: a rotation's centre (in world coordinates), a translation's unit direction
+    chosen, rot = xi.take(cands, axis=0), kind.take(cands) != 0
+    om = np.where(rot, chosen[:, 2], 1.0)[:, None]
+    centres = np.concatenate([-chosen[:, 1:2] / om, chosen[:, :1] / om], axis=1) * scale + np.array([ox, oy])
+    dirs = chosen[:, :2] / np.maximum(np.sqrt((chosen[:, :2] ** 2).sum(axis=1, keepdims=True)), 1e-300)
+    where = np.where(rot[:, None], centres, dirs)
     # every distinct tuple's rows, gathered in one go (read-only, shared by its regions)
     tuples: dict[int, tuple] = {}
     ids: list[int] = []
@@ -311,8 +318,7 @@ def label_regions(contacts: list[Contact], velocities: np.ndarray) -> list[tuple
     gathered = world.take(np.array(ids, dtype=np.intp), axis=0)
     gathered.flags.writeable = False
     out = []
-    for cd, k, d, example in zip(codes, kind.take(cands).tolist(), dim.take(cands).tolist(),
-                                 where.take(cands, axis=0)):
+    for cd, k, d, example in zip(codes, kind.take(cands).tolist(), dim.take(cands).tolist(), where):
         modes, s0, s1, s2, cap = tuples[cd]
         out.append((modes, CentreRegion.make("translation" if k == 0 else "rotation", k, gathered[s0:s1],
                                              gathered[s1:s2], min(d, cap[k == 0]), example)))
@@ -320,13 +326,6 @@ def label_regions(contacts: list[Contact], velocities: np.ndarray) -> list[tuple
     if all(m is not None for m in rest):
         out.append((tuple(rest), CentreRegion.make("rest", 0, np.zeros((0, 3)), np.zeros((0, 3)), 0, np.zeros(0))))
     return out
-
-
-def _line_key(r: list[float]) -> tuple[float, float, float]:
-    """The same key for a unit row and its negation (one line, or great circle, of centres)."""
-    first = next((x for x in r if abs(x) > 1e-12), 1.0)
-    sign = 1.0 if first > 0 else -1.0
-    return (round(sign * r[0], 9), round(sign * r[1], 9), round(sign * r[2], 9))
 
 
 @functools.lru_cache(maxsize=4096)
