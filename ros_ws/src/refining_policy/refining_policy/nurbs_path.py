@@ -219,7 +219,7 @@ def lines_and_arcs(corners: np.ndarray, radius: float) -> Nurbs | None:
     control, weights, lengths = [pts[0]], [1.0], []
     for k in range(len(seg)):
         a, b = pts[k] + cut[k] * unit[k], pts[k + 1] - cut[k + 1] * unit[k]
-        if np.linalg.norm(b - a) > 1e-9 or len(seg) == 1:
+        if np.linalg.norm(b - a) > 1e-9:
             control += [0.5 * (a + b), b]
             weights += [1.0, 1.0]
             lengths.append(float(np.linalg.norm(b - a)))
