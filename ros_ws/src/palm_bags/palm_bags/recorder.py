@@ -332,7 +332,7 @@ class TakeLoop:
                 if sim_clock is None:
                     stamp = received
                 else:
-                    if received > self._clock_fresh_until:
+                    if received > self._clock_fresh_until and self.clock is not None:
                         self._take_clock()  # a /clock may have arrived before this message
                     stamp = sim_clock.at(received)
                 item = (stamp, info["source_timestamp"], data,
