@@ -1,8 +1,12 @@
 """The `controller` node: thin rclpy glue around `controllers_loop.ControlLoop`.
 
-Decodes the policy's and the simulator's messages into the loop, runs one cycle per timer tick
-(sim time), and publishes /joint_command (position targets by name), /cmd_vel and
-/controller/status. Run it with `use_sim_time:=true` when the simulator runs.
+The cycle runs on the hardware's beat, as a ros2_control loop does: each `/joint_states`
+message (100 Hz sim) is one cycle at its stamp. The other sensor streams it needs only the
+newest of (odometry, palm wrenches) are taken from polled subscriptions at the cycle
+(palm_common.inputs), so the node runs one Python callback per cycle instead of one per message.
+It publishes /joint_command (position targets by name) and /cmd_vel when they change and at least
+every `keepalive` seconds (the simulator holds the last command and stops the base after its
+cmd_vel_timeout), and /controller/status at `status_rate`. Every time is sim time from the stamps.
 """
 from __future__ import annotations
 
@@ -20,6 +24,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from refining_policy.controllers_loop import ControlLoop, LoopSettings
 from refining_policy.messages import yaw_of
+from palm_common.inputs import PolledInputs
 from palm_common.qos import COMMAND_QOS, LATCHED_QOS, PUBLISH_QOS, SENSOR_QOS
 from palm_common.spin import spin_node
 
@@ -28,8 +33,11 @@ STALL_GAP = 0.5  # s sim without a cycle: this process stalled (skipped ticks ar
 
 # name: (settings group or None for top level, field, description, low, high)
 PARAMETERS = {
-    "control_rate": (None, None, "control cycles per second of sim time (Hz)", 1.0, 1000.0),
+    "control_rate": (None, None, "most control cycles per second of sim time; a cycle runs on a "
+                     "/joint_states message (Hz)", 1.0, 1000.0),
     "status_rate": (None, None, "/controller/status messages per second of sim time (Hz)", 0.1, 200.0),
+    "keepalive": (None, None, "an unchanged /cmd_vel or /joint_command is sent again after this "
+                  "long (s, sim; under the simulator's cmd_vel_timeout)", 0.01, 5.0),
     "input_timeout": (None, "input_timeout", "joint_states / wrench / odom older than this stop the robot (s)", 0.01, 10.0),
     "reach_standoff": (None, "reach_standoff", "reach: palm face distance outside the box side (m)", 0.0, 0.5),
     "box_half_width": (None, "box_half_width", "half-width of the box along the squeeze axis (m)", 0.01, 1.0),
@@ -88,7 +96,7 @@ PARAMETERS = {
 
 def _defaults() -> dict[str, float]:
     s = LoopSettings()
-    out = {"control_rate": 100.0, "status_rate": 20.0}
+    out = {"control_rate": 100.0, "status_rate": 20.0, "keepalive": 0.1}
     for name, (group, fld, *_rest) in PARAMETERS.items():
         if fld is not None:
             out[name] = float(getattr(getattr(s, group) if group else s, fld))
@@ -129,13 +137,13 @@ class ControllerNode(Node):
         self.create_subscription(JointTrajectory, "/palm_planner/plan", self._on_plan, LATCHED_QOS)
         self.create_subscription(String, "/robot_description", self._on_description, LATCHED_QOS)
         self.create_subscription(JointState, "/joint_states", self._on_joints, SENSOR_QOS)
-        self.create_subscription(Odometry, "/odom", self._on_odom, SENSOR_QOS)
-        self.wrench_subs: dict[str, object] = {}
-        self.timer = None
+        self.inputs = PolledInputs(self)
+        self.odom = self.inputs.subscribe(Odometry, "/odom", depth=1)
+        self.wrenches: dict[tuple[str, str], object] = {}
         self.last_status = -math.inf
         self.last_tick: float | None = None
+        self.sent: dict[str, tuple[float, tuple]] = {}  # topic: (sim time, what was sent)
         self.braked = False  # the last cycle only stopped the base after a stall
-        self._start_timer()
 
     # --- parameters ----------------------------------------------------------------------------
     def _check_parameters(self, params) -> SetParametersResult:
@@ -155,21 +163,10 @@ class ControllerNode(Node):
         return SetParametersResult(successful=True)
 
     def _apply_parameters(self, params) -> None:
-        old_rate = self.values["control_rate"]
         self.values.update({p.name: p.value for p in params if p.name in PARAMETERS})
         self.loop.configure(settings_from(self.values))
-        if self.values["control_rate"] != old_rate:
-            self._start_timer()
-
-    def _start_timer(self) -> None:
-        if self.timer is not None:
-            self.destroy_timer(self.timer)
-        self.timer = self.create_timer(1.0 / self.values["control_rate"], self._tick)
 
     # --- inputs --------------------------------------------------------------------------------
-    def _now(self) -> float:
-        return self.get_clock().now().nanoseconds * 1e-9
-
     def _on_target(self, msg: PoseStamped) -> None:
         p, q = msg.pose.position, msg.pose.orientation
         self.loop.set_target(msg.header.frame_id, (p.x, p.y, p.z), (q.x, q.y, q.z, q.w))
@@ -188,63 +185,68 @@ class ControllerNode(Node):
             return
         for palm in self.loop.kin.palms:
             for sensor in ("heel", "tips"):
-                topic = f"/{palm.name}/{sensor}/wrench"
-                if topic not in self.wrench_subs:
-                    self.wrench_subs[topic] = self.create_subscription(
-                        WrenchStamped, topic,
-                        lambda m, pn=palm.name, sn=sensor: self.loop.on_wrench(pn, sn, m.wrench.force.z, self._now()),
-                        SENSOR_QOS)
+                if (palm.name, sensor) not in self.wrenches:
+                    self.wrenches[(palm.name, sensor)] = self.inputs.subscribe(
+                        WrenchStamped, f"/{palm.name}/{sensor}/wrench", depth=1)
         self.get_logger().info(f"robot: {self.loop.kin.dof} arm joints, palms "
                                f"{', '.join(p.name for p in self.loop.kin.palms) or 'none'}")
 
     def _on_joints(self, msg: JointState) -> None:
-        self.loop.on_joint_state(list(msg.name), list(msg.position), self._now())
-
-    def _on_odom(self, msg: Odometry) -> None:
-        p = msg.pose.pose.position
-        self.loop.on_odom(p.x, p.y, yaw_of(msg.pose.pose.orientation), self._now())
-
-    # --- the cycle -----------------------------------------------------------------------------
-    def _tick(self) -> None:
-        now = self._now()
-        period = 1.0 / self.values["control_rate"]
-        # Integrate over the sim time that really passed: under load a sim-time timer skips ticks
-        # (two /clock messages handled before it is checked), which at a fixed dt would slow every
-        # motion down. Capped so that a stalled process does not jump when it resumes.
+        """One control cycle at the joint states' stamp, with the newest odometry and wrenches."""
+        now = _seconds(msg.header.stamp)
         if self.last_tick is not None and now < self.last_tick:
             self.last_tick = None  # sim time started again (a new simulator)
+        period = 1.0 / self.values["control_rate"]
         gap = period if self.last_tick is None else now - self.last_tick
-        if gap <= 0.0:
-            return  # no sim time passed since the last cycle (a second tick on the same /clock)
+        if gap < period - 1e-6:
+            return  # faster than control_rate: this message waits for the next cycle
+        self.loop.on_joint_state(list(msg.name), list(msg.position), now)
+        odom = self.odom.take_latest()
+        if odom is not None:
+            p = odom.pose.pose.position
+            self.loop.on_odom(p.x, p.y, yaw_of(odom.pose.pose.orientation), _seconds(odom.header.stamp))
+        for (palm, sensor), polled in self.wrenches.items():
+            wrench = polled.take_latest()
+            if wrench is not None:
+                self.loop.on_wrench(palm, sensor, wrench.wrench.force.z, _seconds(wrench.header.stamp))
         self.last_tick = now
         if gap > STALL_GAP and not self.braked:
-            # This process stalled. rclpy runs the due timer before the messages queued meanwhile
-            # (a new mode or target, fresh odometry), so this cycle would act on stale inputs: it
-            # once restarted a superseded turn-drive-turn after the policy had switched to reach,
-            # and the simulator drove that command for its 0.5 s cmd_vel timeout (platform seed
-            # 17, session 3). Stop the base for this cycle; the next one has the queued inputs.
+            # Joint states went missing for a while (this process or the simulator stalled): the
+            # commands queued meanwhile (a new mode or target) may not have been taken yet, so
+            # this cycle would act on stale inputs (it once restarted a superseded turn-drive-turn
+            # after the policy had switched to reach). Stop the base for this cycle; the next one
+            # has the queued inputs.
             self.loop.brake()
-            self.cmd_pub.publish(Twist())
+            self._send(self.cmd_pub, now, Twist(), force=True)
             self.braked = True  # the next cycle runs, however late it comes
             return
         self.braked = False
         out = self.loop.step(now, min(gap, MAX_CYCLE_GAP * period))
-        stamp = self.get_clock().now().to_msg()
         if out.joint_names:
-            js = JointState()
-            js.header.stamp = stamp
-            js.name = list(out.joint_names)
-            js.position = [float(x) for x in out.joint_positions]
-            self.joint_pub.publish(js)
+            js = JointState(name=list(out.joint_names), position=[float(x) for x in out.joint_positions])
+            js.header.stamp = msg.header.stamp
+            self._send(self.joint_pub, now, js, key=(tuple(js.name), tuple(js.position)))
         tw = Twist()
         tw.linear.x, tw.angular.z = out.v, out.w
-        self.cmd_pub.publish(tw)
+        self._send(self.cmd_pub, now, tw, key=(out.v, out.w))
         if now - self.last_status >= 1.0 / self.values["status_rate"] - 1e-9 or now < self.last_status:
             self.last_status = now
             st = DiagnosticStatus(level=bytes([out.level]), name="controller", message=out.message,
                                   hardware_id="palm_pickup")
             st.values = [KeyValue(key=k, value=_text(v)) for k, v in out.values.items()]
             self.status_pub.publish(st)
+
+    def _send(self, publisher, now: float, msg, key: tuple = (), force: bool = False) -> None:
+        """Publishes `msg` unless the same was sent less than `keepalive` ago."""
+        last = self.sent.get(publisher.topic_name)
+        if force or last is None or last[1] != key or now - last[0] >= self.values["keepalive"] - 1e-9 \
+                or now < last[0]:
+            publisher.publish(msg)
+            self.sent[publisher.topic_name] = (now, key)
+
+
+def _seconds(stamp) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
 
 
 def _text(value) -> str:
