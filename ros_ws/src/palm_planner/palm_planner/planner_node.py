@@ -1,5 +1,8 @@
 """`palm_planner` node: serves /plan_pickup from the latest /joint_states and /odom.
 
+Both streams are only sampled at a call, so they are polled subscriptions (palm_common.inputs):
+the node runs no Python per message between calls.
+
 The distance from the wall is `wall_x - (x cos yaw + y sin yaw)`: the robot's /odom pose projected
 on its heading, and `wall_x` the wall plane's coordinate along that heading (a parameter, which the
 corner policy sets from its laser; odom starts wherever the robot starts, so the wall's normal is
@@ -9,18 +12,19 @@ from __future__ import annotations
 
 import math
 
-import rclpy
 from builtin_interfaces.msg import Duration
 from geometry_msgs.msg import Point
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
+
+from palm_common.inputs import PolledInputs
+from palm_common.qos import LATCHED_QOS
+from palm_common.spin import spin_node
 
 from .configuration import RobotConfig, RobotGeometry, Task, palm_pose
 from .planner import Plan, plan_pickup
@@ -51,6 +55,8 @@ FLOAT_PARAMS = {
     "drive_speed": (0.02, 0.001, 1.0, "nominal PUSH/PULL speed for the trajectory timing (m/s)"),
     "arm_speed": (0.1, 0.001, 1.0, "nominal LIFT/LOWER speed (rad/s)"),
     "palm_speed": (0.1, 0.001, 1.5, "nominal TILT speed (rad/s)"),
+    "max_state_age": (1.0, 0.01, 60.0, "a plan is refused when the newest /joint_states or /odom is "
+                      "older than this (s, on the node's clock: sim time under the simulator)"),
 }
 INT_PARAMS = {
     "max_states": (2000, 1, 1_000_000, "A* gives up after exploring this many states"),
@@ -70,15 +76,13 @@ class PalmPlannerNode(Node):
             self.declare_parameter(name, int(default), ParameterDescriptor(
                 description=text, integer_range=[IntegerRange(from_value=lo, to_value=hi, step=1)]))
         self.add_on_set_parameters_callback(self._check_parameters)
-        self._joints: dict[str, float] = {}
+        self.inputs = PolledInputs(self)
+        self._joint_states = self.inputs.subscribe(JointState, "/joint_states", depth=1)
+        self._odometry = self.inputs.subscribe(Odometry, "/odom", depth=1)
+        self._joints: JointState | None = None
         self._odom: Odometry | None = None
-        sensor_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
-        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self.create_subscription(JointState, "/joint_states", self._on_joints, sensor_qos)
-        self.create_subscription(Odometry, "/odom", self._on_odom, sensor_qos)
-        self._plan_pub = self.create_publisher(JointTrajectory, "/palm_planner/plan", latched)
-        self._marker_pub = self.create_publisher(MarkerArray, "/palm_planner/markers", latched)
+        self._plan_pub = self.create_publisher(JointTrajectory, "/palm_planner/plan", LATCHED_QOS)
+        self._marker_pub = self.create_publisher(MarkerArray, "/palm_planner/markers", LATCHED_QOS)
         self.create_service(Trigger, "/plan_pickup", self._on_plan)
 
     def _check_parameters(self, params) -> SetParametersResult:
@@ -98,21 +102,31 @@ class PalmPlannerNode(Node):
     def _p(self, name: str):
         return self.get_parameter(name).value
 
-    def _on_joints(self, msg: JointState) -> None:
-        for name, pos in zip(msg.name, msg.position):
-            self._joints[name] = pos
-
-    def _on_odom(self, msg: Odometry) -> None:
-        self._odom = msg
+    def _state_problem(self) -> str:
+        """Why the newest state cannot be planned from ('' when it can); takes what arrived."""
+        self._joints = self._joint_states.take_latest() or self._joints
+        self._odom = self._odometry.take_latest() or self._odom
+        if self._odom is None or self._joints is None or not {"arm_joint", "palm_joint"} <= set(self._joints.name):
+            return "no state received yet (need /joint_states with arm_joint and palm_joint, and /odom)"
+        now = self.get_clock().now().nanoseconds * 1e-9
+        for topic, msg in (("/joint_states", self._joints), ("/odom", self._odom)):
+            age = now - (msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
+            if age > self._p("max_state_age"):
+                return (f"the newest {topic} is {age:.1f} s old (max_state_age {self._p('max_state_age')} s): "
+                        "is the simulator running?")
+        return ""
 
     def _on_plan(self, _request, response: Trigger.Response) -> Trigger.Response:
-        if self._odom is None or "arm_joint" not in self._joints or "palm_joint" not in self._joints:
-            response.success, response.message = False, "no state received yet (need /joint_states with arm_joint and palm_joint, and /odom)"
+        problem = self._state_problem()
+        if problem:
+            response.success, response.message = False, problem
+            self.get_logger().warning(f"plan_pickup refused: {problem}")
             return response
+        joints = dict(zip(self._joints.name, self._joints.position))
         p, q = self._odom.pose.pose.position, self._odom.pose.pose.orientation
         yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
         start = RobotConfig(self._p("wall_x") - (p.x * math.cos(yaw) + p.y * math.sin(yaw)),
-                            self._joints["arm_joint"], self._joints["palm_joint"])
+                            joints["arm_joint"], joints["palm_joint"])
         task = Task(self._p("box_width"), self._p("box_height"), self._p("box_mass"),
                     self._p("mu_wall"), self._p("mu_floor"), self._p("mu_palm"))
         geometry = RobotGeometry(**{name: self._p(name) for name in (
@@ -159,15 +173,4 @@ class PalmPlannerNode(Node):
 
 
 def main(args=None) -> None:
-    rclpy.init(args=args)
-    node = PalmPlannerNode()
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except RuntimeError:  # a take racing SIGINT's shutdown under load (refining_policy/spin.py)
-        if rclpy.ok():
-            raise
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    spin_node(PalmPlannerNode, args)

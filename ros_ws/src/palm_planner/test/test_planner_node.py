@@ -1,8 +1,9 @@
-"""plan_pickup over real DDS: no state yet, success, invalid parameters, an unreachable task."""
+"""plan_pickup over real DDS: no state yet, success, stale state, invalid parameters, an unreachable task."""
 import time
 
 import pytest
 import rclpy
+import rclpy.duration
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
@@ -62,15 +63,17 @@ def test_plan_pickup_service(ros):
     node.create_subscription(JointTrajectory, "/palm_planner/plan", plans.append,
                              QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
 
-    def publish_state():
+    def publish_state(age: float = 0.0):
+        stamp = (node.get_clock().now() - rclpy.duration.Duration(seconds=age)).to_msg()
         js = JointState(name=["arm_joint", "palm_joint"], position=[REFERENCE_START.arm, REFERENCE_START.palm])
         od = Odometry()
         od.pose.pose.position.x = 2.5 - REFERENCE_START.distance
+        js.header.stamp = od.header.stamp = stamp
         joints.publish(js)
         odom.publish(od)
 
-    def planned():
-        publish_state()
+    def planned(age: float = 0.0):
+        publish_state(age)
         rclpy.spin_once(node, timeout_sec=0.1)
         return _call(node, client, Trigger.Request())
 
@@ -89,6 +92,10 @@ def test_plan_pickup_service(ros):
     assert not refused.successful and "distance_max" in refused.reason
     refused = _set(node, "palm_pivot_offset", 0.3)  # beyond the 0.24 m plate
     assert not refused.successful and "palm_length" in refused.reason
+
+    stale = planned(age=5.0)  # the planner's clock is the system clock here, as the stamps'
+    assert not stale.success and "old" in stale.message and "max_state_age" in stale.message
+    assert planned().success  # fresh state again
 
     assert _set(node, "max_states", 1).successful
     stuck = planned()
