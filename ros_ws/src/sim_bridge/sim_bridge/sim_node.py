@@ -19,15 +19,17 @@ from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, Twist, Wre
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, LaserScan
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
+from palm_common.qos import COMMAND_QOS, LATCHED_QOS, STREAM_QOS
+from palm_common.spin import make_executor, spin_until_shutdown
 from sim_bridge import world_params
 from sim_bridge.published import published_line
 from sim_bridge.dds_profile import with_stream_profile
@@ -53,20 +55,6 @@ NODE_PARAMETERS: tuple[ParamSpec, ...] = (
 NODE_SPECS = {spec.name: spec for spec in NODE_PARAMETERS}
 PLANAR = (0, 1, 5)  # x, y, yaw in a 6x6 pose covariance
 STREAMS = ("clock", "joint_state", "odom", "scan", "detection", "wrench", "ground_truth")
-
-# A keep-last publisher overwrites its oldest sample once `depth` are unacknowledged, and that
-# sample is lost for a subscriber that had not taken it yet. The recorder stalls for 0.5-1 s on
-# this loaded machine (importing a message type while subscribing, being descheduled), which
-# overflowed depth 100 at 100 Hz x 3 (docs/bags.md). 1000 holds 10 s of sim time of the fastest
-# (100 Hz) stream: a 2 s stall at 5x real time; a sample lost in transport is resent within the
-# 0.1 s heartbeat of config/fastdds_streams.xml. Keep-all is not used: a stalled subscriber would
-# then block the simulator's publish.
-STREAM_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
-                        durability=DurabilityPolicy.VOLATILE)
-COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
-LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
-
 
 def descriptor(spec: ParamSpec) -> ParameterDescriptor:
     """ROS descriptor (description, range, read-only) of a parameter spec."""
@@ -100,7 +88,9 @@ class SimBridge(Node):
     """Publishes the sensors of a sim_bridge world and applies /cmd_vel and /joint_command."""
 
     def __init__(self) -> None:
-        super().__init__("sim_bridge")
+        # The simulator is the clock: it stamps with its world's time and never follows /clock
+        # (a node on sim time would subscribe to its own /clock at its full rate).
+        super().__init__("sim_bridge", parameter_overrides=[Parameter("use_sim_time", value=False)])
         scenario_spec = NODE_SPECS["scenario"]
         scenario = self.declare_parameter("scenario", scenario_spec.default, descriptor(scenario_spec)).value
         if scenario_spec.check(scenario):
@@ -325,8 +315,8 @@ def main(args=None) -> None:
     signal.signal(signal.SIGTERM, request_stop)
     with_stream_profile(os.environ)
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    executor = SingleThreadedExecutor()
-    spinner = threading.Thread(target=executor.spin, daemon=True)
+    executor = make_executor()
+    spinner = threading.Thread(target=spin_until_shutdown, args=(executor,), daemon=True)
     try:
         node = SimBridge()
         executor.add_node(node)
