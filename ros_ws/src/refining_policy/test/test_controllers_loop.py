@@ -1,4 +1,5 @@
 """The controller's cycle (no DDS): mode dispatch and the safety rules of docs/controller.md."""
+import json
 from pathlib import Path
 
 import numpy as np
@@ -173,3 +174,138 @@ def test_arm_controllers_hand_over_the_commanded_joints_and_keep_their_memory(lo
     loop.set_target("base_link", (0.75, 0.0, 1.02), (0, 0, 0, 1))
     handed = loop.step(0.02, DT).joint_positions
     assert np.abs(handed - second).max() < lead   # continues from the command, not from q_measured
+
+
+# --- recorded cycles: the cycle's arithmetic may be rewritten for speed, never its results -------
+RECORDED = Path(__file__).resolve().parent / "data" / "controller_cycles.json"
+RECORD_EVERY = 5   # cycles; every cycle feeds the next, so a difference shows in later records too
+
+
+def _quaternion_z(yaw: float, roll: float = 0.0) -> tuple[float, float, float, float]:
+    """xyzw of Rz(yaw) Rx(roll): a box estimate slightly off level."""
+    cz, sz, cx, sx = np.cos(yaw / 2), np.sin(yaw / 2), np.cos(roll / 2), np.sin(roll / 2)
+    return (cz * sx, sz * sx, sz * cx, cz * cx)
+
+
+def _palm_force(mode: str, palm: int, i: int) -> tuple[float, float]:
+    """(heel, tips) normal forces at cycle i: touches at different cycles per palm, imbalances."""
+    phase = 0.7 * palm
+    if mode == "guarded_move":
+        on = max(0.0, 0.08 * (i - 30 - 25 * palm))
+        return on * (1.0 + 0.3 * np.sin(0.2 * i + phase)), on * (1.0 - 0.2 * np.cos(0.15 * i))
+    if mode == "comply":
+        return 3.0 + 2.0 * np.sin(0.1 * i + phase), 1.0 + 0.05 * i * (1 + palm)
+    if mode == "lift":
+        f = min(13.5, 5.0 + 0.12 * i) + 0.3 * np.sin(0.3 * i + phase)
+        return f, f * (1.0 + 0.02 * palm)
+    if mode == "corner_guarded_move":
+        return (0.0, 0.0) if i < 300 else (0.004 * (i - 300),) * 2
+    return 2.5 + 0.1 * np.sin(0.05 * i + phase), 2.6
+
+
+def _scenarios():
+    """(name, urdf, mode, setup(loop), cycles, target per cycle or None)."""
+    platform, corner = URDF.read_text(), CORNER_URDF.read_text()
+
+    def box(loop, i=0):
+        loop.set_target("base_link", (0.72 + 0.0005 * np.sin(0.3 * i), 0.03, 0.88),
+                        _quaternion_z(0.3 + 0.002 * i, 0.04))
+
+    def goal(loop, i=0):
+        loop.set_target("base_link", (0.72, 0.03, 1.0), (0, 0, 0, 1))
+
+    arc = np.column_stack([np.linspace(0, 2, 40), 0.3 * np.sin(np.linspace(0, 3, 40))])
+    plan = (["palm_joint", "wall_distance", "arm_joint"],
+            [[-0.43, 0.3, -0.32], [-0.43, 0.28, -0.32], [-0.43, 0.28, -0.28], [-0.35, 0.28, -0.28]])
+    return [
+        ("hold", platform, "hold", box, 5, None),
+        ("reach", platform, "reach", box, 120, box),
+        ("guarded_move", platform, "guarded_move", box, 140, box),
+        ("comply", platform, "comply", box, 100, box),
+        ("lift", platform, "lift", goal, 150, None),
+        ("follow_path", platform, "follow_path", lambda lp, i=0: lp.set_path(arc, "odom"), 250, None),
+        ("turn_drive_turn", platform, "turn_drive_turn",
+         lambda lp, i=0: lp.set_target("odom", (1.0, 0.6, 0.0), _quaternion_z(-0.5)), 400, None),
+        ("corner_guarded_move", corner, "guarded_move",
+         lambda lp, i=0: lp.set_target("odom", (0.57, 0.02, 0.05), _quaternion_z(0.05)), 600, None),
+        ("execute_plan", corner, "execute_plan", lambda lp, i=0: lp.set_plan(*plan), 300, None),
+    ]
+
+
+def _jsonable(value):
+    """12 significant digits: ample for the 1e-9 comparison, a quarter of the file's size saved."""
+    return float(f"{value:.12g}") if isinstance(value, (float, np.floating)) else value
+
+
+def run_recorded_scenarios() -> dict:
+    """Every mode for a fixed sequence of cycles on a lagging plant (joints move 60 % of the way
+    to their command with a small deterministic wobble, the base integrates its command), with
+    one stale cycle in the middle; each cycle's command and status."""
+    out = {}
+    for name, urdf, mode, setup, cycles, retarget in _scenarios():
+        lp = ControlLoop(LoopSettings())
+        lp.set_robot(urdf)
+        dof = lp.kin.dof
+        q = np.clip(0.1 + 0.05 * np.sin(np.arange(dof)), lp.kin.lower, lp.kin.upper)
+        if name.startswith("corner") or name == "execute_plan":
+            q = np.array([-0.319, -0.436])[:dof]
+        pose = np.array([0.02, -0.01, 0.03])
+        lp.on_odom(*pose, 0.0)
+        setup(lp)
+        lp.set_mode(mode)
+        records, t = [], 0.0
+        for i in range(cycles):
+            lp.on_joint_state(lp.kin.joint_names, list(q), t)
+            lp.on_odom(*pose, t)
+            for k, palm in enumerate(lp.kin.palms):
+                heel, tips = _palm_force(name if name != "execute_plan" else mode, k, i)
+                lp.on_wrench(palm.name, "heel", -heel, t)
+                lp.on_wrench(palm.name, "tips", -tips, t)
+            if retarget is not None:
+                retarget(lp, i)
+            if i == cycles // 2:
+                records.append(_record(lp.step(t + 0.6, DT)))   # stale inputs: held
+            res = lp.step(t, DT)
+            if i % RECORD_EVERY == 0 or i == cycles - 1:
+                records.append(_record(res))
+            cmd = np.asarray(res.joint_positions, float)
+            q = q + 0.6 * (cmd - q) + 2e-4 * np.sin(0.37 * i + np.arange(dof))
+            pose = pose + DT * np.array([res.v * np.cos(pose[2]), res.v * np.sin(pose[2]), res.w])
+            t += DT
+        out[name] = records
+    return out
+
+
+def _record(res) -> dict:
+    return {"q": [_jsonable(x) for x in res.joint_positions], "v": _jsonable(res.v), "w": _jsonable(res.w),
+            "level": res.level, "message": res.message, "values": {k: _jsonable(v) for k, v in res.values.items()}}
+
+
+def _assert_same(got, want, where: str) -> None:
+    if isinstance(want, float) and isinstance(got, (float, int)) and not isinstance(got, bool):
+        assert abs(got - want) <= 1e-9 * max(1.0, abs(want)), f"{where}: {got!r} != {want!r}"
+    elif isinstance(want, list):
+        assert len(got) == len(want), where
+        for k, (g, w) in enumerate(zip(got, want)):
+            _assert_same(g, w, f"{where}[{k}]")
+    elif isinstance(want, dict):
+        assert sorted(got) == sorted(want), where
+        for k in want:
+            _assert_same(got[k], want[k], f"{where}.{k}")
+    else:
+        assert got == want, f"{where}: {got!r} != {want!r}"
+
+
+def test_cycles_match_the_recorded_outputs():
+    """Commands and status of every mode agree with those recorded before the cycle was made
+    cheaper (docs/controller.md, "Cost"), within 1e-9; record again with `python <this file>`."""
+    recorded = json.loads(RECORDED.read_text())
+    got = run_recorded_scenarios()
+    assert sorted(got) == sorted(recorded)
+    for name, records in recorded.items():
+        _assert_same(got[name], records, name)
+
+
+if __name__ == "__main__":
+    RECORDED.parent.mkdir(exist_ok=True)
+    RECORDED.write_text(json.dumps(run_recorded_scenarios(), separators=(",", ":")) + "\n")
