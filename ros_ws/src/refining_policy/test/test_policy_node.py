@@ -7,7 +7,7 @@ import time
 import pytest
 import rclpy
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
-from rcl_interfaces.srv import SetParameters
+from rcl_interfaces.srv import DescribeParameters, SetParameters
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
@@ -82,3 +82,13 @@ def test_inconsistent_table_is_refused_with_reason(policy):
     assert not result.successful and "does not prepare 'reach'" in result.reason
     # The refusal changed nothing: a consistent value is still accepted afterwards.
     assert set_param(policy, "standoff", 0.55).successful
+
+
+def test_scenario_is_read_only_and_names_its_choices(policy):
+    value = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value="corner")
+    result = call(policy, SetParameters, "/refining_policy/set_parameters",
+                  SetParameters.Request(parameters=[Parameter(name="scenario", value=value)])).results[0]
+    assert not result.successful and "read-only" in result.reason
+    descriptor = call(policy, DescribeParameters, "/refining_policy/describe_parameters",
+                      DescribeParameters.Request(names=["scenario"])).descriptors[0]
+    assert descriptor.read_only and descriptor.additional_constraints == "one of: corner, platform"
