@@ -61,10 +61,6 @@ def _scan(m: LaserScan | None) -> ScanSample | None:
                                              m.angle_increment, m.range_min, m.range_max)
 
 
-def _joints(m: JointState | None) -> JointSample | None:
-    return None if m is None else JointSample(tuple(m.name), tuple(m.position))
-
-
 def _pose(position, yaw: float, stamp) -> PoseStamped:
     msg = PoseStamped()
     msg.header.frame_id, msg.header.stamp = "odom", stamp
@@ -142,7 +138,6 @@ class RefiningPolicy(Node):
             return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)
 
-    # -- inputs -------------------------------------------------------------------------------
     def now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
@@ -155,17 +150,17 @@ class RefiningPolicy(Node):
                 self.wrenches[sensor] = self.inputs.subscribe(WrenchStamped, f"/{sensor}/wrench", 20)
 
     def _tick(self) -> None:
-        answers = [Answer(request, *decode(future.result())) for request, future, decode in self.pending
-                   if future.done()]
-        self.pending = [p for p in self.pending if not p[1].done()]
+        done = [p for p in self.pending if p[1].done()]
+        self.pending = [p for p in self.pending if p not in done]
         inputs = Inputs(
             wall_time=time.monotonic(), odom=[_odom(m) for m in self.odom.take_all()],
-            joints=_joints(self.joints.take_latest()),
+            joints=None if (j := self.joints.take_latest()) is None else JointSample(tuple(j.name), tuple(j.position)),
             wrenches=[WrenchSample(sensor, _stamp(m.header), -m.wrench.force.z)
                       for sensor, polled in self.wrenches.items() for m in polled.take_all()],
             scan=_scan(self.scan.take_latest()), detections=[_detection(m) for m in self.detections.take_all()],
             status=[{kv.key: kv.value for kv in m.values} for m in self.status.take_all()],
-            plan_service_ready=self.plan_client.service_is_ready(), answers=answers)
+            plan_service_ready=self.plan_client.service_is_ready(),
+            answers=[Answer(request, *decode(future.result())) for request, future, decode in done])
         self._publish(self.core.step(self.now(), inputs))
 
     def _on_start(self, _req, response):
@@ -177,10 +172,15 @@ class RefiningPolicy(Node):
         self._publish(out)
         return response
 
-    # -- outputs ------------------------------------------------------------------------------
     def _publish(self, out: Commands) -> None:
-        for level, text in out.logs:
-            getattr(self.get_logger(), level)(text)
+        log = self.get_logger()
+        for level, text in out.logs:   # one call per severity: rclpy refuses two at one call site
+            if level == "error":
+                log.error(text)
+            elif level == "warning":
+                log.warning(text)
+            else:
+                log.info(text)
         for name in out.states:
             self.state_pub.publish(String(data=name))
         stamp = self.get_clock().now().to_msg()
