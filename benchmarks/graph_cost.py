@@ -106,12 +106,15 @@ class SimClock:
     def endpoints(self) -> dict[str, dict[str, list[str]]]:
         """Per node name: topics it publishes and subscribes to (this process's node left out)."""
         out: dict[str, dict[str, list[str]]] = defaultdict(lambda: {"pub": [], "sub": []})
+        def owner(name: str) -> str:  # a node's polled inputs are its hidden companion's
+            return name[1:-len("_inputs")] if name.startswith("_") and name.endswith("_inputs") else name
+
         for topic, _types in self.node.get_topic_names_and_types():
             for info in self.node.get_publishers_info_by_topic(topic):
-                out[info.node_name]["pub"].append(topic)
+                out[owner(info.node_name)]["pub"].append(topic)
             for info in self.node.get_subscriptions_info_by_topic(topic):
                 if info.node_name != "_graph_cost":
-                    out[info.node_name]["sub"].append(topic)
+                    out[owner(info.node_name)]["sub"].append(topic)
         return dict(out)
 
     def close(self) -> None:
@@ -119,11 +122,11 @@ class SimClock:
         self.rclpy.try_shutdown()
 
 
-def run_trial(scenario: str, seed: int, rtf: float, domain: int, output: Path) -> dict:
+def run_trial(scenario: str, seed: int, rtf: float, domain: int, output: Path, record: bool = True) -> dict:
     """One bringup trial with recording; CPU per node over the trial and the whole run."""
     bringup = [sys.executable, "-u", str(executable("palm_bringup", "bringup")), "--scenario", scenario,
                "--trial", "--seed", str(seed), "--real-time-factor", str(rtf), "--output", str(output),
-               "--domain-id", str(domain)]
+               "--domain-id", str(domain)] + ([] if record else ["--no-record"])
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     os.environ.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     clock = SimClock()
@@ -250,6 +253,7 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=3)
     parser.add_argument("--real-time-factor", type=float, default=0.0)
     parser.add_argument("--domain-id", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", "0")) or 151)
+    parser.add_argument("--no-record", action="store_true", help="run the graph without the recorder")
     parser.add_argument("--json", type=Path, help="also write the figures to this file")
     args = parser.parse_args()
     load = os.getloadavg()
@@ -262,7 +266,8 @@ def main() -> None:
         core = cpu_rtf(CORE.format(bench=str(Path(__file__).parent), scenario=scenario,
                                    seconds=ANCHOR_SECONDS))
         with tempfile.TemporaryDirectory() as tmp:
-            trial = run_trial(scenario, args.seed, args.real_time_factor, args.domain_id, Path(tmp))
+            trial = run_trial(scenario, args.seed, args.real_time_factor, args.domain_id, Path(tmp),
+                              record=not args.no_record)
         trial["core_cpu_rtf"] = core
         report["scenarios"][scenario] = trial
         print(f"\n{scenario}: trial {'succeeded' if trial['success'] else 'FAILED'}, "

@@ -27,7 +27,7 @@ from palm_bringup.process import wait_until
 from sim_bridge.worlds import make_world
 
 sys.path.insert(0, str(Path(__file__).parent))  # the trial helpers beside this file
-from test_policy_trials import RTF, Probe, policy_params_file, running_graph  # noqa: E402
+from test_policy_trials import Probe, policy_params_file, running_graph  # noqa: E402
 
 pytestmark = pytest.mark.ros
 START_DISTANCE = 2.7  # m, base origin to box centre: farther than 2.5 m
@@ -114,8 +114,7 @@ def run_approach(tmp_path, probe: Probe, seed: int) -> None:
     # An obstacle in the way: the straight drive would pass it closer than the grown radius.
     assert straight_line_clearance(world) < radius, "the seed must put an obstacle in the way"
     assert np.linalg.norm(world.start - world.box) > 2.5
-    with running_graph("platform", tmp_path, sim={"seed": seed, "real_time_factor": RTF,
-                                                  "start_distance": START_DISTANCE}):
+    with running_graph("platform", tmp_path, sim={"seed": seed, "start_distance": START_DISTANCE}):
         probe.start_trial(60.0)
         t0 = time.monotonic()
         reached = wait_until(lambda: "approach_object" in probe.states or probe.result is not None, 150.0, 0.1)

@@ -37,7 +37,7 @@ def test_replayed_sensor_bag_drives_policy_and_controller(tmp_path):
     bag = tmp_path / "sensors"
     sim = NodeProcess("sim_bridge", "sim_bridge", name="sim_bridge", env=env,
                       log_path=tmp_path / "sim.log",
-                      parameters={"scenario": "platform", "seed": 2, "real_time_factor": 3.0})
+                      parameters={"scenario": "platform", "seed": 2})
     recorder = NodeProcess("palm_bags", "bag_record", name="bag_recorder", env=env,
                            log_path=tmp_path / "record.log",
                            arguments=["-o", str(bag), *SENSOR_TOPICS])

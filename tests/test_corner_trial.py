@@ -48,7 +48,7 @@ def box_corners(world: dict, position, quaternion) -> np.ndarray:
 
 
 def test_corner_trial_from_far_away_ends_with_the_box_on_the_palm(tmp_path):
-    world = {**corner_world(), "real_time_factor": 3.0, "seed": 3}
+    world = {**corner_world(), "seed": 3}
     weight = world["box_mass"] * 9.81
     tilt, chock_x = world["box_tilt"], world["box_chock_distance"]
     chock_top = (chock_x - world["box_size_z"] * math.sin(tilt)) * math.tan(tilt)

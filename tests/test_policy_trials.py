@@ -142,7 +142,6 @@ def box_lift(truth: dict) -> float:
 
 
 pytestmark = pytest.mark.ros
-RTF = 3.0  # real-time factor the trials run at (conventions: keep every rclpy process keeping up)
 TABLE_III = ["approach_region", "approach_object", "reach", "guarded_move", "comply", "lift"]
 
 
@@ -167,7 +166,7 @@ def assert_stopped(probe: Probe, since: float) -> None:
 
 
 def test_platform_trial(tmp_path, probe):
-    with running_graph("platform", tmp_path, sim={"seed": 3, "real_time_factor": RTF}):
+    with running_graph("platform", tmp_path, sim={"seed": 3}):
         probe.start_trial(60.0)
         result = probe.wait_result(400.0)
         assert result["success"], result
@@ -182,7 +181,7 @@ def test_platform_trial(tmp_path, probe):
 
 
 def test_cancel_mid_trial_stops_the_robot(tmp_path, probe):
-    with running_graph("platform", tmp_path, sim={"seed": 4, "real_time_factor": RTF}):
+    with running_graph("platform", tmp_path, sim={"seed": 4}):
         probe.start_trial(60.0)
         assert wait_until(lambda: "approach_object" in probe.states or "approach_region" in probe.states, 60.0)
         time.sleep(2.0)
@@ -198,7 +197,7 @@ def test_cancel_mid_trial_stops_the_robot(tmp_path, probe):
 
 def test_state_timeout_ends_in_named_failure(tmp_path, probe):
     # approach_object cannot finish in 2 s of sim time from ~1.6 m away.
-    with running_graph("platform", tmp_path, sim={"seed": 5, "real_time_factor": RTF},
+    with running_graph("platform", tmp_path, sim={"seed": 5},
                        policy={"timeout_approach_object": 2.0}):
         probe.start_trial(60.0)
         result = probe.wait_result(180.0)
@@ -209,7 +208,7 @@ def test_state_timeout_ends_in_named_failure(tmp_path, probe):
 
 
 def test_killed_controller_ends_in_named_failure(tmp_path, probe):
-    with running_graph("platform", tmp_path, sim={"seed": 6, "real_time_factor": RTF}) as nodes:
+    with running_graph("platform", tmp_path, sim={"seed": 6}) as nodes:
         probe.start_trial(60.0)
         assert wait_until(lambda: "approach_object" in probe.states, 120.0), probe.states
         t = time.monotonic()

@@ -15,8 +15,6 @@ from pathlib import Path
 
 import pytest
 import rclpy
-import yaml
-from ament_index_python.packages import get_package_share_directory
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from geometry_msgs.msg import WrenchStamped
@@ -61,11 +59,6 @@ def test_published_line_round_trip():
     assert parse_published("no counts\n") == {}
 
 
-def trial_real_time_factor() -> float:
-    config = Path(get_package_share_directory("palm_bringup")) / "config" / "platform.yaml"
-    return float(yaml.safe_load(config.read_text())["sim_bridge"]["ros__parameters"]["real_time_factor"])
-
-
 @pytest.fixture
 def probe():
     rclpy.init()
@@ -80,8 +73,8 @@ def test_sim_recording_at_trial_rate_loses_nothing(tmp_path, probe):
     bag, sim_log = tmp_path / "bag", tmp_path / "sim_bridge.log"
     recorder = NodeProcess("palm_bags", "bag_record", env=env, log_path=tmp_path / "rec.log",
                            arguments=["-o", str(bag), "--use-sim-time", *STREAMS, "--regex", WRENCHES])
-    sim = NodeProcess("sim_bridge", "sim_bridge", env=env, log_path=sim_log, parameters={
-        "scenario": "platform", "real_time_factor": trial_real_time_factor()})
+    # at the trials' real-time factor: the simulator's default
+    sim = NodeProcess("sim_bridge", "sim_bridge", env=env, log_path=sim_log, parameters={"scenario": "platform"})
     now = [-1.0]
     probe.create_subscription(Clock, "/clock", lambda m: now.__setitem__(0, m.clock.sec + 1e-9 * m.clock.nanosec),
                               QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))

@@ -357,9 +357,12 @@ def run(args: argparse.Namespace) -> int:
 
         if args.trial:
             start_trial(probe, graph, args.startup_timeout)
+            trial_began = time.monotonic()
             run_graph(probe, graph, args.trial_timeout, lambda: probe.result is not None,
                       f"no trial result after {args.trial_timeout:.0f} s")
             summary["result"] = json.loads(probe.result)
+            summary["trial_wall_time"] = time.monotonic() - trial_began
+            summary["achieved_rtf"] = summary["result"].get("duration", 0.0) / summary["trial_wall_time"]
             summary["states"] = probe.states
             # The recorder takes the last messages (the result among them) before the graph stops.
             run_graph(probe, graph, args.drain)
@@ -418,6 +421,9 @@ def print_summary(summary: dict) -> None:
         print(f"trial:    {verdict}" + (f" ({result['reason']})" if result.get("reason") else ""))
         for state, seconds in result.get("durations", {}).items():
             print(f"  {state:<24} {seconds:8.2f} s sim time")
+        if "achieved_rtf" in summary:
+            print(f"pace:     {result.get('duration', 0.0):.1f} s sim in {summary['trial_wall_time']:.1f} s wall: "
+                  f"{summary['achieved_rtf']:.1f}x real time")
     if "error" in summary:
         print(f"error:    {summary['error']}")
     if "bag" in summary:

@@ -73,6 +73,7 @@ class TrialRecord:
     attempts: int = 0  # more than 1: the worker of an earlier attempt was lost
     started: float = 0.0  # wall clock (epoch s) when the last attempt began
     cpu_time: float = 0.0  # CPU seconds of the bringup and its nodes
+    achieved_rtf: float = 0.0  # the trial's sim seconds per wall second (the bringup's summary)
 
 
 @dataclass(frozen=True)
@@ -201,6 +202,7 @@ def bringup_trial(spec: TrialSpec, lease: DomainLease, folder: Path, record: Tri
     summaries = sorted(folder.glob("*/summary.json"))
     summary = json.loads(summaries[-1].read_text()) if summaries else None
     record.status, record.reason = classify(summary, record.exit_code, timed_out)
+    record.achieved_rtf = (summary or {}).get("achieved_rtf", 0.0)
     if summaries:
         run_dir = summaries[-1].parent
         record.run_dir = str(run_dir.relative_to(output))
@@ -538,9 +540,13 @@ def main(argv: list[str] | None = None) -> None:
     records = TrialRunner(args).run()
     ok = sum(r.status == "succeeded" for r in records)
     print(f"{ok}/{len(records)} trials succeeded; index: {args.output.resolve() / 'trials.json'}")
+    paces = [r.achieved_rtf for r in records if r.achieved_rtf > 0.0]
+    if paces:
+        print(f"achieved real-time factor per trial: {min(paces):.1f}x-{max(paces):.1f}x "
+              f"(median {sorted(paces)[len(paces) // 2]:.1f}x)")
     for r in records:
+        where = f" {r.parameters}" if r.parameters else ""
         if r.status != "succeeded":
-            where = f" {r.parameters}" if r.parameters else ""
             print(f"  seed {r.seed}{where}: {r.status}: {r.reason}")
     sys.exit(0 if ok == len(records) else 1)
 

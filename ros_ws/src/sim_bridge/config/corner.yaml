@@ -9,14 +9,6 @@ sim_bridge:
   ros__parameters:
     scenario: corner
     seed: 0
-    real_time_factor: 5.0
-    clock_rate: 100.0
-    joint_state_rate: 100.0
-    odom_rate: 50.0
-    scan_rate: 10.0
-    detection_rate: 5.0
-    wrench_rate: 50.0
-    ground_truth_rate: 50.0
     wall_x: 2.5
     box_size_x: 0.16
     box_size_y: 0.34

@@ -31,6 +31,7 @@ from std_srvs.srv import Trigger
 from palm_common.qos import COMMAND_QOS, LATCHED_QOS, STREAM_QOS
 from palm_common.spin import make_executor, spin_until_shutdown
 from sim_bridge import world_params
+from sim_bridge.pacing import Pacer
 from sim_bridge.published import published_line
 from sim_bridge.dds_profile import with_stream_profile
 from sim_bridge.physics import yaw_quaternion
@@ -42,14 +43,17 @@ NODE_PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("scenario", "corner", "World and robot: corner (palm paper) or platform (refinement paper)",
               choices=world_params.SCENARIOS, read_only=True),
     ParamSpec("gui", False, "Open the PyBullet GUI instead of running headless (DIRECT)", read_only=True),
-    float_param("real_time_factor", 5.0, 0.0, 100.0, "Sim seconds per wall second; 0 runs as fast as possible"),
-    float_param("clock_rate", 100.0, 1.0, 240.0, "/clock rate [Hz sim time]"),
+    float_param("real_time_factor", 8.0, 0.0, 100.0, "Sim seconds per wall second; 0 runs as fast as possible "
+                "(the one default of the project: bringup, trials and tests leave it alone)"),
+    float_param("clock_rate", 100.0, 1.0, 240.0, "/clock rate [Hz sim time]: as high as the fastest "
+                "stream, so a sim-time node's clock (the recorder's log_time) is right to the step of every message"),
     float_param("joint_state_rate", 100.0, 1.0, 240.0, "/joint_states rate [Hz sim time]"),
     float_param("odom_rate", 50.0, 1.0, 240.0, "/odom rate [Hz sim time]"),
     float_param("scan_rate", 10.0, 0.5, 60.0, "/scan rate [Hz sim time]"),
     float_param("detection_rate", 5.0, 0.5, 60.0, "/object/detection rate [Hz sim time]"),
     float_param("wrench_rate", 50.0, 1.0, 240.0, "Palm wrench rate, each sensor [Hz sim time]"),
-    float_param("ground_truth_rate", 50.0, 1.0, 240.0, "/sim/ground_truth/* rate [Hz sim time]"),
+    float_param("ground_truth_rate", 20.0, 1.0, 240.0, "/sim/ground_truth/* rate [Hz sim time] "
+                "(evaluation only: paths and stage-end poses)"),
     float_param("cmd_vel_timeout", 0.5, 0.05, 10.0, "The base stops when /cmd_vel is older than this [s sim time]"),
 )
 NODE_SPECS = {spec.name: spec for spec in NODE_PARAMETERS}
@@ -196,11 +200,11 @@ class SimBridge(Node):
     # -- loop -------------------------------------------------------------------------------
     def run(self, stop: threading.Event) -> None:
         """Step and publish until `stop` or shutdown, paced to real_time_factor in wall time."""
-        anchor_wall, anchor_sim, anchor_rtf = time.monotonic(), self.world.time, None
+        pacer = Pacer()
         while rclpy.ok() and not stop.is_set():
             if self.paused:
                 stop.wait(0.01)
-                anchor_rtf = None
+                pacer.restart()
                 continue
             with self.lock:
                 if self.world.time - self.last_cmd_vel > self.settings["cmd_vel_timeout"]:
@@ -208,15 +212,13 @@ class SimBridge(Node):
                 self.world.step()
                 self._publish_due()
                 now_sim = self.world.time
-            rtf = self.settings["real_time_factor"]
-            if rtf != anchor_rtf:
-                anchor_wall, anchor_sim, anchor_rtf = time.monotonic(), now_sim, rtf
-            if rtf > 0.0:
-                delay = anchor_wall + (now_sim - anchor_sim) / rtf - time.monotonic()
-                if delay > 0.0:
-                    stop.wait(delay)
-                elif delay < -0.25:  # fell behind (load): carry on from here, no burst
-                    anchor_rtf = None
+            factor = self.settings["real_time_factor"]
+            warning = pacer.behind(now_sim, factor)
+            if warning:
+                self.get_logger().warning(warning)
+            delay = pacer.delay(now_sim, factor)
+            if delay > 0.0:
+                stop.wait(delay)
 
     def _due(self, stream: str, rate: float) -> bool:
         t = self.world.time
