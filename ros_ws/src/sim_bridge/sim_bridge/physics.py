@@ -72,17 +72,35 @@ class WheelOdometry:
 
     `covariance` is the pose's (x, y, yaw) covariance propagated from the wheel noise (the
     standard differential-drive error model), so /odom tells a fusing filter how far it has
-    drifted; the scale errors are systematic and unknown to it, as on a real robot.
+    drifted; the scale errors are systematic and unknown to it, as on a real robot. It is kept as
+    its six distinct entries in scalars: this runs every physics step, where numpy's 3x3 products
+    cost several times the arithmetic.
     """
+
+    NOISE_BLOCK = 480  # normals drawn at once (the same sequence as one draw at a time)
 
     def __init__(self, wheel_radius: float, wheel_separation: float, rng: np.random.Generator):
         self.radius = wheel_radius
         self.separation = wheel_separation
         self.rng = rng
+        self._normals: list[float] = []
         self.x = self.y = self.yaw = 0.0
         self.linear = self.angular = 0.0
-        self.covariance = np.zeros((3, 3))
+        # covariance entries: xx, xy, x-yaw, yy, y-yaw, yaw-yaw
+        self._pxx = self._pxy = self._pxt = self._pyy = self._pyt = self._ptt = 0.0
         self.twist_variance = (0.0, 0.0)  # of linear [m^2/s^2] and angular [rad^2/s^2] velocity
+
+    @property
+    def covariance(self) -> np.ndarray:
+        """The (x, y, yaw) pose covariance, 3 x 3."""
+        return np.array([[self._pxx, self._pxy, self._pxt],
+                         [self._pxy, self._pyy, self._pyt],
+                         [self._pxt, self._pyt, self._ptt]])
+
+    def _normal(self) -> float:
+        if not self._normals:
+            self._normals = self.rng.standard_normal(self.NOISE_BLOCK).tolist()[::-1]
+        return self._normals.pop()
 
     def update(self, d_left: float, d_right: float, dt: float, params: dict) -> None:
         """Integrate one step of wheel rotation [rad] as the odometry (wrongly) believes it."""
@@ -91,8 +109,8 @@ class WheelOdometry:
         var_left = (noise * self.radius) ** 2 * abs(d_left)
         var_right = (noise * self.radius) ** 2 * abs(d_right)
         if noise > 0.0:
-            d_left += noise * math.sqrt(abs(d_left)) * self.rng.standard_normal()
-            d_right += noise * math.sqrt(abs(d_right)) * self.rng.standard_normal()
+            d_left += noise * math.sqrt(abs(d_left)) * self._normal()
+            d_right += noise * math.sqrt(abs(d_right)) * self._normal()
         s_left = d_left * self.radius * (1.0 + params["odom_scale_error_left"])
         s_right = d_right * self.radius * (1.0 + params["odom_scale_error_right"])
         ds = 0.5 * (s_left + s_right)
@@ -109,13 +127,26 @@ class WheelOdometry:
         self.linear, self.angular = ds / dt, dyaw / dt
 
     def _propagate(self, ds: float, c: float, s: float, var_left: float, var_right: float) -> None:
-        """P <- F P F^T + G Q G^T for the midpoint step (F: by the pose, G: by the two wheels)."""
-        f = np.array([[1.0, 0.0, -ds * s], [0.0, 1.0, ds * c], [0.0, 0.0, 1.0]])
+        """P <- F P F^T + G Q G^T for the midpoint step, written out.
+
+        F = [[1, 0, a], [0, 1, b], [0, 0, 1]] (a = -ds s, b = ds c) by the pose; G's rows
+        (gx, gy, gt) by the two wheels, Q = diag(var_left, var_right).
+        """
+        a, b = -ds * s, ds * c
         k = ds / (2.0 * self.separation)
-        g = np.array([[0.5 * c + k * s, 0.5 * c - k * s],
-                      [0.5 * s - k * c, 0.5 * s + k * c],
-                      [-1.0 / self.separation, 1.0 / self.separation]])
-        self.covariance = f @ self.covariance @ f.T + (g * (var_left, var_right)) @ g.T
+        gxl, gxr = 0.5 * c + k * s, 0.5 * c - k * s
+        gyl, gyr = 0.5 * s - k * c, 0.5 * s + k * c
+        gt = 1.0 / self.separation  # yaw row: (-gt, gt)
+        pxx, pxy, pxt, pyy, pyt, ptt = self._pxx, self._pxy, self._pxt, self._pyy, self._pyt, self._ptt
+        # F P: rows x and y gain a (resp. b) times the yaw row
+        xt = pxt + a * ptt
+        yt = pyt + b * ptt
+        self._pxx = pxx + a * pxt + a * xt + gxl * gxl * var_left + gxr * gxr * var_right
+        self._pxy = pxy + b * pxt + a * yt + gxl * gyl * var_left + gxr * gyr * var_right
+        self._pyy = pyy + b * pyt + b * yt + gyl * gyl * var_left + gyr * gyr * var_right
+        self._pxt = xt - gt * (gxl * var_left - gxr * var_right)
+        self._pyt = yt - gt * (gyl * var_left - gyr * var_right)
+        self._ptt = ptt + gt * gt * (var_left + var_right)
 
 
 def ramp(current: float, target: float, max_step: float) -> float:
@@ -126,7 +157,9 @@ def ramp(current: float, target: float, max_step: float) -> float:
 class Robot:
     """A URDF robot on a differential-drive base, with commandable arm joints.
 
-    `mimic` maps a joint to (leader, multiplier): a stiff motor makes it follow every step.
+    `mimic` maps a joint to (leader, multiplier): a stiff motor makes it follow every step. The
+    leaders' state is read with the wheels' after each step (one getJointStates call), so joints
+    are teleported only through `reset_joints`, which re-reads it.
     """
 
     WHEELS = ("left_wheel_joint", "right_wheel_joint")
@@ -159,13 +192,22 @@ class Robot:
             p.resetJointState(self.body, self.joints[follower].index,
                               multiplier * home.get(leader, 0.0), physicsClientId=client)
         self.modes: dict[str, tuple[str, float]] = {}
+        self._torques: dict[int, float] = {}  # joint index -> torque of the joints in effort mode
         self.hold({n: home.get(n, 0.0) for n in self.commandable})
         self.wheel_radius = wheel_radius
         self.wheel_separation = wheel_separation
         self.target_twist = (0.0, 0.0)
         self.twist = (0.0, 0.0)
         self.odometry = WheelOdometry(wheel_radius, wheel_separation, rng)
-        self._wheel_angles = self._read_wheels()
+        wheels = [self.joints[n] for n in self.WHEELS]
+        self._wheel_indices = [j.index for j in wheels]
+        self._wheel_forces = [j.effort for j in wheels]
+        self._wheel_targets: tuple[float, float] | None = None  # last sent: motor targets persist
+        # (follower index, multiplier, force) per mimic joint, in the order of their leaders below
+        self._mimic_motors = [(self.joints[f].index, m, 10.0 * self.joints[f].effort)
+                              for f, (_, m) in mimic.items()]
+        self._read_indices = self._wheel_indices + [self.joints[leader].index for leader, _ in mimic.values()]
+        self._wheel_angles, self._leaders = self._read()
 
     # -- commands ---------------------------------------------------------------------------
     def command_base(self, linear: float, angular: float) -> None:
@@ -229,6 +271,16 @@ class Robot:
         else:  # torque control needs the default velocity motor off
             p.setJointMotorControl2(self.body, joint.index, p.VELOCITY_CONTROL, force=0.0, **kw)
         self.modes[name] = (mode, value)
+        if mode == "effort":
+            self._torques[joint.index] = value
+        else:
+            self._torques.pop(joint.index, None)
+
+    def reset_joints(self, positions: dict[str, float]) -> None:
+        """Teleport joints to positions at rest (motor targets unchanged)."""
+        for name, value in positions.items():
+            p.resetJointState(self.body, self.joints[name].index, value, 0.0, physicsClientId=self.client)
+        self._wheel_angles, self._leaders = self._read()
 
     # -- stepping ---------------------------------------------------------------------------
     def before_step(self, params: dict) -> None:
@@ -239,33 +291,30 @@ class Robot:
         w = ramp(self.twist[1], w_target, params["max_angular_accel"] * DT)
         self.twist = (v, w)
         half = 0.5 * self.wheel_separation * w
-        left, right = (self.joints[n] for n in self.WHEELS)
-        p.setJointMotorControlArray(
-            self.body, [left.index, right.index], p.VELOCITY_CONTROL,
-            targetVelocities=[(v - half) / self.wheel_radius, (v + half) / self.wheel_radius],
-            forces=[left.effort, right.effort], physicsClientId=self.client)
-        for name, (mode, value) in self.modes.items():
-            if mode == "effort":
-                p.setJointMotorControl2(self.body, self.joints[name].index, p.TORQUE_CONTROL,
-                                        force=value, physicsClientId=self.client)
-        for follower, (leader, multiplier) in self.mimic.items():
-            q, qd = p.getJointState(self.body, self.joints[leader].index, physicsClientId=self.client)[:2]
-            joint = self.joints[follower]
-            p.setJointMotorControl2(self.body, joint.index, p.POSITION_CONTROL,
+        targets = ((v - half) / self.wheel_radius, (v + half) / self.wheel_radius)
+        if targets != self._wheel_targets:  # at a steady twist (or at rest) nothing to send
+            p.setJointMotorControlArray(self.body, self._wheel_indices, p.VELOCITY_CONTROL,
+                                        targetVelocities=targets, forces=self._wheel_forces,
+                                        physicsClientId=self.client)
+            self._wheel_targets = targets
+        for index, torque in self._torques.items():  # applied torques last one step
+            p.setJointMotorControl2(self.body, index, p.TORQUE_CONTROL, force=torque, physicsClientId=self.client)
+        for (index, multiplier, force), (q, qd) in zip(self._mimic_motors, self._leaders):
+            p.setJointMotorControl2(self.body, index, p.POSITION_CONTROL,
                                     targetPosition=multiplier * q, targetVelocity=multiplier * qd,
-                                    positionGain=1.0, velocityGain=1.0, force=10.0 * joint.effort,
+                                    positionGain=1.0, velocityGain=1.0, force=force,
                                     physicsClientId=self.client)
 
     def after_step(self, params: dict) -> None:
-        """Odometry from the measured wheel rotation of this step."""
-        angles = self._read_wheels()
-        self.odometry.update(angles[0] - self._wheel_angles[0], angles[1] - self._wheel_angles[1], DT, params)
-        self._wheel_angles = angles
+        """Odometry from the measured wheel rotation of this step; the mimic leaders' state."""
+        (left, right), self._leaders = self._read()
+        self.odometry.update(left - self._wheel_angles[0], right - self._wheel_angles[1], DT, params)
+        self._wheel_angles = (left, right)
 
-    def _read_wheels(self) -> tuple[float, float]:
-        states = p.getJointStates(self.body, [self.joints[n].index for n in self.WHEELS],
-                                  physicsClientId=self.client)
-        return states[0][0], states[1][0]
+    def _read(self) -> tuple[tuple[float, float], list[tuple[float, float]]]:
+        """Wheel angles and the mimic leaders' (position, velocity), in one call."""
+        states = p.getJointStates(self.body, self._read_indices, physicsClientId=self.client)
+        return (states[0][0], states[1][0]), [s[:2] for s in states[2:]]
 
     # -- readings ---------------------------------------------------------------------------
     def joint_states(self) -> tuple[tuple[str, ...], list[float], list[float], list[float]]:

@@ -82,45 +82,76 @@ def line_of_sight(client: int, start, target_body: int) -> bool:
     return hit[0] in (-1, target_body)
 
 
-def contact_wrench(client: int, body: int, link: int, frame_link: int) -> np.ndarray:
-    """Total contact wrench the environment applies to `link`, about and in `frame_link`'s frame.
+def contact_wrench(contacts, frame: tuple[tuple, tuple]) -> list[float]:
+    """Total wrench of PyBullet contact points on a link, about and in `frame` (position,
+    quaternion), as (fx, fy, fz, tx, ty, tz); pressing a palm face on something gives fz < 0.
 
-    Returns (fx, fy, fz, tx, ty, tz); pressing a palm face on something gives fz < 0.
+    Scalar sums: this runs per pad per physics step for a handful of points, where numpy's
+    small-array calls cost several times the arithmetic.
     """
-    contacts = [c for c in p.getContactPoints(bodyA=body, linkIndexA=link, physicsClientId=client)
-                if c[2] != body]
-    if not contacts:
-        return np.zeros(6)
-    pos, orn = link_frame(client, body, frame_link)
-    rotation = np.asarray(p.getMatrixFromQuaternion(orn)).reshape(3, 3)
-    points = np.array([c[5] for c in contacts]) - np.asarray(pos)
-    forces = np.array([c[9] * np.asarray(c[7]) + c[10] * np.asarray(c[11]) + c[12] * np.asarray(c[13])
-                       for c in contacts])
-    force = forces.sum(axis=0)
-    # sum of points x forces, written out: np.cross costs ~3x more for a handful of points and
-    # runs every physics step while a palm touches something.
-    torque = (points[:, [1, 2, 0]] * forces[:, [2, 0, 1]] - points[:, [2, 0, 1]] * forces[:, [1, 2, 0]]).sum(axis=0)
-    return np.concatenate([rotation.T @ force, rotation.T @ torque])
+    (ox, oy, oz), orn = frame
+    fx = fy = fz = tx = ty = tz = 0.0
+    for c in contacts:
+        (px, py, pz), n, normal, d1, lateral1, d2, lateral2 = c[5], c[7], c[9], c[11], c[10], c[13], c[12]
+        gx = normal * n[0] + lateral1 * d1[0] + lateral2 * d2[0]
+        gy = normal * n[1] + lateral1 * d1[1] + lateral2 * d2[1]
+        gz = normal * n[2] + lateral1 * d1[2] + lateral2 * d2[2]
+        rx, ry, rz = px - ox, py - oy, pz - oz
+        fx += gx
+        fy += gy
+        fz += gz
+        tx += ry * gz - rz * gy
+        ty += rz * gx - rx * gz
+        tz += rx * gy - ry * gx
+    m = p.getMatrixFromQuaternion(orn)  # row-major world <- frame; the wrench goes by its transpose
+    return [m[0] * fx + m[3] * fy + m[6] * fz, m[1] * fx + m[4] * fy + m[7] * fz, m[2] * fx + m[5] * fy + m[8] * fz,
+            m[0] * tx + m[3] * ty + m[6] * tz, m[1] * tx + m[4] * ty + m[7] * tz, m[2] * tx + m[5] * ty + m[8] * tz]
 
 
 class WrenchSensor:
-    """Mean contact wrench on one sensor link over the steps since the last reading."""
+    """Mean contact wrench on one sensor link (in `frame_link`) over the steps since the last
+    reading; `PadSensors` samples it."""
 
-    def __init__(self, client: int, body: int, link: int, frame_link: int):
-        self.client, self.body, self.link, self.frame_link = client, body, link, frame_link
-        self.total = np.zeros(6)
+    def __init__(self, link: int, frame_link: int):
+        self.link, self.frame_link = link, frame_link
+        self.total = [0.0] * 6
         self.count = 0
 
-    def sample(self) -> None:
-        self.total += contact_wrench(self.client, self.body, self.link, self.frame_link)
+    def add(self, wrench: list[float] | None) -> None:
+        """One step's wrench (None: no contact)."""
+        if wrench is not None:
+            self.total = [a + b for a, b in zip(self.total, wrench)]
         self.count += 1
 
     def read(self, noise: float, rng: np.random.Generator) -> np.ndarray:
-        if self.count == 0:
-            self.sample()
-        mean = self.total / self.count
-        self.total = np.zeros(6)
+        mean = np.array(self.total) / self.count
+        self.total = [0.0] * 6
         self.count = 0
         if noise > 0.0:
             mean[:3] += noise * rng.standard_normal(3)
         return mean
+
+
+class PadSensors:
+    """Samples every wrench sensor of a robot from one contact query per step (instead of one
+    per pad), each sensor frame looked up once per step and only while its pads touch."""
+
+    def __init__(self, client: int, body: int, sensors: dict[str, WrenchSensor]):
+        self.client, self.body = client, body
+        self.sensors = tuple(sensors.values())
+        self.by_link = {s.link: s for s in self.sensors}
+
+    def sample(self) -> None:
+        touching: dict[int, list] = {}
+        for c in p.getContactPoints(bodyA=self.body, physicsClientId=self.client):
+            if c[3] in self.by_link and c[2] != self.body:
+                touching.setdefault(c[3], []).append(c)
+        frames: dict[int, tuple[tuple, tuple]] = {}
+        for sensor in self.sensors:
+            contacts = touching.get(sensor.link)
+            if contacts is None:
+                sensor.add(None)
+                continue
+            if sensor.frame_link not in frames:
+                frames[sensor.frame_link] = link_frame(self.client, self.body, sensor.frame_link)
+            sensor.add(contact_wrench(contacts, frames[sensor.frame_link]))

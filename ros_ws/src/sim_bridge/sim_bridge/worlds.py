@@ -24,8 +24,8 @@ import pybullet as p
 
 from sim_bridge import world_params
 from sim_bridge.physics import DT, Robot, configure, connect, link_frame
-from sim_bridge.sensors import (Detection, WrenchSensor, laser_scan, line_of_sight, noisy_detection,
-                                visible)
+from sim_bridge.sensors import (Detection, PadSensors, WrenchSensor, laser_scan, line_of_sight,
+                                noisy_detection, visible)
 
 URDF_DIR = Path(__file__).resolve().parent.parent / "urdf"
 FACE_CONTACT_POINTS = 4  # contact points Bullet keeps between two flat box faces
@@ -142,8 +142,8 @@ class World:
                                  contactStiffness=self.params["palm_pad_stiffness"] / FACE_CONTACT_POINTS,
                                  contactDamping=self.params["palm_pad_damping"] / FACE_CONTACT_POINTS,
                                  physicsClientId=self.client)
-                self.wrench_sensors[f"{palm}/{part}"] = WrenchSensor(self.client, body, link,
-                                                                     self.robot.links[f"{palm}_link"])
+                self.wrench_sensors[f"{palm}/{part}"] = WrenchSensor(link, self.robot.links[f"{palm}_link"])
+        self.pads = PadSensors(self.client, body, self.wrench_sensors)
 
     def close(self) -> None:
         p.disconnect(physicsClientId=self.client)
@@ -179,8 +179,7 @@ class World:
             self.robot.before_step(self.params)
             p.stepSimulation(physicsClientId=self.client)
             self.robot.after_step(self.params)
-            for sensor in self.wrench_sensors.values():
-                sensor.sample()
+            self.pads.sample()
             self.steps += 1
 
     def set_robot_pose(self, x: float, y: float, yaw: float) -> None:
@@ -220,7 +219,10 @@ class World:
         return noisy_detection(rel_pos, rel_orn, camera, self.params, self.sensor_rng)
 
     def palm_wrenches(self) -> dict[str, np.ndarray]:
-        """Mean contact wrench per sensor ("<palm>/heel", "<palm>/tips") since the last call."""
+        """Mean contact wrench per sensor ("<palm>/heel", "<palm>/tips") since the last call (the
+        wrench now if no step was made since)."""
+        if not all(s.count for s in self.wrench_sensors.values()):
+            self.pads.sample()
         return {name: s.read(self.params["wrench_noise"], self.sensor_rng) for name, s in self.wrench_sensors.items()}
 
 
@@ -298,10 +300,8 @@ class CornerWorld(World):
     def set_arm(self, arm: float, palm: float) -> None:
         """Teleport arm_joint and palm_joint (the coupler follows) at rest and hold them there:
         for starting a palm plan mid-way, e.g. with the box already tilted on the palm."""
-        robot = self.robot
-        for name, value in (("arm_joint", arm), ("palm_joint", palm), ("arm_coupler_joint", -arm)):
-            p.resetJointState(robot.body, robot.joints[name].index, value, 0.0, physicsClientId=self.client)
-        robot.hold({"arm_joint": arm, "palm_joint": palm})
+        self.robot.reset_joints({"arm_joint": arm, "palm_joint": palm, "arm_coupler_joint": -arm})
+        self.robot.hold({"arm_joint": arm, "palm_joint": palm})
 
     def box_contacts(self) -> dict[str, float]:
         """Total normal force [N] on the box from the "floor", the "wall"s, the "chock"s, the "palm"
