@@ -28,11 +28,13 @@ def connect(gui: bool = False) -> int:
     return client
 
 
-def configure(client: int) -> None:
-    """Gravity, fixed step and deterministic pair ordering, after every resetSimulation."""
+def configure(client: int, solver_iterations: int) -> None:
+    """Gravity, fixed step, solver iterations and deterministic pair ordering, after every
+    resetSimulation."""
     p.setGravity(0.0, 0.0, -9.81, physicsClientId=client)
     p.setTimeStep(DT, physicsClientId=client)
-    p.setPhysicsEngineParameter(deterministicOverlappingPairs=1, physicsClientId=client)
+    p.setPhysicsEngineParameter(deterministicOverlappingPairs=1, numSolverIterations=solver_iterations,
+                                physicsClientId=client)
 
 
 def yaw_quaternion(yaw: float) -> tuple[float, float, float, float]:

@@ -99,6 +99,11 @@ WORLD_PARAMETERS: tuple[ParamSpec, ...] = (
                 "Normal stiffness of one palm pad (heel or tips) pressed flat on a face [N/m]", live=False),
     float_param("palm_pad_damping", 80.0, 1.0, 1.0e4,
                 "Normal damping of one palm pad (heel or tips) pressed flat on a face [N s/m]", live=False),
+    # physics solver: 30 is the lowest setting of 50/30/20/10 that keeps the wheels rolling what
+    # they turn; palm forces, grasp and plans pass at 20 too (docs/simulator.md "Solver iterations")
+    int_param("solver_iterations", 30, 5, 200, "PyBullet's constraint solver iterations per step "
+              "(numSolverIterations: contacts, joint motors, palm pads); the step's cost grows with it, "
+              "below 30 the wheels slip (docs/simulator.md \"Solver iterations\")", live=False),
     # base drive
     float_param("max_linear_speed", 0.5, 0.05, 2.0, "Base forward speed limit [m/s]"),
     float_param("max_angular_speed", 1.5, 0.1, 4.0, "Base turn rate limit [rad/s]"),

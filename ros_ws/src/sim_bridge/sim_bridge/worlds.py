@@ -116,7 +116,7 @@ class World:
                 raise ValueError(reason)
         seed = self.params["seed"]
         p.resetSimulation(physicsClientId=self.client)
-        configure(self.client)
+        configure(self.client, self.params["solver_iterations"])
         layout_rng = np.random.default_rng([seed, 0])
         self.sensor_rng = np.random.default_rng([seed, 1])
         self.floor = p.createMultiBody(0.0, p.createCollisionShape(p.GEOM_PLANE, physicsClientId=self.client),

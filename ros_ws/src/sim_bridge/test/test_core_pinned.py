@@ -19,7 +19,7 @@ from sim_bridge.worlds import make_world
 PINNED = Path(__file__).with_name("core_pinned.json")
 # The solver setting the values were recorded with (PyBullet's default then), so the pin checks
 # the bookkeeping whatever the world's default `solver_iterations` is.
-RECORDED_WITH = {}
+RECORDED_WITH = {"solver_iterations": 50}
 
 
 def _corner_run(params: dict) -> list[dict]:
@@ -108,5 +108,5 @@ def test_the_pinned_runs_touch_and_drive():
 
 
 if __name__ == "__main__":
-    PINNED.write_text(json.dumps({name: run({}) for name, run in RUNS.items()}, indent=None) + "\n")
+    PINNED.write_text(json.dumps({name: run(RECORDED_WITH) for name, run in RUNS.items()}, indent=None) + "\n")
     print(f"recorded {PINNED}")

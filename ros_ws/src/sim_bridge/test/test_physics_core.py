@@ -155,6 +155,27 @@ def test_pressing_the_palm_face_on_the_box_loads_the_sensor_and_releasing_unload
         world.close()
 
 
+@pytest.mark.parametrize("mass", [0.5, 2.0])
+def test_a_box_resting_on_the_level_palm_sinks_by_the_pads_stiffness(mass):
+    """Each pad is `palm_pad_stiffness` pressed flat on a face: Bullet keeps four points per pad
+    and applies the per-point value (stiffness / 4) at each (docs/simulator.md, palm pads)."""
+    half = 0.04
+    world = make_world("corner", {**FACING, "box_size_x": 0.2, "box_size_y": 0.16, "box_size_z": 2 * half,
+                                  "box_mass": mass})
+    try:
+        world.step(240)
+        pos, orn = world.ground_truth()["palm"]
+        world.set_box_pose((pos[0], pos[1], pos[2] + half + 0.0005), orn)  # across heel and tips
+        world.step(960)
+        face_z = world.ground_truth()["palm"][0][2]  # palm_link: the face's centre
+        sink = face_z - (world.box_pose()[0][2] - half)
+        points = p.getContactPoints(bodyA=world.box, bodyB=world.robot.body, physicsClientId=world.client)
+        assert len(points) == 2 * 4
+        assert mass * 9.81 / sink == pytest.approx(2 * world.params["palm_pad_stiffness"], rel=0.02)
+    finally:
+        world.close()
+
+
 def test_detection_noise_matches_its_covariance_and_grows_with_distance():
     params = world_params.defaults("corner")
     rng = np.random.default_rng(0)
