@@ -1,0 +1,22 @@
+cmake_minimum_required(VERSION 3.5)
+project(tf2_msgs)
+
+# The upstream geometry2 (jazzy) tf2_msgs interfaces, so the type hashes equal upstream's.
+find_package(ament_cmake REQUIRED)
+find_package(builtin_interfaces REQUIRED)
+find_package(geometry_msgs REQUIRED)
+find_package(rosidl_default_generators REQUIRED)
+
+rosidl_generate_interfaces(${PROJECT_NAME}
+  "msg/TF2Error.msg"
+  "msg/TFMessage.msg"
+  "srv/FrameGraph.srv"
+  "action/LookupTransform.action"
+  DEPENDENCIES builtin_interfaces geometry_msgs
+)
+
+# Not upstream: this workspace builds against the ROS wheels (see the included file).
+include(cmake/wheel_python_includes.cmake)
+
+ament_export_dependencies(rosidl_default_runtime)
+ament_package()

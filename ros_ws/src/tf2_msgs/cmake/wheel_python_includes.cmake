@@ -1,0 +1,21 @@
+# The ros-jazzy-* wheels export their <pkg>__rosidl_generator_py targets with the include folders
+# of the machine that built them (/opt/python/...), which do not exist here and fail CMake's
+# generate step. Point every such imported target at this interpreter's Python and numpy headers.
+find_package(Python3 REQUIRED COMPONENTS Interpreter Development NumPy)
+get_directory_property(_palm_imported IMPORTED_TARGETS)
+foreach(_palm_target IN LISTS _palm_imported)
+  if(_palm_target MATCHES "__rosidl_generator_py$")
+    get_target_property(_palm_dirs ${_palm_target} INTERFACE_INCLUDE_DIRECTORIES)
+    if(_palm_dirs)
+      set(_palm_kept)
+      foreach(_palm_dir IN LISTS _palm_dirs)
+        if(EXISTS "${_palm_dir}")
+          list(APPEND _palm_kept "${_palm_dir}")
+        endif()
+      endforeach()
+      list(APPEND _palm_kept ${Python3_INCLUDE_DIRS} ${Python3_NumPy_INCLUDE_DIRS})
+      list(REMOVE_DUPLICATES _palm_kept)
+      set_target_properties(${_palm_target} PROPERTIES INTERFACE_INCLUDE_DIRECTORIES "${_palm_kept}")
+    endif()
+  endif()
+endforeach()
