@@ -32,7 +32,7 @@ from rclpy.qos import QoSProfile
 from rclpy.serialization import serialize_message
 from std_msgs.msg import String
 
-from palm_bringup.process import (NodeProcess, executable_path, isolated_environment,
+from palm_common.process import (NodeProcess, executable_path, isolated_environment,
                                   with_stream_profile)
 from palm_bags.bag_format import TopicRecord
 from palm_bags.bag_reader import BagReader

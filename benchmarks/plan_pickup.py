@@ -1,7 +1,7 @@
 """plan_pickup timings: the /plan_pickup service round trip over DDS, the library call, states
 explored, and time against grid resolution.
 
-Round trip: the palm_planner node runs as a child process (palm_bringup.process, localhost
+Round trip: the palm_planner node runs as a child process (palm_common.process, localhost
 discovery, its own ROS_DOMAIN_ID); this script publishes /joint_states and /odom for the
 reference start, moved by a different sub-millimetre offset before every call so that each call
 plans from a new start (the node's caches keep only the start-independent goal surface useful),
@@ -61,7 +61,7 @@ def round_trip(calls: int) -> None:
     from sensor_msgs.msg import JointState
     from std_srvs.srv import Trigger
 
-    from palm_bringup.process import NodeProcess, isolated_environment
+    from palm_common.process import NodeProcess, isolated_environment
 
     domain = int(os.environ.get("ROS_DOMAIN_ID", str(100 + os.getpid() % 100)))
     env = isolated_environment(domain)

@@ -18,11 +18,12 @@ import time
 
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
-from palm_bringup.process import isolated_environment
+from palm_common.process import isolated_environment
 
 QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 TOPIC = "/benchmark/joint_states"
@@ -85,8 +86,17 @@ def main() -> None:
     rclpy.init()
     node = Node("message_cost_subscriber")
     received = [0]
-    node.create_subscription(JointState, TOPIC, lambda _: received.__setitem__(0, received[0] + 1), QOS)
-    executor = SingleThreadedExecutor()
+    if os.environ.get("EXECUTOR") == "poll":
+        sub_node = Node("message_cost_poller")
+        sub = sub_node.create_subscription(JointState, TOPIC, lambda _: None, QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+        def poll():
+            with sub.handle:
+                if sub.handle.take_message(sub.msg_type, False) is not None:
+                    received[0] += 1
+        node.create_timer(0.01, poll)
+    else:
+        node.create_subscription(JointState, TOPIC, lambda _: received.__setitem__(0, received[0] + 1), QOS)
+    executor = EventsExecutor() if os.environ.get("EXECUTOR") == "events" else SingleThreadedExecutor()
     executor.add_node(node)
     print(f"{'rate asked':>10s} {'received/s':>11s} {'CPU %':>6s} {'CPU us/msg':>11s}")
     try:

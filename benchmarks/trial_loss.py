@@ -22,7 +22,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from palm_bringup.process import NodeProcess, isolated_environment, wait_until
+from palm_common.process import NodeProcess, isolated_environment, wait_until
 from palm_bags.bag_loss import parse_published, topic_losses
 from palm_bags.bag_reader import BagReader
 

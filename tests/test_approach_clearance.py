@@ -21,13 +21,13 @@ from pathlib import Path
 import numpy as np
 import pybullet as p
 import pytest
-import yaml
 
-from palm_bringup.process import wait_until
+from palm_bringup.graph import scenario_parameters, start_graph
+from palm_common.process import wait_until
 from sim_bridge.worlds import make_world
 
 sys.path.insert(0, str(Path(__file__).parent))  # the trial helpers beside this file
-from test_policy_trials import Probe, policy_params_file, running_graph  # noqa: E402
+from test_policy_trials import Probe  # noqa: E402
 
 pytestmark = pytest.mark.ros
 START_DISTANCE = 2.7  # m, base origin to box centre: farther than 2.5 m
@@ -43,8 +43,7 @@ def probe():
 
 
 def grown_radius() -> float:
-    params = yaml.safe_load(policy_params_file("platform").read_text())
-    return float(params["refining_policy"]["ros__parameters"]["robot_half_width"])
+    return float(scenario_parameters("platform", "refining_policy")["robot_half_width"])
 
 
 @dataclass
@@ -114,7 +113,7 @@ def run_approach(tmp_path, probe: Probe, seed: int) -> None:
     # An obstacle in the way: the straight drive would pass it closer than the grown radius.
     assert straight_line_clearance(world) < radius, "the seed must put an obstacle in the way"
     assert np.linalg.norm(world.start - world.box) > 2.5
-    with running_graph("platform", tmp_path, sim={"seed": seed, "start_distance": START_DISTANCE}):
+    with start_graph("platform", tmp_path, {"sim": {"seed": seed, "start_distance": START_DISTANCE}}):
         probe.start_trial(60.0)
         t0 = time.monotonic()
         reached = wait_until(lambda: "approach_object" in probe.states or probe.result is not None, 150.0, 0.1)

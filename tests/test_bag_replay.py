@@ -22,7 +22,7 @@ from std_srvs.srv import Trigger
 
 from ament_index_python.packages import get_package_share_directory
 
-from palm_bringup.process import NodeProcess, isolated_environment, wait_until
+from palm_common.process import NodeProcess, isolated_environment, wait_until
 from palm_bags.bag_reader import BagReader
 
 pytestmark = pytest.mark.ros

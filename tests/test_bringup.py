@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from palm_bringup.process import executable_path, isolated_environment, wait_until
+from palm_common.process import executable_path, isolated_environment, wait_until
 
 pytestmark = pytest.mark.ros
 
@@ -124,3 +124,27 @@ def test_a_domain_where_another_graph_runs_is_refused(tmp_path):
     assert code == 1, bringup.text
     assert "is in use by ['/other_graph_node']" in bringup.text
     assert "started" not in bringup.text, "no node may start on a busy domain"
+
+
+def test_a_hidden_node_such_as_the_ros2_daemon_is_not_another_graph(tmp_path):
+    """Any `ros2` command starts the daemon (`_ros2cli_daemon_<domain>_<id>`, hidden as every
+    tool node is): the bringup starts next to it; a real node still makes it refuse (above)."""
+    import rclpy
+
+    from palm_bringup.bringup import is_hidden
+
+    domain = os.environ["ROS_DOMAIN_ID"]
+    assert is_hidden(f"_ros2cli_daemon_{domain}_0a1b2c3d", "/") and is_hidden("echo", "/_tools")
+    assert not is_hidden("sim_bridge", "/") and not is_hidden("other_graph_node", "/")
+    context = rclpy.Context()
+    context.init()
+    daemon = rclpy.create_node(f"_ros2cli_daemon_{domain}_0a1b2c3d", context=context)
+    try:
+        bringup = Bringup(["--scenario", "platform", "--nodes", "sim", "--no-record", "--domain-wait", "2",
+                           "--real-time-factor", "1", "--duration", "1"], tmp_path)
+        code = bringup.finish(120)
+    finally:
+        daemon.destroy_node()
+        context.try_shutdown()
+    assert code == 0, bringup.text
+    assert "started sim_bridge" in bringup.text and "in use" not in bringup.text

@@ -19,26 +19,19 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
-from ament_index_python.packages import get_package_share_directory
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from scipy.spatial.transform import Rotation
 
 from palm_bringup.analysis import from_frame, to_frame, yaw_of
-from palm_bringup.process import wait_until
+from palm_bringup.graph import scenario_parameters, start_graph
+from palm_common.process import wait_until
 
 sys.path.insert(0, str(Path(__file__).parent))  # the system-test helpers beside this file
-from test_policy_trials import STREAM, Probe, policy_params_file, running_graph  # noqa: E402
+from test_policy_trials import STREAM, Probe  # noqa: E402
 
 pytestmark = pytest.mark.ros
 CORNER_STATES = ["approach_region", "approach_object", "guarded_move", "plan_pickup", "execute_plan"]
-
-
-def corner_world() -> dict:
-    """The simulator's corner parameters as bringup loads them (sim_bridge config/corner.yaml)."""
-    path = Path(get_package_share_directory("sim_bridge")) / "config" / "corner.yaml"
-    return yaml.safe_load(path.read_text())["sim_bridge"]["ros__parameters"]
 
 
 def box_corners(world: dict, position, quaternion) -> np.ndarray:
@@ -48,12 +41,12 @@ def box_corners(world: dict, position, quaternion) -> np.ndarray:
 
 
 def test_corner_trial_from_far_away_ends_with_the_box_on_the_palm(tmp_path):
-    world = {**corner_world(), "seed": 3}
+    world = scenario_parameters("corner", "sim_bridge")
     weight = world["box_mass"] * 9.81
     tilt, chock_x = world["box_tilt"], world["box_chock_distance"]
     chock_top = (chock_x - world["box_size_z"] * math.sin(tilt)) * math.tan(tilt)
-    policy = yaml.safe_load(policy_params_file("corner").read_text())["refining_policy"]["ros__parameters"]
-    with running_graph("corner", tmp_path, sim=world, planner=True):
+    policy = scenario_parameters("corner", "refining_policy")
+    with start_graph("corner", tmp_path, {"sim": {"seed": 3}}):
         probe = Probe()
         box, palm, plan_touch = [], {}, []
 

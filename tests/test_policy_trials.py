@@ -7,55 +7,22 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import threading
 import time
-from contextlib import contextmanager
-from pathlib import Path
 
 import pytest
 import rclpy
-from ament_index_python.packages import get_package_share_directory
 from geometry_msgs.msg import PoseStamped, Twist
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
-from palm_bringup.process import NodeProcess, isolated_environment, wait_until
+from palm_bringup.graph import start_graph
+from palm_common.process import wait_until
 
 LATCHED = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 STREAM = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
-
-
-def policy_params_file(scenario: str) -> Path:
-    return Path(get_package_share_directory("refining_policy")) / "config" / f"{scenario}.yaml"
-
-
-@contextmanager
-def running_graph(scenario: str, log_dir: Path, sim: dict | None = None, policy: dict | None = None,
-                  planner: bool = False):
-    """Start the scenario's nodes; yields {label: NodeProcess}; always stops them."""
-    env = isolated_environment(int(os.environ["ROS_DOMAIN_ID"]))
-    nodes = {
-        "sim": NodeProcess("sim_bridge", "sim_bridge", name="sim_bridge", env=env, log_path=log_dir / "sim.log",
-                           parameters={"scenario": scenario, "use_sim_time": True, **(sim or {})}),
-        "controller": NodeProcess("refining_policy", "controller", name="controller", env=env,
-                                  log_path=log_dir / "controller.log", parameters={"use_sim_time": True}),
-        "policy": NodeProcess("refining_policy", "refining_policy", name="refining_policy", env=env,
-                              log_path=log_dir / "policy.log", params_files=[policy_params_file(scenario)],
-                              parameters={"use_sim_time": True, **(policy or {})}),
-    }
-    if planner:
-        nodes["planner"] = NodeProcess("palm_planner", "palm_planner", name="palm_planner", env=env,
-                                       log_path=log_dir / "planner.log", parameters={"use_sim_time": True})
-    try:
-        for node in nodes.values():
-            node.start()
-        yield nodes
-    finally:
-        for node in reversed(list(nodes.values())):
-            node.stop()
 
 
 class Probe:
@@ -166,7 +133,7 @@ def assert_stopped(probe: Probe, since: float) -> None:
 
 
 def test_platform_trial(tmp_path, probe):
-    with running_graph("platform", tmp_path, sim={"seed": 3}):
+    with start_graph("platform", tmp_path, {"sim": {"seed": 3}}):
         probe.start_trial(60.0)
         result = probe.wait_result(400.0)
         assert result["success"], result
@@ -181,7 +148,7 @@ def test_platform_trial(tmp_path, probe):
 
 
 def test_cancel_mid_trial_stops_the_robot(tmp_path, probe):
-    with running_graph("platform", tmp_path, sim={"seed": 4}):
+    with start_graph("platform", tmp_path, {"sim": {"seed": 4}}):
         probe.start_trial(60.0)
         assert wait_until(lambda: "approach_object" in probe.states or "approach_region" in probe.states, 60.0)
         time.sleep(2.0)
@@ -197,8 +164,7 @@ def test_cancel_mid_trial_stops_the_robot(tmp_path, probe):
 
 def test_state_timeout_ends_in_named_failure(tmp_path, probe):
     # approach_object cannot finish in 2 s of sim time from ~1.6 m away.
-    with running_graph("platform", tmp_path, sim={"seed": 5},
-                       policy={"timeout_approach_object": 2.0}):
+    with start_graph("platform", tmp_path, {"sim": {"seed": 5}, "policy": {"timeout_approach_object": 2.0}}):
         probe.start_trial(60.0)
         result = probe.wait_result(180.0)
         assert result["outcome"] == "timeout" and result["failure_state"] == "approach_object", result
@@ -208,11 +174,11 @@ def test_state_timeout_ends_in_named_failure(tmp_path, probe):
 
 
 def test_killed_controller_ends_in_named_failure(tmp_path, probe):
-    with running_graph("platform", tmp_path, sim={"seed": 6}) as nodes:
+    with start_graph("platform", tmp_path, {"sim": {"seed": 6}}) as graph:
         probe.start_trial(60.0)
         assert wait_until(lambda: "approach_object" in probe.states, 120.0), probe.states
         t = time.monotonic()
-        nodes["controller"].process.kill()
+        graph.nodes["controller"].process.kill()
         result = probe.wait_result(60.0)
         assert result["outcome"] == "controller_lost" and "no /controller/status" in result["reason"]
         assert probe.states[-1] == "controller_lost"

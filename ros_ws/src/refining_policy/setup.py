@@ -1,5 +1,4 @@
 """ament_python package refining_policy."""
-from glob import glob
 
 from setuptools import find_packages, setup
 
@@ -12,7 +11,6 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
         ("share/" + PACKAGE, ["package.xml"]),
-        ("share/" + PACKAGE + "/config", glob("config/*.yaml")),
     ],
     install_requires=["setuptools"],
     zip_safe=True,

@@ -21,7 +21,7 @@ from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 
-from palm_bringup.process import NodeProcess, isolated_environment, wait_until
+from palm_common.process import NodeProcess, isolated_environment, wait_until
 from palm_bags.bag_loss import parse_published, topic_losses
 from palm_bags.bag_reader import BagMessage, BagReader
 from sim_bridge.physics import DT

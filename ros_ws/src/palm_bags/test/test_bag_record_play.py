@@ -1,7 +1,7 @@
 """bag_record and bag_play over real DDS: every project message type, QoS, signals, bad input.
 
 Publishers and subscribers live in this test process; the recorder and player are child
-processes started as `ros2 run` would (palm_bringup.process), on this run's ROS_DOMAIN_ID.
+processes started as `ros2 run` would (palm_common.process), on this run's ROS_DOMAIN_ID.
 """
 import signal
 import subprocess
@@ -28,7 +28,7 @@ from std_msgs.msg import Header, String
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
 
-from palm_bringup.process import NodeProcess, executable_path, isolated_environment, wait_until
+from palm_common.process import NodeProcess, executable_path, isolated_environment, wait_until
 from palm_bags.bag_reader import BagReader
 
 COUNT = 20

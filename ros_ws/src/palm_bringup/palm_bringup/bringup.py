@@ -14,46 +14,15 @@ import os
 import signal
 import sys
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
-import yaml
-from ament_index_python.packages import get_package_share_directory
+from palm_bringup.graph import (RECORDER, SCENARIOS, ChildDied, Graph, NodeSpec, load_graph,
+                                start_graph)
+from palm_common.process import isolated_environment
 
-from palm_bringup.process import NodeProcess, isolated_environment, stop_all
-
-SCENARIOS = ("corner", "platform")
 # the policy's refusals while it has not heard every stream yet (worth asking again)
 NOT_READY_YET = ("no recent data", "no /robot_description received yet")
 DISCOVERY_WAIT = 1.0  # s of discovery before looking for other nodes on the domain
-
-
-@dataclass(frozen=True)
-class NodeSpec:
-    """A node of the graph and what proves it is up (topics it publishes, services it serves)."""
-
-    key: str
-    package: str
-    executable: str
-    name: str
-    ready_topics: tuple[str, ...] = ()
-    ready_services: tuple[str, ...] = ()
-
-
-def load_graph(scenario: str) -> list[NodeSpec]:
-    """The nodes of a scenario, in start order, from palm_bringup/config/graph.yaml."""
-    if scenario not in SCENARIOS:
-        raise ValueError(f"unknown scenario '{scenario}' (choose from {', '.join(SCENARIOS)})")
-    config_dir = Path(get_package_share_directory("palm_bringup")) / "config"
-    graph = yaml.safe_load((config_dir / "graph.yaml").read_text())
-    specs = []
-    for key in graph["scenarios"][scenario]:
-        entry = graph["nodes"][key]
-        specs.append(NodeSpec(
-            key=key, package=entry["package"], executable=entry["executable"], name=entry["name"],
-            ready_topics=tuple(entry.get("ready_topics", ())),
-            ready_services=tuple(entry.get("ready_services", ()))))
-    return specs
 
 
 def parameter_overrides(entries: list[str], specs: list[NodeSpec]) -> dict[str, dict[str, str]]:
@@ -74,57 +43,6 @@ def parameter_overrides(entries: list[str], specs: list[NodeSpec]) -> dict[str, 
                              f"(choose from {sorted(keys)})")
         overrides.setdefault(keys[node], {})[name] = value
     return overrides
-
-
-def parameter_files(package: str, scenario: str) -> list[Path]:
-    """The package's own scenario defaults (if it ships them), then the shared scenario file."""
-    files = [Path(get_package_share_directory(package)) / "config" / f"{scenario}.yaml",
-             Path(get_package_share_directory("palm_bringup")) / "config" / f"{scenario}.yaml"]
-    return [path for path in files if path.is_file()]
-
-
-RECORDER = NodeSpec("recorder", "palm_bags", "bag_record", "bag_recorder")
-
-
-class ChildDied(RuntimeError):
-    """A child node exited while the graph was supposed to be running."""
-
-    def __init__(self, label: str, code: int):
-        how = (f"was killed by {signal.Signals(-code).name}" if code < 0
-               else f"exited with code {code}")
-        super().__init__(f"node '{label}' {how}")
-        self.label = label
-        self.code = code
-
-
-class Graph:
-    """Started children; stops the nodes together, then the recorder (it records their last words)."""
-
-    def __init__(self, env: dict, log_dir: Path):
-        self.env = env
-        self.log_dir = log_dir
-        self.children: list[NodeProcess] = []
-
-    def start(self, spec: NodeSpec, params_files: list[Path], arguments: list[str] | None = None,
-              parameters: dict | None = None) -> NodeProcess:
-        child = NodeProcess(
-            package=spec.package, executable=spec.executable, name=spec.name,
-            params_files=params_files, parameters=parameters or {}, arguments=arguments or [],
-            env=self.env, log_path=self.log_dir / f"{spec.name}.log")
-        self.children.append(child.start())
-        print(f"[bringup] started {spec.name} (pid {child.process.pid})", flush=True)
-        return child
-
-    def check_alive(self) -> None:
-        for child in self.children:
-            code = child.poll()
-            if code is not None:
-                raise ChildDied(child.label, code)
-
-    def stop(self) -> None:
-        recorders = [c for c in self.children if c.label == RECORDER.name]
-        stop_all([c for c in self.children if c not in recorders])
-        stop_all(recorders)
 
 
 def is_hidden(name: str, namespace: str) -> bool:
@@ -330,21 +248,14 @@ def run(args: argparse.Namespace) -> int:
     summary: dict = {"scenario": args.scenario, "run_dir": str(run_dir)}
     try:
         wait_domain_free(probe, graph, args.domain_wait)
-        if not args.no_record:
-            graph.start(RECORDER, [], arguments=["-o", str(bag_dir), "--all", "--use-sim-time"])
         # All nodes start at once (each copes with partners that come later: latched robot
         # description, NOT_READY_YET), so the start-up costs the slowest node's, not the sum.
-        for spec in specs:
-            overrides = {}
-            if spec.key == "sim":
-                if args.seed is not None:
-                    overrides["seed"] = args.seed
-                if args.real_time_factor is not None:
-                    overrides["real_time_factor"] = args.real_time_factor
-                if args.gui:
-                    overrides["gui"] = True
-            overrides.update(extra_parameters.get(spec.key, {}))
-            graph.start(spec, parameter_files(spec.package, args.scenario), parameters=overrides)
+        sim = {name: value for name, value in (("seed", args.seed), ("real_time_factor", args.real_time_factor),
+                                                ("gui", args.gui or None)) if value is not None}
+        overrides = {spec.key: {**(sim if spec.key == "sim" else {}), **extra_parameters.get(spec.key, {})}
+                     for spec in specs}
+        graph = start_graph(args.scenario, run_dir / "logs", overrides, nodes=[spec.key for spec in specs],
+                            env=env, record=None if args.no_record else bag_dir, quiet=False)
         for spec in specs:
             wait_up(probe, graph, spec, args.startup_timeout)
         if not args.no_record:

@@ -17,23 +17,18 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-import yaml  # noqa: E402
-from ament_index_python.packages import get_package_share_directory  # noqa: E402
 
 from palm_bringup.analysis import ESTIMATE_STAGES, STAGE_ORDER  # noqa: E402
+from palm_bringup.graph import scenario_parameters  # noqa: E402
 
 DPI = 90
 
 
 def box_footprint(scenario: str) -> tuple[float, float] | None:
-    """The box's size in x and y from the simulator's scenario parameters (None if not set)."""
-    path = Path(get_package_share_directory("sim_bridge")) / "config" / f"{scenario}.yaml"
-    if not path.is_file():
-        return None
-    for section in yaml.safe_load(path.read_text()).values():
-        params = (section or {}).get("ros__parameters", {})
-        if "box_size_x" in params and "box_size_y" in params:
-            return float(params["box_size_x"]), float(params["box_size_y"])
+    """The box's size in x and y from the scenario's task (None if not set)."""
+    params = scenario_parameters(scenario, "sim_bridge")
+    if "box_size_x" in params and "box_size_y" in params:
+        return float(params["box_size_x"]), float(params["box_size_y"])
     return None
 
 

@@ -33,7 +33,7 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 from palm_bringup.bringup import SCENARIOS, load_graph
-from palm_bringup.process import NodeProcess, executable_path, isolated_environment
+from palm_common.process import NodeProcess, executable_path, isolated_environment
 
 # Wall seconds a bringup gets beyond its trial timeout to start its nodes and stop them again.
 STARTUP_AND_STOP = 120.0

@@ -15,4 +15,4 @@ def with_stream_profile(env: MutableMapping[str, str]) -> None:
     """Names the stream profile in `env` (os.environ or a child's environment) unless a user's
     own profile is named there already."""
     if not any(env.get(name) for name in PROFILE_VARIABLES):
-        env[PROFILE_VARIABLES[0]] = str(Path(get_package_share_directory("sim_bridge")) / "config" / "fastdds_streams.xml")
+        env[PROFILE_VARIABLES[0]] = str(Path(get_package_share_directory("palm_common")) / "config" / "fastdds_streams.xml")

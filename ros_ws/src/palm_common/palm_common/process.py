@@ -13,7 +13,7 @@ from pathlib import Path
 
 from ament_index_python.packages import get_package_prefix
 
-from sim_bridge.dds_profile import PROFILE_VARIABLES, with_stream_profile  # noqa: F401 (re-exported)
+from palm_common.dds_profile import with_stream_profile
 
 
 def executable_path(package: str, executable: str) -> Path:

@@ -16,6 +16,8 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 
+from palm_common.params import exit_on_bad_parameter
+
 
 def make_executor() -> EventsExecutor:
     """The project's executor (one place to change it)."""
@@ -24,9 +26,13 @@ def make_executor() -> EventsExecutor:
 
 def spin_until_shutdown(executor: EventsExecutor, period: float = 0.25) -> None:
     """Spin until the context shuts down (Ctrl-C does that); each `spin_once` waits at most
-    `period` and releases the GIL while it waits."""
-    while rclpy.ok():
-        executor.spin_once(timeout_sec=period)
+    `period` and releases the GIL while it waits. A shutdown from another thread (the
+    simulator's Ctrl-C) is the end, not an error."""
+    try:
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=period)
+    except ExternalShutdownException:
+        pass
 
 
 def spin_node(make_node: Callable[[], Node], args: list[str] | None = None) -> None:
@@ -35,9 +41,11 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None) -> N
     Under load a message can be taken while SIGINT shuts the context down; rclpy then raises a
     RuntimeError from `take_message` (also seen in ros/joint_state_publisher#117). Once the
     context is gone that is the shutdown, not a fault; while it is alive the error is real.
+    A start parameter the node refuses ends the process with its one line (palm_common.params).
     """
     rclpy.init(args=args)
-    node = make_node()
+    with exit_on_bad_parameter(rclpy.try_shutdown):
+        node = make_node()
     executor = make_executor()
     executor.add_node(node)
     try:

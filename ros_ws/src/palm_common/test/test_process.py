@@ -6,7 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from palm_bringup.process import PROFILE_VARIABLES, NodeProcess, isolated_environment, stop_all
+from palm_common.dds_profile import PROFILE_VARIABLES
+from palm_common.process import NodeProcess, isolated_environment, stop_all
 
 
 def test_children_get_localhost_discovery_the_domain_and_the_stream_profile():

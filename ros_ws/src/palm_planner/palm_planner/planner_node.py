@@ -3,8 +3,8 @@
 Both streams are only sampled at a call, so they are polled subscriptions (palm_common.inputs):
 the node runs no Python per message between calls.
 
-The distance from the wall is `wall_x - (x cos yaw + y sin yaw)`: the robot's /odom pose projected
-on its heading, and `wall_x` the wall plane's coordinate along that heading (a parameter, which the
+The distance from the wall is `wall_along_heading - (x cos yaw + y sin yaw)`: the robot's /odom pose
+projected on its heading, and `wall_along_heading` the wall plane's coordinate along that heading (a parameter, which the
 corner policy sets from its laser; odom starts wherever the robot starts, so the wall's normal is
 the heading, not odom +x). The robot is assumed to face the wall.
 """
@@ -16,13 +16,13 @@ from builtin_interfaces.msg import Duration
 from geometry_msgs.msg import Point
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
-from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
 
 from palm_common.inputs import PolledInputs
+from palm_common.params import ProjectNode
 from palm_common.qos import LATCHED_QOS
 from palm_common.spin import spin_node
 
@@ -32,12 +32,13 @@ from .search import SearchLimits
 
 # name: (default, lo, hi, description)
 FLOAT_PARAMS = {
-    "box_width": (Task.width, 0.02, 0.6, "box extent along the robot's x (m)"),
-    "box_height": (Task.height, 0.02, 0.6, "box height (m)"),
+    # the task, under the names every node of the scenario shares (palm_bringup/config/corner.yaml)
+    "box_size_x": (Task.width, 0.02, 0.6, "box extent along the robot's heading, wall to robot (m)"),
+    "box_size_z": (Task.height, 0.02, 0.6, "box height (m)"),
     "box_mass": (Task.mass, 0.01, 20.0, "box mass (kg)"),
-    "mu_wall": (Task.mu_wall, 0.0, 2.0, "box-wall friction coefficient"),
-    "mu_floor": (Task.mu_floor, 0.0, 2.0, "box-floor friction coefficient"),
-    "mu_palm": (Task.mu_palm, 0.0, 2.0, "box-palm friction coefficient"),
+    "wall_friction": (Task.mu_wall, 0.0, 2.0, "box-wall friction coefficient"),
+    "floor_friction": (Task.mu_floor, 0.0, 2.0, "box-floor friction coefficient"),
+    "palm_friction": (Task.mu_palm, 0.0, 2.0, "box-palm friction coefficient"),
     "shoulder_x": (RobotGeometry.shoulder_x, -0.5, 0.5, "arm_joint x in base_link (m)"),
     "shoulder_z": (RobotGeometry.shoulder_z, 0.0, 1.0, "arm_joint z in base_link (m)"),
     "arm_length": (RobotGeometry.arm_length, 0.05, 1.0, "shoulder to palm pivot (m)"),
@@ -46,7 +47,8 @@ FLOAT_PARAMS = {
     "palm_pivot_offset": (RobotGeometry.palm_pivot_offset, 0.0, 0.6,
                           "palm joint's distance from the heel along the plate (m, <= palm_length)"),
     "base_front": (RobotGeometry.base_front, 0.0, 1.0, "chassis front x in base_link (m)"),
-    "wall_x": (2.5, -100.0, 100.0, "wall plane's coordinate along the robot's heading in odom (m)"),
+    "wall_along_heading": (2.5, -100.0, 100.0, "the wall plane's coordinate along the robot's heading in "
+                           "odom (m; the corner policy sets it from its laser)"),
     "resolution_distance": (0.005, 0.001, 0.05, "grid step of the distance from the wall (m)"),
     "resolution_arm": (math.radians(2.0), math.radians(0.2), math.radians(10.0), "grid step of the arm angle (rad)"),
     "resolution_palm": (math.radians(2.0), math.radians(0.2), math.radians(10.0), "grid step of the palm angle (rad)"),
@@ -58,13 +60,16 @@ FLOAT_PARAMS = {
     "max_state_age": (1.0, 0.01, 60.0, "a plan is refused when the newest /joint_states or /odom is "
                       "older than this (s, on the node's clock: sim time under the simulator)"),
 }
+#: /palm_planner/plan's columns: base_link's distance from the wall plane along the heading (m, the
+#: base drives it), then the two joints (rad); docs/interfaces.md
+PLAN_JOINTS = ("base_wall_distance", "arm_joint", "palm_joint")
 INT_PARAMS = {
     "max_states": (2000, 1, 1_000_000, "A* gives up after exploring this many states"),
     "edge_samples": (2, 1, 20, "points checked along each action edge"),
 }
 
 
-class PalmPlannerNode(Node):
+class PalmPlannerNode(ProjectNode):
     """Thin ROS glue around planner.plan_pickup."""
 
     def __init__(self) -> None:
@@ -75,6 +80,9 @@ class PalmPlannerNode(Node):
         for name, (default, lo, hi, text) in INT_PARAMS.items():
             self.declare_parameter(name, int(default), ParameterDescriptor(
                 description=text, integer_range=[IntegerRange(from_value=lo, to_value=hi, step=1)]))
+        start_problem = self._cross_problem({})
+        if start_problem:
+            raise self.refuse_start(start_problem)
         self.add_on_set_parameters_callback(self._check_parameters)
         self.inputs = PolledInputs(self)
         self._joint_states = self.inputs.subscribe(JointState, "/joint_states", depth=1)
@@ -84,20 +92,26 @@ class PalmPlannerNode(Node):
         self._plan_pub = self.create_publisher(JointTrajectory, "/palm_planner/plan", LATCHED_QOS)
         self._marker_pub = self.create_publisher(MarkerArray, "/palm_planner/markers", LATCHED_QOS)
         self.create_service(Trigger, "/plan_pickup", self._on_plan)
+        # what a plan will be searched with, for a user comparing it with the scenario's task
+        self.get_logger().info("parameters: " + ", ".join(
+            f"{name} {self._p(name):g}" for name in (*FLOAT_PARAMS, *INT_PARAMS)))
 
     def _check_parameters(self, params) -> SetParametersResult:
-        """Ranges are enforced by the descriptors; this adds the cross-parameter rule."""
-        new = {p.name: p.value for p in params}
+        """Ranges are enforced by the descriptors; this adds the cross-parameter rules."""
+        problem = self._cross_problem({p.name: p.value for p in params})
+        return SetParametersResult(successful=not problem, reason=problem)
+
+    def _cross_problem(self, new: dict) -> str:
+        """Why the parameters, with `new` values, break a cross-parameter rule ('' if they do not)."""
         lo = new.get("distance_min", self.get_parameter("distance_min").value)
         hi = new.get("distance_max", self.get_parameter("distance_max").value)
         if lo >= hi:
-            return SetParametersResult(successful=False, reason=f"distance_min ({lo}) must be < distance_max ({hi})")
+            return f"distance_min ({lo}) must be < distance_max ({hi})"
         offset = new.get("palm_pivot_offset", self.get_parameter("palm_pivot_offset").value)
         length = new.get("palm_length", self.get_parameter("palm_length").value)
         if offset > length:
-            return SetParametersResult(successful=False,
-                                       reason=f"palm_pivot_offset ({offset}) must be <= palm_length ({length})")
-        return SetParametersResult(successful=True)
+            return f"palm_pivot_offset ({offset}) must be <= palm_length ({length})"
+        return ""
 
     def _p(self, name: str):
         return self.get_parameter(name).value
@@ -125,10 +139,10 @@ class PalmPlannerNode(Node):
         joints = dict(zip(self._joints.name, self._joints.position))
         p, q = self._odom.pose.pose.position, self._odom.pose.pose.orientation
         yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
-        start = RobotConfig(self._p("wall_x") - (p.x * math.cos(yaw) + p.y * math.sin(yaw)),
+        start = RobotConfig(self._p("wall_along_heading") - (p.x * math.cos(yaw) + p.y * math.sin(yaw)),
                             joints["arm_joint"], joints["palm_joint"])
-        task = Task(self._p("box_width"), self._p("box_height"), self._p("box_mass"),
-                    self._p("mu_wall"), self._p("mu_floor"), self._p("mu_palm"))
+        task = Task(self._p("box_size_x"), self._p("box_size_z"), self._p("box_mass"),
+                    self._p("wall_friction"), self._p("floor_friction"), self._p("palm_friction"))
         geometry = RobotGeometry(**{name: self._p(name) for name in (
             "shoulder_x", "shoulder_z", "arm_length", "palm_length", "palm_thickness", "palm_pivot_offset",
             "base_front")})
@@ -137,16 +151,19 @@ class PalmPlannerNode(Node):
                               self._p("max_states"), self._p("edge_samples"))
         plan = plan_pickup(task, start, geometry, limits)
         response.success, response.message = plan.success, plan.summary()
+        line = f"plan_pickup: {response.message} ({plan.explored} states explored)"
         if plan.success:
             self._publish(plan, task, geometry)
-        self.get_logger().info(f"plan_pickup: {response.message} ({plan.explored} states explored)")
+            self.get_logger().info(line)
+        else:
+            self.get_logger().error(line)
         return response
 
     def _publish(self, plan: Plan, task: Task, geometry: RobotGeometry) -> None:
         traj = JointTrajectory()
         traj.header.stamp = self.get_clock().now().to_msg()
         traj.header.frame_id = "odom"
-        traj.joint_names = ["wall_distance", "arm_joint", "palm_joint"]
+        traj.joint_names = list(PLAN_JOINTS)
         for t, config in plan.trajectory(self._p("drive_speed"), self._p("arm_speed"), self._p("palm_speed")):
             point = JointTrajectoryPoint(positions=[config.distance, config.arm, config.palm])
             point.time_from_start = Duration(sec=int(t), nanosec=int((t % 1.0) * 1e9))
@@ -155,7 +172,7 @@ class PalmPlannerNode(Node):
         self._marker_pub.publish(self._markers(plan, geometry))
 
     def _markers(self, plan: Plan, geometry: RobotGeometry) -> MarkerArray:
-        wall_x = self._p("wall_x")
+        wall_x = self._p("wall_along_heading")
         out = MarkerArray()
         out.markers.append(Marker(action=Marker.DELETEALL))
         stamp = self.get_clock().now().to_msg()

@@ -12,7 +12,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
-from palm_bringup.process import NodeProcess, isolated_environment, wait_until
+from palm_common.process import NodeProcess, isolated_environment, wait_until
 from palm_planner.planner import REFERENCE_START
 
 pytestmark = pytest.mark.ros
@@ -82,7 +82,7 @@ def test_plan_pickup_service(ros):
     assert answer.success and "PUSH" in answer.message and answer.message.endswith("deg")
     assert wait_until(lambda: rclpy.spin_once(node, timeout_sec=0.1) or bool(plans), timeout=10.0)
     traj = plans[-1]
-    assert traj.joint_names == ["wall_distance", "arm_joint", "palm_joint"]
+    assert traj.joint_names == ["base_wall_distance", "arm_joint", "palm_joint"]
     assert traj.points[0].positions[0] == pytest.approx(REFERENCE_START.distance, abs=1e-6)
     assert traj.points[-1].positions[2] == pytest.approx(0.0)
 

@@ -17,7 +17,6 @@ from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Twist, WrenchStamped
 from nav_msgs.msg import Odometry, Path
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
-from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
@@ -25,6 +24,7 @@ from trajectory_msgs.msg import JointTrajectory
 from refining_policy.controllers_loop import ControlLoop, LoopSettings
 from refining_policy.messages import yaw_of
 from palm_common.inputs import PolledInputs
+from palm_common.params import ProjectNode
 from palm_common.qos import COMMAND_QOS, LATCHED_QOS, PUBLISH_QOS, SENSOR_QOS
 from palm_common.spin import spin_node
 
@@ -40,7 +40,9 @@ PARAMETERS = {
                   "long (s, sim; under the simulator's cmd_vel_timeout)", 0.01, 5.0),
     "input_timeout": (None, "input_timeout", "joint_states / wrench / odom older than this stop the robot (s)", 0.01, 10.0),
     "reach_standoff": (None, "reach_standoff", "reach: palm face distance outside the box side (m)", 0.0, 0.5),
-    "box_half_width": (None, "box_half_width", "half-width of the box along the squeeze axis (m)", 0.01, 1.0),
+    # the task's name (palm_bringup/config/<scenario>.yaml): the palms squeeze the box across its y
+    # (the policy approaches its x face, front_angle pi), so half of it is the squeeze's half width
+    "box_size_y": (None, None, "box size along its y, across the squeeze (m)", 0.02, 2.0),
     "max_joint_lead": (None, "max_joint_lead", "max lead of commanded over measured joint position (rad)", 0.001, 1.0),
     "position_gain": ("arm", "position_gain", "pi_p gain (1/s)", 0.0, 20.0),
     "max_speed": ("arm", "max_speed", "pi_p speed limit per control point (m/s)", 0.001, 1.0),
@@ -96,7 +98,7 @@ PARAMETERS = {
 
 def _defaults() -> dict[str, float]:
     s = LoopSettings()
-    out = {"control_rate": 100.0, "status_rate": 20.0, "keepalive": 0.1}
+    out = {"control_rate": 100.0, "status_rate": 20.0, "keepalive": 0.1, "box_size_y": 2.0 * s.box_half_width}
     for name, (group, fld, *_rest) in PARAMETERS.items():
         if fld is not None:
             out[name] = float(getattr(getattr(s, group) if group else s, fld))
@@ -112,11 +114,12 @@ def settings_from(values: dict[str, float]) -> LoopSettings:
         if fld is None:
             continue
         (groups[group] if group else top)[fld] = values[name]
+    top["box_half_width"] = values["box_size_y"] / 2.0
     return dataclasses.replace(base, **top, **{g: dataclasses.replace(getattr(base, g), **kw)
                                                for g, kw in groups.items()})
 
 
-class ControllerNode(Node):
+class ControllerNode(ProjectNode):
     def __init__(self) -> None:
         super().__init__("controller")
         for name, value in _defaults().items():
@@ -124,6 +127,9 @@ class ControllerNode(Node):
             self.declare_parameter(name, value, ParameterDescriptor(
                 description=text, floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi)]))
         self.values = {n: self.get_parameter(n).value for n in PARAMETERS}
+        start = self._check_parameters([])
+        if not start.successful:
+            raise self.refuse_start(start.reason)
         self.loop = ControlLoop(settings_from(self.values))
         self.add_on_set_parameters_callback(self._check_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
@@ -141,6 +147,7 @@ class ControllerNode(Node):
         self.odom = self.inputs.subscribe(Odometry, "/odom", depth=1)
         self.wrenches: dict[tuple[str, str], object] = {}
         self.last_status = -math.inf
+        self.last_report: tuple = ()  # (level, reason) of the last status published
         self.last_tick: float | None = None
         self.sent: dict[str, tuple[float, tuple]] = {}  # topic: (sim time, what was sent)
         self.braked = False  # the last cycle only stopped the base after a stall
@@ -229,8 +236,12 @@ class ControllerNode(Node):
         tw = Twist()
         tw.linear.x, tw.angular.z = out.v, out.w
         self._send(self.cmd_pub, now, tw, key=(out.v, out.w))
-        if now - self.last_status >= 1.0 / self.values["status_rate"] - 1e-9 or now < self.last_status:
-            self.last_status = now
+        # A refusal, or its end, goes out at once, not at the next status_rate beat: the policy
+        # learns of it within its cycle, also of a refusal that a command ends a cycle later.
+        report = (out.level, out.values.get("reason"))
+        if now - self.last_status >= 1.0 / self.values["status_rate"] - 1e-9 or now < self.last_status \
+                or report != self.last_report:
+            self.last_status, self.last_report = now, report
             st = DiagnosticStatus(level=bytes([out.level]), name="controller", message=out.message,
                                   hardware_id="palm_pickup")
             st.values = [KeyValue(key=k, value=_text(v)) for k, v in out.values.items()]

@@ -4,7 +4,7 @@ Thin glue around `refining_policy.policy.PolicyCore` (no rclpy): at each cycle (
 it takes its inputs from polled subscriptions (palm_common.inputs: no Python runs per received
 message, which at the simulator's rates was most of this node's CPU), decodes them into plain
 data, steps the core and publishes its commands; the /plan_pickup call and the planner's
-`wall_x` are sent when the core asks and their answers go into the next cycle's inputs.
+`wall_along_heading` are sent when the core asks and their answers go into the next cycle's inputs.
 """
 from __future__ import annotations
 
@@ -20,7 +20,6 @@ from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, Twist, Wre
 from nav_msgs.msg import OccupancyGrid as GridMsg
 from nav_msgs.msg import Odometry, Path
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.task import Future
@@ -29,6 +28,7 @@ from std_msgs.msg import Header, String
 from std_srvs.srv import Trigger
 
 from palm_common.inputs import Polled, PolledInputs
+from palm_common.params import ProjectNode
 from palm_common.qos import GRID_QOS, LATCHED_QOS, PUBLISH_QOS, STATE_QOS
 from palm_common.spin import spin_node
 from refining_policy.messages import yaw_of
@@ -69,13 +69,17 @@ def _pose(position, yaw: float, stamp) -> PoseStamped:
     return msg
 
 
-class RefiningPolicy(Node):
+class RefiningPolicy(ProjectNode):
     """Sequences the controllers of Table III (or the corner table) from coarse to fine."""
 
     def __init__(self) -> None:
         super().__init__("refining_policy")
         self._declare_parameters()
-        self.core = PolicyCore(make_config(self._values()))
+        try:
+            config = make_config(self._values())
+        except ValueError as exc:
+            raise self.refuse_start(str(exc)) from None
+        self.core = PolicyCore(config)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         publish = self.create_publisher
         self.state_pub = publish(String, "/refining_policy/state", STATE_QOS)
@@ -113,8 +117,7 @@ class RefiningPolicy(Node):
 
     # -- parameters ---------------------------------------------------------------------------
     def _declare_parameters(self) -> None:
-        self.declare_parameter("scenario", "platform", ParameterDescriptor(
-            description=SCENARIO_TEXT, read_only=True, additional_constraints="one of: " + ", ".join(sorted(TABLES))))
+        self.declare_choice("scenario", "platform", sorted(TABLES), SCENARIO_TEXT)
         floats = {**PARAMETERS, **{f"timeout_{s}": (t, *TIMEOUT_RANGE, f"time limit of state {s} (s, sim)")
                                    for s, t in TIMEOUTS.items()}}
         for name, (default, low, high, text) in floats.items():
@@ -142,9 +145,9 @@ class RefiningPolicy(Node):
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _on_description(self, msg: String) -> None:
-        error = self.core.set_robot(msg.data)
-        if error:
-            self.get_logger().error(error)
+        refused = self.core.set_robot(msg.data)
+        if refused:
+            self.get_logger().warning(refused)
         for sensor in self.core.world.sensors:
             if sensor not in self.wrenches:
                 self.wrenches[sensor] = self.inputs.subscribe(WrenchStamped, f"/{sensor}/wrench", 20)
@@ -165,10 +168,16 @@ class RefiningPolicy(Node):
 
     def _on_start(self, _req, response):
         response.success, response.message = self.core.start(self.now())
+        if response.success:
+            self.get_logger().info(response.message)
+        else:
+            self.get_logger().warning(f"start refused: {response.message}")
         return response
 
     def _on_cancel(self, _req, response):
         response.success, response.message, out = self.core.cancel(self.now())
+        if not response.success:
+            self.get_logger().warning(f"cancel refused: {response.message}")
         self._publish(out)
         return response
 
@@ -205,9 +214,9 @@ class RefiningPolicy(Node):
         if out.call_plan is not None:
             self.pending.append((out.call_plan, self.plan_client.call_async(Trigger.Request()),
                                  lambda r: (r.success, r.message)))
-        if out.set_wall_x is not None:
-            request, wall = out.set_wall_x
-            self.pending.append((request, self.planner_params.set_parameters([Parameter("wall_x", value=wall)]),
+        if out.set_planner_wall is not None:
+            request, wall = out.set_planner_wall
+            self.pending.append((request, self.planner_params.set_parameters([Parameter("wall_along_heading", value=wall)]),
                                  lambda r: (all(x.successful for x in r.results),
                                             next((x.reason for x in r.results if not x.successful), ""))))
 

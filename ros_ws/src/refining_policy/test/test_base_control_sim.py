@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from palm_bringup.process import wait_until
+from palm_common.process import wait_until
 from refining_policy.base_control import wrap
 
 sys.path.insert(0, str(Path(__file__).parent))  # the shared harness beside this file

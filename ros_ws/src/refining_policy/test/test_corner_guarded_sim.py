@@ -1,6 +1,6 @@
 """Corner guarded move over DDS with the simulator, then /plan_pickup from the contact it makes.
 
-The simulator's corner world as configured (config/corner.yaml: the box tilted 15 deg in the
+The simulator's corner world as configured (palm_bringup/config/corner.yaml: the box tilted 15 deg in the
 corner on its chocks); the robot starts facing the wall 0.85 m from it, arm and palm at home.
 The test plays the policy: mode guarded_move with the box's near bottom edge as the target, then
 asks the planner for a plan from the measured configuration.
@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 import yaml
 
-from palm_bringup.process import NodeProcess, isolated_environment, wait_until
+from palm_common.process import NodeProcess, isolated_environment, wait_until
 from refining_policy.corner_stages import CornerGuardGains
 
 sys.path.insert(0, str(Path(__file__).parent))  # the shared harness beside this file
@@ -23,13 +23,14 @@ from sim_harness import running  # noqa: E402
 from test_plan_execution_sim import plan_pickup  # noqa: E402
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]  # 60-90 s; the full corner trial covers it in the fast suite
-CONFIG = Path(__file__).resolve().parents[2] / "sim_bridge" / "config" / "corner.yaml"
+CONFIG = Path(__file__).resolve().parents[2] / "palm_bringup" / "config" / "corner.yaml"  # the task spec
 START = 0.85  # m, base_link from the wall
 
 
 def corner_world() -> dict:
-    """The simulator's corner parameters from its config file (the world the trials use)."""
-    return yaml.safe_load(CONFIG.read_text())["sim_bridge"]["ros__parameters"]
+    """The simulator's corner parameters from the scenario file (the world the trials use)."""
+    config = yaml.safe_load(CONFIG.read_text())
+    return {**config["/**"]["ros__parameters"], **config["sim_bridge"]["ros__parameters"]}
 
 
 def box_tilt(probe) -> float:

@@ -15,7 +15,7 @@ import pytest
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
-from palm_bringup.process import NodeProcess, isolated_environment, wait_until
+from palm_common.process import NodeProcess, isolated_environment, wait_until
 from palm_planner.configuration import Solver, Task
 from palm_planner.open_loop import sim_parameters
 from palm_planner.planner import REFERENCE_START

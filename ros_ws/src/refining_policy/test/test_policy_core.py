@@ -35,7 +35,8 @@ class Scene:
 
     def __init__(self, scenario: str, box=BOX_AT_PALMS, **params) -> None:
         urdf = URDF / ("platform_robot.urdf" if scenario == "platform" else "corner_robot.urdf")
-        self.core = PolicyCore(make_config({**defaults(scenario), **params}))
+        # the scripted robot is moved from pose to pose: no odometry jump up to 5 m is a reset here
+        self.core = PolicyCore(make_config({**defaults(scenario), "odom_jump": 5.0, **params}))
         assert self.core.set_robot(urdf.read_text()) == ""
         kin = self.core.world.kin
         self.t, self.pose = 0.0, (0.0, 0.0, 0.0)
@@ -134,6 +135,21 @@ def test_a_bad_robot_description_is_reported_and_the_first_good_one_kept():
     assert [p.name for p in core.world.kin.palms] == ["left_palm", "right_palm"]
 
 
+def test_a_robot_of_the_other_scenario_is_refused_with_the_reason_until_the_right_one_comes():
+    """Started by hand without the corner parameters, the policy (platform by default) sees the
+    corner robot: it refuses it and every start, naming the palms, instead of running the
+    platform table on it."""
+    core = PolicyCore(make_config(defaults("platform")))
+    reason = core.set_robot((URDF / "corner_robot.urdf").read_text())
+    assert reason.startswith("/robot_description has palms palm (the corner robot), but scenario 'platform' "
+                             "needs left_palm, right_palm")
+    assert core.world.kin is None and core.start(0.0) == (False, reason)
+    assert core.set_robot((URDF / "platform_robot.urdf").read_text()) == "" and core.robot_problem == ""
+    corner = PolicyCore(make_config(defaults("corner")))
+    assert "(the platform robot), but scenario 'corner' needs palm" in corner.set_robot(
+        (URDF / "platform_robot.urdf").read_text())
+
+
 def test_cancel_stops_the_robot_and_a_restart_begins_afresh():
     scene = platform()
     assert scene.core.cancel(0.0)[:2] == (False, "no trial is running")
@@ -144,6 +160,7 @@ def test_cancel_stops_the_robot_and_a_restart_begins_afresh():
     assert ok and message == "trial cancelled; robot stopped"
     assert out.mode == "hold" and out.stop_base and out.states == ["cancelled"]
     assert out.result["outcome"] == "cancelled" and out.result["failure_state"] == "approach_object"
+    assert [level for level, text in out.logs if text.startswith("trial cancelled")] == ["info"]  # no failure
     assert scene.cycle().mode is None                    # no trial: nothing commanded
     assert scene.core.start(scene.t)[0]
     out = scene.cycle()
@@ -415,13 +432,13 @@ def test_corner_guarded_move_without_a_wall_ahead_fails_with_the_reason():
 
 def test_plan_pickup_sets_the_wall_then_calls_the_planner_and_executes_the_plan():
     scene, out = corner_in_plan_pickup()
-    request, wall = out.set_wall_x
+    request, wall = out.set_planner_wall
     assert wall == pytest.approx(wall_ahead(scene.core.world)) and out.call_plan is None
     assert out.mode == "guarded_move"                  # the guarded move keeps the touch meanwhile
     assert scene.cycle().call_plan is None             # waiting for the parameter's answer
     scene.answers = [Answer(request, True, "")]
     out = scene.cycle()
-    assert out.call_plan is not None and out.set_wall_x is None
+    assert out.call_plan is not None and out.set_planner_wall is None
     scene.answers = [Answer(out.call_plan, True, "PUSH 1.0 cm, LIFT 2 deg")]
     out = scene.cycle()
     assert ("info", "plan: PUSH 1.0 cm, LIFT 2 deg") in out.logs and out.mode == "guarded_move"
@@ -449,11 +466,11 @@ def test_the_corner_touch_under_no_edge_leaves_the_estimate_and_says_so():
     assert np.allclose(scene.core.world.estimator.mean, mean, atol=1e-3)
 
 
-@pytest.mark.parametrize("answer,reason", [("wall", "palm_planner refused wall_x: read-only"),
+@pytest.mark.parametrize("answer,reason", [("wall", "palm_planner refused wall_along_heading: read-only"),
                                            ("plan", "/plan_pickup failed: no plan from the start")])
 def test_a_refused_wall_or_plan_fails_the_trial_with_the_reason(answer, reason):
     scene, out = corner_in_plan_pickup()
-    request = out.set_wall_x[0]
+    request = out.set_planner_wall[0]
     if answer == "wall":
         scene.answers = [Answer(request, False, "read-only")]
     else:
@@ -470,7 +487,7 @@ def test_no_planner_for_five_seconds_or_no_answer_in_plan_timeout_fails_the_tria
     out = scene.run_until(lambda o: o.result is not None, cycles=60)
     assert out.result["reason"] == "/plan_pickup is not available" and scene.t - 5.0 > 0
     scene, out = corner_in_plan_pickup(plan_timeout=2.0)
-    scene.answers = [Answer(out.set_wall_x[0], True, "")]
+    scene.answers = [Answer(out.set_planner_wall[0], True, "")]
     assert scene.cycle().call_plan is not None
     out = scene.run_until(lambda o: o.result is not None, cycles=30)
     assert out.result["reason"] == "/plan_pickup gave no answer in 2 s"
@@ -478,7 +495,7 @@ def test_no_planner_for_five_seconds_or_no_answer_in_plan_timeout_fails_the_tria
 
 def test_the_plan_answer_waits_while_the_touch_is_lost_and_counts_on_return():
     scene, out = corner_in_plan_pickup()
-    scene.answers = [Answer(out.set_wall_x[0], True, "")]
+    scene.answers = [Answer(out.set_planner_wall[0], True, "")]
     plan = scene.cycle().call_plan
     scene.press("heel", "tips", force=0.0)       # the touch released: back to guarded_move
     scene.into("guarded_move", cycles=6)

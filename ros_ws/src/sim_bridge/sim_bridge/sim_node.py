@@ -20,7 +20,6 @@ from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
@@ -28,12 +27,13 @@ from sensor_msgs.msg import JointState, LaserScan
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
+from palm_common.params import ProjectNode, exit_on_bad_parameter
 from palm_common.qos import COMMAND_QOS, LATCHED_QOS, STREAM_QOS
 from palm_common.spin import make_executor, spin_until_shutdown
 from sim_bridge import world_params
 from sim_bridge.pacing import Pacer
 from sim_bridge.published import published_line
-from sim_bridge.dds_profile import with_stream_profile
+from palm_common.dds_profile import with_stream_profile
 from sim_bridge.physics import yaw_quaternion
 from sim_bridge.sensors import scan_angles
 from sim_bridge.world_params import ParamSpec, float_param
@@ -88,25 +88,28 @@ def pose_stamped(t: float, frame: str, pose) -> PoseStamped:
     return msg
 
 
-class SimBridge(Node):
+class SimBridge(ProjectNode):
     """Publishes the sensors of a sim_bridge world and applies /cmd_vel and /joint_command."""
 
     def __init__(self) -> None:
         # The simulator is the clock: it stamps with its world's time and never follows /clock
         # (a node on sim time would subscribe to its own /clock at its full rate).
-        super().__init__("sim_bridge", parameter_overrides=[Parameter("use_sim_time", value=False)])
+        super().__init__("sim_bridge", sim_time_default=False,
+                         parameter_overrides=[Parameter("use_sim_time", value=False)])
         scenario_spec = NODE_SPECS["scenario"]
-        scenario = self.declare_parameter("scenario", scenario_spec.default, descriptor(scenario_spec)).value
-        if scenario_spec.check(scenario):
-            raise ValueError(scenario_spec.check(scenario))
+        scenario = self.declare_choice("scenario", scenario_spec.default, scenario_spec.choices,
+                                       scenario_spec.description)
         for spec in NODE_PARAMETERS[1:] + world_params.WORLD_PARAMETERS:
             self.declare_parameter(spec.name, spec.default_for(scenario), descriptor(spec))
         self.settings = {s.name: self.get_parameter(s.name).value for s in NODE_PARAMETERS}
         for name, value in self.settings.items():
             reason = NODE_SPECS[name].check(value)
             if reason:
-                raise ValueError(reason)
+                raise self.refuse_start(reason)
         world_values = {s.name: self.get_parameter(s.name).value for s in world_params.WORLD_PARAMETERS}
+        reason = world_params.validate(world_values, scenario)
+        if reason:
+            raise self.refuse_start(reason)
         self.lock = threading.Lock()
         self.world = make_world(scenario, world_values, gui=self.settings["gui"])
         self.paused = False
@@ -320,7 +323,8 @@ def main(args=None) -> None:
     executor = make_executor()
     spinner = threading.Thread(target=spin_until_shutdown, args=(executor,), daemon=True)
     try:
-        node = SimBridge()
+        with exit_on_bad_parameter():   # the finally below shuts rclpy down
+            node = SimBridge()
         executor.add_node(node)
         spinner.start()
         node.run(stop)

@@ -8,7 +8,6 @@ import threading
 from pathlib import Path
 
 import rclpy
-from ament_index_python.packages import get_package_share_directory
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, Twist, WrenchStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.srv import SetParameters
@@ -20,7 +19,7 @@ from sensor_msgs.msg import JointState, LaserScan
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
-from palm_bringup.process import NodeProcess, isolated_environment, wait_until
+from palm_common.process import NodeProcess, isolated_environment, wait_until
 
 TOPICS = {"/clock": Clock, "/joint_states": JointState, "/odom": Odometry, "/scan": LaserScan,
           "/object/detection": PoseWithCovarianceStamped, "/sim/ground_truth/base": PoseStamped,
@@ -143,10 +142,10 @@ class SimClient:
 
 
 def start_sim(scenario: str, tmp_path: Path, **overrides) -> NodeProcess:
-    config = Path(get_package_share_directory("sim_bridge")) / "config" / f"{scenario}.yaml"
-    return NodeProcess("sim_bridge", "sim_bridge", params_files=[config],
+    # the code's world of the scenario: the tests pin the geometry they are written for
+    return NodeProcess("sim_bridge", "sim_bridge",
                        # modest rates: one Python subscriber keeps up with some 8k messages/s
-                       parameters={"real_time_factor": 10.0, "joint_state_rate": 50.0,
+                       parameters={"scenario": scenario, "real_time_factor": 10.0, "joint_state_rate": 50.0,
                                    "wrench_rate": 25.0, "ground_truth_rate": 25.0,
                                    # at 10x, 0.5 s of sim time is 50 ms of wall time: a busy test
                                    # process can miss that while it re-sends a drive command

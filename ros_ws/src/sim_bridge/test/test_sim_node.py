@@ -9,7 +9,7 @@ import pytest
 from geometry_msgs.msg import Twist
 from sensor_msgs.msg import JointState
 
-from palm_bringup.process import wait_until
+from palm_common.process import wait_until
 
 sys.path.insert(0, str(Path(__file__).parent))  # the shared client beside this file
 from sim_node_client import running_sim, yaw_of  # noqa: E402

@@ -55,6 +55,16 @@ PARAMETERS = {
                           "(the box leaves the camera's view while the base turns) (s, sim)"),
     "controller_timeout": (3.0, 0.05, 30.0, "/controller/status silent this long ends the trial (s, sim)"),
     "clock_timeout": (5.0, 0.5, 120.0, "sim time frozen this long (wall s) ends the trial"),
+    "controller_error_timeout": (1.0, 0.1, 30.0, "a controller error status (a refused command the "
+                                 "policy sends again, a refused plan, a failed controller) still "
+                                 "reported this long ends the trial; stale-input errors get "
+                                 "sensor_timeout (s, sim)"),
+    "max_time_jump": (2.0, 0.1, 600.0, "sim time advancing this much more than the simulator can in "
+                      "the wall time between two cycles (MAX_REAL_TIME_FACTOR) is a jump: it ends "
+                      "the trial, as sim time going back does (s, sim)"),
+    "odom_jump": (0.1, 0.01, 5.0, "odometry moving this much more between two samples than the base "
+                  "can drive is a reset or a teleport: it ends the trial (m, turns counted at "
+                  "robot_half_width)"),
     "plan_timeout": (30.0, 0.5, 600.0, "wall seconds to wait for /plan_pickup"),
 }
 # timeout_<state>: (default s sim); range TIMEOUT_RANGE

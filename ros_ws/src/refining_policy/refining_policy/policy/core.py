@@ -2,8 +2,10 @@
 
 Each cycle the core folds the inputs into its `World`, builds the `Situation`, lets the table
 classify it (the deepest domain containing it, with hysteresis), reports re-entries, enters and
-exits the scenario's state objects and steps the current one. It ends a trial on success, on a
-state's timeout, a stream's silence, a frozen clock, a state's failure, or cancel.
+exits the scenario's state objects and steps the current one. A refusal the controller reports is
+repaired by sending mode and target (and path) again. It ends a trial on success, on a state's
+timeout, a stream's silence, a frozen clock, sim time going back or jumping, odometry jumping (a
+reset or a teleport), a controller error that persists, a state's failure, or cancel.
 """
 from __future__ import annotations
 
@@ -19,19 +21,28 @@ from refining_policy.state_table import RefinementMonitor
 
 #: streams that must have been taken recently for a trial to start
 START_NEEDS = ("odom", "joint_states", "detection", "controller")
+#: controller faults (controllers_loop.FAULTS) that sending mode, target and path again repairs
+REPAIRABLE = ("command", "reference")
+#: faults bounded by `sensor_timeout` (a stream late under load, a reference on its way), not by
+#: `controller_error_timeout`
+PATIENT = ("input", "reference")
+#: no simulator here runs faster than this many times real time (the physics peaks near 5x)
+MAX_REAL_TIME_FACTOR = 20.0
 
 
 @dataclass(frozen=True)
 class Scenario:
-    """A table's state objects by row name, and whether the robot holds after success (the
-    platform robot stays in lift holding the box; the corner robot, the box on its palm, holds)."""
+    """A table's state objects by row name, whether the robot holds after success (the
+    platform robot stays in lift holding the box; the corner robot, the box on its palm, holds),
+    and the palms of the robot the table is for (docs/conventions.md, "Palms")."""
 
     states: dict[str, type[StateBehaviour]]
     hold_on_success: bool
+    palms: tuple[str, ...]
 
 
-SCENARIOS = {"platform": Scenario(PLATFORM_STATES, hold_on_success=False),
-             "corner": Scenario(CORNER_STATES, hold_on_success=True)}
+SCENARIOS = {"platform": Scenario(PLATFORM_STATES, hold_on_success=False, palms=("left_palm", "right_palm")),
+             "corner": Scenario(CORNER_STATES, hold_on_success=True, palms=("palm",))}
 
 
 class PolicyCore:
@@ -47,6 +58,8 @@ class PolicyCore:
         self.path_info = ""
         self._requests = 0
         self._clock: tuple[float, float] | None = None   # (sim time, wall time it was first seen)
+        self._last_cycle: tuple[float, float] | None = None   # (sim time, wall time) of the last step
+        self.robot_problem = ""   # why the last /robot_description was refused ('' if none was)
 
     def configure(self, cfg: Config) -> None:
         """New parameter values; a running trial goes on with them (and the rows they define)."""
@@ -58,13 +71,29 @@ class PolicyCore:
                 state.row = row
 
     def set_robot(self, urdf: str) -> str:
-        """Use the robot description (the first one only); '' or why it cannot be used."""
+        """Use the robot description (the first usable one only); '' or why it cannot be used.
+
+        A robot whose palms are not the scenario's is refused: the table would run on it and fail
+        late (the platform table on the corner robot timed out in reach). Until a usable one
+        arrives, a start is refused with the reason."""
         if self.world.kin is not None:
             return ""
         try:
             self.world.set_robot(urdf)
         except Exception as exc:  # noqa: BLE001 - any URDF problem is reported, not fatal
-            return f"cannot use /robot_description: {exc}"
+            self.robot_problem = f"cannot use /robot_description: {exc}"
+            return self.robot_problem
+        palms = tuple(p.name for p in self.world.kin.palms)
+        if sorted(palms) != sorted(self.scenario.palms):
+            self.world.kin = None
+            robot = next((name for name, sc in SCENARIOS.items() if sorted(sc.palms) == sorted(palms)), None)
+            self.robot_problem = (
+                f"/robot_description has palms {', '.join(palms) or 'none'}"
+                + (f" (the {robot} robot)" if robot else "")
+                + f", but scenario '{self.cfg['scenario']}' needs {', '.join(self.scenario.palms)}: start the "
+                "policy with the scenario's parameters file (README, \"By hand\")")
+            return self.robot_problem
+        self.robot_problem = ""
         return ""
 
     # -- trials -------------------------------------------------------------------------------
@@ -73,6 +102,8 @@ class PolicyCore:
         missing = self.world.missing(START_NEEDS, t, self.cfg["sensor_timeout"])
         if self.running:
             return False, "a trial is already running (cancel it first)"
+        if self.robot_problem:
+            return False, self.robot_problem
         if missing:
             return False, "no recent data on: " + ", ".join(missing)
         if self.world.kin is None:
@@ -114,9 +145,14 @@ class PolicyCore:
     def step(self, t: float, inputs: Inputs) -> Commands:
         """One cycle at sim time t with the inputs taken for it."""
         out = Commands()
+        jump = self._time_jump(t, inputs.wall_time)
         self.world.take(t, inputs, self.cfg)
         trial = self.trial
         if not self.running:
+            return out
+        if jump or self.world.jump:
+            outcome = ("clock_jump", jump) if jump else ("odom_jump", self.world.jump)
+            self._finish(t, out, False, *outcome)
             return out
         trial.answers.update((a.request, a) for a in inputs.answers)
         cycle = Cycle(t, inputs.wall_time, self.cfg, self.world, trial, out, self._next_request,
@@ -125,6 +161,52 @@ class PolicyCore:
         if cycle.path_info is not None:
             self.path_info = cycle.path_info
         return out
+
+    def _time_jump(self, t: float, wall: float) -> str:
+        """Why sim time t cannot follow the last cycle's ('' if it can): it went back (a new
+        simulator), or it advanced more than the simulator can in the wall time between them."""
+        last, self._last_cycle = self._last_cycle, (t, wall)
+        if last is None:
+            return ""
+        if t < last[0]:
+            self.world.restart_time()
+            return f"sim time went back from {last[0]:.2f} to {t:.2f} s"
+        if t - last[0] > self.cfg["max_time_jump"] + MAX_REAL_TIME_FACTOR * (wall - last[1]):
+            return f"sim time jumped {t - last[0]:.2f} s in {wall - last[1]:.2f} s of wall time"
+        return ""
+
+    def _controller_fault(self, ctx: Cycle) -> str:
+        """Logs each error the controller reported this cycle (once per run of it); the reason to
+        end the trial when the latest one has lasted longer than its bound, else ''."""
+        world, trial, cfg = ctx.world, ctx.trial, ctx.cfg
+        for fault, reason in world.faults:
+            if reason != trial.fault_logged:
+                ctx.log(f"controller error ({fault}): {reason}"
+                        + ("; sending mode and target again" if fault in REPAIRABLE else ""), "warning")
+                trial.fault_logged = reason
+        if world.fault is None:
+            trial.fault_logged = ""
+            return ""
+        fault, reason = world.fault
+        lasted = ctx.t - max(world.fault_since, trial.started)
+        if lasted > cfg["sensor_timeout" if fault in PATIENT else "controller_error_timeout"]:
+            return f"controller {fault} error for {lasted:.1f} s: {reason}"
+        return ""
+
+    def _repair(self, ctx: Cycle) -> None:
+        """Send the last target and path again (the state sent the mode): a refused target stays
+        refused in the controller until a valid one arrives, and most states send theirs once."""
+        trial, out = ctx.trial, ctx.out
+        trial.sent_target = out.target or trial.sent_target
+        trial.sent_path = out.path or trial.sent_path
+        fault = ctx.world.fault
+        if fault is None or fault[0] not in REPAIRABLE:
+            return
+        if out.target is None and trial.sent_target is not None:
+            out.target = trial.sent_target
+            ctx.world.arrival.target_sent(ctx.t)   # the controller restarts toward it
+        if out.path is None and trial.sent_path is not None:
+            out.path = trial.sent_path
 
     def _cycle(self, ctx: Cycle) -> None:
         trial, world, cfg, t = ctx.trial, ctx.world, ctx.cfg, ctx.t
@@ -139,6 +221,10 @@ class PolicyCore:
             self._finish(t, ctx.out, False, *stale)
             return
         trial.stale_last_cycle = stale is not None
+        fault = self._controller_fault(ctx)
+        if fault:
+            self._finish(t, ctx.out, False, "controller_error", fault)
+            return
         if stale or world.estimator.mean is None:
             return  # the first detection after start is at most a camera period away
         situation = world.situation(cfg, current.refines if current else (), trial.lift_start_z, trial.plan_ready)
@@ -165,6 +251,7 @@ class PolicyCore:
         if failure:
             self._finish(t, ctx.out, False, "plan_failed", failure)
             return
+        self._repair(ctx)
         ctx.out.estimate = Estimate(world.estimator.mean.copy(), world.estimator.cov.copy())
 
     def _next_request(self) -> int:
@@ -193,5 +280,6 @@ class PolicyCore:
             "violations": [str(v) for v in monitor.violations], "sigma_at_exit": trial.sigma_at_exit,
         }
         self._publish_state(out, "succeeded" if success else outcome)
-        out.logs.append(("info" if success else "error",
+        # a user's cancel is no failure: INFO, as a success; every other end is an ERROR
+        out.logs.append(("info" if success or outcome == "cancelled" else "error",
                          f"trial {outcome}" + (f" in {last}: {reason}" if reason else "")))

@@ -99,7 +99,7 @@ class PlanPickup(StateBehaviour):
         return ""
 
     def _wall_sent(self, ctx: Cycle) -> str | None:
-        """The planner's `wall_x` set to the wall measured by the laser (the plane's coordinate
+        """The planner's `wall_along_heading` set to the wall measured by the laser (the plane's coordinate
         along the heading in odom), once: '' when accepted, None while waiting, else why not."""
         world = ctx.world
         if self.wall_request is None:
@@ -111,11 +111,11 @@ class PlanPickup(StateBehaviour):
             x, y, yaw = world.robot
             ctx.log(f"wall measured {wall - x * math.cos(yaw) - y * math.sin(yaw):.3f} m ahead "
                     f"(along the heading {wall:.3f})")
-            self.wall_request = ctx.set_wall_x(wall)
+            self.wall_request = ctx.set_planner_wall(wall)
         answer = ctx.answer(self.wall_request)
         if answer is None:
             return None
-        return "" if answer.ok else f"palm_planner refused wall_x: {answer.text}"
+        return "" if answer.ok else f"palm_planner refused wall_along_heading: {answer.text}"
 
 
 #: the behaviour of each row of state_table.corner_table, by name

@@ -2,7 +2,7 @@
 
 At each cycle the node takes what its subscriptions hold, decodes it into `Inputs` and publishes
 the `Commands` the core returns. The asynchronous ROS interactions (the /plan_pickup call, the
-planner's `wall_x` parameter) are requests numbered in the commands and `Answer`s in the inputs of
+planner's `wall_along_heading` parameter) are requests numbered in the commands and `Answer`s in the inputs of
 a later cycle, so the core never waits and runs the same under pytest as in the node.
 """
 from __future__ import annotations
@@ -123,7 +123,7 @@ class Estimate:
 class Commands:
     """What one call of the core asks the node to do, published in this order: `states` (each
     transition), `target`, `path`, `grid`, `mode`, `estimate`, `stop_base` (zero /cmd_vel),
-    `result`; `call_plan` / `set_wall_x` are requests to answer in later inputs; `logs` are
+    `result`; `call_plan` / `set_planner_wall` are requests to answer in later inputs; `logs` are
     (level, text) with level one of info, warning, error."""
 
     states: list[str] = field(default_factory=list)
@@ -135,5 +135,5 @@ class Commands:
     stop_base: bool = False
     result: dict | None = None
     call_plan: int | None = None
-    set_wall_x: tuple[int, float] | None = None
+    set_planner_wall: tuple[int, float] | None = None
     logs: list[tuple[str, str]] = field(default_factory=list)

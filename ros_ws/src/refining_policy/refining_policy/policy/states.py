@@ -36,6 +36,9 @@ class Trial:
     lift_start_z: float | None = None    # palms' mean height when the lift began (odom)
     plan_ready: bool = False             # /plan_pickup answered with a plan
     stale_last_cycle: bool = False
+    sent_target: Target | None = None    # the last /controller/target and /controller/path sent,
+    sent_path: PathCommand | None = None  # sent again to repair a refusal
+    fault_logged: str = ""               # the controller error last logged (once per run of it)
     sigma_at_exit: dict[str, float] = field(default_factory=dict)
     answers: dict[int, Answer] = field(default_factory=dict)
 
@@ -65,10 +68,10 @@ class Cycle:
         self.out.call_plan = self.next_request()
         return self.out.call_plan
 
-    def set_wall_x(self, wall: float) -> int:
-        """Ask the node to set the planner's `wall_x`; the answer comes back under the number."""
+    def set_planner_wall(self, wall: float) -> int:
+        """Ask the node to set the planner's `wall_along_heading`; the answer comes back under the number."""
         request = self.next_request()
-        self.out.set_wall_x = (request, float(wall))
+        self.out.set_planner_wall = (request, float(wall))
         return request
 
     def answer(self, request: int | None) -> Answer | None:

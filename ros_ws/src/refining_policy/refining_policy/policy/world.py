@@ -2,8 +2,10 @@
 
 Odometry feeds the pose history (detections and scans are placed with the pose at their stamps),
 the motion window (the stopped-base predicate) and the estimator's drift; the palm sensors feed
-one `ContactSwitch` each, by their stamps; /controller/status feeds the arrival watch. Inputs are
-taken at the policy's cycle, so "seen" means taken at that cycle's sim time.
+one `ContactSwitch` each, by their stamps; /controller/status feeds the arrival watch and the
+controller's error, if it reports one. Inputs are taken at the policy's cycle, so "seen" means taken
+at that cycle's sim time. Odometry that jumps further than the base can drive (a /sim/reset zeroes
+it, a teleport moves it) is reported in `jump`.
 """
 from __future__ import annotations
 
@@ -20,13 +22,16 @@ from refining_policy.estimator import EstimatorParams, ObjectEstimator, PoseHist
 from refining_policy.kinematics import Kinematics
 from refining_policy.occupancy import Scan
 from refining_policy.policy.config import Config
-from refining_policy.policy.data import Inputs, JointSample, ScanSample
+from refining_policy.policy.data import Inputs, JointSample, OdomSample, ScanSample
 from refining_policy.state_table import ContactSwitch, Predicate, Situation
 
 #: the controller modes that drive the base to a pose or along a path
 BASE_MODES = ("turn_drive_turn", "follow_path")
 Pose = tuple[float, float, float]
 PalmPose = tuple[str, np.ndarray, np.ndarray]   # name, centre, face normal
+#: m/s (turning counted at the half width): faster than either base drives (0.5 m/s, the
+#: controller's and the simulator's limit), for odometry samples a stall of this process spaced out
+MAX_BASE_SPEED = 1.0
 
 
 def palm_face_distance(palms_base: dict[str, np.ndarray], centre_odom: np.ndarray, yaw: float,
@@ -58,6 +63,11 @@ class World:
         self.scan: ScanSample | None = None
         self.status: dict[str, str] = {}
         self.seen: dict[str, float] = {}   # stream -> sim time of the cycle that last took from it
+        self.fault: tuple[str, str] | None = None   # (fault, reason) when the latest status is an error
+        self.fault_since = math.inf        # cycle time that error (or the first of a run of them) was taken
+        self.faults: list[tuple[str, str]] = []   # every error status of this cycle, also one that ended in it
+        self.last_odom: OdomSample | None = None
+        self.jump = ""                     # why this cycle's odometry is discontinuous ('' when it is not)
 
     def set_robot(self, urdf: str) -> None:
         """Palms and the laser from the URDF; raises on a URDF that cannot be used."""
@@ -73,10 +83,18 @@ class World:
         self.estimator = ObjectEstimator(estimator)
         self.arrival = ArrivalWatch()
 
+    def restart_time(self) -> None:
+        """Sim time went back (a new simulator): what was seen at later times is forgotten, so no
+        stream counts as recent and no pose is looked up by a stamp of the old clock."""
+        self.history, self.motion = PoseHistory(), MotionWindow()
+        self.seen, self.last_odom = {}, None
+
     def take(self, t: float, inputs: Inputs, cfg: Config) -> None:
         """Fold one cycle's inputs in: odometry first, so the history covers the stamps of the
         detections and the scan taken with it."""
+        self.jump = ""
         for o in inputs.odom:
+            self.jump = self.jump or self._odom_jump(o, cfg)
             pose = (o.x, o.y, o.yaw)
             self.motion.add(o.stamp, max(abs(o.v), abs(o.w) * cfg["robot_half_width"]))
             if self.robot is not None:
@@ -98,9 +116,30 @@ class World:
             self.seen["detection"] = t
             if self.robot is not None:
                 self.estimator.update_vision(d.pose, d.cov, self.history.at(d.stamp))
+        self.faults = []
         for values in inputs.status:
             self.status, self.seen["controller"] = values, t
             self.arrival.report(t, values.get("mode", ""), values.get("converged") == "true", cfg["stopped_time"])
+            fault = (values.get("fault", "input"), values["reason"]) if "reason" in values else None
+            if fault is not None and fault not in self.faults:
+                self.faults.append(fault)
+            if fault is not None and self.fault is None:
+                self.fault_since = t
+            self.fault = fault
+
+    def _odom_jump(self, o: OdomSample, cfg: Config) -> str:
+        """Why odometry sample `o` cannot follow the previous one ('' if it can)."""
+        last, self.last_odom = self.last_odom, o
+        if last is None:
+            return ""
+        dt = o.stamp - last.stamp
+        if dt < 0.0:
+            return f"odometry stamp went back {-dt:.2f} s"
+        moved = math.hypot(o.x - last.x, o.y - last.y) + abs(wrap(o.yaw - last.yaw)) * cfg["robot_half_width"]
+        if moved > cfg["odom_jump"] + MAX_BASE_SPEED * dt:
+            return (f"odometry jumped {moved:.2f} m in {dt:.2f} s, from ({last.x:.2f}, {last.y:.2f}) "
+                    f"to ({o.x:.2f}, {o.y:.2f}): the robot was reset or moved")
+        return ""
 
     def missing(self, names: tuple[str, ...], t: float, timeout: float) -> list[str]:
         """The streams among `names` not taken within `timeout` before t."""

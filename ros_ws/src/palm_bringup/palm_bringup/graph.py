@@ -1,0 +1,147 @@
+"""The node graph of a scenario, started one way for the bringup, the tests and the benchmarks.
+
+`start_graph` runs the scenario's nodes (config/graph.yaml) with the shipped configuration (the
+scenario's one parameter file, config/<scenario>.yaml) plus per-node overrides, so a test or a
+benchmark runs exactly what the main job runs, with only what it says changed.
+"""
+from __future__ import annotations
+
+import signal
+from dataclasses import dataclass
+from pathlib import Path
+
+import yaml
+from ament_index_python.packages import get_package_share_directory
+
+from palm_common.process import NodeProcess, isolated_environment, stop_all
+
+SCENARIOS = ("corner", "platform")
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """A node of the graph and what proves it is up (topics it publishes, services it serves)."""
+
+    key: str
+    package: str
+    executable: str
+    name: str
+    ready_topics: tuple[str, ...] = ()
+    ready_services: tuple[str, ...] = ()
+
+
+RECORDER = NodeSpec("recorder", "palm_bags", "bag_record", "bag_recorder")
+
+
+def _config_dir() -> Path:
+    return Path(get_package_share_directory("palm_bringup")) / "config"
+
+
+def load_graph(scenario: str) -> list[NodeSpec]:
+    """The nodes of a scenario, in start order, from palm_bringup/config/graph.yaml."""
+    if scenario not in SCENARIOS:
+        raise ValueError(f"unknown scenario '{scenario}' (choose from {', '.join(SCENARIOS)})")
+    graph = yaml.safe_load((_config_dir() / "graph.yaml").read_text())
+    specs = []
+    for key in graph["scenarios"][scenario]:
+        entry = graph["nodes"][key]
+        specs.append(NodeSpec(
+            key=key, package=entry["package"], executable=entry["executable"], name=entry["name"],
+            ready_topics=tuple(entry.get("ready_topics", ())),
+            ready_services=tuple(entry.get("ready_services", ()))))
+    return specs
+
+
+def scenario_file(scenario: str) -> Path:
+    """The scenario's one parameter file: the task under `/**`, then each node's own section."""
+    if scenario not in SCENARIOS:
+        raise ValueError(f"unknown scenario '{scenario}' (choose from {', '.join(SCENARIOS)})")
+    return _config_dir() / f"{scenario}.yaml"
+
+
+def scenario_parameters(scenario: str, node_name: str) -> dict:
+    """What a node of the scenario is given: the shared `/**` values, then its own section's."""
+    config = yaml.safe_load(scenario_file(scenario).read_text())
+    return {**config.get("/**", {}).get("ros__parameters", {}),
+            **config.get(node_name, {}).get("ros__parameters", {})}
+
+
+class ChildDied(RuntimeError):
+    """A child node exited while the graph was supposed to be running."""
+
+    def __init__(self, label: str, code: int):
+        how = (f"was killed by {signal.Signals(-code).name}" if code < 0
+               else f"exited with code {code}")
+        super().__init__(f"node '{label}' {how}")
+        self.label = label
+        self.code = code
+
+
+class Graph:
+    """Started children; stops the nodes together, then the recorder (it records their last words).
+
+    A context manager: leaving the `with` block stops everything it started.
+    """
+
+    def __init__(self, env: dict, log_dir: Path, quiet: bool = False):
+        self.env = env
+        self.log_dir = log_dir
+        self.quiet = quiet
+        self.children: list[NodeProcess] = []
+        self.nodes: dict[str, NodeProcess] = {}  # by graph key
+
+    def start(self, spec: NodeSpec, params_files: list[Path], arguments: list[str] | None = None,
+              parameters: dict | None = None) -> NodeProcess:
+        child = NodeProcess(
+            package=spec.package, executable=spec.executable, name=spec.name,
+            params_files=params_files, parameters=parameters or {}, arguments=arguments or [],
+            env=self.env, log_path=self.log_dir / f"{spec.name}.log")
+        self.children.append(child.start())
+        self.nodes[spec.key] = child
+        if not self.quiet:
+            print(f"[bringup] started {spec.name} (pid {child.process.pid})", flush=True)
+        return child
+
+    def check_alive(self) -> None:
+        for child in self.children:
+            code = child.poll()
+            if code is not None:
+                raise ChildDied(child.label, code)
+
+    def stop(self) -> None:
+        recorders = [c for c in self.children if c.label == RECORDER.name]
+        stop_all([c for c in self.children if c not in recorders])
+        stop_all(recorders)
+
+    def __enter__(self) -> "Graph":
+        return self
+
+    def __exit__(self, *_exc) -> None:
+        self.stop()
+
+
+def start_graph(scenario: str, log_dir: Path, overrides: dict[str, dict] | None = None,
+                nodes: list[str] | None = None, env: dict | None = None, record: Path | None = None,
+                params_files: list[Path] | None = None, quiet: bool = True) -> Graph:
+    """Start the scenario's nodes with the shipped configuration plus `overrides` (by graph key:
+    {"sim": {"seed": 3}}), optionally only the `nodes` keys, optionally recording every topic to
+    `record` (the recorder first, so it is subscribed when the streams begin). `params_files`
+    replaces the scenario's file (a later file wins, as with ros2 launch). Nothing is waited for:
+    the caller decides what "up" means. Raises ValueError for an unknown node key."""
+    specs = load_graph(scenario)
+    keys = [spec.key for spec in specs]
+    unknown = sorted((set(nodes or ()) | set(overrides or ())) - set(keys))
+    if unknown:
+        raise ValueError(f"unknown node(s) {unknown} for scenario '{scenario}' (choose from {keys})")
+    graph = Graph(env if env is not None else isolated_environment(), log_dir, quiet=quiet)
+    try:
+        if record is not None:
+            graph.start(RECORDER, [], arguments=["-o", str(record), "--all", "--use-sim-time"])
+        for spec in specs:
+            if nodes is None or spec.key in nodes:
+                graph.start(spec, params_files or [scenario_file(scenario)],
+                            parameters=(overrides or {}).get(spec.key))
+    except BaseException:
+        graph.stop()
+        raise
+    return graph

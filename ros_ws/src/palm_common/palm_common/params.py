@@ -1,0 +1,111 @@
+"""The parameter conventions every node of the project follows, in one base class.
+
+- Sim time by default: the simulator's /clock drives the graph, so a node started by hand
+  (`ros2 run`, no parameters file) runs on sim time unless the user sets `use_sim_time` (the
+  simulator itself, the clock, passes `sim_time_default=False`).
+- An integer where a double is declared is taken as that double (`-p real_time_factor:=3`,
+  `ros2 param set ... 3`), at start and at run time: users type numbers that way.
+- A start value the node cannot run with (out of range, wrong type, not one of the choices, or
+  refused by the node's own checks) raises `BadParameter`, whose one-line message names the
+  parameter and what is allowed; `exit_on_bad_parameter` turns it into that line on stderr and
+  exit code 2, with no traceback.
+
+rclpy declares `use_sim_time` itself (its TimeSource, inside `Node.__init__`) and applies start
+values while declaring; both read the values given at start from `Node._parameter_overrides`,
+for which rclpy has no public accessor, so this class reads it too.
+"""
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+USE_SIM_TIME = "use_sim_time"
+BAD_PARAMETER_EXIT = 2  # as for a command-line usage error
+
+
+class BadParameter(ValueError):
+    """A start parameter value the node cannot run with; the message is one line for the user."""
+
+
+def allowed(descriptor: ParameterDescriptor) -> str:
+    """What a parameter accepts, in words, from its descriptor."""
+    if descriptor.floating_point_range:
+        r = descriptor.floating_point_range[0]
+        return f"a number in [{r.from_value:g}, {r.to_value:g}]"
+    if descriptor.integer_range:
+        r = descriptor.integer_range[0]
+        return f"an integer in [{r.from_value}, {r.to_value}]"
+    kind = {ParameterType.PARAMETER_BOOL: "true or false", ParameterType.PARAMETER_INTEGER: "an integer",
+            ParameterType.PARAMETER_DOUBLE: "a number", ParameterType.PARAMETER_STRING: "a string"}
+    return kind.get(descriptor.type, Parameter.Type(descriptor.type).name.lower())
+
+
+class ProjectNode(Node):
+    """An rclpy Node with the project's parameter conventions (module docstring)."""
+
+    def __init__(self, node_name: str, *, sim_time_default: bool = True, **kwargs) -> None:
+        super().__init__(node_name, **kwargs)
+        self.add_pre_set_parameters_callback(self._integers_as_doubles)
+        if sim_time_default and USE_SIM_TIME not in self._parameter_overrides:
+            self.set_parameters([Parameter(USE_SIM_TIME, value=True)])
+
+    def declare_parameters(self, namespace: str, parameters: Sequence[tuple], ignore_override: bool = False):
+        """rclpy's declaration, one parameter at a time: an integer start value of a double is
+        converted, and a start value rclpy refuses raises BadParameter naming what is allowed."""
+        declared = []
+        for entry in parameters:
+            name = f"{namespace}.{entry[0]}" if namespace else entry[0]
+            given = None if ignore_override else self._parameter_overrides.get(name)
+            if given is not None and isinstance(entry[1], float) and given.type_ == Parameter.Type.INTEGER:
+                given = self._parameter_overrides[name] = Parameter(name, value=float(given.value))
+            try:
+                declared += super().declare_parameters(namespace, [entry], ignore_override)
+            except (InvalidParameterValueException, InvalidParameterTypeException):
+                descriptor = entry[2] if len(entry) > 2 else ParameterDescriptor()
+                if not descriptor.type:
+                    descriptor.type = Parameter.Type.from_parameter_value(entry[1]).value
+                value = entry[1] if given is None else given.value
+                raise BadParameter(f"{self.get_name()}: parameter '{name}' must be {allowed(descriptor)}, "
+                                   f"got {value!r}") from None
+        return declared
+
+    def declare_choice(self, name: str, default: str, choices: Sequence[str], description: str) -> str:
+        """A read-only string parameter with its choices in the descriptor, checked at start."""
+        value = self.declare_parameter(name, default, ParameterDescriptor(
+            description=description, read_only=True, additional_constraints="one of: " + ", ".join(choices))).value
+        if value not in choices:
+            raise BadParameter(f"{self.get_name()}: parameter '{name}' must be one of {', '.join(choices)}, "
+                               f"got {value!r}")
+        return value
+
+    def refuse_start(self, reason: str) -> BadParameter:
+        """The error for start values that break the node's own checks (cross-parameter rules)."""
+        return BadParameter(f"{self.get_name()}: {reason}")
+
+    def _integers_as_doubles(self, params: list[Parameter]) -> list[Parameter]:
+        """At run time: an integer set on a declared double becomes that double."""
+        out = []
+        for p in params:
+            if (p.type_ == Parameter.Type.INTEGER and self.has_parameter(p.name)
+                    and self.describe_parameter(p.name).type == ParameterType.PARAMETER_DOUBLE):
+                p = Parameter(p.name, value=float(p.value))
+            out.append(p)
+        return out
+
+
+@contextmanager
+def exit_on_bad_parameter(cleanup: Callable[[], object] = lambda: None) -> Iterator[None]:
+    """Around a node's start: a BadParameter becomes its one line on stderr and exit code 2
+    (after `cleanup`, e.g. rclpy's shutdown), instead of a traceback."""
+    try:
+        yield
+    except BadParameter as error:
+        cleanup()
+        print(error, file=sys.stderr, flush=True)
+        raise SystemExit(BAD_PARAMETER_EXIT) from None
