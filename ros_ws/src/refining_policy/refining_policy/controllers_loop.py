@@ -5,13 +5,14 @@ benchmark runs the same object, so the measured cost is the node's.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
 from refining_policy.base_control import (
-    BaseLimits, PathFollower, PathGains, TurnDriveTurn, TurnDriveTurnGains, limit)
+    BaseLimits, PathFollower, PathGains, TurnDriveTurn, TurnDriveTurnGains, clamp, limit)
 from refining_policy.controllers import (
     ArmGains, Comply, GuardedMove, Lift, PalmForces, Reach, box_in_base)
 from refining_policy.corner_stages import CornerGuardedMove, CornerGuardGains, is_corner_robot
@@ -25,7 +26,14 @@ ARM_CONTROLLERS = ("reach", "guarded_move", "comply", "lift")
 KEEP_ON_NEW_TARGET = ("idle", "hold") + ARM_CONTROLLERS
 ARM_FORCE_MODES = ("guarded_move", "comply", "lift", "execute_plan")
 TARGET_FRAMES = ("odom", "base_link")
+#: |coordinate| of a target beyond this (m) is a malformed message, not a task of this robot
+MAX_TARGET_RANGE = 1000.0
 OK, ERROR = 0, 2
+#: the status value `fault` of an ERROR, so the policy knows whether sending again repairs it:
+#: "command" (a /controller/mode, /target or /path refused), "reference" (the mode's reference not
+#: received), "input" (a sensor stream stale or unusable), "plan" (the /palm_planner/plan
+#: refused), "controller" (the running controller failed or is not for this robot)
+FAULTS = ("command", "reference", "input", "plan", "controller")
 
 
 @dataclass(frozen=True)
@@ -58,7 +66,12 @@ class Output:
 
 
 class Refused(Exception):
-    """The cycle cannot run its controller; the robot holds and the status says why."""
+    """The cycle cannot run its controller; the robot holds and the status says why and which
+    kind of fault it is (FAULTS)."""
+
+    def __init__(self, reason: str, fault: str = "input") -> None:
+        super().__init__(reason)
+        self.fault = fault
 
 
 class ControlLoop:
@@ -113,8 +126,12 @@ class ControlLoop:
         if mode not in MODES:
             self.mode_fault = f"unknown mode '{mode}' (known: {', '.join(MODES)})"
             return
-        if mode != self.mode or self.mode_fault:
-            self.mode, self.mode_fault = mode, ""
+        # The same mode again after a refused one only clears the refusal: the running controller
+        # goes on (a refused cycle restarts nothing), and a refused target stays refused until a
+        # valid target or another mode arrives.
+        self.mode_fault = ""
+        if mode != self.mode:
+            self.mode = mode
             self.target_fault = ""
             q_cmd = self.q_cmd
             self._restart()
@@ -128,6 +145,9 @@ class ControlLoop:
             return
         if not np.all(np.isfinite(values)) or np.linalg.norm(values[3:]) < 1e-9:
             self.target_fault = "target has NaN/inf or a zero quaternion"
+            return
+        if np.abs(values[:3]).max() > MAX_TARGET_RANGE:
+            self.target_fault = f"target position beyond {MAX_TARGET_RANGE:.0f} m"
             return
         p, rot = values[:3], Rotation.from_quat(values[3:]).as_matrix()
         if frame == "base_link":
@@ -195,7 +215,7 @@ class ControlLoop:
 
     def _check_inputs(self, t: float) -> None:
         if self.mode_fault:
-            raise Refused(self.mode_fault)
+            raise Refused(self.mode_fault, "command")
         if self.kin is None:
             raise Refused("no /robot_description yet")
         if self.q_fault:
@@ -203,7 +223,7 @@ class ControlLoop:
         if self.q is None or t - self.q_time > self.settings.input_timeout:
             raise Refused(f"stale /joint_states (none within {self.settings.input_timeout} s)")
         if self.target_fault:
-            raise Refused(self.target_fault)
+            raise Refused(self.target_fault, "command")
         if self.mode in BASE_MODES + ("reach", "guarded_move", "comply", "lift") and (
                 self.pose is None or t - self.pose_time > self.settings.input_timeout):
             raise Refused(f"stale /odom (none within {self.settings.input_timeout} s)")
@@ -213,8 +233,9 @@ class ControlLoop:
             self._check_inputs(t)
             forces = self._palm_forces(t, self.mode in ARM_FORCE_MODES)
             qdot_or_q, v, w, converged, values = self._run(forces, dt)
-        except (Refused, ValueError) as exc:   # ValueError: a controller not for this robot
-            return self._hold_output(ERROR, f"{self.mode}: error: {exc}", {"reason": str(exc)})
+        except (Refused, ValueError) as exc:   # ValueError: a controller failed or not for this robot
+            fault = exc.fault if isinstance(exc, Refused) else "controller"
+            return self._hold_output(ERROR, f"{self.mode}: error: {exc}", {"reason": str(exc), "fault": fault})
         v, w = limit(v, w, self.last_twist, self.settings.base, dt)
         self.last_twist = (v, w)
         for name, f in forces.items():
@@ -279,7 +300,7 @@ class ControlLoop:
             return self.q_entry, 0.0, 0.0, True, {}
         if mode == "follow_path":
             if self.path is None:
-                raise Refused("follow_path without a /controller/path")
+                raise Refused("follow_path without a /controller/path", "reference")
             if starting:
                 self.follower.reset(self.path)
             cmd = self.follower.step(self.pose, dt)
@@ -288,7 +309,7 @@ class ControlLoop:
                 "path_progress": self.follower.progress / max(self.follower.length, 1e-9)}
         if mode == "turn_drive_turn":
             if self.target is None:
-                raise Refused("turn_drive_turn without a /controller/target")
+                raise Refused("turn_drive_turn without a /controller/target", "reference")
             if starting:
                 p, rot = self.target
                 self.tdt.reset((p[0], p[1], float(np.arctan2(rot[1, 0], rot[0, 0]))))
@@ -299,7 +320,7 @@ class ControlLoop:
         if mode == "execute_plan":
             return self._run_plan(forces, starting, dt)
         if self.target is None:
-            raise Refused(f"{mode} without a /controller/target")
+            raise Refused(f"{mode} without a /controller/target", "reference")
         if mode == "guarded_move" and is_corner_robot(kin):
             return self._run_corner_guarded(forces, starting, dt)
         controller = self.controllers[mode]
@@ -317,33 +338,33 @@ class ControlLoop:
         """The single-palm guarded move: the target is the box's near bottom edge (odom), its
         orientation the heading to face the wall with (corner_stages.CornerGuardedMove)."""
         if "palm" not in forces:
-            raise Refused("guarded_move needs the 'palm' heel/tips sensors")
+            raise Refused("guarded_move needs the 'palm' heel/tips sensors", "controller")
         if starting:
             self.corner_guard.reset()
         p, rot = self.target
-        cmd = self.corner_guard.step(self.kin, self.pose, p[:2], float(np.arctan2(rot[1, 0], rot[0, 0])),
+        cmd = self.corner_guard.step(self.kin, self.pose, p[:2], math.atan2(rot[1, 0], rot[0, 0]),
                                      forces["palm"].total, dt)
         return self._integrate(cmd.qdot, dt), cmd.v, cmd.w, cmd.converged, cmd.errors
 
     def _run_plan(self, forces: dict[str, PalmForces], starting: bool, dt: float):
         if self.plan_fault:
-            raise Refused(self.plan_fault)
+            raise Refused(self.plan_fault, "plan")
         if self.plan is None:
-            raise Refused("execute_plan without a /palm_planner/plan")
+            raise Refused("execute_plan without a /palm_planner/plan", "reference")
         kin = self.kin
         for joint in ("arm_joint", "palm_joint"):
             if joint not in kin.joint_names:
-                raise Refused(f"execute_plan needs joint '{joint}' (corner robot)")
+                raise Refused(f"execute_plan needs joint '{joint}' (corner robot)", "controller")
         if "palm" not in forces:
-            raise Refused("execute_plan needs the 'palm' heel/tips sensors")
+            raise Refused("execute_plan needs the 'palm' heel/tips sensors", "controller")
         if starting:
             self.executor.reset(self.plan, self.pose)
         ia, ip = kin.joint_names.index("arm_joint"), kin.joint_names.index("palm_joint")
         cmd = self.executor.step(self.pose, self.q[ia], self.q[ip], forces["palm"].total, dt)
         # Plan joints track the plan's ramped references; the other joints hold.
         q = self.q_entry.copy()
-        q[ia], q[ip] = np.clip(np.array([cmd.arm, cmd.palm]) + self.plan_lead[[ia, ip]],
-                               kin.lower[[ia, ip]], kin.upper[[ia, ip]])
+        q[ia] = clamp(cmd.arm + self.plan_lead[ia], kin.lower[ia], kin.upper[ia])
+        q[ip] = clamp(cmd.palm + self.plan_lead[ip], kin.lower[ip], kin.upper[ip])
         return q, cmd.v, cmd.w, cmd.done, {
             "plan_segment": cmd.segment, "plan_segments": len(self.plan), "plan_segment_action": cmd.action,
             "plan_segment_progress": cmd.progress, "force_error": self.executor.gains.force_reference - forces["palm"].total}
