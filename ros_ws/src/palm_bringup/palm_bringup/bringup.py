@@ -95,6 +95,12 @@ class GraphProbe:
         return sorted(f"{ns.rstrip('/')}/{name}" for name, ns in self.node.get_node_names_and_namespaces()
                       if f"{ns.rstrip('/')}/{name}" != own and not is_hidden(name, ns))
 
+    def published_by(self, node_name: str) -> list[str]:
+        """The topics the node named `node_name` publishes (as discovered so far)."""
+        return sorted(topic for topic, _ in self.node.get_topic_names_and_types()
+                      if any(info.node_name == node_name
+                             for info in self.node.get_publishers_info_by_topic(topic)))
+
     def subscribed_by(self, node_name: str, topics: list[str]) -> bool:
         """Whether the node named `node_name` subscribes to every topic in `topics`."""
         return all(any(info.node_name == node_name
@@ -252,10 +258,24 @@ def run(args: argparse.Namespace) -> int:
         # description, NOT_READY_YET), so the start-up costs the slowest node's, not the sum.
         sim = {name: value for name, value in (("seed", args.seed), ("real_time_factor", args.real_time_factor),
                                                 ("gui", args.gui or None)) if value is not None}
+        if not args.no_record:
+            sim["start_paused"] = True  # sim time begins once the recorder has every stream
         overrides = {spec.key: {**(sim if spec.key == "sim" else {}), **extra_parameters.get(spec.key, {})}
                      for spec in specs}
         graph = start_graph(args.scenario, run_dir / "logs", overrides, nodes=[spec.key for spec in specs],
                             env=env, record=None if args.no_record else bag_dir, quiet=False)
+        if not args.no_record and "sim" in graph.nodes:
+            # The bag holds the trial from its first message: the simulator, started paused,
+            # steps only once the recorder subscribes to every stream it publishes.
+            sim_spec = next(spec for spec in specs if spec.key == "sim")
+            wait_up(probe, graph, sim_spec, args.startup_timeout)
+            streams = lambda: probe.published_by(sim_spec.name)  # noqa: E731
+            run_graph(probe, graph, args.startup_timeout,
+                      lambda: probe.subscribed_by(RECORDER.name, streams()),
+                      f"the recorder did not subscribe to the simulator's streams {streams()}")
+            ok, message = probe.call_trigger("/sim/resume", timeout=30.0)
+            if not ok:
+                raise RuntimeError(f"/sim/resume failed: {message}")
         for spec in specs:
             wait_up(probe, graph, spec, args.startup_timeout)
         if not args.no_record:

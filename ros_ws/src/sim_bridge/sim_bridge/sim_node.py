@@ -30,6 +30,7 @@ from std_srvs.srv import Trigger
 from palm_common.params import ProjectNode, exit_on_bad_parameter
 from palm_common.qos import COMMAND_QOS, LATCHED_QOS, STREAM_QOS
 from palm_common.spin import make_executor, spin_until_shutdown
+from palm_common.throttle import ReasonThrottle
 from sim_bridge import world_params
 from sim_bridge.pacing import Pacer
 from sim_bridge.published import published_line
@@ -43,6 +44,9 @@ NODE_PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("scenario", "corner", "World and robot: corner (palm paper) or platform (refinement paper)",
               choices=world_params.SCENARIOS, read_only=True),
     ParamSpec("gui", False, "Open the PyBullet GUI instead of running headless (DIRECT)", read_only=True),
+    ParamSpec("start_paused", False, "Start paused: sim time begins at /sim/resume (the bringup does so "
+              "once the recorder is subscribed to every stream, so the bag holds the trial from its start)",
+              read_only=True),
     float_param("real_time_factor", 8.0, 0.0, 100.0, "Sim seconds per wall second; 0 runs as fast as possible "
                 "(the one default of the project: bringup, trials and tests leave it alone)"),
     float_param("clock_rate", 100.0, 1.0, 240.0, "/clock rate [Hz sim time]: as high as the fastest "
@@ -112,7 +116,7 @@ class SimBridge(ProjectNode):
             raise self.refuse_start(reason)
         self.lock = threading.Lock()
         self.world = make_world(scenario, world_values, gui=self.settings["gui"])
-        self.paused = False
+        self.paused = self.settings["start_paused"]
         self.last_cmd_vel = -math.inf
         self.next_due = dict.fromkeys(STREAMS, 0.0)
         self.published: Counter[str] = Counter()
@@ -132,6 +136,7 @@ class SimBridge(ProjectNode):
                             self.detection_pub, *self.wrench_pubs.values(), *self.truth_pubs.values()]
         description = pub(String, "/robot_description", LATCHED_QOS)
         description.publish(String(data=urdf_path(self.world.urdf).read_text()))
+        self.refusals = ReasonThrottle(self.get_logger())   # per reason: none hides another
         self.create_subscription(Twist, "/cmd_vel", self._on_cmd_vel, COMMAND_QOS)
         self.create_subscription(JointState, "/joint_command", self._on_joint_command, COMMAND_QOS)
         self.create_service(Trigger, "/sim/reset", self._on_reset)
@@ -160,7 +165,7 @@ class SimBridge(ProjectNode):
 
     def _on_cmd_vel(self, msg: Twist) -> None:
         if not (math.isfinite(msg.linear.x) and math.isfinite(msg.angular.z)):
-            self.get_logger().warning("refused /cmd_vel: not finite", throttle_duration_sec=1.0)
+            self.refusals.warning("refused /cmd_vel: not finite")
             return
         with self.lock:
             self.world.command_base(msg.linear.x, msg.angular.z)
@@ -170,7 +175,7 @@ class SimBridge(ProjectNode):
         with self.lock:
             reason = self.world.command_joints(msg.name, msg.position, msg.velocity, msg.effort)
         if reason:
-            self.get_logger().warning(f"refused /joint_command: {reason}", throttle_duration_sec=1.0)
+            self.refusals.warning(f"refused /joint_command: {reason}")
 
     def _on_reset(self, request, response):
         with self.lock:
