@@ -142,11 +142,13 @@ class ApproachRegion(StateBehaviour):
         o = grid.spec.origin
         ctx.out.grid = GridCommand((robot[0] + c * o - s * o, robot[1] + s * o + c * o, robot[2]),
                                    float(grid.spec.resolution), grid.spec.cells, to_ros_data(grid))
-        if path is None or not path.collision_free:
-            # No new path: the controller keeps following the last one until the next scan.
-            ctx.path_info = "no collision-free path: " + (path.reason if path else "no free goal")
+        if path is None or not path.ok:
+            # No new path that is collision-free and keeps the turning radius (the library already
+            # fell back to lines and arcs): the controller keeps following the last one until the
+            # next scan.
+            ctx.path_info = "no usable path: " + (path.reason if path else "no free goal")
             return super().step(ctx, situation)
-        ctx.path_info = (f"{'ok' if path.ok else path.reason}: {len(path.inserted)} inserted, "
+        ctx.path_info = (f"ok: {len(path.inserted)} inserted, "
                          f"min radius {path.min_radius:.2f} m, clearance {path.min_clearance:.2f} m")
         pts = np.column_stack([robot[0] + c * path.points[:, 0] - s * path.points[:, 1],
                                robot[1] + s * path.points[:, 0] + c * path.points[:, 1]])
