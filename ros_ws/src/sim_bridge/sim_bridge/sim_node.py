@@ -26,6 +26,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, LaserScan
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
+from tf2_msgs.msg import TFMessage
 
 from palm_common.params import ProjectNode, exit_on_bad_parameter
 from palm_common.qos import COMMAND_QOS, LATCHED_QOS, STREAM_QOS
@@ -37,6 +38,7 @@ from sim_bridge.published import published_line
 from palm_common.dds_profile import with_stream_profile
 from sim_bridge.physics import yaw_quaternion
 from sim_bridge.sensors import scan_angles
+from sim_bridge.transforms import RobotTf
 from sim_bridge.world_params import ParamSpec, float_param
 from sim_bridge.worlds import make_world, urdf_path
 
@@ -56,13 +58,15 @@ NODE_PARAMETERS: tuple[ParamSpec, ...] = (
     float_param("scan_rate", 10.0, 0.5, 60.0, "/scan rate [Hz sim time]"),
     float_param("detection_rate", 5.0, 0.5, 60.0, "/object/detection rate [Hz sim time]"),
     float_param("wrench_rate", 50.0, 1.0, 240.0, "Palm wrench rate, each sensor [Hz sim time]"),
+    float_param("tf_rate", 20.0, 0.0, 240.0, "/tf rate [Hz sim time]: one TFMessage of world -> odom -> "
+                "base_link, every moving joint and world -> box (viewers and bags only; 0 publishes none)"),
     float_param("ground_truth_rate", 20.0, 1.0, 240.0, "/sim/ground_truth/* rate [Hz sim time] "
                 "(evaluation only: paths and stage-end poses)"),
     float_param("cmd_vel_timeout", 0.5, 0.05, 10.0, "The base stops when /cmd_vel is older than this [s sim time]"),
 )
 NODE_SPECS = {spec.name: spec for spec in NODE_PARAMETERS}
 PLANAR = (0, 1, 5)  # x, y, yaw in a 6x6 pose covariance
-STREAMS = ("clock", "joint_state", "odom", "scan", "detection", "wrench", "ground_truth")
+STREAMS = ("clock", "joint_state", "odom", "scan", "detection", "wrench", "ground_truth", "tf")
 
 def descriptor(spec: ParamSpec) -> ParameterDescriptor:
     """ROS descriptor (description, range, read-only) of a parameter spec."""
@@ -134,8 +138,16 @@ class SimBridge(ProjectNode):
                            for name in self.world.ground_truth()}
         self.stream_pubs = [self.clock_pub, self.joint_pub, self.odom_pub, self.scan_pub,
                             self.detection_pub, *self.wrench_pubs.values(), *self.truth_pubs.values()]
+        urdf_xml = urdf_path(self.world.urdf).read_text()
         description = pub(String, "/robot_description", LATCHED_QOS)
-        description.publish(String(data=urdf_path(self.world.urdf).read_text()))
+        description.publish(String(data=urdf_xml))
+        # /tf and /tf_static as robot_state_publisher and odometry would (sim_bridge.transforms)
+        self.robot_tf = RobotTf(urdf_xml)
+        self.tf_pub = pub(TFMessage, "/tf", STREAM_QOS)
+        self.stream_pubs.append(self.tf_pub)
+        self.tf_static_pub = pub(TFMessage, "/tf_static", LATCHED_QOS)
+        start = stamp(self.world.time)
+        self.tf_static_pub.publish(self.robot_tf.static_message(start.sec, start.nanosec))
         self.refusals = ReasonThrottle(self.get_logger())   # per reason: none hides another
         self.create_subscription(Twist, "/cmd_vel", self._on_cmd_vel, COMMAND_QOS)
         self.create_subscription(JointState, "/joint_command", self._on_joint_command, COMMAND_QOS)
@@ -266,6 +278,8 @@ class SimBridge(ProjectNode):
         if self._due("ground_truth", s["ground_truth_rate"]):
             for name, pose in self.world.ground_truth().items():
                 self._send(self.truth_pubs[name], pose_stamped(t, "world", pose))
+        if s["tf_rate"] > 0.0 and self._due("tf", s["tf_rate"]):
+            self._send(self.tf_pub, self._transforms(t))
 
     def _send(self, publisher, msg) -> None:
         publisher.publish(msg)
@@ -295,6 +309,13 @@ class SimBridge(ProjectNode):
                 msg.pose.covariance[i * 6 + j] = float(value)
         msg.twist.covariance[0], msg.twist.covariance[35] = odo.twist_variance
         return msg
+
+    def _transforms(self, t: float) -> bytes:
+        """The /tf message (CDR bytes) of this instant."""
+        ts, odo = stamp(t), self.world.robot.odometry
+        names, q, _, _ = self.world.joint_states()
+        return self.robot_tf.message(ts.sec, ts.nanosec, self.world.robot.base_pose(), (odo.x, odo.y, odo.yaw),
+                                     names, q, [self.world.box_pose()])
 
     def _scan(self, t: float, rate: float) -> LaserScan:
         prm = self.world.params
