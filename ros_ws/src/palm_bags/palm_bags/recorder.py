@@ -288,7 +288,7 @@ class TakeLoop:
             if entry is not self.clock and (ready is None or subscription.handle.pointer in ready):
                 self._take(topic, subscription)
         for topic, items in self._pending.items():
-            if items and (topic != CLOCK_TOPIC or self.clock[2]):
+            if items and (topic != CLOCK_TOPIC or self.clock is None or self.clock[2]):
                 batches.append((topic, items))
         self._pending = {topic: held for topic, held in self._held.items()}
         self._held = {}
