@@ -27,6 +27,7 @@ from palm_common.inputs import PolledInputs
 from palm_common.params import ProjectNode
 from palm_common.qos import COMMAND_QOS, LATCHED_QOS, PUBLISH_QOS, SENSOR_QOS
 from palm_common.spin import spin_node
+from palm_common.throttle import ReasonThrottle
 
 MAX_CYCLE_GAP = 5  # control periods one cycle may integrate over
 STALL_GAP = 0.5  # s sim without a cycle: this process stalled (skipped ticks are shorter)
@@ -148,6 +149,7 @@ class ControllerNode(ProjectNode):
         self.wrenches: dict[tuple[str, str], object] = {}
         self.last_status = -math.inf
         self.last_report: tuple = ()  # (level, reason) of the last status published
+        self.refusals = ReasonThrottle(self.get_logger())   # per reason: none hides another
         self.last_tick: float | None = None
         self.sent: dict[str, tuple[float, tuple]] = {}  # topic: (sim time, what was sent)
         self.braked = False  # the last cycle only stopped the base after a stall
@@ -239,6 +241,8 @@ class ControllerNode(ProjectNode):
         # A refusal, or its end, goes out at once, not at the next status_rate beat: the policy
         # learns of it within its cycle, also of a refusal that a command ends a cycle later.
         report = (out.level, out.values.get("reason"))
+        if report[1] is not None:
+            self.refusals.warning(f"{out.message} ({out.values['fault']})")
         if now - self.last_status >= 1.0 / self.values["status_rate"] - 1e-9 or now < self.last_status \
                 or report != self.last_report:
             self.last_status, self.last_report = now, report
