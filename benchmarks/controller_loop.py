@@ -56,7 +56,7 @@ def main() -> None:
         ("platform", platform, "follow_path", lambda loop: loop.set_path(arc, "odom")),
         ("platform", platform, "turn_drive_turn", lambda loop: loop.set_target("odom", (1.0, 1.0, 0.0), (0, 0, 0, 1))),
         ("corner", corner, "execute_plan", lambda loop: loop.set_plan(
-            ["wall_distance", "arm_joint", "palm_joint"], [[0.3, 0.0, 0.0], [0.3, 0.0, 0.2], [0.2, 0.0, 0.2]])),
+            ["base_wall_distance", "arm_joint", "palm_joint"], [[0.3, 0.0, 0.0], [0.3, 0.0, 0.2], [0.2, 0.0, 0.2]])),
     ]
     print(f"control cycle cost, {cycles} cycles per mode, period {DT * 1e3:.0f} ms (100 Hz)")
     print(f"{'robot':9s} {'mode':16s} {'median ms':>10s} {'p99 ms':>8s} {'p99 / period':>13s}")

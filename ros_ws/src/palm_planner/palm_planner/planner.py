@@ -67,7 +67,23 @@ def plan_pickup(task: Task, start: RobotConfig, geometry: RobotGeometry = RobotG
                            + describe_start(start, state))
     result = astar(solver, state, actions, limits)
     reason = f"{result.reason}; {describe_start(start, state)}" if result.reason else ""
-    return Plan(start, result.steps, result.explored, reason, state.tilt)
+    return Plan(start, merged(result.steps), result.explored, reason, state.tilt)
+
+
+def merged(steps: list[Step]) -> list[Step]:
+    """Consecutive steps of one action as one step: the search and its post-processing each merge
+    their own, but the search's last PUSH and the post-processing's first read 'PUSH 0.3 cm, PUSH
+    4.0 cm' in a summary and put a needless boundary in the trajectory. A merged step keeps the
+    contact modes it starts in, and counts as post-processing only if all its parts are."""
+    out: list[Step] = []
+    for step in steps:
+        if out and out[-1].action == step.action:
+            last = out[-1]
+            out[-1] = Step(last.action, last.amount + step.amount, last.start, step.end, step.box, last.modes,
+                           last.post and step.post)
+        else:
+            out.append(step)
+    return out
 
 
 def describe_start(start: RobotConfig, state: State | None = None) -> str:

@@ -10,9 +10,9 @@ from palm_planner.configuration import RobotConfig, Solver, Task
 from palm_planner.contact import Mode
 from palm_planner.mechanics import allowed_palm_velocities, is_stable
 from palm_planner.actions import apply
-from palm_planner.planner import (PAPER_GEOMETRY, PAPER_START, PAPER_TASK, REFERENCE_START, plan_pickup,
+from palm_planner.planner import (PAPER_GEOMETRY, PAPER_START, PAPER_TASK, REFERENCE_START, merged, plan_pickup,
                                    start_holding)
-from palm_planner.search import SearchLimits, flush_error, goal_contacts, GOAL_MODES, is_goal, partial_goal
+from palm_planner.search import SearchLimits, Step, flush_error, goal_contacts, GOAL_MODES, is_goal, partial_goal
 
 
 @pytest.fixture(scope="module")
@@ -142,3 +142,19 @@ def test_trajectory_times_follow_the_nominal_speeds(plan):
     for (t0, a), (t1, b), step in zip(traj, traj[1:], plan.steps):
         speed = 0.02 if step.action in ("PUSH", "PULL") else 0.1
         assert t1 - t0 == pytest.approx(step.amount / speed)
+
+
+def test_consecutive_actions_of_one_kind_are_one_step(plan):
+    """The search's last PUSH and the post-processing's first were listed apart ('PUSH 0.3 cm,
+    PUSH 4.0 cm'); merged, they are one step from the first's start to the second's end."""
+    a, b, c, d = (RobotConfig(0.5 - 0.01 * k, 0.1, 0.0) for k in range(4))
+    box = np.zeros((4, 2))
+    search_push = Step("PUSH", 0.01, a, b, box, ("SL", "SL", "SR"))
+    post_push = Step("PUSH", 0.01, b, c, box, ("SL", "BR", "SR"), post=True)
+    lift = Step("LIFT", 0.02, c, d, box, ("SL", "BR", "SR"), post=True)
+    out = merged([search_push, post_push, lift])
+    assert [(s.action, s.start, s.end, s.post) for s in out] == [("PUSH", a, c, False), ("LIFT", c, d, True)]
+    assert out[0].amount == pytest.approx(0.02) and out[0].modes == ("SL", "SL", "SR")
+    for p in (plan, plan_pickup(PAPER_TASK, PAPER_START, PAPER_GEOMETRY)):
+        actions = [s.action for s in p.steps]
+        assert all(x != y for x, y in zip(actions, actions[1:])), p.summary()

@@ -1,7 +1,8 @@
 """Execution of the palm planner's plan on the corner robot, segment by segment.
 
-The plan is a JointTrajectory over (wall_distance, arm_joint, palm_joint); each segment changes
-one coordinate, which names its action. wall_distance changes are driven by the base, relative
+The plan is a JointTrajectory over (base_wall_distance, arm_joint, palm_joint): base_link's distance
+from the wall, then the two joints (docs/interfaces.md); each segment changes one coordinate, which
+names its action. base_wall_distance changes are driven by the base, relative
 to the odometry pose at plan start (robot facing the wall: a smaller distance is a drive
 forward); arm and palm changes are joint targets. Throughout, the palm's normal force is
 regulated by a bounded admittance offset on the base, so the palm keeps touching the box.
@@ -21,8 +22,8 @@ import numpy as np
 
 from refining_policy.base_control import wrap
 
-PLAN_JOINTS = ("wall_distance", "arm_joint", "palm_joint")
-ACTIONS = {("wall_distance", -1): "PUSH", ("wall_distance", 1): "PULL", ("arm_joint", 1): "LIFT",
+PLAN_JOINTS = ("base_wall_distance", "arm_joint", "palm_joint")
+ACTIONS = {("base_wall_distance", -1): "PUSH", ("base_wall_distance", 1): "PULL", ("arm_joint", 1): "LIFT",
            ("arm_joint", -1): "LOWER", ("palm_joint", 1): "TILT-UP", ("palm_joint", -1): "TILT-DOWN"}
 #: Changes smaller than this (m or rad) are numerical noise, not a coordinate's action.
 CHANGE_EPS = 1e-6
@@ -33,7 +34,7 @@ class Segment:
     index: int
     coordinate: int          # index into PLAN_JOINTS
     action: str
-    start: np.ndarray        # (wall_distance, arm, palm) at the segment's start
+    start: np.ndarray        # (base_wall_distance, arm, palm) at the segment's start
     end: np.ndarray
 
 

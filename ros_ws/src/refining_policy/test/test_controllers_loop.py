@@ -215,7 +215,7 @@ def _scenarios():
         loop.set_target("base_link", (0.72, 0.03, 1.0), (0, 0, 0, 1))
 
     arc = np.column_stack([np.linspace(0, 2, 40), 0.3 * np.sin(np.linspace(0, 3, 40))])
-    plan = (["palm_joint", "wall_distance", "arm_joint"],
+    plan = (["palm_joint", "base_wall_distance", "arm_joint"],
             [[-0.43, 0.3, -0.32], [-0.43, 0.28, -0.32], [-0.43, 0.28, -0.28], [-0.35, 0.28, -0.28]])
     return [
         ("hold", platform, "hold", box, 5, None),

@@ -5,7 +5,7 @@ import pytest
 from refining_policy.base_control import wrap
 from refining_policy.plan_execution import PlanExecutor, PlanGains, segments_from
 
-NAMES = ["wall_distance", "arm_joint", "palm_joint"]
+NAMES = ["base_wall_distance", "arm_joint", "palm_joint"]
 # TILT-UP 10 deg, PUSH 3 cm, LIFT 0.1 rad, PUSH 1 cm (the shape of the paper's plan).
 POINTS = [[0.30, 0.0, 0.0], [0.30, 0.0, 0.1745], [0.27, 0.0, 0.1745], [0.27, 0.1, 0.1745], [0.26, 0.1, 0.1745]]
 
@@ -13,7 +13,7 @@ POINTS = [[0.30, 0.0, 0.0], [0.30, 0.0, 0.1745], [0.27, 0.0, 0.1745], [0.27, 0.1
 def test_segments_name_their_actions():
     segs = segments_from(NAMES, POINTS)
     assert [s.action for s in segs] == ["TILT-UP", "PUSH", "LIFT", "PUSH"]
-    reordered = segments_from(["palm_joint", "wall_distance", "arm_joint"], [[p[2], p[0], p[1]] for p in POINTS])
+    reordered = segments_from(["palm_joint", "base_wall_distance", "arm_joint"], [[p[2], p[0], p[1]] for p in POINTS])
     assert [s.action for s in reordered] == [s.action for s in segs]
 
 
