@@ -16,7 +16,12 @@ import numpy as np
 
 def wrap(angle: float) -> float:
     """Angle in (-pi, pi]."""
-    return float(np.arctan2(np.sin(angle), np.cos(angle)))
+    return math.atan2(math.sin(angle), math.cos(angle))
+
+
+def clamp(value: float, low: float, high: float) -> float:
+    """np.clip for one float, at a tenth of its cost: min(max(value, low), high)."""
+    return min(max(value, low), high)
 
 
 @dataclass(frozen=True)
@@ -38,11 +43,11 @@ class BaseCommand:
 
 def limit(v: float, w: float, previous: tuple[float, float], limits: BaseLimits, dt: float) -> tuple[float, float]:
     """Clamp (v, w) to the speed limits and to the acceleration limits from the last command."""
-    v = float(np.clip(v, -limits.max_linear, limits.max_linear))
-    w = float(np.clip(w, -limits.max_angular, limits.max_angular))
-    v = float(np.clip(v, previous[0] - limits.max_linear_acc * dt, previous[0] + limits.max_linear_acc * dt))
-    w = float(np.clip(w, previous[1] - limits.max_angular_acc * dt, previous[1] + limits.max_angular_acc * dt))
-    return v, w
+    v = clamp(float(v), -limits.max_linear, limits.max_linear)
+    w = clamp(float(w), -limits.max_angular, limits.max_angular)
+    v = clamp(v, previous[0] - limits.max_linear_acc * dt, previous[0] + limits.max_linear_acc * dt)
+    w = clamp(w, previous[1] - limits.max_angular_acc * dt, previous[1] + limits.max_angular_acc * dt)
+    return float(v), float(w)
 
 
 @dataclass(frozen=True)
@@ -71,6 +76,11 @@ class PathFollower:
         self.points = np.asarray(points, float).reshape(-1, 2)
         seg = np.diff(self.points, axis=0)
         self._cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(seg, axis=1))])
+        # Per segment, for projecting onto all of them at once: start, direction, squared length
+        # and length (as the per-segment loop this replaces computed them, once per cycle).
+        self._starts, self._dirs = self.points[:-1], seg
+        self._len2 = np.einsum("ij,ij->i", seg, seg)
+        self._len = np.sqrt(self._len2)
         self.progress = 0.0
         self._last_heading_error = None
 
@@ -79,26 +89,24 @@ class PathFollower:
         return float(self._cum[-1]) if len(self.points) else 0.0
 
     def _project(self, p: np.ndarray) -> float:
-        """Arc length of the closest point on the path at or after the current progress."""
-        best, best_s = np.inf, self.progress
-        for i in range(len(self.points) - 1):
-            a, b = self.points[i], self.points[i + 1]
-            d = b - a
-            ln2 = float(d @ d)
-            t = 0.0 if ln2 == 0.0 else float(np.clip((p - a) @ d / ln2, 0.0, 1.0))
-            s = self._cum[i] + t * np.sqrt(ln2)
-            if s < self.progress:
-                continue
-            dist = float(np.linalg.norm(a + t * d - p))
-            if dist < best:
-                best, best_s = dist, s
-        return best_s
+        """Arc length of the closest point on the path at or after the current progress (the first
+        such segment on a tie), all segments at once."""
+        rel = p - self._starts
+        along = np.einsum("ij,ij->i", rel, self._dirs)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = np.where(self._len2 == 0.0, 0.0, np.clip(along / self._len2, 0.0, 1.0))
+        s = self._cum[:-1] + t * self._len
+        ahead = np.flatnonzero(s >= self.progress)
+        if not len(ahead):
+            return self.progress
+        off = self._starts[ahead] + t[ahead, None] * self._dirs[ahead] - p
+        return float(s[ahead[np.argmin(np.einsum("ij,ij->i", off, off))]])
 
     def _at(self, s: float) -> np.ndarray:
-        i = int(np.clip(np.searchsorted(self._cum, s) - 1, 0, len(self.points) - 2))
+        i = min(max(int(np.searchsorted(self._cum, s)) - 1, 0), len(self.points) - 2)
         seg = self._cum[i + 1] - self._cum[i]
         t = 0.0 if seg == 0.0 else (s - self._cum[i]) / seg
-        return self.points[i] + np.clip(t, 0.0, 1.0) * (self.points[i + 1] - self.points[i])
+        return self.points[i] + clamp(float(t), 0.0, 1.0) * self._dirs[i]
 
     def step(self, pose: tuple[float, float, float], dt: float) -> BaseCommand:
         g = self.gains
@@ -107,15 +115,15 @@ class PathFollower:
         p = np.array(pose[:2])
         self.progress = self._project(p)
         goal = self.points[-1]
-        to_goal = float(np.linalg.norm(goal - p))
+        to_goal = math.hypot(goal[0] - pose[0], goal[1] - pose[1])
         if to_goal < g.goal_tolerance and self.length - self.progress < g.goal_tolerance + g.lookahead:
             return BaseCommand(0.0, 0.0, True, to_goal, 0.0)
         via = self._at(min(self.progress + g.lookahead, self.length))
-        d = via - p
-        heading_error = wrap(float(np.arctan2(d[1], d[0])) - pose[2])
+        dx, dy = float(via[0] - p[0]), float(via[1] - p[1])
+        heading_error = wrap(math.atan2(dy, dx) - pose[2])
         rate = 0.0 if self._last_heading_error is None else wrap(heading_error - self._last_heading_error) / dt
         self._last_heading_error = heading_error
-        v = g.linear_gain * float(np.linalg.norm(d)) * max(0.0, np.cos(heading_error))
+        v = g.linear_gain * math.hypot(dx, dy) * max(0.0, math.cos(heading_error))
         w = g.heading_gain * heading_error + g.heading_d_gain * rate
         return BaseCommand(v, w, False, to_goal, heading_error)
 
@@ -161,7 +169,7 @@ class TurnDriveTurn:
     def step(self, pose: tuple[float, float, float]) -> BaseCommand:
         g = self.gains
         dx, dy = self.goal[0] - pose[0], self.goal[1] - pose[1]
-        r = float(np.hypot(dx, dy))
+        r = math.hypot(dx, dy)
         alpha = wrap(self.goal[2] - pose[2])
         if self.at_position is None:
             # Started inside the tolerance: only the final turn is left. Turning toward a goal a
@@ -176,11 +184,11 @@ class TurnDriveTurn:
             if abs(alpha) < g.latch * g.angle_tolerance:  # stop inside the tolerance, not on its edge
                 return BaseCommand(0.0, 0.0, r < g.position_tolerance, r, alpha)
             return BaseCommand(0.0, _at_least(g.angular_gain * alpha, g.min_angular), False, r, alpha)
-        beta = wrap(float(np.arctan2(dy, dx)) - pose[2])
+        beta = wrap(math.atan2(dy, dx) - pose[2])
         near = r < g.near
         # Close to the goal and past it: back up onto it rather than turning around.
-        if r < g.reverse_distance and abs(beta) > np.pi / 2:
-            bearing, direction = wrap(beta + np.pi), -1.0
+        if r < g.reverse_distance and abs(beta) > math.pi / 2:
+            bearing, direction = wrap(beta + math.pi), -1.0
         else:
             bearing, direction = beta, 1.0
         drifting = abs(bearing) > g.drive_heading_tolerance and not (self.state == 2 and near)
@@ -188,14 +196,14 @@ class TurnDriveTurn:
             self.state = 1
             return BaseCommand(0.0, _at_least(g.angular_gain * bearing, g.min_angular), False, r, alpha)
         self.state = 2
-        v = direction * max(g.linear_gain * r * abs(np.cos(bearing)), g.min_linear)
+        v = direction * max(g.linear_gain * r * abs(math.cos(bearing)), g.min_linear)
         w = g.angular_gain * bearing * min(1.0, r / g.near)
         return BaseCommand(float(v), float(w), False, r, alpha)
 
 
 def _at_least(value: float, minimum: float) -> float:
     """Keep a nonzero command at least `minimum` in magnitude (overcomes base friction)."""
-    return float(np.sign(value) * max(abs(value), minimum))
+    return 0.0 if value == 0.0 else math.copysign(max(abs(value), minimum), value)
 
 
 class MotionWindow:
