@@ -63,9 +63,23 @@ class Kinematics:
         if not self.model.existFrame(base_frame):
             raise ValueError(f"URDF has no frame '{base_frame}'")
         self._base = self.model.getFrameId(base_frame)
+        # Frame ids by name (the first frame of a name, as getFrameId): the controllers look frames
+        # up several times a cycle, and pinocchio's lookup by name is a linear search.
+        self._frame_ids: dict[str, int] = {}
+        for i, frame in enumerate(self.model.frames):
+            self._frame_ids.setdefault(frame.name, i)
+        # Shortcuts that leave the results bit for bit as the general formulas give them: no mimic
+        # joint (q_model = q), and a base frame fixed to the model's root at the identity (the
+        # URDF's root link), whose placement then never changes and needs no re-expression.
+        self._map_is_identity = bool(np.array_equal(self._map, np.eye(nq)) and not np.any(self._offset))
+        self._base_is_root = self.model.frames[self._base].parentJoint == 0
         self.palms = self._find_palms()
         self.q = np.clip(np.zeros(len(self.joint_names)), self.lower, self.upper)
         self.update(self.q)
+        if self._base_is_root:
+            self._read_base()
+        self._base_is_identity = self._base_is_root and bool(
+            np.array_equal(self._r_base, np.eye(3)) and not np.any(self._p_base))
 
     def _find_palms(self) -> list[Palm]:
         palms = []
@@ -89,33 +103,71 @@ class Kinematics:
     def update(self, q: np.ndarray) -> None:
         """Forward kinematics and Jacobians at actuated joint positions `q`."""
         self.q = np.asarray(q, float)
-        qm = self._map @ self.q + self._offset
+        qm = self.q if self._map_is_identity else self._map @ self.q + self._offset
         pin.computeJointJacobians(self.model, self.data, qm)
         pin.updateFramePlacements(self.model, self.data)
+        if not self._base_is_root:
+            self._read_base()
+        self._cache: dict[tuple, object] = {}  # controllers ask for the same frames often
+
+    def _read_base(self) -> None:
         base = self.data.oMf[self._base]
-        self._r_base = base.rotation.T
-        self._p_base = base.translation
-        self._cache: dict[tuple[str, str], object] = {}  # controllers ask for the same frames often
+        self._r_base = base.rotation.T.copy()
+        self._p_base = base.translation.copy()
+
+    def _frame_id(self, frame: str) -> int:
+        fid = self._frame_ids.get(frame)
+        return self.model.getFrameId(frame) if fid is None else fid
 
     def pose(self, frame: str) -> tuple[np.ndarray, np.ndarray]:
         """(position, rotation) of `frame` in the base frame."""
-        key = ("pose", frame)
-        if key not in self._cache:
-            m = self.data.oMf[self.model.getFrameId(frame)]
-            self._cache[key] = (self._r_base @ (m.translation - self._p_base), self._r_base @ m.rotation)
-        p, r = self._cache[key]
+        p, r = self._pose(frame)
         return p.copy(), r.copy()
+
+    def _pose(self, frame: str) -> tuple[np.ndarray, np.ndarray]:
+        key = ("pose", frame)
+        cached = self._cache.get(key)
+        if cached is None:
+            m = self.data.oMf[self._frame_id(frame)]
+            if self._base_is_identity:
+                cached = (m.translation, m.rotation)
+            else:
+                cached = (self._r_base @ (m.translation - self._p_base), self._r_base @ m.rotation)
+            self._cache[key] = cached
+        return cached
 
     def jacobian(self, frame: str) -> np.ndarray:
         """6 x dof Jacobian (linear over angular) of `frame`'s origin, base-frame axes."""
+        return self._cached_jacobian(frame).copy()
+
+    def _cached_jacobian(self, frame: str) -> np.ndarray:
         key = ("jacobian", frame)
-        if key not in self._cache:
-            self._cache[key] = self._jacobian(frame)
-        return self._cache[key].copy()
+        cached = self._cache.get(key)
+        if cached is None:
+            cached = self._cache[key] = self._jacobian(frame)
+        return cached
+
+    def frames(self, frames: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Positions (k x 3), rotations (k x 3 x 3) and Jacobians (k x 6 x dof) of `frames`, as
+        `pose` and `jacobian` give them, stacked for batched task arithmetic. The arrays are
+        read-only and shared until the next `update` (the controllers take them several times)."""
+        key = ("frames", frames)
+        cached = self._cache.get(key)
+        if cached is None:
+            poses = [self._pose(f) for f in frames]
+            cached = (np.array([p for p, _ in poses]).reshape(-1, 3), np.array([r for _, r in poses]).reshape(-1, 3, 3),
+                      np.array([self._cached_jacobian(f) for f in frames]).reshape(-1, 6, self.dof))
+            for array in cached:
+                array.flags.writeable = False
+            self._cache[key] = cached
+        return cached
 
     def _jacobian(self, frame: str) -> np.ndarray:
-        j = pin.getFrameJacobian(self.model, self.data, self.model.getFrameId(frame),
-                                 pin.ReferenceFrame.LOCAL_WORLD_ALIGNED) @ self._map
+        j = pin.getFrameJacobian(self.model, self.data, self._frame_id(frame), pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        if not self._map_is_identity:
+            j = j @ self._map
+        if self._base_is_identity:
+            return j
         out = np.empty_like(j)
         out[:3] = self._r_base @ j[:3]
         out[3:] = self._r_base @ j[3:]
@@ -123,8 +175,8 @@ class Kinematics:
 
     def clamp_velocity(self, q: np.ndarray, qdot: np.ndarray, dt: float) -> np.ndarray:
         """Scale `qdot` to the velocity limits (keeping its direction), then stop at position limits."""
-        scale = float(np.max(np.abs(qdot) / self.velocity_limit, initial=0.0))
+        scale = float((np.abs(qdot) / self.velocity_limit).max(initial=0.0))
         if scale > 1.0:
             qdot = qdot / scale
-        nxt = np.clip(q + qdot * dt, self.lower, self.upper)
+        nxt = np.minimum(np.maximum(q + qdot * dt, self.lower), self.upper)   # np.clip, without its overhead
         return (nxt - q) / dt
