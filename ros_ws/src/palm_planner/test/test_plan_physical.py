@@ -14,7 +14,7 @@ from palm_planner.open_loop import (
     NOMINAL_SPEEDS, corner_world, execute, lift_until_touch, measured_config, outcome, place_start, run_plan)
 from palm_planner.planner import PAPER_GEOMETRY, PAPER_START, PAPER_TASK, REFERENCE_START, plan_pickup, start_holding
 
-SIM_CORNER = Path(__file__).resolve().parents[2] / "sim_bridge" / "config" / "corner.yaml"
+SCENARIO = Path(__file__).resolve().parents[2] / "palm_bringup" / "config" / "corner.yaml"  # the task spec
 
 
 @pytest.fixture(scope="module")
@@ -92,7 +92,8 @@ def test_a_touch_under_the_chocked_boxs_raised_edge_is_a_start_whose_plan_lifts_
     """The trial's world (sim config: box tilted on its chocks, resting by itself): the palm put
     under the raised near edge (teleported 4 deg of arm below the holding configuration) and lifted
     until it touches is a plannable start, and that plan lifts the box onto the palm alone."""
-    params = yaml.safe_load(SIM_CORNER.read_text())["sim_bridge"]["ros__parameters"]
+    config = yaml.safe_load(SCENARIO.read_text())
+    params = {**config["/**"]["ros__parameters"], **config["sim_bridge"]["ros__parameters"]}
     world = CornerWorld({k: v for k, v in params.items() if k in SPECS} | {"start_wall_distance": 1.0})
     try:
         world.step(240)

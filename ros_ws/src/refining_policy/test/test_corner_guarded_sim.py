@@ -45,7 +45,7 @@ def test_guarded_move_touches_the_raised_edge_without_pushing_and_the_planner_pl
     edge = h * math.sin(tilt) + w * math.cos(tilt)            # near bottom edge from the wall
     domain = int(os.environ["ROS_DOMAIN_ID"])
     planner = NodeProcess("palm_planner", "palm_planner", env=isolated_environment(domain),
-                          log_path=tmp_path / "planner.log", parameters={"use_sim_time": True, "wall_x": START})
+                          log_path=tmp_path / "planner.log", parameters={"use_sim_time": True, "wall_along_heading": START})
     with running("corner", world, {}, domain, tmp_path, ("palm",)) as probe:
         try:
             planner.start()

@@ -70,7 +70,7 @@ def probe(tmp_path_factory):
     domain = int(os.environ["ROS_DOMAIN_ID"])
     planner = NodeProcess("palm_planner", "palm_planner", env=isolated_environment(domain),
                           log_path=log_dir / "planner.log",
-                          parameters={"use_sim_time": True, "wall_x": REFERENCE_START.distance})
+                          parameters={"use_sim_time": True, "wall_along_heading": REFERENCE_START.distance})
     with running("corner", planned_start_parameters(), {}, domain, log_dir, ("palm",)) as p:
         try:
             planner.start()
