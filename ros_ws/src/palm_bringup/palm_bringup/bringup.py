@@ -18,13 +18,17 @@ from pathlib import Path
 
 from palm_bringup.graph import (RECORDER, SCENARIOS, ChildDied, Graph, NodeSpec, load_graph,
                                 start_graph)
+from palm_bags.bag_format import BagError
+from palm_bags.bag_reader import BagReader
+from palm_bags.bag_reindex import reindex_unclosed   # imported here: 2 s on a loaded machine, not at exit
 from palm_common.process import isolated_environment
 
+# s the nodes get after SIGINT once a child died: the graph is broken and the robot already told
+# to stop, so a slow clean shutdown is not waited for (the recorder still closes its bag)
+DEAD_CHILD_GRACE = 0.6
 # the policy's refusals while it has not heard every stream yet (worth asking again)
 NOT_READY_YET = ("no recent data", "no /robot_description received yet")
-# s of discovery before looking for other nodes on the domain: at load average 23 on the 2 cores a
-# plain node on the domain was first seen after 1.4 s (1 s let the bringup start next to it)
-DISCOVERY_WAIT = 3.0
+DISCOVERY_WAIT = 1.0  # s of discovery before looking for other nodes on the domain
 
 
 def parameter_overrides(entries: list[str], specs: list[NodeSpec]) -> dict[str, dict[str, str]]:
@@ -127,6 +131,16 @@ class GraphProbe:
         finally:
             self.node.destroy_client(client)
 
+    def stop_robot(self) -> None:
+        """Zero /cmd_vel, before the children are stopped: a base whose controller died would
+        otherwise drive on until the simulator's cmd_vel_timeout."""
+        from geometry_msgs.msg import Twist
+
+        publisher = self.node.create_publisher(Twist, "/cmd_vel", 10)
+        publisher.publish(Twist())
+        publisher.wait_for_all_acked(self.rclpy.duration.Duration(seconds=0.2))
+        self.node.destroy_publisher(publisher)
+
     def close(self) -> None:
         self.node.destroy_node()
         self.rclpy.try_shutdown()
@@ -189,6 +203,22 @@ def start_trial(probe: GraphProbe, graph: Graph, timeout: float) -> None:
         run_graph(probe, graph, 1.0)
 
 
+def non_negative(text: str) -> float:
+    """A finite number >= 0 for argparse: a bad value stops the bringup before anything exists."""
+    value = float(text)
+    if not 0.0 <= value < float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a finite number >= 0, got {text}")
+    return value
+
+
+def domain_id(text: str) -> int:
+    """A ROS_DOMAIN_ID in [0, 232] for argparse (the range Fast DDS accepts on Linux)."""
+    value = int(text)
+    if not 0 <= value <= 232:
+        raise argparse.ArgumentTypeError(f"must be in [0, 232], got {value}")
+    return value
+
+
 def parse_args(argv: list[str]) -> argparse.Namespace:
     parser = argparse.ArgumentParser(
         prog="bringup", description="Start the palm pickup node graph of a scenario, record a bag, "
@@ -197,10 +227,10 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser.add_argument("--nodes", default=None,
                         help="comma-separated subset of the scenario's nodes to start "
                         "(default: all of them; see config/graph.yaml)")
-    parser.add_argument("--domain-id", type=int, default=None,
+    parser.add_argument("--domain-id", type=domain_id, default=None,
                         help="ROS_DOMAIN_ID for every node (default: inherited)")
     parser.add_argument("--seed", type=int, default=None, help="simulator seed (trial start pose)")
-    parser.add_argument("--real-time-factor", type=float, default=None,
+    parser.add_argument("--real-time-factor", type=non_negative, default=None,
                         help="simulator real-time factor (0 = as fast as possible)")
     parser.add_argument("--gui", action="store_true", help="PyBullet GUI instead of DIRECT")
     parser.add_argument("--param", action="append", default=[], metavar="NODE:NAME:=VALUE",
@@ -208,18 +238,18 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
                         "its name), e.g. sim:box_mass:=2.0; repeatable, wins over the options above")
     parser.add_argument("--trial", action="store_true",
                         help="start one trial and stop when its result arrives")
-    parser.add_argument("--trial-timeout", type=float, default=600.0,
+    parser.add_argument("--trial-timeout", type=non_negative, default=600.0,
                         help="wall-clock seconds to wait for the trial result")
-    parser.add_argument("--duration", type=float, default=None,
+    parser.add_argument("--duration", type=non_negative, default=None,
                         help="without --trial: stop after this many wall-clock seconds")
     parser.add_argument("--no-record", action="store_true", help="do not record a bag")
     parser.add_argument("--output", type=Path, default=Path("runs"),
                         help="folder for this run's bag, logs and summary")
-    parser.add_argument("--startup-timeout", type=float, default=60.0)
-    parser.add_argument("--domain-wait", type=float, default=30.0,
+    parser.add_argument("--startup-timeout", type=non_negative, default=60.0)
+    parser.add_argument("--domain-wait", type=non_negative, default=30.0,
                         help="seconds to wait for nodes already on the domain to go away "
                         "before refusing to start")
-    parser.add_argument("--drain", type=float, default=2.0,
+    parser.add_argument("--drain", type=non_negative, default=2.0,
                         help="wall-clock seconds the graph keeps running after the trial result, "
                         "so the recorder has every last message")
     return parser.parse_args(argv)
@@ -235,10 +265,10 @@ def run(args: argparse.Namespace) -> int:
                              f"(choose from {[spec.key for spec in specs]})")
         specs = [spec for spec in specs if spec.key in chosen]
     extra_parameters = parameter_overrides(args.param, specs)
+    env = isolated_environment(args.domain_id)   # before the run folder: a refused value leaves none
     stamp = time.strftime("%Y%m%d-%H%M%S")
     run_dir = (args.output / f"{args.scenario}-{stamp}").resolve()
     run_dir.mkdir(parents=True, exist_ok=True)
-    env = isolated_environment(args.domain_id)
     os.environ.update({k: env[k] for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID") if k in env})
     graph = Graph(env, run_dir / "logs")
 
@@ -254,6 +284,7 @@ def run(args: argparse.Namespace) -> int:
     probe = GraphProbe()
     bag_dir = run_dir / "bag"
     summary: dict = {"scenario": args.scenario, "run_dir": str(run_dir)}
+    grace = 10.0   # s the nodes get after SIGINT for a clean shutdown
     try:
         wait_domain_free(probe, graph, args.domain_wait)
         # All nodes start at once (each copes with partners that come later: latched robot
@@ -307,6 +338,7 @@ def run(args: argparse.Namespace) -> int:
               f"(see {graph.log_dir / (died.label + '.log')})", file=sys.stderr, flush=True)
         summary["error"] = str(died)
         code = died.code if died.code > 0 else 1
+        grace = DEAD_CHILD_GRACE
     except KeyboardInterrupt:
         name = signal.Signals(stopping["signal"]).name if stopping["signal"] else "SIGINT"
         print(f"[bringup] {name}: stopping all nodes", flush=True)
@@ -319,12 +351,12 @@ def run(args: argparse.Namespace) -> int:
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
-        graph.stop()
+        probe.stop_robot()
+        graph.stop(grace)
         probe.close()
 
     if not args.no_record and bag_dir.exists():
         summary["bag"] = str(bag_dir)
-        from palm_bags.bag_reindex import reindex_unclosed  # a killed recorder left no index
         summary["bag_reindexed"] = reindex_unclosed(bag_dir)
         summary["bag_topics"] = bag_topic_counts(bag_dir)
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
@@ -334,8 +366,6 @@ def run(args: argparse.Namespace) -> int:
 
 def bag_topic_counts(bag_dir: Path) -> dict[str, int] | str:
     """Messages per topic in the run's bag, or why the bag could not be read."""
-    from palm_bags.bag_format import BagError
-    from palm_bags.bag_reader import BagReader
 
     try:
         topics = BagReader(bag_dir).summary().topics

@@ -108,9 +108,11 @@ class Graph:
             if code is not None:
                 raise ChildDied(child.label, code)
 
-    def stop(self) -> None:
+    def stop(self, grace: float = 10.0) -> None:
+        """The nodes get `grace` seconds after SIGINT (then SIGTERM for a fifth of it, SIGKILL);
+        the recorder, last, its full 10 s, so the bag is closed complete."""
         recorders = [c for c in self.children if c.label == RECORDER.name]
-        stop_all([c for c in self.children if c not in recorders])
+        stop_all([c for c in self.children if c not in recorders], grace, min(3.0, grace / 5))
         stop_all(recorders)
 
     def __enter__(self) -> "Graph":

@@ -86,10 +86,11 @@ class NodeProcess:
         return self.poll()
 
 
-def stop_all(children: list[NodeProcess], timeout: float = 10.0) -> None:
+def stop_all(children: list[NodeProcess], timeout: float = 10.0, term_wait: float = 3.0) -> None:
     """Stop the children together: SIGINT to all, then SIGTERM, then SIGKILL to those still
-    running, each step waiting at most its bound for all of them (not the sum over children)."""
-    for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, 3.0), (signal.SIGKILL, 3.0)):
+    running, each step waiting at most its bound for all of them (not the sum over children):
+    `timeout` for SIGINT, `term_wait` for SIGTERM."""
+    for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, term_wait), (signal.SIGKILL, 3.0)):
         running = [c.process for c in children if c.process is not None and c.process.poll() is None]
         if not running:
             return
