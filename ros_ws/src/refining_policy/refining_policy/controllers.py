@@ -6,12 +6,13 @@ velocities, whether it has converged, and its task errors for the status.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from refining_policy.control_basis import (
-    Task, force_task, orientation_task, position_task, rotation_error, subject_to)
+    Task, force_task, orientation_task, position_task, subject_to)
 from refining_policy.kinematics import Kinematics, Palm
 
 SQUEEZE_PALMS = ("left_palm", "right_palm")
@@ -82,15 +83,15 @@ def squeeze_frame(box: BoxPose) -> tuple[np.ndarray, np.ndarray]:
     The box's yaw only matters modulo 90 deg: of its horizontal axes, the one closest to the
     robot's lateral axis is the squeeze axis.
     """
+    (r00, r01, _), (r10, r11, _), _ = box.rotation.tolist()   # floats: no numpy per element
     axes = []
-    for col in (0, 1):
-        v = box.rotation[:, col].copy()
-        v[2] = 0.0
-        axes.append(v / max(np.linalg.norm(v), 1e-9))
-    a = max(axes, key=lambda v: abs(v[1]))
-    a = a if a[1] >= 0 else -a
-    f = np.array([a[1], -a[0], 0.0])  # a x z
-    return a, f if f[0] >= 0 else -f
+    for x, y in ((r00, r10), (r01, r11)):
+        norm = max(math.sqrt(x * x + y * y), 1e-9)
+        axes.append((x / norm, y / norm))
+    ax, ay = max(axes, key=lambda v: abs(v[1]))
+    if ay < 0:
+        ax, ay = -ax, -ay
+    return np.array([ax, ay, 0.0]), np.array([ay, -ax, 0.0])  # f = a x z: away from the robot as ay >= 0
 
 
 def palm_references(box: BoxPose, offset: float) -> dict[str, tuple[np.ndarray, np.ndarray]]:
@@ -99,12 +100,14 @@ def palm_references(box: BoxPose, offset: float) -> dict[str, tuple[np.ndarray, 
     The palm's +z (pushing direction) points into the box, +x (heel to tips) away from the robot.
     """
     a, f = squeeze_frame(box)
+    (a0, a1, a2), (f0, f1, f2) = a.tolist(), f.tolist()
+    reach = box.half_width + offset
     refs = {}
     for name, side in (("left_palm", 1.0), ("right_palm", -1.0)):
-        z = -side * a
-        rot = np.column_stack([f, [z[1] * f[2] - z[2] * f[1], z[2] * f[0] - z[0] * f[2],
-                                   z[0] * f[1] - z[1] * f[0]], z])  # y = z x f
-        refs[name] = (box.position + side * a * (box.half_width + offset), rot)
+        z0, z1, z2 = -side * a0, -side * a1, -side * a2
+        y0, y1, y2 = z1 * f2 - z2 * f1, z2 * f0 - z0 * f2, z0 * f1 - z1 * f0  # y = z x f
+        rot = np.array([[f0, y0, z0], [f1, y1, z1], [f2, y2, z2]])
+        refs[name] = (box.position + np.array([side * a0 * reach, side * a1 * reach, side * a2 * reach]), rot)
     return refs
 
 
@@ -116,32 +119,35 @@ def _palms(kin: Kinematics) -> list[Palm]:
     return [palms[n] for n in SQUEEZE_PALMS]
 
 
-def _normal_rows(kin: Kinematics, palms: list[Palm]) -> tuple[np.ndarray, np.ndarray]:
-    """Per palm: its outward normal (+z) and the Jacobian row of its centre along that normal."""
-    normals, rows = [], []
-    for p in palms:
-        _, rot = kin.pose(p.centre)
-        normals.append(rot[:, 2])
-        rows.append(rot[:, 2] @ kin.jacobian(p.centre)[:3])
-    return np.array(normals), np.array(rows)
+def _frames(kin: Kinematics, palms: list[Palm]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Palm centres' positions (k x 3), rotations (k x 3 x 3) and Jacobians (k x 6 x n), stacked,
+    so that each task is one batched expression over the palms (read-only)."""
+    return kin.frames(tuple(p.centre for p in palms))
 
 
-def _pose_task(kin: Kinematics, palms: list[Palm], refs, gains: ArmGains,
-               max_speed: float) -> tuple[Task, Task]:
-    pos = [kin.pose(p.centre) for p in palms]
-    jac = [kin.jacobian(p.centre) for p in palms]
-    ptask = position_task("pi_p", np.array([x for x, _ in pos]), np.array([j[:3] for j in jac]),
-                          np.array([r[0] for r in refs]), gains.position_gain, max_speed)
-    rtask = orientation_task("pi_r", np.array([r for _, r in pos]), np.array([j[3:] for j in jac]),
-                             np.array([r[1] for r in refs]), gains.orientation_gain, gains.max_rate)
+def _rows(array: np.ndarray, index: list[int]) -> np.ndarray:
+    """array[index], without a fancy-indexing copy when the index takes every palm or none."""
+    if len(index) == len(array):
+        return array
+    return array[:0] if not index else array[index]
+
+
+def _normal_rows(rotations: np.ndarray, jacobians: np.ndarray) -> np.ndarray:
+    """Per palm: the Jacobian row of its centre along its outward normal (+z)."""
+    return (rotations[:, None, :, 2] @ jacobians[:, :3])[:, 0]
+
+
+def _row_norms(rows: np.ndarray) -> list[float]:
+    """np.linalg.norm of each row (its formula, sqrt of the dot product), as floats."""
+    return [math.sqrt(r.dot(r)) for r in rows]
+
+
+def _pose_tasks(pos: np.ndarray, rot: np.ndarray, jac: np.ndarray, refs, gains: ArmGains,
+                max_speed: float) -> tuple[Task, Task]:
+    ptask = position_task("pi_p", pos, jac[:, :3], np.array([r[0] for r in refs]), gains.position_gain, max_speed)
+    rtask = orientation_task("pi_r", rot, jac[:, 3:], np.array([r[1] for r in refs]),
+                             gains.orientation_gain, gains.max_rate)
     return ptask, rtask
-
-
-def _pose_errors(kin: Kinematics, palms: list[Palm], refs) -> dict:
-    pos = [kin.pose(p.centre) for p in palms]
-    return {"position_error": max(float(np.linalg.norm(r[0] - x)) for (x, _), r in zip(pos, refs)),
-            "orientation_error": max(float(np.linalg.norm(rotation_error(rot, r[1])))
-                                     for (_, rot), r in zip(pos, refs))}
 
 
 class Reach:
@@ -157,8 +163,10 @@ class Reach:
         palms = _palms(kin)
         targets = palm_references(box, self.standoff)
         refs = [targets[p.name] for p in palms]
-        ptask, rtask = _pose_task(kin, palms, refs, self.gains, self.gains.max_speed)
-        errors = _pose_errors(kin, palms, refs)
+        ptask, rtask = _pose_tasks(*_frames(kin, palms), refs, self.gains, self.gains.max_speed)
+        # The tasks' errors are the reference minus the pose and the rotation errors, per palm.
+        errors = {"position_error": max(_row_norms(ptask.error.reshape(-1, 3))),
+                  "orientation_error": max(_row_norms(rtask.error.reshape(-1, 3)))}
         converged = (errors["position_error"] < self.gains.reach_position_tolerance
                      and errors["orientation_error"] < self.gains.reach_angle_tolerance)
         return ArmResult(subject_to(rtask, ptask, damping=self.gains.damping), converged, errors)
@@ -185,19 +193,17 @@ class GuardedMove:
         self.touched |= {p.name for p in palms if forces[p.name].total > g.contact_threshold}
         inside = palm_references(box, -g.guarded_overshoot)
         refs = [inside[p.name] for p in palms]
-        pos = [kin.pose(p.centre) for p in palms]
-        jac = [kin.jacobian(p.centre) for p in palms]
+        pos, rot, jac = _frames(kin, palms)
         free = [i for i, p in enumerate(palms) if p.name not in self.touched]
-        ptask = position_task("pi_p", np.array([pos[i][0] for i in free]).reshape(-1, 3),
-                              np.array([jac[i][:3] for i in free]).reshape(-1, 3, kin.dof),
-                              np.array([refs[i][0] for i in free]).reshape(-1, 3),
-                              g.position_gain, g.guarded_speed)
-        touched = [p for p in palms if p.name in self.touched]
-        _, rows = _normal_rows(kin, touched) if touched else (None, np.zeros((0, kin.dof)))
+        touched_at = [i for i, p in enumerate(palms) if p.name in self.touched]
+        touched = [palms[i] for i in touched_at]
+        ptask = position_task("pi_p", _rows(pos, free), _rows(jac, free)[:, :3],
+                              np.array([refs[i][0] for i in free]).reshape(-1, 3), g.position_gain, g.guarded_speed)
+        rows = _normal_rows(_rows(rot, touched_at), _rows(jac, touched_at)) if touched else np.zeros((0, kin.dof))
         ftask = force_task("pi_f", [forces[p.name].total for p in touched],
                            [g.guarded_force] * len(touched), rows, g.force_gain, g.max_force_speed)
-        rtask = orientation_task("pi_r", np.array([r for _, r in pos]), np.array([j[3:] for j in jac]),
-                                 np.array([r[1] for r in refs]), g.orientation_gain, g.max_rate)
+        rtask = orientation_task("pi_r", rot, jac[:, 3:], np.array([r[1] for r in refs]), g.orientation_gain,
+                                 g.max_rate)
         errors = {"force_error": max((abs(g.guarded_force - forces[p.name].total) for p in touched),
                                      default=0.0)}
         converged = len(self.touched) == len(palms) and all(
@@ -226,22 +232,19 @@ class Comply:
     def step(self, kin: Kinematics, box: BoxPose, forces: dict[str, PalmForces]) -> ArmResult:
         g = self.gains
         palms = _palms(kin)
-        pos = [kin.pose(p.centre) for p in palms]
-        jac = [kin.jacobian(p.centre) for p in palms]
-        line = position_task("pi_p", np.array([x for x, _ in pos]), np.array([j[:3] for j in jac]),
-                             np.array([self.lines[p.name][0] for p in palms]), g.position_gain,
-                             g.max_speed, axes=np.array([self.lines[p.name][1] for p in palms]))
-        _, rows = _normal_rows(kin, palms)
+        pos, rot, jac = _frames(kin, palms)
+        line = position_task("pi_p", pos, jac[:, :3], np.array([self.lines[p.name][0] for p in palms]),
+                             g.position_gain, g.max_speed, axes=np.array([self.lines[p.name][1] for p in palms]))
         press = force_task("pi_f", [forces[p.name].total for p in palms], [g.comply_force] * 2,
-                           rows, g.force_gain, g.max_force_speed)
+                           _normal_rows(rot, jac), g.force_gain, g.max_force_speed)
         imbalance = np.array([forces[p.name].tips - forces[p.name].heel for p in palms])
-        turn_rows = np.array([rot[:, 1] @ j[3:] for (_, rot), j in zip(pos, jac)])
+        turn_rows = (rot[:, None, :, 1] @ jac[:, 3:])[:, 0]   # about each palm's y axis
         turn = Task("pi_r_contacts", imbalance, turn_rows,
-                    np.clip(g.comply_rotation_gain * imbalance, -g.max_rate, g.max_rate))
+                    np.minimum(np.maximum(g.comply_rotation_gain * imbalance, -g.max_rate), g.max_rate))
         in_contact = all(forces[p.name].heel > g.contact_threshold
                          and forces[p.name].tips > g.contact_threshold for p in palms)
-        errors = {"force_error": float(np.max(np.abs(press.error))),
-                  "position_error": float(np.max(np.abs(line.error)))}
+        errors = {"force_error": float(np.abs(press.error).max()),
+                  "position_error": float(np.abs(line.error).max())}
         return ArmResult(subject_to(line, press, turn, damping=g.damping), in_contact, errors)
 
 
@@ -266,18 +269,19 @@ class Lift:
     def step(self, kin: Kinematics, goal: np.ndarray, forces: dict[str, PalmForces]) -> ArmResult:
         g = self.gains
         palms = _palms(kin)
-        mid0 = np.mean([self.start[p.name][0] for p in palms], axis=0)
+        pos, rot, jac = _frames(kin, palms)
+        start = np.array([self.start[p.name][0] for p in palms])
+        mid0 = start.sum(axis=0) / len(start)   # np.mean's own sum and division
         self.gripped = self.gripped or all(forces[p.name].total >= g.lift_grip * g.lift_force for p in palms)
         shift = goal - mid0 if self.gripped else np.zeros(3)
         refs = [(self.start[p.name][0] + shift, self.start[p.name][1]) for p in palms]
-        ptask, rtask = _pose_task(kin, palms, refs, g, g.lift_speed)
-        _, rows = _normal_rows(kin, palms)
+        ptask, rtask = _pose_tasks(pos, rot, jac, refs, g, g.lift_speed)
         squeeze = force_task("pi_f", [forces[p.name].total for p in palms], [g.lift_force] * 2,
-                             rows, g.force_gain, g.max_force_speed)
-        mid = np.mean([kin.pose(p.centre)[0] for p in palms], axis=0)
-        err = float(np.linalg.norm(goal - mid))
+                             _normal_rows(rot, jac), g.force_gain, g.max_force_speed)
+        mid = pos.sum(axis=0) / len(pos)
+        err = _row_norms((goal - mid)[None])[0]
         held = all(forces[p.name].total > g.contact_threshold for p in palms)
-        errors = {"position_error": err, "force_error": float(np.max(np.abs(squeeze.error)))}
+        errors = {"position_error": err, "force_error": float(np.abs(squeeze.error).max())}
         return ArmResult(subject_to(squeeze, ptask, rtask, damping=g.damping),
                          held and err < g.lift_tolerance, errors)
 
@@ -286,7 +290,6 @@ def box_in_base(position_odom: np.ndarray, rotation_odom: np.ndarray, base_xy_ya
                 half_width: float) -> BoxPose:
     """Express a box pose held in odom in base_link, from the planar odometry pose."""
     x, y, yaw = base_xy_yaw
-    c, s = np.cos(yaw), np.sin(yaw)
-    r_ob = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-    return BoxPose(r_ob.T @ (np.asarray(position_odom) - [x, y, 0.0]), r_ob.T @ rotation_odom, half_width)
-
+    c, s = math.cos(yaw), math.sin(yaw)
+    r_bo = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])   # the transpose of odom's Rz(yaw)
+    return BoxPose(r_bo @ (np.asarray(position_odom) - [x, y, 0.0]), r_bo @ rotation_odom, half_width)
