@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from refining_policy.base_control import wrap
+from refining_policy.base_control import clamp, wrap
 from refining_policy.kinematics import Kinematics
 
 #: rays within this angle of straight ahead measure the wall (rad)
@@ -151,41 +151,42 @@ class CornerGuardedMove:
         g = self.gains
         ia, ip = kin.joint_names.index("arm_joint"), kin.joint_names.index("palm_joint")
         palm = kin.palms[0]
-        centre, rot = kin.pose(palm.centre)
-        offset = rot[:, 0] * g.contact_offset
-        point = centre + offset
-        jac = kin.jacobian(palm.centre)
-        jac_point = jac[:3] - np.cross(offset, jac[3:].T).T   # v_point = v_centre + omega x offset
+        positions, rotations, jacobians = kin.frames((palm.centre,))
+        (r00, _, _), (r10, _, _), (r20, _, _) = rotations[0].tolist()
+        offset = (r00 * g.contact_offset, r10 * g.contact_offset, r20 * g.contact_offset)
+        cx, _, cz = positions[0].tolist()
+        point_x, point_z = cx + offset[0], cz + offset[2]
         qdot = np.zeros(kin.dof)
         v = w = 0.0
         x, y, yaw = pose
-        heading = np.array([math.cos(yaw), math.sin(yaw)])
-        ahead = float((np.asarray(target_xy) - [x, y]) @ heading) - float(point[0])
+        ahead = float((target_xy[0] - x) * math.cos(yaw) + (target_xy[1] - y) * math.sin(yaw)) - point_x
         heading_error = wrap(target_yaw - yaw)
-        height_error = g.approach_height - float(point[2])
+        height_error = g.approach_height - point_z
         angle_error = g.palm_angle - float(kin.q[ip])
         if self.phase == "set":
             w = g.gain * heading_error
             qdot[ip] = g.gain * angle_error
-            dz = jac_point[2, ia]
+            # the contact point's vertical speed per arm rate: v_point = v_centre + omega x offset
+            jac_z, jac_wx, jac_wy = jacobians[0, 2, ia], jacobians[0, 3, ia], jacobians[0, 4, ia]
+            dz = float(jac_z - (offset[0] * jac_wy - offset[1] * jac_wx))
             qdot[ia] = g.gain * height_error / dz if abs(dz) > 1e-3 else 0.0
-            qdot = np.clip(qdot, -g.joint_rate, g.joint_rate)
+            qdot = np.minimum(np.maximum(qdot, -g.joint_rate), g.joint_rate)   # np.clip, cheaper
             if (abs(heading_error) < g.heading_tolerance and abs(height_error) < g.height_tolerance
                     and abs(angle_error) < g.angle_tolerance):
                 self.phase = "drive"
         elif self.phase == "drive":
-            v = float(np.clip(g.gain * ahead, -g.approach_speed, g.approach_speed))
+            v = clamp(g.gain * ahead, -g.approach_speed, g.approach_speed)
             w = g.gain * heading_error
             if abs(ahead) < g.position_tolerance:
                 self.phase, self.lift_from = "lift", float(kin.q[ia])
         else:
             self.touched = self.touched or force > g.contact_threshold
             if self.touched:
-                qdot[ia] = float(np.clip(g.force_gain * (g.force_reference - force), -g.lift_rate, g.lift_rate))
+                qdot[ia] = clamp(g.force_gain * (g.force_reference - force), -g.lift_rate, g.lift_rate)
             elif kin.q[ia] - self.lift_from > g.max_lift:
                 raise ValueError(f"corner guarded move: no touch within {g.max_lift:.2f} rad of arm rise")
             else:
-                v = float(np.clip(g.gain * ahead, -g.approach_speed, g.approach_speed))
+                v = clamp(g.gain * ahead, -g.approach_speed, g.approach_speed)
                 qdot[ia] = g.lift_rate if abs(ahead) < g.redrive_tolerance else 0.0
             w = g.gain * heading_error
         converged = self.touched and force > g.contact_threshold

@@ -16,11 +16,12 @@ guarded_move re-entered: seeds 11 and 13 of runs/final/corner).
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 
 import numpy as np
 
-from refining_policy.base_control import wrap
+from refining_policy.base_control import clamp, wrap
 
 PLAN_JOINTS = ("base_wall_distance", "arm_joint", "palm_joint")
 ACTIONS = {("base_wall_distance", -1): "PUSH", ("base_wall_distance", 1): "PULL", ("arm_joint", 1): "LIFT",
@@ -125,7 +126,7 @@ class PlanExecutor:
     def _displacement(self, pose: tuple[float, float, float]) -> float:
         """Base travel along the start heading since plan start (forward positive)."""
         x0, y0, yaw0 = self.start_pose
-        return (pose[0] - x0) * np.cos(yaw0) + (pose[1] - y0) * np.sin(yaw0)
+        return (pose[0] - x0) * math.cos(yaw0) + (pose[1] - y0) * math.sin(yaw0)
 
     def step(self, pose: tuple[float, float, float], arm: float, palm: float, normal_force: float,
              dt: float) -> PlanCommand:
@@ -147,14 +148,14 @@ class PlanExecutor:
         done = self.current >= len(self.segments)
         if not done:
             speed = g.base_speed if c == 0 else g.joint_speed
-            step = float(np.clip(seg.end[c] - self.reference[c], -speed * dt, speed * dt))
+            step = clamp(float(seg.end[c] - self.reference[c]), -speed * dt, speed * dt)
             self.reference[c] += step
         # Force regulation: too little force -> creep toward the box (smaller wall distance).
-        self.force_offset = float(np.clip(self.force_offset + g.force_gain * (g.force_reference - normal_force) * dt,
-                                          -g.max_force_offset, g.max_force_offset))
+        self.force_offset = clamp(self.force_offset + g.force_gain * (g.force_reference - normal_force) * dt,
+                                  -g.max_force_offset, g.max_force_offset)
         v = -g.base_gain * (self.reference[0] - actual[0])
         w = g.heading_gain * wrap(self.start_pose[2] - pose[2])
         span = seg.end[c] - seg.start[c]
-        progress = 1.0 if done else float(np.clip((actual[c] - seg.start[c]) / span, 0.0, 1.0))
+        progress = 1.0 if done else clamp(float((actual[c] - seg.start[c]) / span), 0.0, 1.0)
         return PlanCommand(v, w, float(self.reference[1]), float(self.reference[2]),
                            min(self.current, len(self.segments) - 1), seg.action, progress, done)
