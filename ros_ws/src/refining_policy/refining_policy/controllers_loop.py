@@ -271,8 +271,9 @@ class ControlLoop:
         """Position targets from joint velocities, never leading the measured joints by much."""
         qdot = self.kin.clamp_velocity(self.q, qdot, dt)
         lead = self.settings.max_joint_lead
-        self.q_cmd = np.clip(self.q_cmd + qdot * dt, self.q - lead, self.q + lead)
-        self.q_cmd = np.clip(self.q_cmd, self.kin.lower, self.kin.upper)
+        # np.clip twice, as np.minimum(np.maximum()) (the same values, a fraction of its overhead)
+        q_cmd = np.minimum(np.maximum(self.q_cmd + qdot * dt, self.q - lead), self.q + lead)
+        self.q_cmd = np.minimum(np.maximum(q_cmd, self.kin.lower), self.kin.upper)
         return self.q_cmd.copy()
 
     def _run(self, forces: dict[str, PalmForces], dt: float):

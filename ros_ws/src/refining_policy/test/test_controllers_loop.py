@@ -282,7 +282,9 @@ def _record(res) -> dict:
 
 
 def _assert_same(got, want, where: str) -> None:
-    if isinstance(want, float) and isinstance(got, (float, int)) and not isinstance(got, bool):
+    if isinstance(want, bool):   # a numpy bool would print differently in the node's status
+        assert isinstance(got, bool) and got == want, f"{where}: {got!r} != {want!r}"
+    elif isinstance(want, float) and isinstance(got, (float, int)) and not isinstance(got, bool):
         assert abs(got - want) <= 1e-9 * max(1.0, abs(want)), f"{where}: {got!r} != {want!r}"
     elif isinstance(want, list):
         assert len(got) == len(want), where
