@@ -59,9 +59,11 @@ PARAMETERS = {
                                  "policy sends again, a refused plan, a failed controller) still "
                                  "reported this long ends the trial; stale-input errors get "
                                  "sensor_timeout (s, sim)"),
-    "max_time_jump": (2.0, 0.1, 600.0, "sim time advancing this much more than the simulator can in "
+    "max_time_jump": (30.0, 0.1, 600.0, "sim time advancing this much more than the simulator can in "
                       "the wall time between two cycles (MAX_REAL_TIME_FACTOR) is a jump: it ends "
-                      "the trial, as sim time going back does (s, sim)"),
+                      "the trial, as sim time going back does (s, sim). Generous: under load the "
+                      "executor runs queued timer events before the /clock behind them, so the "
+                      "node's clock lags and then catches up by seconds (4.8 s seen at load 16)"),
     "odom_jump": (0.1, 0.01, 5.0, "odometry moving this much more between two samples than the base "
                   "can drive is a reset or a teleport: it ends the trial (m, turns counted at "
                   "robot_half_width)"),
