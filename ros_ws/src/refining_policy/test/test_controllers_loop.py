@@ -300,7 +300,7 @@ def _assert_same(got, want, where: str) -> None:
 
 def test_cycles_match_the_recorded_outputs():
     """Commands and status of every mode agree with those recorded before the cycle was made
-    cheaper (docs/controller.md, "Cost"), within 1e-9; record again with `python <this file>`."""
+    cheaper (docs/controller.md, "Measured"), within 1e-9; record again with `python <this file>`."""
     recorded = json.loads(RECORDED.read_text())
     got = run_recorded_scenarios()
     assert sorted(got) == sorted(recorded)
