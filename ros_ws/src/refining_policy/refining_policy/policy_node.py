@@ -157,7 +157,7 @@ class RefiningPolicy(ProjectNode):
         self.pending = [p for p in self.pending if p not in done]
         inputs = Inputs(
             wall_time=time.monotonic(), odom=[_odom(m) for m in self.odom.take_all()],
-            joints=None if (j := self.joints.take_latest()) is None else JointSample(tuple(j.name), tuple(j.position)),
+            joints=None if (j := self.joints.take_latest()) is None else JointSample(tuple(j.name), tuple(j.position), _stamp(j.header)),
             wrenches=[WrenchSample(sensor, _stamp(m.header), -m.wrench.force.z)
                       for sensor, polled in self.wrenches.items() for m in polled.take_all()],
             scan=_scan(self.scan.take_latest()), detections=[_detection(m) for m in self.detections.take_all()],

@@ -64,7 +64,7 @@ class Scene:
         return Inputs(
             wall_time=self.wall_time,
             odom=[] if "odom" in skip else [OdomSample(st, x, y, yaw, 0.0, 0.0) for st in stamps],
-            joints=None if "joints" in skip else JointSample(tuple(kin.joint_names), tuple(self.q)),
+            joints=None if "joints" in skip else JointSample(tuple(kin.joint_names), tuple(self.q), self.t),
             wrenches=[] if "wrench" in skip else [WrenchSample(k, st, f) for k, f in self.forces.items()
                                                   for st in stamps],
             scan=None if "scan" in skip else ScanSample(self.t, "laser_link", ranges, -math.pi, math.pi / 180,

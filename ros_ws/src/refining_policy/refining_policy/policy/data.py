@@ -28,6 +28,7 @@ class OdomSample:
 class JointSample:
     names: tuple[str, ...]
     positions: tuple[float, ...]
+    stamp: float = 0.0  # s, sim
 
 
 @dataclass(frozen=True)

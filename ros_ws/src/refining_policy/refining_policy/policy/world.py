@@ -32,6 +32,7 @@ PalmPose = tuple[str, np.ndarray, np.ndarray]   # name, centre, face normal
 #: m/s (turning counted at the half width): faster than either base drives (0.5 m/s, the
 #: controller's and the simulator's limit), for odometry samples a stall of this process spaced out
 MAX_BASE_SPEED = 1.0
+SENSOR_STREAMS = ("odom", "joint_states", "wrench", "scan", "detection")  # the simulator's, stamped
 
 
 def palm_face_distance(palms_base: dict[str, np.ndarray], centre_odom: np.ndarray, yaw: float,
@@ -102,18 +103,18 @@ class World:
                 self.estimator.predict_motion(d, abs(wrap(pose[2] - self.robot[2])))
             self.robot = pose
             self.history.add(o.stamp, pose)
-            self.seen["odom"] = t
+            self.seen["odom"] = o.stamp
         if inputs.joints is not None:
-            self.joints, self.seen["joint_states"] = inputs.joints, t
+            self.joints, self.seen["joint_states"] = inputs.joints, inputs.joints.stamp
         for w in inputs.wrenches:
             switch = self.switches.setdefault(w.sensor, ContactSwitch())
             self.contacts[w.sensor] = switch.update(w.force, w.stamp, cfg["contact_threshold"],
                                                     cfg["contact_release"], cfg["contact_release_time"])
-            self.seen["wrench"] = t
+            self.seen["wrench"] = max(w.stamp, self.seen.get("wrench", -math.inf))
         if inputs.scan is not None:
-            self.scan, self.seen["scan"] = inputs.scan, t
+            self.scan, self.seen["scan"] = inputs.scan, inputs.scan.stamp
         for d in inputs.detections:
-            self.seen["detection"] = t
+            self.seen["detection"] = d.stamp
             if self.robot is not None:
                 self.estimator.update_vision(d.pose, d.cov, self.history.at(d.stamp))
         self.faults = []
@@ -151,8 +152,13 @@ class World:
         a stream first needed now (scan, wrench) is timed from `since`, the trial's start."""
         if t - self.seen.get("controller", -math.inf) > cfg["controller_timeout"]:
             return "controller_lost", f"no /controller/status for {t - self.seen.get('controller', -math.inf):.1f} s"
+        # A sensor stream is silent when the simulator's other streams moved on without it: its
+        # age is taken against the newest stamp taken from any of them, not against this node's
+        # clock, which lags and then catches up by seconds when this process falls behind (two
+        # queued cycles run back to back, with nothing taken in between).
+        now = max((self.seen[n] for n in SENSOR_STREAMS if n in self.seen), default=t)
         for name in needs:
-            age = t - self.seen.get(name, since)
+            age = now - self.seen.get(name, since)
             if age > cfg["detection_timeout" if name == "detection" else "sensor_timeout"]:
                 return "sensor_lost", f"no {name} data for {age:.1f} s in state '{state}'"
         return None
