@@ -7,6 +7,7 @@ microseconds per message (DDS receive threads included). At a trial's 5x every p
 controller node takes 2,000-2,800 messages/s (docs/simulator.md "5x on an idle machine").
 
     python benchmarks/rclpy_message_cost.py [--rates 500,1000,2000,4000] [--seconds 6]
+        [--executor single|events|poll]
 """
 from __future__ import annotations
 
@@ -23,6 +24,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
+from palm_common.inputs import PolledInputs
 from palm_common.process import isolated_environment
 
 QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
@@ -76,6 +78,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rates", default="500,1000,2000,4000", help="messages per second to publish")
     parser.add_argument("--seconds", type=float, default=6.0, help="measured window per rate")
+    parser.add_argument("--executor", choices=("single", "events", "poll"), default="single",
+                        help="single: SingleThreadedExecutor callbacks; events: EventsExecutor "
+                        "callbacks; poll: a polled subscription taken by a 100 Hz timer (the "
+                        "'received' column then counts takes that found a message)")
     parser.add_argument("--publish", type=float, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.publish:
@@ -86,17 +92,12 @@ def main() -> None:
     rclpy.init()
     node = Node("message_cost_subscriber")
     received = [0]
-    if os.environ.get("EXECUTOR") == "poll":
-        sub_node = Node("message_cost_poller")
-        sub = sub_node.create_subscription(JointState, TOPIC, lambda _: None, QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
-        def poll():
-            with sub.handle:
-                if sub.handle.take_message(sub.msg_type, False) is not None:
-                    received[0] += 1
-        node.create_timer(0.01, poll)
+    if args.executor == "poll":  # as the policy takes its inputs: newest only, at a 100 Hz timer
+        polled = PolledInputs(node).subscribe(JointState, TOPIC, depth=1)
+        node.create_timer(0.01, lambda: received.__setitem__(0, received[0] + (polled.take_latest() is not None)))
     else:
         node.create_subscription(JointState, TOPIC, lambda _: received.__setitem__(0, received[0] + 1), QOS)
-    executor = EventsExecutor() if os.environ.get("EXECUTOR") == "events" else SingleThreadedExecutor()
+    executor = SingleThreadedExecutor() if args.executor == "single" else EventsExecutor()
     executor.add_node(node)
     print(f"{'rate asked':>10s} {'received/s':>11s} {'CPU %':>6s} {'CPU us/msg':>11s}")
     try:
