@@ -68,6 +68,7 @@ def probe():
     rclpy.shutdown()
 
 
+@pytest.mark.ros
 def test_sim_recording_at_trial_rate_loses_nothing(tmp_path, probe):
     env = isolated_environment()
     bag, sim_log = tmp_path / "bag", tmp_path / "sim_bridge.log"

@@ -132,6 +132,7 @@ def same_cdr(a: bytes, b: bytes) -> bool:
     return long.startswith(short) and len(long) - len(short) < 4 and not any(long[len(short):])
 
 
+@pytest.mark.ros
 def test_round_trip_of_every_project_message_type(node, tmp_path):
     bag = tmp_path / "bag"
     publishers = {t: node.create_publisher(cls, t, RELIABLE) for t, (cls, _) in SAMPLES.items()}
@@ -195,6 +196,7 @@ def test_round_trip_of_every_project_message_type(node, tmp_path):
         assert all(map(same_cdr, received[topic], played)), topic
 
 
+@pytest.mark.ros
 def test_transient_local_topics_are_captured_and_replayed_latched(node, tmp_path):
     bag = tmp_path / "bag"
     description = node.create_publisher(String, "/robot_description", LATCHED)
@@ -238,6 +240,7 @@ def sequence(data: bytes) -> int:
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+@pytest.mark.ros
 def test_signal_closes_a_complete_bag_with_everything_delivered(node, tmp_path, sig):
     bag = tmp_path / "bag"
     publisher = node.create_publisher(String, "/seq", BURST)
@@ -261,6 +264,7 @@ def test_signal_closes_a_complete_bag_with_everything_delivered(node, tmp_path, 
     assert f"wrote {len(values)} of {len(values)} received" in log(tmp_path, "bag_record")
 
 
+@pytest.mark.ros
 def test_sigkill_leaves_every_finished_chunk_readable(node, tmp_path):
     bag = tmp_path / "bag"
     publisher = node.create_publisher(String, "/seq", BURST)
@@ -383,6 +387,7 @@ def test_play_exits_non_zero_when_nothing_was_played(small_bag):
     assert played.returncode == 4 and "played 0 messages" in played.stderr, played.stderr
 
 
+@pytest.mark.ros
 def test_use_sim_time_stamps_messages_with_the_clock_topic(node, tmp_path):
     bag = tmp_path / "bag"
     clock = node.create_publisher(Clock, "/clock", QoSProfile(depth=10))
