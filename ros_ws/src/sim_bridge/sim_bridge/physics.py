@@ -200,6 +200,10 @@ class Robot:
         self.wheel_separation = wheel_separation
         self.target_twist = (0.0, 0.0)
         self.twist = (0.0, 0.0)
+        # Parking brake (_set_brake), capped at what the wheels' traction (friction 1.0) could hold
+        self._brake_force = 9.81 * sum(p.getDynamicsInfo(self.body, link, physicsClientId=client)[0]
+                                       for link in self.links.values())
+        self._brake: int | None = None
         self.odometry = WheelOdometry(wheel_radius, wheel_separation, rng)
         wheels = [self.joints[n] for n in self.WHEELS]
         self._wheel_indices = [j.index for j in wheels]
@@ -292,6 +296,7 @@ class Robot:
         v = ramp(self.twist[0], v_target, params["max_linear_accel"] * DT)
         w = ramp(self.twist[1], w_target, params["max_angular_accel"] * DT)
         self.twist = (v, w)
+        self._set_brake(v_target == 0.0 and w_target == 0.0 and v == 0.0 and w == 0.0)
         half = 0.5 * self.wheel_separation * w
         targets = ((v - half) / self.wheel_radius, (v + half) / self.wheel_radius)
         if targets != self._wheel_targets:  # at a steady twist (or at rest) nothing to send
@@ -306,6 +311,26 @@ class Robot:
                                     targetPosition=multiplier * q, targetVelocity=multiplier * qd,
                                     positionGain=1.0, velocityGain=1.0, force=force,
                                     physicsClientId=self.client)
+
+    def _set_brake(self, on: bool) -> None:
+        """Holds the base where it came to rest while the command is zero, released by any other.
+
+        Without it the idle base crept backwards 0.6 mm/s (corner) and 1.0 mm/s (platform) by
+        ground truth under zero /cmd_vel, its wheels turning backwards with it: with the base
+        pitched onto one caster (the other 2 mm up, docs/simulator.md "Wheels"), 30 solver
+        iterations leave a residual that moves it a little every step. Locking the wheels in
+        position let the base slide instead, velocity damping caught nothing (the drift is not in
+        the step's velocity), friction anchors made it 4x worse; 100 iterations cut it to 2.5 mm per
+        minute, level casters to 6.5 mm but let the wheels spin, and a brake capped at 5 N still
+        let 6 mm through. A fixed constraint to the world capped at the wheels' traction holds it."""
+        if on and self._brake is None:
+            pos, orn = p.getBasePositionAndOrientation(self.body, physicsClientId=self.client)
+            self._brake = p.createConstraint(self.body, -1, -1, -1, p.JOINT_FIXED, [0, 0, 0], [0, 0, 0], pos,
+                                             [0, 0, 0, 1], orn, physicsClientId=self.client)
+            p.changeConstraint(self._brake, maxForce=self._brake_force, physicsClientId=self.client)
+        elif not on and self._brake is not None:
+            p.removeConstraint(self._brake, physicsClientId=self.client)
+            self._brake = None
 
     def after_step(self, params: dict) -> None:
         """Odometry from the measured wheel rotation of this step; the mimic leaders' state."""
@@ -329,6 +354,7 @@ class Robot:
 
     def set_base_pose(self, x: float, y: float, yaw: float) -> None:
         """Teleport the base (base_link frame on the ground) and zero its velocity."""
+        self._set_brake(False)   # it holds the old pose; the next step at rest sets it again
         local_pos, local_orn = p.getDynamicsInfo(self.body, -1, physicsClientId=self.client)[3:5]
         pos, orn = p.multiplyTransforms([x, y, 0.0], yaw_quaternion(yaw), local_pos, local_orn)
         p.resetBasePositionAndOrientation(self.body, pos, orn, physicsClientId=self.client)

@@ -120,6 +120,11 @@ class SimBridge(ProjectNode):
             raise self.refuse_start(reason)
         self.lock = threading.Lock()
         self.world = make_world(scenario, world_values, gui=self.settings["gui"])
+        problem = self.world.start_problem()
+        if problem:
+            self.world.close()
+            raise self.refuse_start(problem)
+        self.accepted = self._start_values()
         self.paused = self.settings["start_paused"]
         self.last_cmd_vel = -math.inf
         self.next_due = dict.fromkeys(STREAMS, 0.0)
@@ -189,17 +194,36 @@ class SimBridge(ProjectNode):
         if reason:
             self.refusals.warning(f"refused /joint_command: {reason}")
 
+    def _start_values(self) -> dict:
+        """The world parameters a reset applies (geometry, friction, start pose, seed)."""
+        return {n: v for n, v in self.world.params.items() if not world_params.SPECS[n].live}
+
     def _on_reset(self, request, response):
         with self.lock:
             try:
                 self.world.reset()
             except ValueError as error:
                 response.success, response.message = False, str(error)
+                self.get_logger().warning(f"/sim/reset refused: {error}")
                 return response
+            problem = self.world.start_problem()
+            refused = {n: v for n, v in self._start_values().items() if v != self.accepted[n]} if problem else {}
+            if problem:   # never leave the robot inside a wall: back to the last accepted start
+                self.world.update_params({n: self.accepted[n] for n in refused})
+                self.world.reset()
+            self.accepted = self._start_values()
             self.last_cmd_vel = -math.inf
             self.next_due = dict.fromkeys(STREAMS, self.world.time)
             (x, y, _), orn = self.world.ground_truth()["base"]
             yaw = 2.0 * math.atan2(orn[2], orn[3])
+        if problem:
+            # the parameters say what runs: the refused start values are set back too
+            self.set_parameters([Parameter(n, value=self.accepted[n]) for n in refused])
+            response.success = False
+            response.message = (f"refused: {problem}; restarted from the last accepted start instead"
+                                + (f" ({', '.join(sorted(refused))} set back)" if refused else ""))
+            self.get_logger().warning(f"/sim/reset {response.message}")
+            return response
         response.success = True
         response.message = (f"trial seed {self.world.params['seed']} from t {self.world.time:.4f} s: "
                             f"robot at x {x:.3f} y {y:.3f} yaw {yaw:.3f}")

@@ -29,6 +29,11 @@ from sim_bridge.sensors import (Detection, PadSensors, WrenchSensor, laser_scan,
 
 URDF_DIR = Path(__file__).resolve().parent.parent / "urdf"
 FACE_CONTACT_POINTS = 4  # contact points Bullet keeps between two flat box faces
+# The links of the mobile base (both robots); only these may not touch the box at the start (a palm
+# plan's start holds the box on the palm)
+BASE_LINKS = ("base_link", "front_caster_link", "rear_caster_link", "left_wheel_link", "right_wheel_link",
+              "laser_link", "camera_link")
+START_PENETRATION = 0.001  # m a start pose's robot may overlap a static body (contact, not inside)
 
 
 def urdf_path(name: str) -> Path:
@@ -196,6 +201,25 @@ class World:
 
     def box_pose(self) -> tuple[tuple, tuple]:
         return p.getBasePositionAndOrientation(self.box, physicsClientId=self.client)
+
+    def start_problem(self) -> str | None:
+        """Why the robot's start pose is not free, or None: a robot link more than
+        START_PENETRATION inside a wall, a floor obstacle, the platform or a chock, or a base link
+        inside the box. A robot started inside a wall spun its wheels on the spot (issue 16)."""
+        names = {index: name for name, index in self.robot.links.items()}
+        statics = {"the wall": self.walls, "an obstacle": getattr(self, "obstacles", []),
+                   "a chock": getattr(self, "chocks", []),
+                   "the platform": [self.platform] if hasattr(self, "platform") else []}
+        checks = [(what, body, None) for what, bodies in statics.items() for body in bodies]
+        checks.append(("the box", self.box, BASE_LINKS))
+        for what, body, links in checks:
+            for point in p.getClosestPoints(self.robot.body, body, 0.0, physicsClientId=self.client):
+                link = names.get(point[3], "base_link")
+                if point[8] < -START_PENETRATION and (links is None or link in links):
+                    (x, y, _), orn = self.robot.base_pose()
+                    return (f"the start pose (x {x:.3f} y {y:.3f} yaw {2.0 * math.atan2(orn[2], orn[3]):.3f}) is not "
+                            f"free: {link} is {-point[8]:.3f} m inside {what}")
+        return None
 
     def ground_truth(self) -> dict[str, tuple[tuple, tuple]]:
         """World poses of base_link, the box and each palm_link (evaluation only)."""
