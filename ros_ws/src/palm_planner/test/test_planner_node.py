@@ -21,7 +21,10 @@ pytestmark = pytest.mark.ros
 @pytest.fixture(scope="module")
 def ros():
     rclpy.init()  # first: if it fails, nothing has been started that would outlive the test
-    planner = NodeProcess("palm_planner", "palm_planner", env=isolated_environment())
+    # no simulator here: the planner (on sim time by default) is put on the system clock, the
+    # clock this test's state stamps are taken from
+    planner = NodeProcess("palm_planner", "palm_planner", parameters={"use_sim_time": False},
+                          env=isolated_environment())
     node = rclpy.create_node("planner_test_client")
     try:
         planner.start()
