@@ -190,7 +190,7 @@ class ControllerNode(ProjectNode):
         try:
             self.loop.set_robot(msg.data)
         except (ValueError, RuntimeError) as exc:
-            self.get_logger().error(f"robot_description refused: {exc}")
+            self.get_logger().warning(f"robot_description refused: {exc}")   # a refusal: WARN
             return
         for palm in self.loop.kin.palms:
             for sensor in ("heel", "tips"):
