@@ -23,6 +23,7 @@ setup(
             "bag_play = palm_bags.bag_play:main",
             "bag_info = palm_bags.bag_info:main",
             "bag_reindex = palm_bags.bag_reindex:main",
+            "foxglove_relay = palm_bags.foxglove_relay:main",
         ],
     },
 )
