@@ -25,6 +25,7 @@ setup(
             "bringup = palm_bringup.bringup:main",
             "run_trials = palm_bringup.trials:main",
             "report = palm_bringup.report:main",
+            "bag_render = palm_bringup.bag_render:main",
         ],
     },
 )
