@@ -16,8 +16,9 @@ import sys
 import time
 from pathlib import Path
 
-from palm_bringup.graph import (RECORDER, SCENARIOS, ChildDied, Graph, NodeSpec, load_graph,
-                                start_graph)
+from palm_bringup.graph import (FOXGLOVE_RELAY, RECORDER, SCENARIOS, ChildDied, Graph, NodeSpec, load_graph,
+                                scenario_file, start_graph)
+from palm_bringup.params_cli import normalized_copies, requested, undeclared
 from palm_bags.bag_format import BagError
 from palm_bags.bag_reader import BagReader
 from palm_bags.bag_reindex import reindex_unclosed   # imported here: 2 s on a loaded machine, not at exit
@@ -236,6 +237,12 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser.add_argument("--param", action="append", default=[], metavar="NODE:NAME:=VALUE",
                         help="parameter override for one node (its key in config/graph.yaml or "
                         "its name), e.g. sim:box_mass:=2.0; repeatable, wins over the options above")
+    parser.add_argument("--params-file", action="append", default=[], type=Path, metavar="FILE",
+                        help="ROS parameters file for every node after the scenario's (sections: node "
+                        "names or /**); repeatable, a later file wins, --param wins over all")
+    parser.add_argument("--foxglove", nargs="?", type=int, const=8765, default=None, metavar="PORT",
+                        help="live view: relay every topic to the Foxglove app on ws://127.0.0.1:PORT "
+                        "(default 8765; docs/visualization.md)")
     parser.add_argument("--trial", action="store_true",
                         help="start one trial and stop when its result arrives")
     parser.add_argument("--trial-timeout", type=non_negative, default=600.0,
@@ -243,6 +250,8 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser.add_argument("--duration", type=non_negative, default=None,
                         help="without --trial: stop after this many wall-clock seconds")
     parser.add_argument("--no-record", action="store_true", help="do not record a bag")
+    parser.add_argument("--render", action="store_true",
+                        help="after the run, draw the bag as trial.gif in the run folder (bag_render)")
     parser.add_argument("--output", type=Path, default=Path("runs"),
                         help="folder for this run's bag, logs and summary")
     parser.add_argument("--startup-timeout", type=non_negative, default=60.0)
@@ -265,6 +274,7 @@ def run(args: argparse.Namespace) -> int:
                              f"(choose from {[spec.key for spec in specs]})")
         specs = [spec for spec in specs if spec.key in chosen]
     extra_parameters = parameter_overrides(args.param, specs)
+    wanted = requested(args.params_file, extra_parameters, specs)   # files checked before any start
     env = isolated_environment(args.domain_id)   # before the run folder: a refused value leaves none
     stamp = time.strftime("%Y%m%d-%H%M%S")
     run_dir = (args.output / f"{args.scenario}-{stamp}").resolve()
@@ -296,7 +306,12 @@ def run(args: argparse.Namespace) -> int:
         overrides = {spec.key: {**(sim if spec.key == "sim" else {}), **extra_parameters.get(spec.key, {})}
                      for spec in specs}
         graph = start_graph(args.scenario, run_dir / "logs", overrides, nodes=[spec.key for spec in specs],
-                            env=env, record=None if args.no_record else bag_dir, quiet=False)
+                            env=env, record=None if args.no_record else bag_dir, quiet=False,
+                            params_files=[scenario_file(args.scenario),
+                                          *normalized_copies(args.params_file, run_dir / "params")])
+        if args.foxglove is not None:
+            graph.start(FOXGLOVE_RELAY, [], arguments=["--port", str(args.foxglove)],
+                        parameters={"use_sim_time": "sim" in graph.nodes})
         if not args.no_record and "sim" in graph.nodes:
             # The bag holds the trial from its first message: the simulator, started paused,
             # steps only once the recorder subscribes to every stream it publishes.
@@ -311,6 +326,9 @@ def run(args: argparse.Namespace) -> int:
                 raise RuntimeError(f"/sim/resume failed: {message}")
         for spec in specs:
             wait_up(probe, graph, spec, args.startup_timeout)
+        refused = undeclared(probe, wanted, [spec.name for spec in specs], args.startup_timeout) if wanted else []
+        if refused:
+            raise ValueError("; ".join(refused))
         if not args.no_record:
             # Nothing of the run may be missed: wait until the recorder has found every topic.
             topics = [topic for spec in specs for topic in spec.ready_topics]
@@ -359,6 +377,14 @@ def run(args: argparse.Namespace) -> int:
         summary["bag"] = str(bag_dir)
         summary["bag_reindexed"] = reindex_unclosed(bag_dir)
         summary["bag_topics"] = bag_topic_counts(bag_dir)
+        if args.render:
+            from palm_bringup.bag_render import render
+
+            try:
+                render(bag_dir, run_dir / "trial.gif", args.scenario)
+                summary["video"] = str(run_dir / "trial.gif")
+            except ValueError as error:
+                summary["video"] = f"not rendered: {error}"
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
     print_summary(summary)
     return code

@@ -31,6 +31,8 @@ class NodeSpec:
 
 
 RECORDER = NodeSpec("recorder", "palm_bags", "bag_record", "bag_recorder")
+# the live view (`bringup --foxglove`): every topic to the Foxglove app over a local WebSocket
+FOXGLOVE_RELAY = NodeSpec("foxglove", "palm_bags", "foxglove_relay", "foxglove_relay")
 
 
 def _config_dir() -> Path:

@@ -352,6 +352,11 @@ class TrialRunner:
                    "--trial-timeout", str(args.timeout)]
         if args.real_time_factor is not None:
             command += ["--real-time-factor", str(args.real_time_factor)]
+        for path in args.params_file:   # absolute: a Ray worker may run elsewhere
+            command += ["--params-file", str(path.resolve())]
+        # the sweep cell's values win over the fixed --param ones, as they come later
+        for entry in args.param:
+            command += ["--param", entry]
         return command + param_arguments(parameters) + args.bringup_arg
 
     def write_index(self) -> None:
@@ -507,6 +512,10 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser.add_argument("--real-time-factor", type=float, default=None,
                         help="simulator real-time factor (default: the scenario's)")
     parser.add_argument("--output", type=Path, required=True, help="folder for the trials")
+    parser.add_argument("--params-file", action="append", default=[], type=Path, metavar="FILE",
+                        help="passed to every bringup (a ROS parameters file; repeatable, later wins)")
+    parser.add_argument("--param", action="append", default=[], metavar="NODE:NAME:=VALUE",
+                        help="passed to every bringup (repeatable)")
     parser.add_argument("--bringup-arg", action="append", default=[],
                         help="extra argument passed to every bringup as is (repeat for each)")
     args = parser.parse_args(argv)

@@ -62,8 +62,11 @@ class NodeProcess:
             cmd += ["-r", f"__node:={self.name}"]
         for params_file in self.params_files:
             cmd += ["--params-file", str(params_file)]
+        # Named after the node when it has a name: a plain `-p` is a `/**` rule, and rclpy lets a
+        # file's section for the node beat `/**` whatever the order, so it would lose to the file.
+        scope = f"{self.name}:" if self.name else ""
         for key, value in self.parameters.items():
-            cmd += ["-p", f"{key}:={_param_literal(value)}"]
+            cmd += ["-p", f"{scope}{key}:={_param_literal(value)}"]
         return cmd
 
     def start(self) -> "NodeProcess":
