@@ -122,11 +122,14 @@ class SimClock:
         self.rclpy.try_shutdown()
 
 
-def run_trial(scenario: str, seed: int, rtf: float, domain: int, output: Path, record: bool = True) -> dict:
+def run_trial(scenario: str, seed: int, rtf: float, domain: int, output: Path, record: bool = True,
+              params: tuple[str, ...] = ()) -> dict:
     """One bringup trial with recording; CPU per node over the trial and the whole run."""
     bringup = [sys.executable, "-u", str(executable("palm_bringup", "bringup")), "--scenario", scenario,
                "--trial", "--seed", str(seed), "--real-time-factor", str(rtf), "--output", str(output),
                "--domain-id", str(domain)] + ([] if record else ["--no-record"])
+    for param in params:
+        bringup += ["--param", param]
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     os.environ.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     clock = SimClock()
@@ -255,6 +258,8 @@ def main() -> None:
     parser.add_argument("--domain-id", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", "0")) or 151)
     parser.add_argument("--no-record", action="store_true", help="run the graph without the recorder")
     parser.add_argument("--json", type=Path, help="also write the figures to this file")
+    parser.add_argument("--param", action="append", default=[], metavar="NODE:NAME:=VALUE",
+                        help="passed on to the bringup, e.g. sim:tf_rate:=0.0 (repeatable)")
     args = parser.parse_args()
     load = os.getloadavg()
     print(f"load average at start: {load[0]:.1f} {load[1]:.1f} {load[2]:.1f}", flush=True)
@@ -267,7 +272,7 @@ def main() -> None:
                                    seconds=ANCHOR_SECONDS))
         with tempfile.TemporaryDirectory() as tmp:
             trial = run_trial(scenario, args.seed, args.real_time_factor, args.domain_id, Path(tmp),
-                              record=not args.no_record)
+                              record=not args.no_record, params=tuple(args.param))
         trial["core_cpu_rtf"] = core
         report["scenarios"][scenario] = trial
         print(f"\n{scenario}: trial {'succeeded' if trial['success'] else 'FAILED'}, "
