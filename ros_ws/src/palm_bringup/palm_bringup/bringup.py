@@ -29,7 +29,9 @@ from palm_common.process import isolated_environment
 DEAD_CHILD_GRACE = 0.6
 # the policy's refusals while it has not heard every stream yet (worth asking again)
 NOT_READY_YET = ("no recent data", "no /robot_description received yet")
-DISCOVERY_WAIT = 1.0  # s of discovery before looking for other nodes on the domain
+# s of discovery before looking for other nodes on the domain: at load average 23 on the 2 cores a
+# plain node on the domain was first seen after 1.4 s (1 s let the bringup start next to it)
+DISCOVERY_WAIT = 3.0
 
 
 def parameter_overrides(entries: list[str], specs: list[NodeSpec]) -> dict[str, dict[str, str]]:
