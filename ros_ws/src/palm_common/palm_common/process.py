@@ -2,8 +2,10 @@
 
 Used by the bringup script and by the tests, so both start and stop nodes the same way.
 """
+
 from __future__ import annotations
 
+import ctypes
 import os
 import signal
 import subprocess
@@ -14,6 +16,8 @@ from pathlib import Path
 from ament_index_python.packages import get_package_prefix
 
 from palm_common.dds_profile import with_stream_profile
+
+PR_SET_PDEATHSIG = 1  # linux/prctl.h
 
 
 def executable_path(package: str, executable: str) -> Path:
@@ -76,8 +80,13 @@ class NodeProcess:
             stdout = open(self.log_path, "wb")  # noqa: SIM115 - owned by the child for its life
         # A new session: Ctrl-C at the terminal reaches only the parent, which forwards it.
         self.process = subprocess.Popen(
-            self.command(), env=self.env, stdout=stdout, stderr=subprocess.STDOUT if stdout else None,
-            start_new_session=True)
+            self.command(),
+            env=self.env,
+            stdout=stdout,
+            stderr=subprocess.STDOUT if stdout else None,
+            start_new_session=True,
+            preexec_fn=_stop_with_parent,
+        )
         return self
 
     def poll(self) -> int | None:
@@ -94,7 +103,9 @@ def stop_all(children: list[NodeProcess], timeout: float = 10.0, term_wait: floa
     running, each step waiting at most its bound for all of them (not the sum over children):
     `timeout` for SIGINT, `term_wait` for SIGTERM."""
     for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, term_wait), (signal.SIGKILL, 3.0)):
-        running = [c.process for c in children if c.process is not None and c.process.poll() is None]
+        running = [
+            c.process for c in children if c.process is not None and c.process.poll() is None
+        ]
         if not running:
             return
         for process in running:
@@ -108,6 +119,15 @@ def stop_all(children: list[NodeProcess], timeout: float = 10.0, term_wait: floa
                 process.wait(max(0.0, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
                 pass
+
+
+def _stop_with_parent() -> None:
+    """In the child, before exec: SIGTERM when the parent dies (Linux PR_SET_PDEATHSIG), so a
+    parent killed with SIGKILL (a bringup, a test runner) leaves no node running. Elsewhere a no-op."""
+    try:
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+    except OSError:
+        pass
 
 
 def _param_literal(value) -> str:
