@@ -3,6 +3,7 @@
 Each pytest run gets its own ROS_DOMAIN_ID (from its process id) and localhost-only discovery,
 set before rclpy is imported anywhere, so parallel or leftover runs never cross-talk.
 """
+
 import os
 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"

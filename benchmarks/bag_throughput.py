@@ -12,6 +12,7 @@
    bringup recorded (benchmarks/trial_loss.py: sequence numbers, and the simulator's own counts
    from the run's logs/sim_bridge.log); `trial_loss.py --seeds ...` runs the trials too.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -32,8 +33,12 @@ from rclpy.qos import QoSProfile
 from rclpy.serialization import serialize_message
 from std_msgs.msg import String
 
-from palm_common.process import (NodeProcess, executable_path, isolated_environment,
-                                  with_stream_profile)
+from palm_common.process import (
+    NodeProcess,
+    executable_path,
+    isolated_environment,
+    with_stream_profile,
+)
 from palm_bags.bag_format import TopicRecord
 from palm_bags.bag_reader import BagReader
 from palm_bags.bag_writer import BagWriter
@@ -67,8 +72,12 @@ def plain_subscriber(topic: str) -> None:
     rclpy.init()
     node = Node("plain_subscriber")
     count = [0]
-    node.create_subscription(String, topic, lambda _m: count.__setitem__(0, count[0] + 1),
-                             QoSProfile(depth=PUBLISHER_DEPTH))
+    node.create_subscription(
+        String,
+        topic,
+        lambda _m: count.__setitem__(0, count[0] + 1),
+        QoSProfile(depth=PUBLISHER_DEPTH),
+    )
     try:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -83,11 +92,19 @@ def recorder_run(node: Node, folder: Path, rate: float) -> dict:
     topic = f"/bench_{int(rate)}"
     count = int(rate * SECONDS)
     publisher = node.create_publisher(String, topic, QoSProfile(depth=PUBLISHER_DEPTH))
-    recorder = NodeProcess("palm_bags", "bag_record", arguments=["-o", str(bag), topic],
-                           env=isolated_environment(), log_path=folder / f"rec_{int(rate)}.log")
+    recorder = NodeProcess(
+        "palm_bags",
+        "bag_record",
+        arguments=["-o", str(bag), topic],
+        env=isolated_environment(),
+        log_path=folder / f"rec_{int(rate)}.log",
+    )
     plain_log = folder / f"plain_{int(rate)}.log"
-    plain = subprocess.Popen([sys.executable, __file__, "--plain-subscriber", topic],
-                             env=isolated_environment(), stdout=open(plain_log, "wb"))
+    plain = subprocess.Popen(
+        [sys.executable, __file__, "--plain-subscriber", topic],
+        env=isolated_environment(),
+        stdout=open(plain_log, "wb"),
+    )
     recorder.start()
     try:
         if not spin_for(node, 30, lambda: publisher.get_subscription_count() >= 2):
@@ -106,17 +123,22 @@ def recorder_run(node: Node, folder: Path, rate: float) -> dict:
         achieved = count / (time.monotonic() - start)
         publisher.wait_for_all_acked(Duration(seconds=30))
         time.sleep(0.2)
-        cpu = {"recorder": cpu_seconds(recorder.process.pid) - cpu_start["recorder"],
-               "plain": cpu_seconds(plain.pid) - cpu_start["plain"]}
+        cpu = {
+            "recorder": cpu_seconds(recorder.process.pid) - cpu_start["recorder"],
+            "plain": cpu_seconds(plain.pid) - cpu_start["plain"],
+        }
     finally:
         recorder.stop(30)
         plain.send_signal(signal.SIGINT)
         plain.wait(30)
         node.destroy_publisher(publisher)
     received = int(plain_log.read_text().split("received")[-1])
-    return {"sent": count, "achieved": achieved,
-            "recorder": (BagReader(bag).summary().message_count, cpu["recorder"] / count * 1e6),
-            "plain": (received, cpu["plain"] / count * 1e6)}
+    return {
+        "sent": count,
+        "achieved": achieved,
+        "recorder": (BagReader(bag).summary().message_count, cpu["recorder"] / count * 1e6),
+        "plain": (received, cpu["plain"] / count * 1e6),
+    }
 
 
 def player_run(node: Node, folder: Path, rate: float) -> list[float]:
@@ -130,11 +152,18 @@ def player_run(node: Node, folder: Path, rate: float) -> list[float]:
     writer.close()
     arrivals: list[tuple[float, int]] = []
     node.create_subscription(
-        String, "/bench_play", lambda m: arrivals.append((time.monotonic(), int(m.data))),
-        QoSProfile(depth=1000))
-    player = NodeProcess("palm_bags", "bag_play", env=isolated_environment(),
-                         arguments=[str(bag), "--delay", "2", "--rate", str(rate)],
-                         log_path=folder / f"play_{rate}.log")
+        String,
+        "/bench_play",
+        lambda m: arrivals.append((time.monotonic(), int(m.data))),
+        QoSProfile(depth=1000),
+    )
+    player = NodeProcess(
+        "palm_bags",
+        "bag_play",
+        env=isolated_environment(),
+        arguments=[str(bag), "--delay", "2", "--rate", str(rate)],
+        log_path=folder / f"play_{rate}.log",
+    )
     player.start()
     try:
         spin_for(node, 60, lambda: len(arrivals) == len(stamps))
@@ -156,6 +185,7 @@ def main() -> None:
         return
     if args.trial_bag:
         from trial_loss import bag_report  # beside this script
+
         bag = Path(args.trial_bag)
         bag_report(bag, bag.parent / "logs" / "sim_bridge.log")
         return
@@ -167,25 +197,34 @@ def main() -> None:
     node = Node("bag_benchmark")
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
-        print(f"recorder beside a plain rclpy subscriber, std_msgs/String of 64 B for {SECONDS:g} s "
-              f"per rate, publisher depth {PUBLISHER_DEPTH}, load average {os.getloadavg()[0]:.1f}:")
-        print(f"  {'target/s':>9} {'achieved/s':>11} {'published':>10} | {'recorded':>9} "
-              f"{'lost':>5} {'CPU us/msg':>10} | {'plain got':>9} {'lost':>5} {'CPU us/msg':>10}")
+        print(
+            f"recorder beside a plain rclpy subscriber, std_msgs/String of 64 B for {SECONDS:g} s "
+            f"per rate, publisher depth {PUBLISHER_DEPTH}, load average {os.getloadavg()[0]:.1f}:"
+        )
+        print(
+            f"  {'target/s':>9} {'achieved/s':>11} {'published':>10} | {'recorded':>9} "
+            f"{'lost':>5} {'CPU us/msg':>10} | {'plain got':>9} {'lost':>5} {'CPU us/msg':>10}"
+        )
         for rate in (float(r) for r in args.rates.split(",")):
             run = recorder_run(node, folder, rate)
             (kept, rec_us), (got, plain_us) = run["recorder"], run["plain"]
-            print(f"  {rate:9.0f} {run['achieved']:11.0f} {run['sent']:10d} | {kept:9d} "
-                  f"{run['sent'] - kept:5d} {rec_us:10.1f} | {got:9d} {run['sent'] - got:5d} "
-                  f"{plain_us:10.1f}", flush=True)
+            print(
+                f"  {rate:9.0f} {run['achieved']:11.0f} {run['sent']:10d} | {kept:9d} "
+                f"{run['sent'] - kept:5d} {rec_us:10.1f} | {got:9d} {run['sent'] - got:5d} "
+                f"{plain_us:10.1f}",
+                flush=True,
+            )
         if args.no_player:
             return
         print("player, 300 messages at 100 Hz, |arrival - recorded spacing / rate|:")
         for rate in (1.0, 5.0):
             errors = player_run(node, folder, rate)
             errors.sort()
-            print(f"  rate {rate:>3.0f}: received {len(errors)}/300, mean "
-                  f"{statistics.mean(errors):.2f} ms, p95 {errors[int(0.95 * len(errors))]:.2f} ms,"
-                  f" max {errors[-1]:.2f} ms")
+            print(
+                f"  rate {rate:>3.0f}: received {len(errors)}/300, mean "
+                f"{statistics.mean(errors):.2f} ms, p95 {errors[int(0.95 * len(errors))]:.2f} ms,"
+                f" max {errors[-1]:.2f} ms"
+            )
     node.destroy_node()
     rclpy.shutdown()
 

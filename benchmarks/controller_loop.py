@@ -4,6 +4,7 @@ Runs each mode family on the simulator's URDFs for N cycles at a 100 Hz control 
 live inputs fed in between cycles, and prints the median and p99 per mode, and the share of
 the 10 ms period they use. Usage: python benchmarks/controller_loop.py [cycles]
 """
+
 from __future__ import annotations
 
 import sys
@@ -54,9 +55,21 @@ def main() -> None:
         ("platform", platform, "comply", box),
         ("platform", platform, "lift", box),
         ("platform", platform, "follow_path", lambda loop: loop.set_path(arc, "odom")),
-        ("platform", platform, "turn_drive_turn", lambda loop: loop.set_target("odom", (1.0, 1.0, 0.0), (0, 0, 0, 1))),
-        ("corner", corner, "execute_plan", lambda loop: loop.set_plan(
-            ["base_wall_distance", "arm_joint", "palm_joint"], [[0.3, 0.0, 0.0], [0.3, 0.0, 0.2], [0.2, 0.0, 0.2]])),
+        (
+            "platform",
+            platform,
+            "turn_drive_turn",
+            lambda loop: loop.set_target("odom", (1.0, 1.0, 0.0), (0, 0, 0, 1)),
+        ),
+        (
+            "corner",
+            corner,
+            "execute_plan",
+            lambda loop: loop.set_plan(
+                ["base_wall_distance", "arm_joint", "palm_joint"],
+                [[0.3, 0.0, 0.0], [0.3, 0.0, 0.2], [0.2, 0.0, 0.2]],
+            ),
+        ),
     ]
     print(f"control cycle cost, {cycles} cycles per mode, period {DT * 1e3:.0f} ms (100 Hz)")
     print(f"{'robot':9s} {'mode':16s} {'median ms':>10s} {'p99 ms':>8s} {'p99 / period':>13s}")

@@ -7,6 +7,7 @@ Prints the median and the range per cell, and the load average before and after.
 
     python benchmarks/core_cpu.py [--iterations 50,30,20,10] [--rounds 3] [--seconds 10]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -31,7 +32,9 @@ print("\\nCPU_RTF", {seconds} / (time.process_time() - start))
 
 
 def cpu_rtf(scenario: str, params: dict, seconds: float) -> float:
-    code = CORE.format(bench=str(Path(__file__).parent), scenario=scenario, params=params, seconds=seconds)
+    code = CORE.format(
+        bench=str(Path(__file__).parent), scenario=scenario, params=params, seconds=seconds
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     return float(out.stdout.rsplit("CPU_RTF", 1)[1])
 
@@ -39,24 +42,32 @@ def cpu_rtf(scenario: str, params: dict, seconds: float) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenarios", default="platform,corner")
-    parser.add_argument("--iterations", default="", help="solver_iterations values (default: the world's)")
+    parser.add_argument(
+        "--iterations", default="", help="solver_iterations values (default: the world's)"
+    )
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--seconds", type=float, default=10.0, help="sim seconds per run")
     args = parser.parse_args()
     settings = [int(v) for v in args.iterations.split(",")] if args.iterations else [None]
     load = os.getloadavg()
-    print(f"load average at start: {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} on {os.cpu_count()} cores")
+    print(
+        f"load average at start: {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} on {os.cpu_count()} cores"
+    )
     results: dict[tuple[str, int | None], list[float]] = {}
     for _ in range(args.rounds):
         for scenario in args.scenarios.split(","):
             for n in settings:
                 params = {} if n is None else {"solver_iterations": n}
-                results.setdefault((scenario, n), []).append(cpu_rtf(scenario, params, args.seconds))
+                results.setdefault((scenario, n), []).append(
+                    cpu_rtf(scenario, params, args.seconds)
+                )
     for (scenario, n), values in results.items():
         ms = 1e3 / (240.0 * statistics.median(values))
-        print(f"{scenario:9s} solver_iterations {n if n is not None else 'default':>7}: CPU RTF median "
-              f"{statistics.median(values):5.1f}x (range {min(values):.1f}-{max(values):.1f}, "
-              f"{ms:.3f} ms CPU per step, {1 / statistics.median(values):.3f} CPU s per sim s)")
+        print(
+            f"{scenario:9s} solver_iterations {n if n is not None else 'default':>7}: CPU RTF median "
+            f"{statistics.median(values):5.1f}x (range {min(values):.1f}-{max(values):.1f}, "
+            f"{ms:.3f} ms CPU per step, {1 / statistics.median(values):.3f} CPU s per sim s)"
+        )
     load = os.getloadavg()
     print(f"load average at the end: {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
 

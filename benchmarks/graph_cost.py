@@ -16,6 +16,7 @@ the ratio core / anchor.
 
     python benchmarks/graph_cost.py [--scenarios platform,corner] [--seed 3] [--real-time-factor 0]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -34,8 +35,16 @@ CLK_TCK = os.sysconf("SC_CLK_TCK")
 SAMPLE_PERIOD = 0.1  # s wall between /proc samples
 NODE_NAME = re.compile(r"__node:=(\S+)")
 TERMINAL = re.compile(r"\[bringup\] state: (\S+)")
-ACTIVE_STATES = {"approach_region", "approach_object", "reach", "guarded_move", "comply", "lift",
-                 "plan_pickup", "execute_plan"}
+ACTIVE_STATES = {
+    "approach_region",
+    "approach_object",
+    "reach",
+    "guarded_move",
+    "comply",
+    "lift",
+    "plan_pickup",
+    "execute_plan",
+}
 ANCHOR_SECONDS = 20.0  # sim seconds of the anchor and the core
 
 
@@ -88,11 +97,15 @@ class SimClock:
 
         rclpy.init()
         self.rclpy = rclpy
-        self.node = rclpy.create_node("_graph_cost", start_parameter_services=False,
-                                      enable_rosout=False)
+        self.node = rclpy.create_node(
+            "_graph_cost", start_parameter_services=False, enable_rosout=False
+        )
         self.sub = self.node.create_subscription(
-            Clock, "/clock", lambda _m: None,
-            QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+            Clock,
+            "/clock",
+            lambda _m: None,
+            QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT),
+        )
         self.now = 0.0
 
     def sample(self) -> float:
@@ -106,8 +119,13 @@ class SimClock:
     def endpoints(self) -> dict[str, dict[str, list[str]]]:
         """Per node name: topics it publishes and subscribes to (this process's node left out)."""
         out: dict[str, dict[str, list[str]]] = defaultdict(lambda: {"pub": [], "sub": []})
+
         def owner(name: str) -> str:  # a node's polled inputs are its hidden companion's
-            return name[1:-len("_inputs")] if name.startswith("_") and name.endswith("_inputs") else name
+            return (
+                name[1 : -len("_inputs")]
+                if name.startswith("_") and name.endswith("_inputs")
+                else name
+            )
 
         for topic, _types in self.node.get_topic_names_and_types():
             for info in self.node.get_publishers_info_by_topic(topic):
@@ -122,18 +140,40 @@ class SimClock:
         self.rclpy.try_shutdown()
 
 
-def run_trial(scenario: str, seed: int, rtf: float, domain: int, output: Path, record: bool = True,
-              params: tuple[str, ...] = ()) -> dict:
+def run_trial(
+    scenario: str,
+    seed: int,
+    rtf: float,
+    domain: int,
+    output: Path,
+    record: bool = True,
+    params: tuple[str, ...] = (),
+) -> dict:
     """One bringup trial with recording; CPU per node over the trial and the whole run."""
-    bringup = [sys.executable, "-u", str(executable("palm_bringup", "bringup")), "--scenario", scenario,
-               "--trial", "--seed", str(seed), "--real-time-factor", str(rtf), "--output", str(output),
-               "--domain-id", str(domain)] + ([] if record else ["--no-record"])
+    bringup = [
+        sys.executable,
+        "-u",
+        str(executable("palm_bringup", "bringup")),
+        "--scenario",
+        scenario,
+        "--trial",
+        "--seed",
+        str(seed),
+        "--real-time-factor",
+        str(rtf),
+        "--output",
+        str(output),
+        "--domain-id",
+        str(domain),
+    ] + ([] if record else ["--no-record"])
     for param in params:
         bringup += ["--param", param]
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     os.environ.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     clock = SimClock()
-    proc = subprocess.Popen(bringup, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    proc = subprocess.Popen(
+        bringup, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+    )
     marks: dict[str, tuple[float, dict[str, float]]] = {}
     last: dict[str, float] = {}
     lines: list[str] = []
@@ -185,12 +225,19 @@ def run_trial(scenario: str, seed: int, rtf: float, domain: int, output: Path, r
             "trial_cpu_per_sim_s": (cpu1.get(name, total) - cpu0.get(name, 0.0)) / trial_sim,
             "whole_cpu_per_sim_s": total / max(whole_sim, 1e-9),
             "received_per_sim_s": sum(counts.get(t, 0) for t in ends["sub"]) / max(whole_sim, 1e-9),
-            "published_per_sim_s": sum(counts.get(t, 0) for t in ends["pub"]) / max(whole_sim, 1e-9),
+            "published_per_sim_s": sum(counts.get(t, 0) for t in ends["pub"])
+            / max(whole_sim, 1e-9),
         }
-    return {"scenario": scenario, "success": summary["result"].get("success"), "nodes": nodes,
-            "trial_sim_s": trial_sim, "trial_wall_s": wall1 - wall0,
-            "wall_rtf": (sim1 - sim0) / max(wall1 - wall0, 1e-9), "whole_sim_s": whole_sim,
-            "bag_messages": sum(counts.values()) if isinstance(counts, dict) else None}
+    return {
+        "scenario": scenario,
+        "success": summary["result"].get("success"),
+        "nodes": nodes,
+        "trial_sim_s": trial_sim,
+        "trial_wall_s": wall1 - wall0,
+        "wall_rtf": (sim1 - sim0) / max(wall1 - wall0, 1e-9),
+        "whole_sim_s": whole_sim,
+        "bag_messages": sum(counts.values()) if isinstance(counts, dict) else None,
+    }
 
 
 def executable(package: str, name: str) -> Path:
@@ -255,37 +302,65 @@ def main() -> None:
     parser.add_argument("--scenarios", default="platform,corner")
     parser.add_argument("--seed", type=int, default=3)
     parser.add_argument("--real-time-factor", type=float, default=0.0)
-    parser.add_argument("--domain-id", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", "0")) or 151)
-    parser.add_argument("--no-record", action="store_true", help="run the graph without the recorder")
+    parser.add_argument(
+        "--domain-id", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", "0")) or 151
+    )
+    parser.add_argument(
+        "--no-record", action="store_true", help="run the graph without the recorder"
+    )
     parser.add_argument("--json", type=Path, help="also write the figures to this file")
-    parser.add_argument("--param", action="append", default=[], metavar="NODE:NAME:=VALUE",
-                        help="passed on to the bringup, e.g. sim:tf_rate:=0.0 (repeatable)")
+    parser.add_argument(
+        "--param",
+        action="append",
+        default=[],
+        metavar="NODE:NAME:=VALUE",
+        help="passed on to the bringup, e.g. sim:tf_rate:=0.0 (repeatable)",
+    )
     args = parser.parse_args()
     load = os.getloadavg()
     print(f"load average at start: {load[0]:.1f} {load[1]:.1f} {load[2]:.1f}", flush=True)
     anchor = cpu_rtf(ANCHOR.format(seconds=ANCHOR_SECONDS))
-    print(f"bare PyBullet anchor (husky + 2 kuka_iiwa + cube, 360-ray scan at 10 Hz): "
-          f"CPU RTF {anchor:.1f}x", flush=True)
+    print(
+        f"bare PyBullet anchor (husky + 2 kuka_iiwa + cube, 360-ray scan at 10 Hz): "
+        f"CPU RTF {anchor:.1f}x",
+        flush=True,
+    )
     report = {"anchor_cpu_rtf": anchor, "scenarios": {}}
     for scenario in args.scenarios.split(","):
-        core = cpu_rtf(CORE.format(bench=str(Path(__file__).parent), scenario=scenario,
-                                   seconds=ANCHOR_SECONDS))
+        core = cpu_rtf(
+            CORE.format(bench=str(Path(__file__).parent), scenario=scenario, seconds=ANCHOR_SECONDS)
+        )
         with tempfile.TemporaryDirectory() as tmp:
-            trial = run_trial(scenario, args.seed, args.real_time_factor, args.domain_id, Path(tmp),
-                              record=not args.no_record, params=tuple(args.param))
+            trial = run_trial(
+                scenario,
+                args.seed,
+                args.real_time_factor,
+                args.domain_id,
+                Path(tmp),
+                record=not args.no_record,
+                params=tuple(args.param),
+            )
         trial["core_cpu_rtf"] = core
         report["scenarios"][scenario] = trial
-        print(f"\n{scenario}: trial {'succeeded' if trial['success'] else 'FAILED'}, "
-              f"{trial['trial_sim_s']:.1f} s sim in {trial['trial_wall_s']:.1f} s wall: "
-              f"wall RTF {trial['wall_rtf']:.2f}x; {trial['bag_messages']} messages recorded")
+        print(
+            f"\n{scenario}: trial {'succeeded' if trial['success'] else 'FAILED'}, "
+            f"{trial['trial_sim_s']:.1f} s sim in {trial['trial_wall_s']:.1f} s wall: "
+            f"wall RTF {trial['wall_rtf']:.2f}x; {trial['bag_messages']} messages recorded"
+        )
         print(f"  simulator core CPU RTF {core:.1f}x = {core / anchor:.2f} of the anchor")
-        print(f"  {'node':<16} {'CPU s/sim s':>11} {'(whole run)':>11} {'recv/sim s':>10} {'pub/sim s':>10}")
+        print(
+            f"  {'node':<16} {'CPU s/sim s':>11} {'(whole run)':>11} {'recv/sim s':>10} {'pub/sim s':>10}"
+        )
         totals = [0.0, 0.0]
-        for name, row in sorted(trial["nodes"].items(), key=lambda kv: -kv[1]["trial_cpu_per_sim_s"]):
+        for name, row in sorted(
+            trial["nodes"].items(), key=lambda kv: -kv[1]["trial_cpu_per_sim_s"]
+        ):
             totals[0] += row["trial_cpu_per_sim_s"]
             totals[1] += row["whole_cpu_per_sim_s"]
-            print(f"  {name:<16} {row['trial_cpu_per_sim_s']:11.3f} {row['whole_cpu_per_sim_s']:11.3f} "
-                  f"{row['received_per_sim_s']:10.0f} {row['published_per_sim_s']:10.0f}")
+            print(
+                f"  {name:<16} {row['trial_cpu_per_sim_s']:11.3f} {row['whole_cpu_per_sim_s']:11.3f} "
+                f"{row['received_per_sim_s']:10.0f} {row['published_per_sim_s']:10.0f}"
+            )
         print(f"  {'graph':<16} {totals[0]:11.3f} {totals[1]:11.3f}", flush=True)
     load = os.getloadavg()
     print(f"\nload average at the end: {load[0]:.1f} {load[1]:.1f} {load[2]:.1f}")

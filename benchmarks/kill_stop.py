@@ -7,6 +7,7 @@ For each node: the bringup starts the whole graph (recording, no trial), the nod
 the graph is up, and the bringup's exit is timed; the script also checks that no child outlived
 it and prints one line per node (seconds from the kill to the bringup's exit).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -38,16 +39,32 @@ def kill_to_exit(scenario: str, victim: str, output: Path, domain: int) -> tuple
     left running."""
     lines: list[str] = []
     bringup = subprocess.Popen(
-        [str(executable_path("palm_bringup", "bringup")), "--scenario", scenario, "--output", str(output)],
-        env=isolated_environment(domain), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-        start_new_session=True)
-    reader = threading.Thread(target=lambda: lines.extend(line.rstrip() for line in bringup.stdout), daemon=True)
+        [
+            str(executable_path("palm_bringup", "bringup")),
+            "--scenario",
+            scenario,
+            "--output",
+            str(output),
+        ],
+        env=isolated_environment(domain),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,
+    )
+    reader = threading.Thread(
+        target=lambda: lines.extend(line.rstrip() for line in bringup.stdout), daemon=True
+    )
     reader.start()
     try:
         if not wait_until(lambda: any("is up; logs in" in line for line in lines), 120.0):
             raise RuntimeError("graph not up:\n" + "\n".join(lines[-20:]))
-        pids = {m[1]: int(m[2]) for line in lines if (m := re.search(r"started (\S+) \(pid (\d+)\)", line))}
-        time.sleep(1.0)   # the graph running for a moment
+        pids = {
+            m[1]: int(m[2])
+            for line in lines
+            if (m := re.search(r"started (\S+) \(pid (\d+)\)", line))
+        }
+        time.sleep(1.0)  # the graph running for a moment
         killed = time.monotonic()
         os.kill(pids[victim], signal.SIGKILL)
         bringup.wait(60.0)
@@ -73,8 +90,11 @@ def main() -> None:
             for _ in range(args.repeat):
                 took, left = kill_to_exit(args.scenario, name, Path(tmp), args.domain_id)
                 worst = max(worst, took)
-                print(f"{name:<16} kill -9 to bringup exit {took:5.2f} s"
-                      + (f"  LEFT RUNNING: {left}" if left else ""), flush=True)
+                print(
+                    f"{name:<16} kill -9 to bringup exit {took:5.2f} s"
+                    + (f"  LEFT RUNNING: {left}" if left else ""),
+                    flush=True,
+                )
     print(f"worst {worst:.2f} s ({'within' if worst <= 2.0 else 'over'} 2 s)")
     sys.exit(0 if worst <= 2.0 else 1)
 

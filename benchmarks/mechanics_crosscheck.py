@@ -3,6 +3,7 @@ tuple of random corner-box scenes (the three palm contact types, random friction
 velocities), with the degenerate band of the property tests.
 Usage: python benchmarks/mechanics_crosscheck.py [--scenes 500] [--seed 0]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -44,30 +45,50 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
     rng = np.random.default_rng(args.seed)
-    counts = dict(cases=0, stable=0, consistent=0, stab_disagree=0, stab_degenerate=0,
-                  kin_disagree=0, kin_degenerate=0)
+    counts = dict(
+        cases=0,
+        stable=0,
+        consistent=0,
+        stab_disagree=0,
+        stab_degenerate=0,
+        kin_disagree=0,
+        kin_degenerate=0,
+    )
     start = time.perf_counter()
     for _ in range(args.scenes):
         contacts, com, v = scene(rng)
         found = {m.modes for m in consistent_modes(contacts, 2, v)}
         for modes in itertools.product(MODES, repeat=3):
             counts["cases"] += 1
-            fd, lp = is_stable(contacts, modes, com), crosscheck.lp_equilibrium(contacts, modes, com)
+            fd, lp = (
+                is_stable(contacts, modes, com),
+                crosscheck.lp_equilibrium(contacts, modes, com),
+            )
             counts["stable"] += lp
             if fd != lp:
-                key = "stab_degenerate" if crosscheck.stability_degenerate(contacts, modes, com) else "stab_disagree"
+                key = (
+                    "stab_degenerate"
+                    if crosscheck.stability_degenerate(contacts, modes, com)
+                    else "stab_disagree"
+                )
                 counts[key] += 1
             re_, tw = modes in found, crosscheck.twist_feasible(contacts, modes, 2, v)
             counts["consistent"] += tw
             if re_ != tw:
                 degenerate = crosscheck.kinematics_degenerate(contacts, modes, 2, v)
                 counts["kin_degenerate" if degenerate else "kin_disagree"] += 1
-    print(f"{args.scenes} scenes x 64 mode tuples = {counts['cases']} cases in {time.perf_counter() - start:.0f} s")
-    print(f"stability: {counts['stable']} stable by LP; force-dual disagreements outside the band: "
-          f"{counts['stab_disagree']}, inside the band (|LP margin| < {BAND:g} or friction +-{crosscheck.FRICTION_BAND:g} flips it): {counts['stab_degenerate']}")
-    print(f"kinematics: {counts['consistent']} consistent by twist space; Reuleaux disagreements outside the band: "
-          f"{counts['kin_disagree']}, inside the band (|LP slack| < {BAND:g} or equality rows within {BAND:g} of "
-          f"losing rank): {counts['kin_degenerate']}")
+    print(
+        f"{args.scenes} scenes x 64 mode tuples = {counts['cases']} cases in {time.perf_counter() - start:.0f} s"
+    )
+    print(
+        f"stability: {counts['stable']} stable by LP; force-dual disagreements outside the band: "
+        f"{counts['stab_disagree']}, inside the band (|LP margin| < {BAND:g} or friction +-{crosscheck.FRICTION_BAND:g} flips it): {counts['stab_degenerate']}"
+    )
+    print(
+        f"kinematics: {counts['consistent']} consistent by twist space; Reuleaux disagreements outside the band: "
+        f"{counts['kin_disagree']}, inside the band (|LP slack| < {BAND:g} or equality rows within {BAND:g} of "
+        f"losing rank): {counts['kin_degenerate']}"
+    )
 
 
 if __name__ == "__main__":

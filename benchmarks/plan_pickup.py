@@ -9,6 +9,7 @@ and times Trigger calls from request to answer.
 
 Run: python benchmarks/plan_pickup.py [--calls 20]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -32,20 +33,26 @@ def clear_caches() -> None:
 
 def spread(times: list[float]) -> str:
     q = statistics.quantiles(times, n=4) if len(times) > 1 else times * 3
-    return (f"median {statistics.median(times):.3f} s (min {min(times):.3f}, quartiles {q[0]:.3f}-{q[2]:.3f}, "
-            f"max {max(times):.3f}, n={len(times)})")
+    return (
+        f"median {statistics.median(times):.3f} s (min {min(times):.3f}, quartiles {q[0]:.3f}-{q[2]:.3f}, "
+        f"max {max(times):.3f}, n={len(times)})"
+    )
 
 
 def offset_start(k: int) -> RobotConfig:
     """The reference start moved by k * 0.1 mm towards the wall (a new start each call)."""
-    return RobotConfig(REFERENCE_START.distance - 1e-4 * k, REFERENCE_START.arm, REFERENCE_START.palm)
+    return RobotConfig(
+        REFERENCE_START.distance - 1e-4 * k, REFERENCE_START.arm, REFERENCE_START.palm
+    )
 
 
 def library(calls: int) -> None:
     clear_caches()
     t = time.perf_counter()
     plan = plan_pickup(Task(), REFERENCE_START)
-    print(f"library, cold (no caches): {time.perf_counter() - t:.3f} s, {plan.explored} states explored: {plan.summary()}")
+    print(
+        f"library, cold (no caches): {time.perf_counter() - t:.3f} s, {plan.explored} states explored: {plan.summary()}"
+    )
     times = []
     for k in range(1, calls + 1):
         t = time.perf_counter()
@@ -78,7 +85,9 @@ def round_trip(calls: int) -> None:
             raise RuntimeError("no /plan_pickup service within 30 s")
 
         def publish(start: RobotConfig) -> None:
-            joints.publish(JointState(name=["arm_joint", "palm_joint"], position=[start.arm, start.palm]))
+            joints.publish(
+                JointState(name=["arm_joint", "palm_joint"], position=[start.arm, start.palm])
+            )
             msg = Odometry()
             msg.pose.pose.position.x = 2.5 - start.distance  # the node's default wall_x
             odom.publish(msg)
@@ -121,7 +130,9 @@ def resolutions() -> None:
         clear_caches()
         t = time.perf_counter()
         plan = plan_pickup(Task(), REFERENCE_START, limits=limits)
-        print(f"{d_mm:8.2f} {deg:6.2f} {time.perf_counter() - t:14.3f} {plan.explored:10d}   {plan.success}")
+        print(
+            f"{d_mm:8.2f} {deg:6.2f} {time.perf_counter() - t:14.3f} {plan.explored:10d}   {plan.success}"
+        )
 
 
 def main() -> None:

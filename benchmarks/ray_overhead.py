@@ -10,6 +10,7 @@ holds for `--work` seconds, so the difference per trial is Ray's: task submissio
 the worker and the result's return. Start-up is the local instance's start and stop, timed alone.
 A real trial takes 40-100 s, so the per-trial figure is what matters for a sweep.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -21,8 +22,16 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from palm_bringup.trials import (DomainLease, TrialRecord, TrialRunner, TrialSpec, parse_args,
-                                 run_on_host, start_ray)
+from palm_bringup.trials import (
+    DomainLease,
+    TrialRecord,
+    TrialRunner,
+    TrialSpec,
+    parse_args,
+    run_on_host,
+    start_ray,
+)
+
 
 def held_trial(spec: TrialSpec, lease: DomainLease, folder: Path, record: TrialRecord) -> None:
     """A stand-in trial: a child process, then `--work` seconds."""
@@ -37,8 +46,18 @@ def main() -> None:
     parser.add_argument("--work", type=float, default=0.5, help="seconds each stand-in trial holds")
     options = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        args = parse_args(["--trials", str(options.trials), "--workers", "1",
-                           "--output", str(Path(tmp) / "ray"), "--bringup-arg", str(options.work)])
+        args = parse_args(
+            [
+                "--trials",
+                str(options.trials),
+                "--workers",
+                "1",
+                "--output",
+                str(Path(tmp) / "ray"),
+                "--bringup-arg",
+                str(options.work),
+            ]
+        )
 
         begin = time.monotonic()
         ray = start_ray(None, 1, dashboard=False)
@@ -61,10 +80,16 @@ def main() -> None:
     per_trial_ray = (through_ray - startup - shutdown) / n
     print(f"{n} stand-in trials of {options.work:.2f} s, one at a time")
     print(f"local Ray start-up {startup:.2f} s, shutdown {shutdown:.2f} s")
-    print(f"direct: {statistics.mean(direct):.3f} s per trial (median {statistics.median(direct):.3f} s)")
-    print(f"Ray:    {per_trial_ray:.3f} s per trial (run {through_ray:.2f} s less start-up and shutdown)")
-    print(f"overhead per trial {per_trial_ray - statistics.mean(direct):+.3f} s; Ray's own wall time in "
-          f"a run of {n}: {through_ray - sum(direct):.1f} s")
+    print(
+        f"direct: {statistics.mean(direct):.3f} s per trial (median {statistics.median(direct):.3f} s)"
+    )
+    print(
+        f"Ray:    {per_trial_ray:.3f} s per trial (run {through_ray:.2f} s less start-up and shutdown)"
+    )
+    print(
+        f"overhead per trial {per_trial_ray - statistics.mean(direct):+.3f} s; Ray's own wall time in "
+        f"a run of {n}: {through_ray - sum(direct):.1f} s"
+    )
     sys.stdout.flush()
 
 

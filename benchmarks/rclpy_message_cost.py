@@ -9,6 +9,7 @@ controller node takes 2,000-2,800 messages/s (docs/simulator.md "5x on an idle m
     python benchmarks/rclpy_message_cost.py [--rates 500,1000,2000,4000] [--seconds 6]
         [--executor single|events|poll]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -38,8 +39,12 @@ def publish(rate: float, seconds: float) -> None:
     rclpy.init()
     node = Node("message_cost_publisher")
     publisher = node.create_publisher(JointState, TOPIC, QOS)
-    msg = JointState(name=[f"joint_{i}" for i in range(JOINTS)], position=[0.0] * JOINTS,
-                     velocity=[0.0] * JOINTS, effort=[0.0] * JOINTS)
+    msg = JointState(
+        name=[f"joint_{i}" for i in range(JOINTS)],
+        position=[0.0] * JOINTS,
+        velocity=[0.0] * JOINTS,
+        effort=[0.0] * JOINTS,
+    )
     start, sent = time.monotonic(), 0
     while time.monotonic() - start < seconds:
         publisher.publish(msg)
@@ -57,12 +62,15 @@ def spin_for(executor: SingleThreadedExecutor, seconds: float) -> None:
         executor.spin_once(timeout_sec=0.05)
 
 
-def measure(executor: SingleThreadedExecutor, received: list[int], rate: float, seconds: float,
-            env: dict) -> tuple[float, float]:
+def measure(
+    executor: SingleThreadedExecutor, received: list[int], rate: float, seconds: float, env: dict
+) -> tuple[float, float]:
     """Messages per second and CPU percent of this process over the window, with a publisher
     child at `rate`; the executor spins in this thread as `rclpy.spin` would."""
-    child = subprocess.Popen([sys.executable, __file__, "--publish", str(rate),
-                              "--seconds", str(seconds + 2 * SETTLE)], env=env)
+    child = subprocess.Popen(
+        [sys.executable, __file__, "--publish", str(rate), "--seconds", str(seconds + 2 * SETTLE)],
+        env=env,
+    )
     try:
         spin_for(executor, SETTLE)
         count, cpu, wall = received[0], time.process_time(), time.monotonic()
@@ -76,12 +84,18 @@ def measure(executor: SingleThreadedExecutor, received: list[int], rate: float, 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--rates", default="500,1000,2000,4000", help="messages per second to publish")
+    parser.add_argument(
+        "--rates", default="500,1000,2000,4000", help="messages per second to publish"
+    )
     parser.add_argument("--seconds", type=float, default=6.0, help="measured window per rate")
-    parser.add_argument("--executor", choices=("single", "events", "poll"), default="single",
-                        help="single: SingleThreadedExecutor callbacks; events: EventsExecutor "
-                        "callbacks; poll: a polled subscription taken by a 100 Hz timer (the "
-                        "'received' column then counts takes that found a message)")
+    parser.add_argument(
+        "--executor",
+        choices=("single", "events", "poll"),
+        default="single",
+        help="single: SingleThreadedExecutor callbacks; events: EventsExecutor "
+        "callbacks; poll: a polled subscription taken by a 100 Hz timer (the "
+        "'received' column then counts takes that found a message)",
+    )
     parser.add_argument("--publish", type=float, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.publish:
@@ -94,17 +108,23 @@ def main() -> None:
     received = [0]
     if args.executor == "poll":  # as the policy takes its inputs: newest only, at a 100 Hz timer
         polled = PolledInputs(node).subscribe(JointState, TOPIC, depth=1)
-        node.create_timer(0.01, lambda: received.__setitem__(0, received[0] + (polled.take_latest() is not None)))
+        node.create_timer(
+            0.01, lambda: received.__setitem__(0, received[0] + (polled.take_latest() is not None))
+        )
     else:
-        node.create_subscription(JointState, TOPIC, lambda _: received.__setitem__(0, received[0] + 1), QOS)
+        node.create_subscription(
+            JointState, TOPIC, lambda _: received.__setitem__(0, received[0] + 1), QOS
+        )
     executor = SingleThreadedExecutor() if args.executor == "single" else EventsExecutor()
     executor.add_node(node)
     print(f"{'rate asked':>10s} {'received/s':>11s} {'CPU %':>6s} {'CPU us/msg':>11s}")
     try:
         for rate in (float(r) for r in args.rates.split(",")):
             per_second, cpu = measure(executor, received, rate, args.seconds, env)
-            print(f"{rate:10.0f} {per_second:11.0f} {cpu:6.1f} {1e4 * cpu / max(per_second, 1e-9):11.1f}",
-                  flush=True)
+            print(
+                f"{rate:10.0f} {per_second:11.0f} {cpu:6.1f} {1e4 * cpu / max(per_second, 1e-9):11.1f}",
+                flush=True,
+            )
     finally:
         executor.shutdown()
         node.destroy_node()

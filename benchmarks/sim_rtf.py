@@ -7,6 +7,7 @@ Profile: where a step of the core goes (physics, laser rays, contact queries, th
 cProfile over the same loop.
 Run: python benchmarks/sim_rtf.py [sim_seconds]
 """
+
 from __future__ import annotations
 
 import cProfile
@@ -23,7 +24,13 @@ from palm_common.process import NodeProcess, isolated_environment, wait_until
 from sim_bridge.physics import DT
 from sim_bridge.worlds import make_world
 
-RATES = {"scan": 10.0, "detect": 5.0, "palm_wrenches": 50.0, "joint_states": 100.0, "ground_truth": 50.0}
+RATES = {
+    "scan": 10.0,
+    "detect": 5.0,
+    "palm_wrenches": 50.0,
+    "joint_states": 100.0,
+    "ground_truth": 50.0,
+}
 
 
 PROFILED = {"physics": "stepSimulation", "laser": "rayTestBatch", "contacts": "getContactPoints"}
@@ -70,24 +77,36 @@ def profile(scenario: str, sim_seconds: float) -> dict[str, float]:
         world.close()
     stats = pstats.Stats(profiler).stats
     total = sum(tt for _, _, tt, _, _ in stats.values())
-    shares = {label: sum(tt for (_, _, func), (_, _, tt, _, _) in stats.items() if name in func) / total
-              for label, name in PROFILED.items()}
+    shares = {
+        label: sum(tt for (_, _, func), (_, _, tt, _, _) in stats.items() if name in func) / total
+        for label, name in PROFILED.items()
+    }
     shares["python and other calls"] = 1.0 - sum(shares.values())
     return shares
 
 
 def node(scenario: str, wall_seconds: float) -> float:
     domain = 150 + os.getpid() % 80
-    sim = NodeProcess("sim_bridge", "sim_bridge", parameters={"scenario": scenario, "real_time_factor": 0.0},
-                      env=isolated_environment(domain)).start()
+    sim = NodeProcess(
+        "sim_bridge",
+        "sim_bridge",
+        parameters={"scenario": scenario, "real_time_factor": 0.0},
+        env=isolated_environment(domain),
+    ).start()
     os.environ["ROS_DOMAIN_ID"] = str(domain)
     rclpy.init()
     n = rclpy.create_node("sim_rtf_probe")
     latest = [None]
-    n.create_subscription(Clock, "/clock", lambda m: latest.__setitem__(0, m.clock.sec + 1e-9 * m.clock.nanosec),
-                          QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+    n.create_subscription(
+        Clock,
+        "/clock",
+        lambda m: latest.__setitem__(0, m.clock.sec + 1e-9 * m.clock.nanosec),
+        QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE),
+    )
     try:
-        assert wait_until(lambda: rclpy.spin_once(n, timeout_sec=0.01) or latest[0] is not None, 40.0)
+        assert wait_until(
+            lambda: rclpy.spin_once(n, timeout_sec=0.01) or latest[0] is not None, 40.0
+        )
         t0, w0 = latest[0], time.monotonic()
         while time.monotonic() - w0 < wall_seconds:
             rclpy.spin_once(n, timeout_sec=0.01)
@@ -101,15 +120,22 @@ def node(scenario: str, wall_seconds: float) -> float:
 def main() -> None:
     sim_seconds = float(sys.argv[1]) if len(sys.argv) > 1 else 10.0
     print(f"load average at start: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
-    print(f"{'scenario':10s} {'step ms':>9s} {'step+sensors ms':>16s} {'core RTF':>9s} {'CPU RTF':>8s} "
-          f"{'node RTF':>9s}")
+    print(
+        f"{'scenario':10s} {'step ms':>9s} {'step+sensors ms':>16s} {'core RTF':>9s} {'CPU RTF':>8s} "
+        f"{'node RTF':>9s}"
+    )
     for scenario in ("corner", "platform"):
         bare, full, rtf, cpu_rtf = core(scenario, sim_seconds)
-        print(f"{scenario:10s} {bare * 1e3:9.3f} {full * 1e3:16.3f} {rtf:9.1f} {cpu_rtf:8.1f} "
-              f"{node(scenario, 5.0):9.1f}")
+        print(
+            f"{scenario:10s} {bare * 1e3:9.3f} {full * 1e3:16.3f} {rtf:9.1f} {cpu_rtf:8.1f} "
+            f"{node(scenario, 5.0):9.1f}"
+        )
     for scenario in ("corner", "platform"):
         shares = profile(scenario, sim_seconds)
-        print(f"{scenario} step with sensors: " + ", ".join(f"{k} {100 * v:.0f} %" for k, v in shares.items()))
+        print(
+            f"{scenario} step with sensors: "
+            + ", ".join(f"{k} {100 * v:.0f} %" for k, v in shares.items())
+        )
 
 
 if __name__ == "__main__":

@@ -12,6 +12,7 @@ plans whose main actions are TILT-UP, PUSH, LIFT in that order.
 
 Run: python experiments/plan_robustness.py [--perturbations 10] [--seed 0] [--paper]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -24,12 +25,14 @@ from palm_planner.configuration import RobotConfig, RobotGeometry, Task
 from palm_planner.open_loop import run_plan
 from palm_planner.planner import PAPER_GEOMETRY, PAPER_START, PAPER_TASK, plan_pickup, start_holding
 
-BOXES = ((0.16, 0.12), (0.14, 0.10), (0.18, 0.14))            # width along x, height (m)
+BOXES = ((0.16, 0.12), (0.14, 0.10), (0.18, 0.14))  # width along x, height (m)
 FRICTIONS = ((0.1, 0.5, 0.2), (0.2, 0.5, 0.3), (0.1, 0.7, 0.4))  # wall, floor, palm
-SPREAD = (0.003, math.radians(1.5), math.radians(2.0))          # distance, arm, palm half-widths
+SPREAD = (0.003, math.radians(1.5), math.radians(2.0))  # distance, arm, palm half-widths
 
 
-def trial(task: Task, start: RobotConfig, geometry: RobotGeometry = RobotGeometry()) -> tuple[str, str]:
+def trial(
+    task: Task, start: RobotConfig, geometry: RobotGeometry = RobotGeometry()
+) -> tuple[str, str]:
     """Plan from `start` and execute it; (summary or reason, physical outcome or '-')."""
     plan = plan_pickup(task, start, geometry)
     if not plan.success:
@@ -45,7 +48,9 @@ def paper(args: argparse.Namespace, rng: np.random.Generator) -> None:
         q = PAPER_START.as_array() + rng.uniform(-1.0, 1.0, 3) * np.array(SPREAD)
         start = RobotConfig(*map(float, q))
         summary, result = trial(PAPER_TASK, start, PAPER_GEOMETRY)
-        main = [s.action for s in plan_pickup(PAPER_TASK, start, PAPER_GEOMETRY).steps if not s.post]  # fast: solver caches
+        main = [
+            s.action for s in plan_pickup(PAPER_TASK, start, PAPER_GEOMETRY).steps if not s.post
+        ]  # fast: solver caches
         counts["planned"] += result != "-"
         counts["TILT-UP, PUSH, LIFT first"] += main[:3] == ["TILT-UP", "PUSH", "LIFT"]
         counts["lifted"] += result.startswith("on the palm alone")
@@ -58,7 +63,9 @@ def main() -> None:
     parser.add_argument("--perturbations", type=int, default=10)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--verbose", action="store_true", help="print every trial")
-    parser.add_argument("--paper", action="store_true", help="perturb the paper's plan shape task instead")
+    parser.add_argument(
+        "--paper", action="store_true", help="perturb the paper's plan shape task instead"
+    )
     args = parser.parse_args()
     rng = np.random.default_rng(args.seed)
     if args.paper:
@@ -77,19 +84,33 @@ def main() -> None:
                 planned += result != "-"
                 lifted += result.startswith("on the palm alone")
                 if args.verbose:
-                    print(f"  {width}x{height} mu {mu_wall}/{mu_floor}/{mu_palm} start {np.round(q, 4)}: "
-                          f"{summary} -> {result}", flush=True)
-            rows.append((f"{width * 100:.0f} x {height * 100:.0f} cm", f"{mu_wall} / {mu_floor} / {mu_palm}",
-                         planned, lifted, args.perturbations))
+                    print(
+                        f"  {width}x{height} mu {mu_wall}/{mu_floor}/{mu_palm} start {np.round(q, 4)}: "
+                        f"{summary} -> {result}",
+                        flush=True,
+                    )
+            rows.append(
+                (
+                    f"{width * 100:.0f} x {height * 100:.0f} cm",
+                    f"{mu_wall} / {mu_floor} / {mu_palm}",
+                    planned,
+                    lifted,
+                    args.perturbations,
+                )
+            )
             print(f"{rows[-1]}", flush=True)
     print()
-    print("| box (x by height) | mu wall / floor / palm | plan found | box on the palm alone | starts |")
+    print(
+        "| box (x by height) | mu wall / floor / palm | plan found | box on the palm alone | starts |"
+    )
     print("|---|---|---|---|---|")
     for box, mu, planned, lifted, n in rows:
         print(f"| {box} | {mu} | {planned} | {lifted} | {n} |")
     total = sum(r[4] for r in rows)
-    print(f"\ntotal: {sum(r[2] for r in rows)}/{total} planned, {sum(r[3] for r in rows)}/{total} "
-          f"lifted onto the palm alone ({time.perf_counter() - t0:.0f} s)")
+    print(
+        f"\ntotal: {sum(r[2] for r in rows)}/{total} planned, {sum(r[3] for r in rows)}/{total} "
+        f"lifted onto the palm alone ({time.perf_counter() - t0:.0f} s)"
+    )
 
 
 if __name__ == "__main__":

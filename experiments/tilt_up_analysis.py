@@ -9,10 +9,12 @@ normal n, so the box turns down (SL-SL) only when n's line at the edge passes be
 
 Run: python experiments/tilt_up_analysis.py
 """
+
 import math
 from pathlib import Path
 
 import matplotlib
+
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
@@ -41,11 +43,19 @@ def main() -> None:
                 state = solver.solve(start) if start is not None else None
                 if state is not None and apply(solver, state, Action.TILT_UP, math.radians(2.0), 2):
                     valid.append((math.degrees(tilt), -math.degrees(palm)))
-        for pts, style, label in ((down, dict(s=14, c="0.75"), "TILT-UP turns the box down (geometry)"),
-                                  (valid, dict(s=14, c="tab:red", marker="x"), "SL-SL-SL edge valid (mechanics)")):
+        for pts, style, label in (
+            (down, dict(s=14, c="0.75"), "TILT-UP turns the box down (geometry)"),
+            (valid, dict(s=14, c="tab:red", marker="x"), "SL-SL-SL edge valid (mechanics)"),
+        ):
             if pts:
                 ax.scatter(*np.array(pts).T, label=label, **style)
-        ax.plot(np.degrees(tilts), np.degrees(tilts), "k--", lw=0.8, label="palm flush with the bottom face")
+        ax.plot(
+            np.degrees(tilts),
+            np.degrees(tilts),
+            "k--",
+            lw=0.8,
+            label="palm flush with the bottom face",
+        )
         ax.set_title(f"box {w * 100:.0f} x {h * 100:.0f} cm (reference: 16 x 12)")
         ax.set_xlabel("box tilt (deg)")
     axes[0].set_ylabel("palm tips-down angle (deg)")

@@ -10,6 +10,7 @@ obstacles grown by `robot_half_width`: it must stay at least that far), and the 
 distance to it (must stay positive: no touch). The trial is cancelled once approach_object
 begins (the region is reached), which keeps the test short.
 """
+
 from __future__ import annotations
 
 import math
@@ -64,13 +65,25 @@ def layout(seed: int) -> Layout:
         for body in world.obstacles:
             lo, hi = p.getAABB(body, physicsClientId=world.client)
             shape = p.getCollisionShapeData(body, -1, physicsClientId=world.client)[0][2]
-            obstacles.append((0.5 * (np.array(lo[:2]) + np.array(hi[:2])), 0.5 * (hi[0] - lo[0]),
-                              shape == p.GEOM_CYLINDER))
-        boxes = [d[3] for d in p.getCollisionShapeData(world.robot.body, -1, physicsClientId=world.client)
-                 if d[2] == p.GEOM_BOX]
+            obstacles.append(
+                (
+                    0.5 * (np.array(lo[:2]) + np.array(hi[:2])),
+                    0.5 * (hi[0] - lo[0]),
+                    shape == p.GEOM_CYLINDER,
+                )
+            )
+        boxes = [
+            d[3]
+            for d in p.getCollisionShapeData(world.robot.body, -1, physicsClientId=world.client)
+            if d[2] == p.GEOM_BOX
+        ]
         footprint = (max(b[0] for b in boxes) / 2, max(b[1] for b in boxes) / 2)
-        return Layout(obstacles, footprint, np.array(world.robot.base_pose()[0][:2]),
-                      np.array(world.box_pose()[0][:2]))
+        return Layout(
+            obstacles,
+            footprint,
+            np.array(world.robot.base_pose()[0][:2]),
+            np.array(world.box_pose()[0][:2]),
+        )
     finally:
         world.close()
 
@@ -84,21 +97,35 @@ def distance_to(obstacle: tuple[np.ndarray, float, bool], points: np.ndarray) ->
     return np.linalg.norm(np.maximum(np.abs(d) - half, 0.0), axis=1)
 
 
-def footprint_outline(x: float, y: float, yaw: float, half: tuple[float, float], step: float = 0.01) -> np.ndarray:
+def footprint_outline(
+    x: float, y: float, yaw: float, half: tuple[float, float], step: float = 0.01
+) -> np.ndarray:
     """Points every `step` along the footprint rectangle's edges, in the world."""
     hl, hw = half
     corners = np.array([[hl, hw], [-hl, hw], [-hl, -hw], [hl, -hw], [hl, hw]])
-    edge = np.vstack([np.linspace(a, b, int(np.linalg.norm(b - a) / step) + 1) for a, b in zip(corners[:-1], corners[1:])])
+    edge = np.vstack(
+        [
+            np.linspace(a, b, int(np.linalg.norm(b - a) / step) + 1)
+            for a, b in zip(corners[:-1], corners[1:])
+        ]
+    )
     c, s = math.cos(yaw), math.sin(yaw)
-    return np.column_stack([x + c * edge[:, 0] - s * edge[:, 1], y + s * edge[:, 0] + c * edge[:, 1]])
+    return np.column_stack(
+        [x + c * edge[:, 0] - s * edge[:, 1], y + s * edge[:, 0] + c * edge[:, 1]]
+    )
 
 
-def clearances(track: list[tuple[float, float, float, float]], obstacles, half) -> tuple[float, float]:
+def clearances(
+    track: list[tuple[float, float, float, float]], obstacles, half
+) -> tuple[float, float]:
     """(least base-origin clearance, least footprint clearance) over the ground-truth track."""
     centres = np.array([(x, y) for x, y, _, _ in track])
     origin = min(float(distance_to(o, centres).min()) for o in obstacles)
-    footprint = min(float(distance_to(o, footprint_outline(x, y, yaw, half)).min())
-                    for x, y, _, yaw in track for o in obstacles)
+    footprint = min(
+        float(distance_to(o, footprint_outline(x, y, yaw, half)).min())
+        for x, y, _, yaw in track
+        for o in obstacles
+    )
     return origin, footprint
 
 
@@ -113,10 +140,14 @@ def run_approach(tmp_path, probe: Probe, seed: int) -> None:
     # An obstacle in the way: the straight drive would pass it closer than the grown radius.
     assert straight_line_clearance(world) < radius, "the seed must put an obstacle in the way"
     assert np.linalg.norm(world.start - world.box) > 2.5
-    with start_graph("platform", tmp_path, {"sim": {"seed": seed, "start_distance": START_DISTANCE}}):
+    with start_graph(
+        "platform", tmp_path, {"sim": {"seed": seed, "start_distance": START_DISTANCE}}
+    ):
         probe.start_trial(60.0)
         t0 = time.monotonic()
-        reached = wait_until(lambda: "approach_object" in probe.states or probe.result is not None, 150.0, 0.1)
+        reached = wait_until(
+            lambda: "approach_object" in probe.states or probe.result is not None, 150.0, 0.1
+        )
         assert reached and "approach_object" in probe.states, (probe.states, probe.result)
         track = list(probe.truth["base"])
         probe.call("/refining_policy/cancel")
@@ -125,9 +156,11 @@ def run_approach(tmp_path, probe: Probe, seed: int) -> None:
     start_offset = float(np.linalg.norm(np.array(track[0][:2]) - world.start))
     assert len(track) > 50 and start_offset < 0.05, (len(track), start_offset)
     origin, footprint = clearances(track, world.obstacles, world.footprint)
-    print(f"seed {seed}: approach region reached in {time.monotonic() - t0:.1f} s wall, {len(track)} "
-          f"ground-truth samples; least clearance of the base origin {origin:.3f} m "
-          f"(grown radius {radius:.2f} m), of the base footprint {footprint:.3f} m")
+    print(
+        f"seed {seed}: approach region reached in {time.monotonic() - t0:.1f} s wall, {len(track)} "
+        f"ground-truth samples; least clearance of the base origin {origin:.3f} m "
+        f"(grown radius {radius:.2f} m), of the base footprint {footprint:.3f} m"
+    )
     assert origin >= radius
     assert footprint > 0.0
 

@@ -5,6 +5,7 @@ controller and the refining policy: the policy starts a trial on the replayed da
 occupancy grid from the replayed /scan, fuses the replayed detections, and the controller answers
 with /cmd_vel. Nothing of the simulator runs in the second half.
 """
+
 from __future__ import annotations
 
 import os
@@ -27,26 +28,50 @@ from palm_bags.bag_reader import BagReader
 
 pytestmark = pytest.mark.ros
 
-SENSOR_TOPICS = ["/clock", "/robot_description", "/joint_states", "/odom", "/scan",
-                 "/object/detection", "/left_palm/heel/wrench", "/left_palm/tips/wrench",
-                 "/right_palm/heel/wrench", "/right_palm/tips/wrench"]
+SENSOR_TOPICS = [
+    "/clock",
+    "/robot_description",
+    "/joint_states",
+    "/odom",
+    "/scan",
+    "/object/detection",
+    "/left_palm/heel/wrench",
+    "/left_palm/tips/wrench",
+    "/right_palm/heel/wrench",
+    "/right_palm/tips/wrench",
+]
 
 
 def test_replayed_sensor_bag_drives_policy_and_controller(tmp_path):
     env = isolated_environment(int(os.environ["ROS_DOMAIN_ID"]))
     bag = tmp_path / "sensors"
-    sim = NodeProcess("sim_bridge", "sim_bridge", name="sim_bridge", env=env,
-                      log_path=tmp_path / "sim.log",
-                      parameters={"scenario": "platform", "seed": 2})
-    recorder = NodeProcess("palm_bags", "bag_record", name="bag_recorder", env=env,
-                           log_path=tmp_path / "record.log",
-                           arguments=["-o", str(bag), *SENSOR_TOPICS])
+    sim = NodeProcess(
+        "sim_bridge",
+        "sim_bridge",
+        name="sim_bridge",
+        env=env,
+        log_path=tmp_path / "sim.log",
+        parameters={"scenario": "platform", "seed": 2},
+    )
+    recorder = NodeProcess(
+        "palm_bags",
+        "bag_record",
+        name="bag_recorder",
+        env=env,
+        log_path=tmp_path / "record.log",
+        arguments=["-o", str(bag), *SENSOR_TOPICS],
+    )
     try:
         recorder.start()
         sim.start()
         # Record until the slowest sensor (detection, 5 Hz sim) has a few messages.
-        assert wait_until(lambda: (tmp_path / "record.log").exists() and
-                          "recording /object/detection" in (tmp_path / "record.log").read_text(), 60)
+        assert wait_until(
+            lambda: (
+                (tmp_path / "record.log").exists()
+                and "recording /object/detection" in (tmp_path / "record.log").read_text()
+            ),
+            60,
+        )
         time.sleep(8.0)
     finally:
         recorder.stop()
@@ -62,21 +87,41 @@ def test_replayed_sensor_bag_drives_policy_and_controller(tmp_path):
     seen: dict[str, list] = {"grid": [], "estimate": [], "cmd_vel": [], "status": []}
     qos = QoSProfile(depth=50)
     probe.create_subscription(OccupancyGrid, "/refining_policy/grid", seen["grid"].append, qos)
-    probe.create_subscription(PoseWithCovarianceStamped, "/object/estimate",
-                              seen["estimate"].append, qos)
+    probe.create_subscription(
+        PoseWithCovarianceStamped, "/object/estimate", seen["estimate"].append, qos
+    )
     probe.create_subscription(Twist, "/cmd_vel", seen["cmd_vel"].append, qos)
     probe.create_subscription(DiagnosticStatus, "/controller/status", seen["status"].append, qos)
     start = probe.create_client(Trigger, "/refining_policy/start")
 
     graph = [
-        NodeProcess("refining_policy", "controller", name="controller", env=env,
-                    log_path=tmp_path / "controller.log", parameters={"use_sim_time": True}),
-        NodeProcess("refining_policy", "refining_policy", name="refining_policy", env=env,
-                    log_path=tmp_path / "policy.log", parameters={"use_sim_time": True},
-                    params_files=[Path(get_package_share_directory("refining_policy"))
-                                  / "config" / "platform.yaml"]),
-        NodeProcess("palm_bags", "bag_play", name="bag_player", env=env,
-                    log_path=tmp_path / "play.log", arguments=[str(bag), "--delay", "2"]),
+        NodeProcess(
+            "refining_policy",
+            "controller",
+            name="controller",
+            env=env,
+            log_path=tmp_path / "controller.log",
+            parameters={"use_sim_time": True},
+        ),
+        NodeProcess(
+            "refining_policy",
+            "refining_policy",
+            name="refining_policy",
+            env=env,
+            log_path=tmp_path / "policy.log",
+            parameters={"use_sim_time": True},
+            params_files=[
+                Path(get_package_share_directory("refining_policy")) / "config" / "platform.yaml"
+            ],
+        ),
+        NodeProcess(
+            "palm_bags",
+            "bag_play",
+            name="bag_player",
+            env=env,
+            log_path=tmp_path / "play.log",
+            arguments=[str(bag), "--delay", "2"],
+        ),
     ]
     try:
         for node in graph:
@@ -92,9 +137,12 @@ def test_replayed_sensor_bag_drives_policy_and_controller(tmp_path):
 
         def graph_answers() -> bool:
             executor.spin_once(timeout_sec=0.1)
-            return (any(sum(1 for cell in g.data if cell > 50) > 0 for g in seen["grid"])
-                    and seen["estimate"] and seen["status"]
-                    and any(abs(t.linear.x) + abs(t.angular.z) > 1e-3 for t in seen["cmd_vel"]))
+            return (
+                any(sum(1 for cell in g.data if cell > 50) > 0 for g in seen["grid"])
+                and seen["estimate"]
+                and seen["status"]
+                and any(abs(t.linear.x) + abs(t.angular.z) > 1e-3 for t in seen["cmd_vel"])
+            )
 
         assert wait_until(graph_answers, 40.0, period=0.0), {k: len(v) for k, v in seen.items()}
     finally:

@@ -1,4 +1,5 @@
 """The bringup starts a scenario's nodes, stops them all on Ctrl-C, and fails loudly when one dies."""
+
 from __future__ import annotations
 
 import json
@@ -24,8 +25,12 @@ class Bringup:
         env = isolated_environment(int(os.environ["ROS_DOMAIN_ID"]))
         self.process = subprocess.Popen(
             [str(executable_path("palm_bringup", "bringup")), "--output", str(output), *args],
-            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-            start_new_session=True)
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            start_new_session=True,
+        )
         self._reader = threading.Thread(target=self._read, daemon=True)
         self._reader.start()
 
@@ -41,9 +46,15 @@ class Bringup:
         return {m[1]: int(m[2]) for m in re.finditer(r"started (\S+) \(pid (\d+)\)", self.text)}
 
     def wait_for(self, pattern: str, timeout: float) -> bool:
-        return wait_until(lambda: re.search(pattern, self.text) is not None
-                          or self.process.poll() is not None, timeout) and \
-            re.search(pattern, self.text) is not None
+        return (
+            wait_until(
+                lambda: (
+                    re.search(pattern, self.text) is not None or self.process.poll() is not None
+                ),
+                timeout,
+            )
+            and re.search(pattern, self.text) is not None
+        )
 
     def finish(self, timeout: float = 60.0) -> int:
         try:
@@ -66,8 +77,9 @@ def alive(pid: int) -> bool:
 
 
 def test_ctrl_c_stops_every_child_and_closes_the_bag(tmp_path):
-    bringup = Bringup(["--scenario", "platform", "--nodes", "sim", "--real-time-factor", "1"],
-                      tmp_path)
+    bringup = Bringup(
+        ["--scenario", "platform", "--nodes", "sim", "--real-time-factor", "1"], tmp_path
+    )
     try:
         assert bringup.wait_for(r"scenario 'platform' is up", 90), bringup.text
         pids = bringup.child_pids()
@@ -82,15 +94,20 @@ def test_ctrl_c_stops_every_child_and_closes_the_bag(tmp_path):
     assert summary["error"] == "interrupted by SIGINT"
     bag = Path(summary["bag"])
     assert (bag / "metadata.yaml").is_file(), sorted(p.name for p in bag.iterdir())
-    info = subprocess.run([str(executable_path("palm_bags", "bag_info")), str(bag)],
-                          capture_output=True, text=True, timeout=60)
+    info = subprocess.run(
+        [str(executable_path("palm_bags", "bag_info")), str(bag)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert info.returncode == 0, info.stderr
     assert "/joint_states" in info.stdout and "/clock" in info.stdout
 
 
 def test_a_dying_node_stops_the_others_and_is_named(tmp_path):
-    bringup = Bringup(["--scenario", "corner", "--nodes", "sim", "--real-time-factor", "1"],
-                      tmp_path)
+    bringup = Bringup(
+        ["--scenario", "corner", "--nodes", "sim", "--real-time-factor", "1"], tmp_path
+    )
     try:
         assert bringup.wait_for(r"scenario 'corner' is up", 90), bringup.text
         pids = bringup.child_pids()
@@ -116,7 +133,9 @@ def test_a_domain_where_another_graph_runs_is_refused(tmp_path):
     context.init()
     squatter = rclpy.create_node("other_graph_node", context=context)
     try:
-        bringup = Bringup(["--scenario", "platform", "--nodes", "sim", "--domain-wait", "2"], tmp_path)
+        bringup = Bringup(
+            ["--scenario", "platform", "--nodes", "sim", "--domain-wait", "2"], tmp_path
+        )
         code = bringup.finish(60)
     finally:
         squatter.destroy_node()
@@ -140,8 +159,22 @@ def test_a_hidden_node_such_as_the_ros2_daemon_is_not_another_graph(tmp_path):
     context.init()
     daemon = rclpy.create_node(f"_ros2cli_daemon_{domain}_0a1b2c3d", context=context)
     try:
-        bringup = Bringup(["--scenario", "platform", "--nodes", "sim", "--no-record", "--domain-wait", "2",
-                           "--real-time-factor", "1", "--duration", "1"], tmp_path)
+        bringup = Bringup(
+            [
+                "--scenario",
+                "platform",
+                "--nodes",
+                "sim",
+                "--no-record",
+                "--domain-wait",
+                "2",
+                "--real-time-factor",
+                "1",
+                "--duration",
+                "1",
+            ],
+            tmp_path,
+        )
         code = bringup.finish(120)
     finally:
         daemon.destroy_node()

@@ -1,5 +1,6 @@
 """bringup --params-file / --param as ros2 launch users expect them (later file wins, --param wins
 over files, unknown nodes and parameters refused with the reason) and --foxglove's relay."""
+
 from __future__ import annotations
 
 import socket
@@ -25,13 +26,27 @@ def _file(tmp_path: Path, name: str, content) -> Path:
 
 def test_files_are_checked_before_anything_starts(tmp_path):
     specs = load_graph("platform")
-    good = _file(tmp_path, "good.yaml", {"sim_bridge": {"ros__parameters": {"scan_rate": 4.0, "a": {"b": 1}}},
-                                         "/**": {"ros__parameters": {"box_mass": 2.0}}})
-    assert read_params_file(good, specs) == {"sim_bridge": {"scan_rate", "a.b"}, WILDCARD: {"box_mass"}}
-    assert requested([good], {"policy": {"reach_timeout": "40.0"}}, specs)["refining_policy"] == {"reach_timeout"}
-    for content, reason in (({"nobody": {"ros__parameters": {"x": 1}}}, "no node 'nobody'"),
-                            ({"sim_bridge": {"x": 1}}, "no ros__parameters"),
-                            ("[1, 2]", "expected a mapping"), ("a: [", "while parsing")):
+    good = _file(
+        tmp_path,
+        "good.yaml",
+        {
+            "sim_bridge": {"ros__parameters": {"scan_rate": 4.0, "a": {"b": 1}}},
+            "/**": {"ros__parameters": {"box_mass": 2.0}},
+        },
+    )
+    assert read_params_file(good, specs) == {
+        "sim_bridge": {"scan_rate", "a.b"},
+        WILDCARD: {"box_mass"},
+    }
+    assert requested([good], {"policy": {"reach_timeout": "40.0"}}, specs)["refining_policy"] == {
+        "reach_timeout"
+    }
+    for content, reason in (
+        ({"nobody": {"ros__parameters": {"x": 1}}}, "no node 'nobody'"),
+        ({"sim_bridge": {"x": 1}}, "no ros__parameters"),
+        ("[1, 2]", "expected a mapping"),
+        ("a: [", "while parsing"),
+    ):
         with pytest.raises(ValueError, match=reason):
             read_params_file(_file(tmp_path, "bad.yaml", content), specs)
     with pytest.raises(ValueError, match="missing.yaml"):
@@ -49,12 +64,35 @@ def test_later_files_win_param_wins_over_files_and_foxglove_listens(tmp_path):
     import rclpy
     from rcl_interfaces.srv import GetParameters
 
-    first = _file(tmp_path, "first.yaml", {"sim_bridge": {"ros__parameters": {"scan_rate": 4.0, "tf_rate": 2.0}}})
-    second = _file(tmp_path, "second.yaml", {"/sim_bridge": {"ros__parameters": {"scan_rate": 8.0}}})
+    first = _file(
+        tmp_path,
+        "first.yaml",
+        {"sim_bridge": {"ros__parameters": {"scan_rate": 4.0, "tf_rate": 2.0}}},
+    )
+    second = _file(
+        tmp_path, "second.yaml", {"/sim_bridge": {"ros__parameters": {"scan_rate": 8.0}}}
+    )
     port = _free_port()
-    bringup = Bringup(["--scenario", "platform", "--nodes", "sim", "--no-record", "--duration", "60",
-                       "--params-file", str(first), "--params-file", str(second),
-                       "--param", "sim:tf_rate:=5.0", "--foxglove", str(port)], tmp_path)
+    bringup = Bringup(
+        [
+            "--scenario",
+            "platform",
+            "--nodes",
+            "sim",
+            "--no-record",
+            "--duration",
+            "60",
+            "--params-file",
+            str(first),
+            "--params-file",
+            str(second),
+            "--param",
+            "sim:tf_rate:=5.0",
+            "--foxglove",
+            str(port),
+        ],
+        tmp_path,
+    )
     node = None
     try:
         # the test's node joins after the start: the bringup refuses a domain with other nodes
@@ -71,6 +109,7 @@ def test_later_files_win_param_wins_over_files_and_foxglove_listens(tmp_path):
         def listening() -> bool:
             with socket.socket() as s:
                 return s.connect_ex(("127.0.0.1", port)) == 0
+
         assert wait_until(listening, 30.0), bringup.text
     finally:
         if node is not None:
@@ -83,8 +122,20 @@ def test_later_files_win_param_wins_over_files_and_foxglove_listens(tmp_path):
 @pytest.mark.ros
 def test_an_unknown_parameter_is_refused_with_what_the_node_has(tmp_path):
     typo = _file(tmp_path, "typo.yaml", {"sim_bridge": {"ros__parameters": {"scan_rat": 4.0}}})
-    bringup = Bringup(["--scenario", "platform", "--nodes", "sim", "--no-record", "--duration", "60",
-                       "--params-file", str(typo)], tmp_path)
+    bringup = Bringup(
+        [
+            "--scenario",
+            "platform",
+            "--nodes",
+            "sim",
+            "--no-record",
+            "--duration",
+            "60",
+            "--params-file",
+            str(typo),
+        ],
+        tmp_path,
+    )
     assert bringup.finish(120.0) == 2, bringup.text
     assert "node 'sim_bridge' has no parameter 'scan_rat' (it has: " in bringup.text
     assert "scan_rate" in bringup.text

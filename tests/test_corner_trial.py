@@ -10,6 +10,7 @@ guarded_move re-entry of seeds 11 and 13 in runs/final/corner, docs/policy.md "C
 and the box estimate refined by the touch must be within 1.5 cm of the box (the platform's face
 model, applied to the corner touch before session 4, put it 2.4-4.3 cm off).
 """
+
 from __future__ import annotations
 
 import math
@@ -31,7 +32,13 @@ sys.path.insert(0, str(Path(__file__).parent))  # the system-test helpers beside
 from test_policy_trials import STREAM, Probe  # noqa: E402
 
 pytestmark = pytest.mark.ros
-CORNER_STATES = ["approach_region", "approach_object", "guarded_move", "plan_pickup", "execute_plan"]
+CORNER_STATES = [
+    "approach_region",
+    "approach_object",
+    "guarded_move",
+    "plan_pickup",
+    "execute_plan",
+]
 
 
 def box_corners(world: dict, position, quaternion) -> np.ndarray:
@@ -53,7 +60,7 @@ def test_corner_trial_from_far_away_ends_with_the_box_on_the_palm(tmp_path):
         def on_wrench(part: str, msg: WrenchStamped) -> None:
             palm[part] = -msg.wrench.force.z
             if len(palm) == 2 and probe.states[-1:] == ["execute_plan"]:
-                plan_touch.append(sum(palm.values()))   # the palm's normal force while the plan runs
+                plan_touch.append(sum(palm.values()))  # the palm's normal force while the plan runs
 
         odom, base, touched = deque(maxlen=1), deque(maxlen=1), []
 
@@ -65,33 +72,46 @@ def test_corner_trial_from_far_away_ends_with_the_box_on_the_palm(tmp_path):
             """The estimate's error in the true box frame (as the analysis measures it) while the
             planner plans: the box stands still and the touch has been fused."""
             if probe.states[-1:] == ["plan_pickup"] and odom and base and box:
-                in_base = to_frame(planar(odom[-1].pose.pose), np.array([msg.pose.pose.position.x,
-                                                                         msg.pose.pose.position.y]))
+                in_base = to_frame(
+                    planar(odom[-1].pose.pose),
+                    np.array([msg.pose.pose.position.x, msg.pose.pose.position.y]),
+                )
                 in_world = from_frame(planar(base[-1].pose), in_base)
                 touched.append(to_frame(planar(box[-1].pose), in_world))
 
         probe.node.create_subscription(PoseStamped, "/sim/ground_truth/box", box.append, STREAM)
-        probe.node.create_subscription(PoseStamped, "/sim/ground_truth/base", lambda m: base.append(m), STREAM)
+        probe.node.create_subscription(
+            PoseStamped, "/sim/ground_truth/base", lambda m: base.append(m), STREAM
+        )
         probe.node.create_subscription(Odometry, "/odom", lambda m: odom.append(m), STREAM)
-        probe.node.create_subscription(PoseWithCovarianceStamped, "/object/estimate", on_estimate, STREAM)
+        probe.node.create_subscription(
+            PoseWithCovarianceStamped, "/object/estimate", on_estimate, STREAM
+        )
         for part in ("heel", "tips"):
-            probe.node.create_subscription(WrenchStamped, f"/palm/{part}/wrench",
-                                           lambda m, k=part: on_wrench(k, m), STREAM)
+            probe.node.create_subscription(
+                WrenchStamped, f"/palm/{part}/wrench", lambda m, k=part: on_wrench(k, m), STREAM
+            )
         try:
             probe.start_trial()
             result = probe.wait_result(600.0)
             assert result["success"], result
             assert result["visited"] == CORNER_STATES, result["visited"]
             assert result["in_table_order"] and not result["violations"], result
-            assert plan_touch and min(plan_touch) > policy["contact_release"], (len(plan_touch), min(plan_touch, default=None))
+            assert plan_touch and min(plan_touch) > policy["contact_release"], (
+                len(plan_touch),
+                min(plan_touch, default=None),
+            )
             assert touched and np.linalg.norm(touched[-1]) < 0.015, touched[-1:]
 
             def on_palm_alone() -> bool:
                 """Ground truth (evaluation only): clear of floor, chocks and wall; the palm carries it."""
                 p, q = box[-1].pose.position, box[-1].pose.orientation
                 corners = box_corners(world, (p.x, p.y, p.z), (q.x, q.y, q.z, q.w))
-                return (corners[:, 2].min() > chock_top + 0.005 and world["wall_x"] - corners[:, 0].max() > 0.005
-                        and sum(palm.values()) > 0.8 * weight)
+                return (
+                    corners[:, 2].min() > chock_top + 0.005
+                    and world["wall_x"] - corners[:, 0].max() > 0.005
+                    and sum(palm.values()) > 0.8 * weight
+                )
 
             assert wait_until(lambda: box and on_palm_alone(), 20.0), (box[-1:], palm)
         finally:

@@ -2,6 +2,7 @@
 /controller/mode and /controller/target messages at several moments of turn-drive-turn are
 repaired by the policy within a cycle or two, and a /sim/reset mid-trial ends the trial as
 `odom_jump`. One trial serves both, to keep the test short."""
+
 from __future__ import annotations
 
 import math
@@ -33,8 +34,14 @@ def target(frame: str, x: float, qw: float = 1.0) -> PoseStamped:
 
 
 #: the burst of the issue, ending on a refused target (the order that stuck for 54 s)
-BURST = [String(data="dance"), target("map", 1.0), String(data=""), target("odom", math.nan),
-         target("odom", 1.0, qw=0.0), target("", 1e9)]
+BURST = [
+    String(data="dance"),
+    target("map", 1.0),
+    String(data=""),
+    target("odom", math.nan),
+    target("odom", 1.0, qw=0.0),
+    target("", 1e9),
+]
 
 
 @pytest.fixture
@@ -47,23 +54,37 @@ def probe():
 
 
 def test_malformed_commands_are_repaired_and_a_reset_ends_the_trial(tmp_path, probe):
-    statuses: list[tuple[float, int, str]] = []   # (wall time, level, reason)
+    statuses: list[tuple[float, int, str]] = []  # (wall time, level, reason)
     node = probe.node
-    node.create_subscription(DiagnosticStatus, "/controller/status", lambda m: statuses.append(
-        (time.monotonic(), m.level[0], next((kv.value for kv in m.values if kv.key == "reason"), ""))), RELIABLE)
+    node.create_subscription(
+        DiagnosticStatus,
+        "/controller/status",
+        lambda m: statuses.append(
+            (
+                time.monotonic(),
+                m.level[0],
+                next((kv.value for kv in m.values if kv.key == "reason"), ""),
+            )
+        ),
+        RELIABLE,
+    )
     mode_pub = node.create_publisher(String, "/controller/mode", RELIABLE)
     target_pub = node.create_publisher(PoseStamped, "/controller/target", RELIABLE)
     with start_graph("platform", tmp_path, {"sim": {"seed": 3}}):
         probe.start_trial(60.0)
         assert wait_until(lambda: "approach_object" in probe.states, 150.0), probe.states
-        for pause in (0.0, 0.3, 1.1):   # several moments of the turn-drive-turn
+        for pause in (0.0, 0.3, 1.1):  # several moments of the turn-drive-turn
             time.sleep(pause)
             sent = time.monotonic()
             for msg in BURST:
                 (mode_pub if isinstance(msg, String) else target_pub).publish(msg)
-            assert wait_until(lambda: any(t > sent and level == 2 for t, level, _ in statuses), 5.0), statuses[-5:]
+            assert wait_until(
+                lambda: any(t > sent and level == 2 for t, level, _ in statuses), 5.0
+            ), statuses[-5:]
             # repaired: the controller runs again (OK) and goes on without a refusal
-            assert wait_until(lambda: statuses[-1][0] > sent and statuses[-1][1] == 0, 5.0), statuses[-5:]
+            assert wait_until(lambda: statuses[-1][0] > sent and statuses[-1][1] == 0, 5.0), (
+                statuses[-5:]
+            )
             assert probe.result is None, probe.result
         log = (tmp_path / "refining_policy.log").read_text()
         assert "controller error (command): " in log
@@ -73,6 +94,8 @@ def test_malformed_commands_are_repaired_and_a_reset_ends_the_trial(tmp_path, pr
         assert ok, message
         t = time.monotonic()
         result = probe.wait_result(30.0)
-        assert result["outcome"] == "odom_jump" and "the robot was reset or moved" in result["reason"], result
+        assert (
+            result["outcome"] == "odom_jump" and "the robot was reset or moved" in result["reason"]
+        ), result
         assert probe.states[-1] == "odom_jump"
         assert_stopped(probe, t)

@@ -3,6 +3,7 @@
 test_platform_trial is THE fast end-to-end test of the suite. Ground truth is read for evaluation
 only (box lift, zero base velocity after a failure).
 """
+
 from __future__ import annotations
 
 import json
@@ -21,7 +22,9 @@ from std_srvs.srv import Trigger
 from palm_bringup.graph import start_graph
 from palm_common.process import wait_until
 
-LATCHED = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+LATCHED = QoSProfile(
+    depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+)
 STREAM = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
 
 
@@ -40,8 +43,12 @@ class Probe:
         n.create_subscription(String, "/refining_policy/state", self._on_state, LATCHED)
         n.create_subscription(String, "/refining_policy/result", self._on_result, LATCHED)
         for name in ("base", "box"):
-            n.create_subscription(PoseStamped, f"/sim/ground_truth/{name}",
-                                  lambda m, k=name: self._on_truth(k, m), STREAM)
+            n.create_subscription(
+                PoseStamped,
+                f"/sim/ground_truth/{name}",
+                lambda m, k=name: self._on_truth(k, m),
+                STREAM,
+            )
         n.create_subscription(Twist, "/cmd_vel", self._on_cmd, STREAM)
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(n)
@@ -87,8 +94,9 @@ class Probe:
         raise AssertionError(f"policy never accepted start: {message}")
 
     def wait_result(self, timeout: float) -> dict:
-        assert wait_until(lambda: self.result is not None, timeout, 0.2), \
+        assert wait_until(lambda: self.result is not None, timeout, 0.2), (
             f"no trial result within {timeout} s; states {self.states}"
+        )
         return self.result
 
     def base_speed_after(self, t0: float) -> float:
@@ -128,7 +136,7 @@ def assert_stopped(probe: Probe, since: float) -> None:
     time.sleep(1.0)
     n = len(probe.truth["base"])
     time.sleep(1.0)
-    recent = probe.truth["base"][n - 1:]
+    recent = probe.truth["base"][n - 1 :]
     assert max(abs(a[0] - recent[0][0]) + abs(a[1] - recent[0][1]) for a in recent) < 0.01
 
 
@@ -150,7 +158,9 @@ def test_platform_trial(tmp_path, probe):
 def test_cancel_mid_trial_stops_the_robot(tmp_path, probe):
     with start_graph("platform", tmp_path, {"sim": {"seed": 4}}):
         probe.start_trial(60.0)
-        assert wait_until(lambda: "approach_object" in probe.states or "approach_region" in probe.states, 60.0)
+        assert wait_until(
+            lambda: "approach_object" in probe.states or "approach_region" in probe.states, 60.0
+        )
         time.sleep(2.0)
         t = time.monotonic()
         ok, message = probe.call("/refining_policy/cancel")
@@ -164,10 +174,14 @@ def test_cancel_mid_trial_stops_the_robot(tmp_path, probe):
 
 def test_state_timeout_ends_in_named_failure(tmp_path, probe):
     # approach_object cannot finish in 2 s of sim time from ~1.6 m away.
-    with start_graph("platform", tmp_path, {"sim": {"seed": 5}, "policy": {"timeout_approach_object": 2.0}}):
+    with start_graph(
+        "platform", tmp_path, {"sim": {"seed": 5}, "policy": {"timeout_approach_object": 2.0}}
+    ):
         probe.start_trial(60.0)
         result = probe.wait_result(180.0)
-        assert result["outcome"] == "timeout" and result["failure_state"] == "approach_object", result
+        assert result["outcome"] == "timeout" and result["failure_state"] == "approach_object", (
+            result
+        )
         assert "exceeded 2.0 s" in result["reason"]
         assert probe.states[-1] == "timeout"
         assert_stopped(probe, time.monotonic() - 5.0)
@@ -180,6 +194,8 @@ def test_killed_controller_ends_in_named_failure(tmp_path, probe):
         t = time.monotonic()
         graph.nodes["controller"].process.kill()
         result = probe.wait_result(60.0)
-        assert result["outcome"] == "controller_lost" and "no /controller/status" in result["reason"]
+        assert (
+            result["outcome"] == "controller_lost" and "no /controller/status" in result["reason"]
+        )
         assert probe.states[-1] == "controller_lost"
         assert_stopped(probe, t)

@@ -6,6 +6,7 @@ hold the new values under the one name per quantity: the simulator's world, the 
 the planner's task and the controller's squeeze width. The simulator's box really is the new one
 (ground truth height above the floor).
 """
+
 from __future__ import annotations
 
 import math
@@ -22,14 +23,34 @@ from palm_common.process import wait_until
 
 pytestmark = pytest.mark.ros
 
-TASK = {"box_size_x": 0.18, "box_size_y": 0.30, "box_size_z": 0.14, "box_mass": 0.7,
-        "wall_friction": 0.15, "floor_friction": 0.6, "palm_friction": 0.25}
+TASK = {
+    "box_size_x": 0.18,
+    "box_size_y": 0.30,
+    "box_size_z": 0.14,
+    "box_mass": 0.7,
+    "wall_friction": 0.15,
+    "floor_friction": 0.6,
+    "palm_friction": 0.25,
+}
 READS = {  # node: the task quantities it uses
-    "sim_bridge": ("box_size_x", "box_size_y", "box_size_z", "box_mass", "wall_friction",
-                   "floor_friction", "palm_friction"),
+    "sim_bridge": (
+        "box_size_x",
+        "box_size_y",
+        "box_size_z",
+        "box_mass",
+        "wall_friction",
+        "floor_friction",
+        "palm_friction",
+    ),
     "refining_policy": ("box_size_x", "box_size_y", "box_size_z"),
-    "palm_planner": ("box_size_x", "box_size_z", "box_mass", "wall_friction", "floor_friction",
-                     "palm_friction"),
+    "palm_planner": (
+        "box_size_x",
+        "box_size_z",
+        "box_mass",
+        "wall_friction",
+        "floor_friction",
+        "palm_friction",
+    ),
     "controller": ("box_size_y",),
 }
 
@@ -64,8 +85,12 @@ def test_the_box_written_once_reaches_every_node(tmp_path, node):
     edited = tmp_path / "corner.yaml"
     edited.write_text(yaml.safe_dump(config))
     box = []
-    node.create_subscription(PoseStamped, "/sim/ground_truth/box", box.append,
-                             QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT))
+    node.create_subscription(
+        PoseStamped,
+        "/sim/ground_truth/box",
+        box.append,
+        QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT),
+    )
     with start_graph("corner", tmp_path, params_files=[edited]):
         for target, names in READS.items():
             values = parameters(node, target, names)

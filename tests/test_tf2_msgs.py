@@ -3,6 +3,7 @@
 Other ROS 2 machines only match our /tf if the type hash is upstream's (geometry2, jazzy), so
 the build from the wheels' generators is checked against the published value, not just built.
 """
+
 import json
 from pathlib import Path
 
@@ -32,7 +33,9 @@ def test_every_upstream_interface_is_built() -> None:
     assert TF2Error.TRANSFORM_ERROR == 6
     assert "frame_yaml" in FrameGraph.Response.get_fields_and_field_types()
     assert "advanced" in LookupTransform.Goal.get_fields_and_field_types()
-    assert TFMessage.get_fields_and_field_types() == {"transforms": "sequence<geometry_msgs/TransformStamped>"}
+    assert TFMessage.get_fields_and_field_types() == {
+        "transforms": "sequence<geometry_msgs/TransformStamped>"
+    }
 
 
 def test_tfmessage_round_trips_through_cdr() -> None:

@@ -1,4 +1,5 @@
 """ament_python package palm_bags."""
+
 from setuptools import find_packages, setup
 
 PACKAGE = "palm_bags"

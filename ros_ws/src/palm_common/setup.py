@@ -1,4 +1,5 @@
 """ament_python package palm_common."""
+
 from setuptools import find_packages, setup
 
 PACKAGE = "palm_common"
@@ -17,6 +18,6 @@ setup(
     maintainer="Palm pickup maintainers",
     maintainer_email="maintainers@palm-pickup.dev",
     description="ROS glue every palm pickup node shares: QoS profiles by meaning, polled inputs, "
-                "the spin loop, angle and quaternion helpers.",
+    "the spin loop, angle and quaternion helpers.",
     license="Apache-2.0",
 )

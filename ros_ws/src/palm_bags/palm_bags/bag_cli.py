@@ -5,6 +5,7 @@ The tools install it first thing in `main`, before rclpy and the message package
 a traceback, and one from a shell background job (which starts with SIGINT ignored) would be
 lost. Installed, both only set the flag, and the tool closes a complete bag.
 """
+
 from __future__ import annotations
 
 import argparse

@@ -3,6 +3,7 @@
 Everything that makes our bags readable by `ros2 bag` (rosbag2 Jazzy, metadata version 9) and
 Foxglove lives here, in one place, without rclpy: the recorder, player and info tool all use it.
 """
+
 from __future__ import annotations
 
 import importlib
@@ -30,8 +31,23 @@ DEFINITION_SEPARATOR = "=" * 80 + "\n"
 # rmw's "infinite" duration, as rosbag2 writes it.
 INFINITE_NS = 9223372036854775807
 
-_PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16",
-               "int32", "uint32", "int64", "uint64", "string", "wstring"}
+_PRIMITIVES = {
+    "bool",
+    "byte",
+    "char",
+    "float32",
+    "float64",
+    "int8",
+    "uint8",
+    "int16",
+    "uint16",
+    "int32",
+    "uint32",
+    "int64",
+    "uint64",
+    "string",
+    "wstring",
+}
 # A field's type at the start of a .msg line (the same rule rosbag2's definition cache uses).
 _FIELD_TYPE = re.compile(r"(?:^|\n)\s*([a-zA-Z0-9_/]+)(?:\[[^\]]*\])?\s+")
 _TYPE_NAME = re.compile(r"^([a-zA-Z][a-zA-Z0-9_]*)/(?:(msg|srv)/)?([a-zA-Z][a-zA-Z0-9_]*)$")
@@ -137,9 +153,13 @@ class QosRecord:
 
     def to_dict(self) -> dict:
         return {
-            "history": self.history, "depth": self.depth, "reliability": self.reliability,
-            "durability": self.durability, "deadline": _duration(self.deadline_ns),
-            "lifespan": _duration(self.lifespan_ns), "liveliness": self.liveliness,
+            "history": self.history,
+            "depth": self.depth,
+            "reliability": self.reliability,
+            "durability": self.durability,
+            "deadline": _duration(self.deadline_ns),
+            "lifespan": _duration(self.lifespan_ns),
+            "liveliness": self.liveliness,
             "liveliness_lease_duration": _duration(self.liveliness_lease_duration_ns),
             "avoid_ros_namespace_conventions": self.avoid_ros_namespace_conventions,
         }
@@ -164,7 +184,14 @@ class QosRecord:
 _HISTORY = ("system_default", "keep_last", "keep_all", "unknown")
 _RELIABILITY = ("system_default", "reliable", "best_effort", "unknown", "best_available")
 _DURABILITY = ("system_default", "transient_local", "volatile", "unknown", "best_available")
-_LIVELINESS = ("system_default", "automatic", "manual_by_node", "manual_by_topic", "unknown", "best_available")
+_LIVELINESS = (
+    "system_default",
+    "automatic",
+    "manual_by_node",
+    "manual_by_topic",
+    "unknown",
+    "best_available",
+)
 
 
 def _policy(value, names: tuple[str, ...]) -> str:
@@ -186,8 +213,9 @@ def _nanoseconds(value) -> int:
 
 def qos_yaml(profiles: list[QosRecord]) -> str:
     """The `offered_qos_profiles` string of an MCAP channel (a YAML list, as rosbag2 dumps it)."""
-    return yaml.safe_dump([p.to_dict() for p in profiles], sort_keys=False,
-                          default_flow_style=False)
+    return yaml.safe_dump(
+        [p.to_dict() for p in profiles], sort_keys=False, default_flow_style=False
+    )
 
 
 def parse_qos(value) -> list[QosRecord]:
@@ -207,8 +235,10 @@ def request_qos(offers: list[QosRecord]) -> QosRecord:
     """
     reliable = bool(offers) and all(o.reliability == "reliable" for o in offers)
     latched = bool(offers) and all(o.durability == "transient_local" for o in offers)
-    return QosRecord(reliability="reliable" if reliable else "best_effort",
-                     durability="transient_local" if latched else "volatile")
+    return QosRecord(
+        reliability="reliable" if reliable else "best_effort",
+        durability="transient_local" if latched else "volatile",
+    )
 
 
 def replay_qos(offers: list[QosRecord]) -> QosRecord:
@@ -220,12 +250,15 @@ def replay_qos(offers: list[QosRecord]) -> QosRecord:
     if not offers or len({(o.reliability, o.durability) for o in offers}) != 1:
         return QosRecord(depth=100)
     first = offers[0]
-    reliability = first.reliability if first.reliability in ("reliable", "best_effort") \
-        else "reliable"
+    reliability = (
+        first.reliability if first.reliability in ("reliable", "best_effort") else "reliable"
+    )
     latched = first.durability == "transient_local"
-    return QosRecord(reliability=reliability,
-                     durability="transient_local" if latched else "volatile",
-                     depth=1 if latched else 100)
+    return QosRecord(
+        reliability=reliability,
+        durability="transient_local" if latched else "volatile",
+        depth=1 if latched else 100,
+    )
 
 
 @dataclass
@@ -241,7 +274,9 @@ class TopicRecord:
     def to_dict(self) -> dict:
         return {
             "topic_metadata": {
-                "name": self.name, "type": self.type, "serialization_format": MESSAGE_ENCODING,
+                "name": self.name,
+                "type": self.type,
+                "serialization_format": MESSAGE_ENCODING,
                 "offered_qos_profiles": [q.to_dict() for q in self.offered_qos],
                 "type_description_hash": self.type_hash,
             },
@@ -259,9 +294,12 @@ class FileRecord:
     message_count: int = 0
 
     def to_dict(self) -> dict:
-        return {"path": self.path, "starting_time": {"nanoseconds_since_epoch": self.start_ns},
-                "duration": {"nanoseconds": max(0, self.end_ns - self.start_ns)},
-                "message_count": self.message_count}
+        return {
+            "path": self.path,
+            "starting_time": {"nanoseconds_since_epoch": self.start_ns},
+            "duration": {"nanoseconds": max(0, self.end_ns - self.start_ns)},
+            "message_count": self.message_count,
+        }
 
 
 def metadata_dict(topics: list[TopicRecord], files: list[FileRecord]) -> dict:
@@ -288,8 +326,9 @@ def metadata_dict(topics: list[TopicRecord], files: list[FileRecord]) -> dict:
 
 def dump_metadata(info: dict) -> str:
     """metadata.yaml text for a `rosbag2_bagfile_information` mapping."""
-    return yaml.safe_dump({"rosbag2_bagfile_information": info}, sort_keys=False,
-                          default_flow_style=False)
+    return yaml.safe_dump(
+        {"rosbag2_bagfile_information": info}, sort_keys=False, default_flow_style=False
+    )
 
 
 def serialized_metadata(info: dict) -> str:
@@ -307,8 +346,9 @@ def load_metadata(path: Path) -> dict:
     if not isinstance(info, dict) or not isinstance(info.get("relative_file_paths"), list):
         raise BagError(f"{path} is not a rosbag2 metadata file")
     if info.get("storage_identifier", STORAGE_ID) != STORAGE_ID:
-        raise BagError(f"{path}: storage '{info.get('storage_identifier')}' is not supported "
-                       "(only mcap)")
+        raise BagError(
+            f"{path}: storage '{info.get('storage_identifier')}' is not supported (only mcap)"
+        )
     return info
 
 

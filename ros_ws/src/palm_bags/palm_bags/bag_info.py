@@ -1,5 +1,6 @@
 """bag_info: what a bag holds, laid out like `ros2 bag info` (files, size, span, topics), and
 every damaged chunk (CRC checked) with its time range, and any truncation."""
+
 from __future__ import annotations
 
 import argparse
@@ -45,16 +46,30 @@ def format_info(reader: BagReader, summary: BagSummary) -> str:
     row("Start", [stamp(summary.start_ns)])
     row("End", [stamp(summary.end_ns)])
     row("Messages", [str(summary.message_count)])
-    row("Topic information", [
-        f"Topic: {t.name} | Type: {t.type} | Count: {t.message_count} | "
-        f"Serialization Format: cdr" for t in sorted(summary.topics.values(), key=lambda t: t.name)])
+    row(
+        "Topic information",
+        [
+            f"Topic: {t.name} | Type: {t.type} | Count: {t.message_count} | "
+            f"Serialization Format: cdr"
+            for t in sorted(summary.topics.values(), key=lambda t: t.name)
+        ],
+    )
     if not summary.complete:
         row("Status", ["INCOMPLETE: counts above are what is readable"])
-        row("Damaged chunks", [
-            f"{f.path.name} chunk {c.index} at byte {c.offset}: {stamp(c.start_ns)} to "
-            f"{stamp(c.end_ns)} ({c.reason})" for f in summary.files for c in f.damaged] or ["none"])
-        row("Truncated", [f"{f.path.name}: {f.truncated}" for f in summary.files
-                          if f.truncated] or ["no"])
+        row(
+            "Damaged chunks",
+            [
+                f"{f.path.name} chunk {c.index} at byte {c.offset}: {stamp(c.start_ns)} to "
+                f"{stamp(c.end_ns)} ({c.reason})"
+                for f in summary.files
+                for c in f.damaged
+            ]
+            or ["none"],
+        )
+        row(
+            "Truncated",
+            [f"{f.path.name}: {f.truncated}" for f in summary.files if f.truncated] or ["no"],
+        )
     return "\n".join(lines)
 
 

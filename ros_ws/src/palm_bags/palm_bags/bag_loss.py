@@ -9,6 +9,7 @@ no numbers) cannot be checked this way and is reported as such. The simulator lo
 published per topic when it stops (`sim_bridge.published.published_line`), which accounts for
 the end of the run; `parse_published` reads that line.
 """
+
 from __future__ import annotations
 
 import re

@@ -4,6 +4,7 @@ Messages are published as their recorded serialized bytes, on publishers with th
 QoS (transient-local topics stay transient-local), at their original spacing scaled by the
 `rate` parameter. `--clock` publishes /clock from bag time so sim-time nodes follow the bag.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -40,9 +41,14 @@ class BagPlayer(Node):
     def __init__(self, topics: list[TopicRecord], rate: float, clock_hz: float):
         super().__init__("bag_play")
         lo, hi = RATE_RANGE
-        self.declare_parameter("rate", rate, ParameterDescriptor(
-            description="playback speed factor (1: recorded timing); may change while playing",
-            floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi)]))
+        self.declare_parameter(
+            "rate",
+            rate,
+            ParameterDescriptor(
+                description="playback speed factor (1: recorded timing); may change while playing",
+                floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi)],
+            ),
+        )
         self.add_on_set_parameters_callback(self._check_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self.playback: PlaybackClock | None = None
@@ -54,18 +60,26 @@ class BagPlayer(Node):
                 self.get_logger().warning(f"not playing {topic.name}: {err}")
                 continue
             self.publishers_by_topic[topic.name] = self.create_publisher(
-                msg_type, topic.name, qos_profile(replay_qos(topic.offered_qos)))
+                msg_type, topic.name, qos_profile(replay_qos(topic.offered_qos))
+            )
         self.clock_period = 1.0 / clock_hz if clock_hz > 0 else 0.0
-        self.clock_publisher = (self.create_publisher(Clock, CLOCK_TOPIC, QoSProfile(depth=10))
-                                if clock_hz > 0 else None)
+        self.clock_publisher = (
+            self.create_publisher(Clock, CLOCK_TOPIC, QoSProfile(depth=10))
+            if clock_hz > 0
+            else None
+        )
 
     def _check_parameters(self, params) -> SetParametersResult:
         lo, hi = RATE_RANGE
         for p in params:
-            if p.name == "rate" and (not isinstance(p.value, float) or not math.isfinite(p.value)
-                                     or not lo <= p.value <= hi):
-                return SetParametersResult(successful=False,
-                                           reason=f"rate must be a float in [{lo}, {hi}]")
+            if p.name == "rate" and (
+                not isinstance(p.value, float)
+                or not math.isfinite(p.value)
+                or not lo <= p.value <= hi
+            ):
+                return SetParametersResult(
+                    successful=False, reason=f"rate must be a float in [{lo}, {hi}]"
+                )
         return SetParametersResult(successful=True)
 
     def _apply_parameters(self, params) -> None:
@@ -92,8 +106,9 @@ class BagPlayer(Node):
             if message.log_time < start_ns or message.topic not in self.publishers_by_topic:
                 continue
             if self.playback is None and message.log_time > 0:
-                self.playback = PlaybackClock(message.log_time, time.monotonic(),
-                                              self.get_parameter("rate").value)
+                self.playback = PlaybackClock(
+                    message.log_time, time.monotonic(), self.get_parameter("rate").value
+                )
             while self.playback is not None and not stop:
                 now = time.monotonic()
                 due = self.playback.wall_time(message.log_time)
@@ -114,8 +129,11 @@ class BagPlayer(Node):
         """Waits until every played topic has a matched subscriber; returns those still without."""
         deadline = time.monotonic() + timeout
         while True:
-            lonely = sorted(t for t, pub in self.publishers_by_topic.items()
-                            if pub.get_subscription_count() == 0)
+            lonely = sorted(
+                t
+                for t, pub in self.publishers_by_topic.items()
+                if pub.get_subscription_count() == 0
+            )
             if not lonely or stop or time.monotonic() >= deadline:
                 return lonely
             stop.event.wait(0.05)
@@ -131,33 +149,61 @@ class BagPlayer(Node):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="bag_play",
-                                     description="Replay a rosbag2 MCAP bag onto the ROS graph.")
+    parser = argparse.ArgumentParser(
+        prog="bag_play", description="Replay a rosbag2 MCAP bag onto the ROS graph."
+    )
     parser.add_argument("bag", help="bag folder (or one .mcap file)")
     parser.add_argument("-r", "--rate", type=float, default=1.0, help="speed factor (default 1)")
     parser.add_argument("-l", "--loop", action="store_true", help="play again and again")
-    parser.add_argument("--start-offset", type=float, default=0.0, metavar="S",
-                        help="skip the first S seconds of the bag")
-    parser.add_argument("--topics", nargs="+", default=[], metavar="TOPIC",
-                        help="play only these topics")
-    parser.add_argument("--clock", type=float, nargs="?", const=40.0, default=0.0, metavar="HZ",
-                        help="publish /clock from bag time at HZ (default 40 when given); the "
-                             "bag's own /clock is then not replayed")
-    parser.add_argument("-d", "--delay", type=float, default=0.0, metavar="S",
-                        help="wait S seconds after creating publishers (for discovery)")
-    parser.add_argument("--wait-for-subscribers", type=float, default=0.0, metavar="S",
-                        help="before playing, wait up to S seconds until every played topic has "
-                             "a subscriber (after --delay); topics still without one are named")
+    parser.add_argument(
+        "--start-offset",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="skip the first S seconds of the bag",
+    )
+    parser.add_argument(
+        "--topics", nargs="+", default=[], metavar="TOPIC", help="play only these topics"
+    )
+    parser.add_argument(
+        "--clock",
+        type=float,
+        nargs="?",
+        const=40.0,
+        default=0.0,
+        metavar="HZ",
+        help="publish /clock from bag time at HZ (default 40 when given); the "
+        "bag's own /clock is then not replayed",
+    )
+    parser.add_argument(
+        "-d",
+        "--delay",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="wait S seconds after creating publishers (for discovery)",
+    )
+    parser.add_argument(
+        "--wait-for-subscribers",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="before playing, wait up to S seconds until every played topic has "
+        "a subscriber (after --delay); topics still without one are named",
+    )
     return parser
 
 
-def select_topics(summary_topics: dict[str, TopicRecord], requested: list[str],
-                  with_clock: bool) -> list[TopicRecord]:
+def select_topics(
+    summary_topics: dict[str, TopicRecord], requested: list[str], with_clock: bool
+) -> list[TopicRecord]:
     """The topics to play; raises BagError if a requested topic is not in the bag."""
     missing = unknown_topics(requested, list(summary_topics))
     if missing:
-        raise BagError(f"topic(s) not in the bag: {', '.join(missing)} "
-                       f"(it has {', '.join(sorted(summary_topics))})")
+        raise BagError(
+            f"topic(s) not in the bag: {', '.join(missing)} "
+            f"(it has {', '.join(sorted(summary_topics))})"
+        )
     chosen = [summary_topics[t] for t in requested] if requested else list(summary_topics.values())
     return [t for t in chosen if not (with_clock and t.name == CLOCK_TOPIC)]
 
@@ -169,8 +215,9 @@ def main(argv: list[str] | None = None) -> int:
     if not lo <= args.rate <= hi:
         parser.error(f"--rate must be in [{lo}, {hi}]")
     if min(args.start_offset, args.delay, args.clock, args.wait_for_subscribers) < 0:
-        parser.error("--start-offset, --delay, --clock and --wait-for-subscribers must not be "
-                     "negative")
+        parser.error(
+            "--start-offset, --delay, --clock and --wait-for-subscribers must not be negative"
+        )
     try:
         reader = BagReader(args.bag)
         summary = reader.summary()
@@ -180,8 +227,9 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     shown = _show_warnings(reader, 0)
     stop = StopFlag()
-    rclpy.init(args=sys.argv if argv is None else argv,
-               signal_handler_options=SignalHandlerOptions.NO)
+    rclpy.init(
+        args=sys.argv if argv is None else argv, signal_handler_options=SignalHandlerOptions.NO
+    )
     node = BagPlayer(topics, args.rate, args.clock)
     executor = SingleThreadedExecutor()
     executor.add_node(node)
@@ -198,8 +246,11 @@ def main(argv: list[str] | None = None) -> int:
         if args.wait_for_subscribers > 0:
             lonely = node.wait_for_subscribers(args.wait_for_subscribers, stop)
             if lonely:
-                print(f"bag_play: warning: no subscriber after {args.wait_for_subscribers:g} s "
-                      f"on {', '.join(lonely)}", file=sys.stderr)
+                print(
+                    f"bag_play: warning: no subscriber after {args.wait_for_subscribers:g} s "
+                    f"on {', '.join(lonely)}",
+                    file=sys.stderr,
+                )
         start_ns = summary.start_ns + int(args.start_offset * 1e9)
         names = {t.name for t in topics}
         total = 0
@@ -229,9 +280,12 @@ def _exit_code(summary: BagSummary, played: int) -> int:
     damaged = sum(len(f.damaged) for f in summary.files)
     truncated = [f.path.name for f in summary.files if f.truncated]
     if damaged or truncated:
-        print(f"bag_play: skipped {damaged} damaged chunk(s)"
-              + (f" and the unreadable end of {', '.join(truncated)}" if truncated else "")
-              + " (see the warnings above)", file=sys.stderr)
+        print(
+            f"bag_play: skipped {damaged} damaged chunk(s)"
+            + (f" and the unreadable end of {', '.join(truncated)}" if truncated else "")
+            + " (see the warnings above)",
+            file=sys.stderr,
+        )
         return EXIT_SKIPPED
     if played == 0:
         print("bag_play: nothing was played", file=sys.stderr)

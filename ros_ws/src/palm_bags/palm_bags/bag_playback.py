@@ -1,4 +1,5 @@
 """Playback timing: when each recorded message is due, at a rate that may change mid-play."""
+
 from __future__ import annotations
 
 

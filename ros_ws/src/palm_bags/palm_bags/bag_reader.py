@@ -6,6 +6,7 @@ file without a summary (SIGKILL, full disk) is read record by record, skipping d
 same way, up to where its records stop (truncation, reported with the byte it stops at, a cut
 end magic included). Every problem is a `BagError` with a one-line message, never a traceback.
 """
+
 from __future__ import annotations
 
 import re
@@ -20,8 +21,7 @@ from mcap.stream_reader import StreamReader, breakup_chunk
 
 MAGIC = b"\x89MCAP0\r\n"
 
-from .bag_format import (METADATA_FILE, BagError, TopicRecord, first_line, load_metadata,
-                         parse_qos)
+from .bag_format import METADATA_FILE, BagError, TopicRecord, first_line, load_metadata, parse_qos
 
 
 @dataclass(frozen=True)
@@ -47,9 +47,11 @@ class DamagedChunk:
     reason: str
 
     def describe(self, file_name: str) -> str:
-        return (f"{file_name}: chunk {self.index} at byte {self.offset} is damaged "
-                f"({self.reason}): messages logged {self.start_ns / 1e9:.9f} to "
-                f"{self.end_ns / 1e9:.9f} s skipped")
+        return (
+            f"{file_name}: chunk {self.index} at byte {self.offset} is damaged "
+            f"({self.reason}): messages logged {self.start_ns / 1e9:.9f} to "
+            f"{self.end_ns / 1e9:.9f} s skipped"
+        )
 
 
 @dataclass
@@ -76,9 +78,11 @@ class FileSummary:
         """One line per problem: each damaged chunk, then the truncation."""
         lines = [chunk.describe(self.path.name) for chunk in self.damaged]
         if self.truncated:
-            lines.append(f"{self.path.name} is truncated ({self.truncated}): recovered "
-                         f"{self.message_count} messages in {self.chunks} intact chunks, "
-                         f"{self.readable_bytes} of {self.size} bytes")
+            lines.append(
+                f"{self.path.name} is truncated ({self.truncated}): recovered "
+                f"{self.message_count} messages in {self.chunks} intact chunks, "
+                f"{self.readable_bytes} of {self.size} bytes"
+            )
         return lines
 
 
@@ -163,8 +167,10 @@ class BagReader:
         files = sorted(path.glob("*.mcap"), key=split_index)
         if not files:
             raise BagError(f"'{path}' holds no {METADATA_FILE} and no .mcap files")
-        self.warnings.append(f"'{path}' has no {METADATA_FILE} (the recorder did not close it); "
-                             "reading its .mcap files directly")
+        self.warnings.append(
+            f"'{path}' has no {METADATA_FILE} (the recorder did not close it); "
+            "reading its .mcap files directly"
+        )
         return files
 
 
@@ -181,13 +187,21 @@ def _topic(channel: Channel, schemas: dict[int, Schema]) -> TopicRecord:
         qos = parse_qos(channel.metadata.get("offered_qos_profiles", ""))
     except BagError:
         qos = []
-    return TopicRecord(name=channel.topic, type=schema.name, offered_qos=qos,
-                       type_hash=channel.metadata.get("topic_type_hash", ""))
+    return TopicRecord(
+        name=channel.topic,
+        type=schema.name,
+        offered_qos=qos,
+        type_hash=channel.metadata.get("topic_type_hash", ""),
+    )
 
 
-def read_file(path: Path, summary: FileSummary, topics: dict[str, TopicRecord],
-              wanted: set[str] | None, seen: dict[str, tuple] | None = None
-              ) -> Iterator[BagMessage]:
+def read_file(
+    path: Path,
+    summary: FileSummary,
+    topics: dict[str, TopicRecord],
+    wanted: set[str] | None,
+    seen: dict[str, tuple] | None = None,
+) -> Iterator[BagMessage]:
     """A file's readable messages, filling `summary` and `topics` (and `seen`: topic -> its
     (Schema, Channel) records, for rewriting the file): through its chunk index when it has a
     summary, else record by record."""
@@ -211,25 +225,38 @@ def _summary(stream):
         return None
 
 
-def _read_indexed(stream, index, summary: FileSummary, topics: dict[str, TopicRecord],
-                  wanted: set[str] | None, seen: dict[str, tuple]) -> Iterator[BagMessage]:
+def _read_indexed(
+    stream,
+    index,
+    summary: FileSummary,
+    topics: dict[str, TopicRecord],
+    wanted: set[str] | None,
+    seen: dict[str, tuple],
+) -> Iterator[BagMessage]:
     schemas = dict(index.schemas)
     channels = {}
     for channel_id, channel in index.channels.items():
         channels[channel_id] = channel.topic
         topics.setdefault(channel.topic, _topic(channel, schemas))
         seen.setdefault(channel.topic, (schemas.get(channel.schema_id), channel))
-    chunk_indexes: list[ChunkIndex] = sorted(index.chunk_indexes,
-                                             key=lambda c: c.chunk_start_offset)
+    chunk_indexes: list[ChunkIndex] = sorted(
+        index.chunk_indexes, key=lambda c: c.chunk_start_offset
+    )
     for i, chunk_index in enumerate(chunk_indexes):
         try:
             stream.seek(chunk_index.chunk_start_offset + 1 + 8)  # opcode, record length
             chunk = Chunk.read(ReadDataStream(stream))
             records = breakup_chunk(chunk, validate_crc=True)
         except Exception as err:  # noqa: BLE001 - any decoding failure means a damaged chunk
-            summary.damaged.append(DamagedChunk(i, chunk_index.chunk_start_offset,
-                                                chunk_index.message_start_time,
-                                                chunk_index.message_end_time, first_line(err)))
+            summary.damaged.append(
+                DamagedChunk(
+                    i,
+                    chunk_index.chunk_start_offset,
+                    chunk_index.message_start_time,
+                    chunk_index.message_end_time,
+                    first_line(err),
+                )
+            )
             continue
         summary.chunks += 1
         summary.compression.add(chunk.compression or "none")
@@ -237,8 +264,13 @@ def _read_indexed(stream, index, summary: FileSummary, topics: dict[str, TopicRe
     summary.readable_bytes = summary.size
 
 
-def _scan(stream, summary: FileSummary, topics: dict[str, TopicRecord],
-          wanted: set[str] | None, seen: dict[str, tuple]) -> Iterator[BagMessage]:
+def _scan(
+    stream,
+    summary: FileSummary,
+    topics: dict[str, TopicRecord],
+    wanted: set[str] | None,
+    seen: dict[str, tuple],
+) -> Iterator[BagMessage]:
     """Reads a file record by record, skipping damaged chunks, up to where its records stop."""
     schemas: dict[int, Schema] = {}
     channels: dict[int, str] = {}
@@ -252,9 +284,15 @@ def _scan(stream, summary: FileSummary, topics: dict[str, TopicRecord],
                 try:
                     inner = breakup_chunk(record, validate_crc=True)
                 except Exception as err:  # noqa: BLE001 - a damaged chunk; its framing held
-                    summary.damaged.append(DamagedChunk(
-                        chunk_number - 1, offset, record.message_start_time,
-                        record.message_end_time, first_line(err)))
+                    summary.damaged.append(
+                        DamagedChunk(
+                            chunk_number - 1,
+                            offset,
+                            record.message_start_time,
+                            record.message_end_time,
+                            first_line(err),
+                        )
+                    )
                     summary.readable_bytes = stream.tell()
                     continue
                 summary.chunks += 1
@@ -274,8 +312,9 @@ def _scan(stream, summary: FileSummary, topics: dict[str, TopicRecord],
     # framing); what was read so far is kept.
     except Exception as err:  # noqa: BLE001
         if summary.readable_bytes == 0:
-            raise BagError(f"{summary.path.name} is not a readable MCAP file: {first_line(err)}") \
-                from None
+            raise BagError(
+                f"{summary.path.name} is not a readable MCAP file: {first_line(err)}"
+            ) from None
         if summary.readable_bytes == summary.size:
             summary.truncated = "no footer: the writer did not close it"
         elif isinstance(err, (EOFError, StopIteration)) or "EndOfFile" in type(err).__name__:
@@ -288,9 +327,15 @@ def _scan(stream, summary: FileSummary, topics: dict[str, TopicRecord],
         summary.truncated = f"end magic cut: {len(tail)} of {len(MAGIC)} bytes"
 
 
-def _messages(records, schemas: dict[int, Schema], channels: dict[int, str],
-              summary: FileSummary, topics: dict[str, TopicRecord],
-              wanted: set[str] | None, seen: dict[str, tuple]) -> Iterator[BagMessage]:
+def _messages(
+    records,
+    schemas: dict[int, Schema],
+    channels: dict[int, str],
+    summary: FileSummary,
+    topics: dict[str, TopicRecord],
+    wanted: set[str] | None,
+    seen: dict[str, tuple],
+) -> Iterator[BagMessage]:
     """The messages among decoded records (whole chunks: a chunk counts once it all decoded)."""
     messages = []
     for item in records:
@@ -306,8 +351,9 @@ def _messages(records, schemas: dict[int, Schema], channels: dict[int, str],
         topic = channels[message.channel_id]
         _count(summary, topics[topic], message.log_time)
         if wanted is None or topic in wanted:
-            yield BagMessage(topic, message.log_time, message.publish_time,
-                             bytes(message.data), message.sequence)
+            yield BagMessage(
+                topic, message.log_time, message.publish_time, bytes(message.data), message.sequence
+            )
 
 
 def _count(summary: FileSummary, topic: TopicRecord, log_time: int) -> None:

@@ -6,6 +6,7 @@ deserialization) with a QoS every publisher is compatible with, taken by the rec
 compressed chunks. SIGINT/SIGTERM close a complete bag, at any moment: the handlers are set and
 the bag is created before rclpy is imported.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -20,26 +21,54 @@ from .bag_writer import COMPRESSIONS, BagWriter, QueuedBagWriter
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog="bag_record", description="Record ROS 2 topics to a rosbag2 MCAP bag folder.")
+        prog="bag_record", description="Record ROS 2 topics to a rosbag2 MCAP bag folder."
+    )
     parser.add_argument("topics", nargs="*", help="topics to record")
-    parser.add_argument("-o", "--output", type=Path,
-                        help="bag folder to create (default: rosbag2_<date>-<time>)")
+    parser.add_argument(
+        "-o", "--output", type=Path, help="bag folder to create (default: rosbag2_<date>-<time>)"
+    )
     parser.add_argument("-a", "--all", action="store_true", help="record every topic")
     parser.add_argument("-e", "--regex", default="", help="record topics matching this regex")
     parser.add_argument("-x", "--exclude-regex", default="", help="do not record matching topics")
-    parser.add_argument("--include-hidden-topics", action="store_true",
-                        help="also record hidden topics (a name part starting with '_')")
-    parser.add_argument("--compression", choices=sorted(COMPRESSIONS), default="zstd",
-                        help="MCAP chunk compression (default zstd)")
-    parser.add_argument("--chunk-size", type=int, default=1 << 20, metavar="BYTES",
-                        help="largest uncompressed chunk (default 1 MiB)")
-    parser.add_argument("-b", "--max-bag-size", type=int, default=0, metavar="BYTES",
-                        help="start a new file past this size (0: never)")
-    parser.add_argument("-d", "--max-bag-duration", type=float, default=0.0, metavar="S",
-                        help="start a new file after this many seconds of messages (0: never)")
-    parser.add_argument("--use-sim-time", action="store_true",
-                        help="stamp messages with the ROS clock from /clock (default: system time, "
-                             "like rosbag2)")
+    parser.add_argument(
+        "--include-hidden-topics",
+        action="store_true",
+        help="also record hidden topics (a name part starting with '_')",
+    )
+    parser.add_argument(
+        "--compression",
+        choices=sorted(COMPRESSIONS),
+        default="zstd",
+        help="MCAP chunk compression (default zstd)",
+    )
+    parser.add_argument(
+        "--chunk-size",
+        type=int,
+        default=1 << 20,
+        metavar="BYTES",
+        help="largest uncompressed chunk (default 1 MiB)",
+    )
+    parser.add_argument(
+        "-b",
+        "--max-bag-size",
+        type=int,
+        default=0,
+        metavar="BYTES",
+        help="start a new file past this size (0: never)",
+    )
+    parser.add_argument(
+        "-d",
+        "--max-bag-duration",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="start a new file after this many seconds of messages (0: never)",
+    )
+    parser.add_argument(
+        "--use-sim-time",
+        action="store_true",
+        help="stamp messages with the ROS clock from /clock (default: system time, like rosbag2)",
+    )
     return parser
 
 
@@ -53,13 +82,22 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("sizes and durations must not be negative")
     output = args.output or Path(time.strftime("rosbag2_%Y_%m_%d-%H_%M_%S"))
     try:
-        selection = TopicSelection(all_topics=args.all, topics=tuple(args.topics),
-                                   regex=args.regex, exclude=args.exclude_regex,
-                                   include_hidden=args.include_hidden_topics)
-        writer = QueuedBagWriter(BagWriter(
-            output, compression=args.compression, chunk_size=args.chunk_size,
-            max_file_bytes=args.max_bag_size,
-            max_file_duration_ns=int(args.max_bag_duration * 1e9)))
+        selection = TopicSelection(
+            all_topics=args.all,
+            topics=tuple(args.topics),
+            regex=args.regex,
+            exclude=args.exclude_regex,
+            include_hidden=args.include_hidden_topics,
+        )
+        writer = QueuedBagWriter(
+            BagWriter(
+                output,
+                compression=args.compression,
+                chunk_size=args.chunk_size,
+                max_file_bytes=args.max_bag_size,
+                max_file_duration_ns=int(args.max_bag_duration * 1e9),
+            )
+        )
     except BagError as err:
         print(f"bag_record: error: {err}", file=sys.stderr)
         return 1
@@ -70,8 +108,9 @@ def main(argv: list[str] | None = None) -> int:
 
     from .recorder import BagRecorder  # noqa: PLC0415
 
-    rclpy.init(args=sys.argv if argv is None else argv,
-               signal_handler_options=SignalHandlerOptions.NO)
+    rclpy.init(
+        args=sys.argv if argv is None else argv, signal_handler_options=SignalHandlerOptions.NO
+    )
     node = None
     try:
         if not stop:
@@ -86,8 +125,9 @@ def main(argv: list[str] | None = None) -> int:
     return code
 
 
-def _close(writer: QueuedBagWriter, selection: TopicSelection, output: Path,
-           subscribed: set[str]) -> int:
+def _close(
+    writer: QueuedBagWriter, selection: TopicSelection, output: Path, subscribed: set[str]
+) -> int:
     try:
         info = writer.close()
     except BagError as err:
@@ -95,11 +135,16 @@ def _close(writer: QueuedBagWriter, selection: TopicSelection, output: Path,
         return 1
     never = [t for t in selection.topics if t not in subscribed]
     if never:
-        print(f"bag_record: warning: requested topics never published: {', '.join(never)}",
-              file=sys.stderr)
-    print(f"bag_record: wrote {info['message_count']} of {writer.received} received messages on "
-          f"{len(info['topics_with_message_count'])} topics to {output} "
-          f"({len(info['files'])} file(s))", file=sys.stderr)
+        print(
+            f"bag_record: warning: requested topics never published: {', '.join(never)}",
+            file=sys.stderr,
+        )
+    print(
+        f"bag_record: wrote {info['message_count']} of {writer.received} received messages on "
+        f"{len(info['topics_with_message_count'])} topics to {output} "
+        f"({len(info['files'])} file(s))",
+        file=sys.stderr,
+    )
     print(f"bag_record: {loss_report(writer.losses)}", file=sys.stderr, flush=True)
     return 0
 
@@ -109,9 +154,15 @@ def loss_report(losses: dict) -> str:
     checked = [loss for loss in losses.values() if loss.checked]
     lost = sorted((loss for loss in checked if loss.lost), key=lambda loss: loss.topic)
     unchecked = sorted(loss.topic for loss in losses.values() if not loss.checked)
-    text = ("lost " + ", ".join(f"{loss.topic}={loss.lost} (of {loss.received + loss.lost}, "
-                                f"{len(loss.gaps)} gap(s))" for loss in lost)
-            if lost else f"no message lost on the {len(checked)} topic(s) with one publisher")
+    text = (
+        "lost "
+        + ", ".join(
+            f"{loss.topic}={loss.lost} (of {loss.received + loss.lost}, {len(loss.gaps)} gap(s))"
+            for loss in lost
+        )
+        if lost
+        else f"no message lost on the {len(checked)} topic(s) with one publisher"
+    )
     if unchecked:
         text += f"; not checkable (several publishers): {', '.join(unchecked)}"
     return text

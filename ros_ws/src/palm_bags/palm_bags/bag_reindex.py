@@ -6,6 +6,7 @@ intact chunks (CRC checked, damaged chunks left out and named), with the bag's o
 channels, a summary, and the rosbag2 metadata record; then metadata.yaml is written. Each file
 is replaced only once its rewritten copy is complete.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -15,8 +16,18 @@ from pathlib import Path
 
 from mcap.writer import Writer
 
-from .bag_format import (LIBRARY, MCAP_METADATA_KEY, MCAP_METADATA_NAME, METADATA_FILE, PROFILE,
-                         BagError, FileRecord, dump_metadata, metadata_dict, serialized_metadata)
+from .bag_format import (
+    LIBRARY,
+    MCAP_METADATA_KEY,
+    MCAP_METADATA_NAME,
+    METADATA_FILE,
+    PROFILE,
+    BagError,
+    FileRecord,
+    dump_metadata,
+    metadata_dict,
+    serialized_metadata,
+)
 from .bag_reader import FileSummary, read_file, split_index
 from .bag_writer import COMPRESSIONS
 
@@ -61,16 +72,25 @@ def _rewrite(path: Path, topics: dict, done: list[FileRecord]) -> tuple[FileSumm
                 schema, channel = seen[topic]
                 if schema is not None and schema.name not in schema_ids:
                     schema_ids[schema.name] = writer.register_schema(
-                        schema.name, schema.encoding, schema.data)
+                        schema.name, schema.encoding, schema.data
+                    )
                 channel_ids[topic] = writer.register_channel(
-                    topic, channel.message_encoding,
-                    schema_ids[schema.name] if schema is not None else 0, channel.metadata)
+                    topic,
+                    channel.message_encoding,
+                    schema_ids[schema.name] if schema is not None else 0,
+                    channel.metadata,
+                )
             return channel_ids[topic]
 
         rewritten = FileSummary(path=path, size=summary.size)
         for message in read_file(path, rewritten, topics, None, seen):
-            writer.add_message(channel_id(message.topic), message.log_time, message.data,
-                               message.publish_time, message.sequence)
+            writer.add_message(
+                channel_id(message.topic),
+                message.log_time,
+                message.data,
+                message.publish_time,
+                message.sequence,
+            )
             if record.message_count == 0:
                 record.start_ns = record.end_ns = message.log_time
             record.start_ns = min(record.start_ns, message.log_time)
@@ -95,8 +115,10 @@ def reindex_unclosed(bag: Path) -> bool:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog="bag_reindex", description="Rebuild metadata.yaml and each file's MCAP summary of a "
-        "bag whose recorder was killed.")
+        prog="bag_reindex",
+        description="Rebuild metadata.yaml and each file's MCAP summary of a "
+        "bag whose recorder was killed.",
+    )
     parser.add_argument("bag", type=Path, help="bag folder")
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
     try:
@@ -106,9 +128,12 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     for note in notes:
         print(f"bag_reindex: warning: {note}", file=sys.stderr)
-    print(f"bag_reindex: {args.bag}: {info['message_count']} messages on "
-          f"{len(info['topics_with_message_count'])} topics in {len(info['files'])} file(s), "
-          f"metadata.yaml and summaries rebuilt", file=sys.stderr)
+    print(
+        f"bag_reindex: {args.bag}: {info['message_count']} messages on "
+        f"{len(info['topics_with_message_count'])} topics in {len(info['files'])} file(s), "
+        f"metadata.yaml and summaries rebuilt",
+        file=sys.stderr,
+    )
     return 0
 
 

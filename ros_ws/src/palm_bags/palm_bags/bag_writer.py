@@ -3,6 +3,7 @@
 `BagWriter` does the file work; `QueuedBagWriter` runs it on its own thread so the ROS callback
 only appends to a queue (chunk compression and disk writes never delay the subscriptions).
 """
+
 from __future__ import annotations
 
 import heapq
@@ -15,14 +16,31 @@ from typing import BinaryIO
 
 from mcap.writer import CompressionType, Writer
 
-from .bag_format import (LIBRARY, MCAP_METADATA_KEY, MCAP_METADATA_NAME, MESSAGE_ENCODING,
-                         METADATA_FILE, PROFILE, SCHEMA_ENCODING, BagError, FileRecord,
-                         TopicRecord, dump_metadata, message_definition, metadata_dict, qos_yaml,
-                         serialized_metadata, split_file_name)
+from .bag_format import (
+    LIBRARY,
+    MCAP_METADATA_KEY,
+    MCAP_METADATA_NAME,
+    MESSAGE_ENCODING,
+    METADATA_FILE,
+    PROFILE,
+    SCHEMA_ENCODING,
+    BagError,
+    FileRecord,
+    TopicRecord,
+    dump_metadata,
+    message_definition,
+    metadata_dict,
+    qos_yaml,
+    serialized_metadata,
+    split_file_name,
+)
 from .bag_loss import TopicLoss
 
-COMPRESSIONS = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
-                "none": CompressionType.NONE}
+COMPRESSIONS = {
+    "zstd": CompressionType.ZSTD,
+    "lz4": CompressionType.LZ4,
+    "none": CompressionType.NONE,
+}
 
 
 class BagWriter:
@@ -33,10 +51,18 @@ class BagWriter:
     closed chunk readable. Files split at `max_file_bytes` or `max_file_duration_ns` (0: never).
     """
 
-    def __init__(self, bag_dir: Path, compression: str = "zstd", chunk_size: int = 1 << 20,
-                 max_file_bytes: int = 0, max_file_duration_ns: int = 0):
+    def __init__(
+        self,
+        bag_dir: Path,
+        compression: str = "zstd",
+        chunk_size: int = 1 << 20,
+        max_file_bytes: int = 0,
+        max_file_duration_ns: int = 0,
+    ):
         if compression not in COMPRESSIONS:
-            raise BagError(f"unknown compression '{compression}' (choose {', '.join(COMPRESSIONS)})")
+            raise BagError(
+                f"unknown compression '{compression}' (choose {', '.join(COMPRESSIONS)})"
+            )
         if bag_dir.exists() and (not bag_dir.is_dir() or any(bag_dir.iterdir())):
             raise BagError(f"output '{bag_dir}' already exists and is not an empty folder")
         try:
@@ -70,16 +96,18 @@ class BagWriter:
         self.topics[topic.name] = topic
         self._register(topic)
 
-    def write(self, topic: str, log_time: int, publish_time: int, data: bytes,
-              sequence: int = 0) -> None:
+    def write(
+        self, topic: str, log_time: int, publish_time: int, data: bytes, sequence: int = 0
+    ) -> None:
         """Appends one serialized message, splitting the file first if it is full."""
         current = self.files[-1]
         if current.message_count and self._file_full(current, log_time):
             self._close_file()
             self._open_file()
             current = self.files[-1]
-        self._mcap.add_message(self._channel_ids[topic], log_time, data, publish_time,
-                               sequence & 0xFFFFFFFF)
+        self._mcap.add_message(
+            self._channel_ids[topic], log_time, data, publish_time, sequence & 0xFFFFFFFF
+        )
         if current.message_count == 0:
             current.start_ns = current.end_ns = log_time
         current.start_ns = min(current.start_ns, log_time)
@@ -106,15 +134,17 @@ class BagWriter:
 
     def _file_full(self, current: FileRecord, log_time: int) -> bool:
         too_big = self._max_file_bytes and self._stream.tell() >= self._max_file_bytes
-        too_long = (self._max_file_duration_ns
-                    and log_time - current.start_ns >= self._max_file_duration_ns)
+        too_long = (
+            self._max_file_duration_ns and log_time - current.start_ns >= self._max_file_duration_ns
+        )
         return bool(too_big or too_long)
 
     def _open_file(self) -> None:
         name = split_file_name(self.bag_dir, len(self.files))
         self._stream = open(self.bag_dir / name, "wb")  # noqa: SIM115 - closed in _close_file
-        self._mcap = Writer(self._stream, chunk_size=self._chunk_size,
-                            compression=self._compression)
+        self._mcap = Writer(
+            self._stream, chunk_size=self._chunk_size, compression=self._compression
+        )
         self._mcap.start(profile=PROFILE, library=LIBRARY)
         self.files.append(FileRecord(path=name))
         self._schema_ids.clear()
@@ -126,10 +156,17 @@ class BagWriter:
     def _register(self, topic: TopicRecord) -> None:
         if topic.type not in self._schema_ids:
             self._schema_ids[topic.type] = self._mcap.register_schema(
-                topic.type, SCHEMA_ENCODING, self._definitions[topic.type].encode())
+                topic.type, SCHEMA_ENCODING, self._definitions[topic.type].encode()
+            )
         self._channel_ids[topic.name] = self._mcap.register_channel(
-            topic.name, MESSAGE_ENCODING, self._schema_ids[topic.type],
-            {"offered_qos_profiles": qos_yaml(topic.offered_qos), "topic_type_hash": topic.type_hash})
+            topic.name,
+            MESSAGE_ENCODING,
+            self._schema_ids[topic.type],
+            {
+                "offered_qos_profiles": qos_yaml(topic.offered_qos),
+                "topic_type_hash": topic.type_hash,
+            },
+        )
 
     def _close_file(self) -> None:
         if self._mcap is None:
@@ -228,7 +265,9 @@ class QueuedBagWriter:
             topic, items = batches[0]
             merged = ((topic, item) for item in items)
         else:
-            merged = heapq.merge(*([(topic, item) for item in items] for topic, items in batches),
-                                 key=lambda entry: entry[1][0])
+            merged = heapq.merge(
+                *([(topic, item) for item in items] for topic, items in batches),
+                key=lambda entry: entry[1][0],
+            )
         for topic, (log_time, publish_time, data, sequence) in merged:
             write(topic, log_time, publish_time, data, sequence)

@@ -10,6 +10,7 @@ policy's state, the plan) are subscribed all the time, their last messages kept 
 every new subscriber. The asset handler serves `package://PKG/PATH` files from the packages'
 share folders, so a URDF layer given the robot's file by URL finds it too.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -30,20 +31,22 @@ from rclpy.node import Node
 from .bag_format import BagError, message_class, message_definition, request_qos
 from .bag_ros import qos_profile, qos_record
 
-DISCOVERY_PERIOD = 1.0   # s wall between looks for new topics
-LOOP_PERIOD = 0.05       # s wall: the longest a subscribe request waits to be served
+DISCOVERY_PERIOD = 1.0  # s wall between looks for new topics
+LOOP_PERIOD = 0.05  # s wall: the longest a subscribe request waits to be served
 
 
 def package_asset(uri: str) -> bytes | None:
     """The file a `package://PKG/PATH` URI names in PKG's share folder (None if none)."""
     if not uri.startswith("package://"):
         return None
-    package, _, relative = uri[len("package://"):].partition("/")
+    package, _, relative = uri[len("package://") :].partition("/")
     try:
         share = Path(get_package_share_directory(package))
     except (PackageNotFoundError, ValueError):
         return None
-    path = Path(os.path.normpath(share / relative))   # '..' removed; symlinks (--symlink-install) kept
+    path = Path(
+        os.path.normpath(share / relative)
+    )  # '..' removed; symlinks (--symlink-install) kept
     if share not in path.parents or not path.is_file():
         return None
     return path.read_bytes()
@@ -80,8 +83,13 @@ class FoxgloveRelay(Node):
         self.listener = _Listener()
         self.topics: dict[str, _Topic] = {}
         self.skipped: set[str] = set()
-        self.server = foxglove.start_server(name="palm pickup", host="127.0.0.1", port=port,
-                                            server_listener=self.listener, asset_handler=package_asset)
+        self.server = foxglove.start_server(
+            name="palm pickup",
+            host="127.0.0.1",
+            port=port,
+            server_listener=self.listener,
+            asset_handler=package_asset,
+        )
         self.get_logger().info(f"Foxglove WebSocket server on ws://127.0.0.1:{self.server.port}")
 
     def discover(self) -> None:
@@ -96,14 +104,20 @@ class FoxgloveRelay(Node):
                 self._skip(name, f"it has several types {types}")
                 continue
             try:
-                schema = foxglove.Schema(name=types[0], encoding="ros2msg",
-                                         data=message_definition(types[0]).encode())
+                schema = foxglove.Schema(
+                    name=types[0], encoding="ros2msg", data=message_definition(types[0]).encode()
+                )
                 message_class(types[0])
             except BagError as err:
                 self._skip(name, str(err))
                 continue
-            latched = request_qos([qos_record(p.qos_profile) for p in publishers]).durability == "transient_local"
-            topic = _Topic(types[0], foxglove.Channel(name, schema=schema, message_encoding="cdr"), latched)
+            latched = (
+                request_qos([qos_record(p.qos_profile) for p in publishers]).durability
+                == "transient_local"
+            )
+            topic = _Topic(
+                types[0], foxglove.Channel(name, schema=schema, message_encoding="cdr"), latched
+            )
             self.topics[name] = topic
             if latched:
                 self._subscribe(name, topic)
@@ -140,8 +154,10 @@ class FoxgloveRelay(Node):
                 topic.last = data
             if topic.channel.has_sinks():
                 topic.channel.log(data, log_time=self._now())
-        topic.subscription = self.create_subscription(message_class(topic.type_name), name, relay,
-                                                      request, raw=True)
+
+        topic.subscription = self.create_subscription(
+            message_class(topic.type_name), name, relay, request, raw=True
+        )
 
     def _now(self) -> int:
         return self.get_clock().now().nanoseconds
@@ -159,11 +175,13 @@ def main(argv: list[str] | None = None) -> None:
     args_in = sys.argv[1:] if argv is None else argv
     ros_args = rclpy.utilities.remove_ros_args(["foxglove_relay", *args_in])[1:]
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--port", type=int, default=8765, help="WebSocket port on 127.0.0.1 (0: any free one)")
+    parser.add_argument(
+        "--port", type=int, default=8765, help="WebSocket port on 127.0.0.1 (0: any free one)"
+    )
     args = parser.parse_args(ros_args)
     rclpy.init(args=["foxglove_relay", *args_in])
     node = FoxgloveRelay(args.port)
-    executor = EventsExecutor()   # the project's executor (palm_common.spin), C++ dispatch
+    executor = EventsExecutor()  # the project's executor (palm_common.spin), C++ dispatch
     executor.add_node(node)
     next_discovery = 0.0
     try:

@@ -8,6 +8,7 @@ data subscriptions only and, after each wake, takes everything DDS holds, at mos
 taken), so batching costs no accuracy: on system time that is the receipt time itself, under sim
 time the `/clock` value current at that receipt (`SimClock`).
 """
+
 from __future__ import annotations
 
 import bisect
@@ -35,10 +36,19 @@ from .bag_writer import QueuedBagWriter
 CLOCK_TOPIC = "/clock"
 PARAMETERS = {
     "discovery_period": (0.1, "seconds between looks for new topics", 0.02, 10.0),
-    "chunk_interval": (1.0, "longest time (s) a message waits in an open chunk; bounds what a "
-                            "SIGKILL loses", 0.05, 10.0),
-    "take_period": (0.01, "shortest time (s) between two takes of what DDS holds; longer is "
-                          "cheaper per message, stamps do not depend on it", 0.0, 0.2),
+    "chunk_interval": (
+        1.0,
+        "longest time (s) a message waits in an open chunk; bounds what a SIGKILL loses",
+        0.05,
+        10.0,
+    ),
+    "take_period": (
+        0.01,
+        "shortest time (s) between two takes of what DDS holds; longer is "
+        "cheaper per message, stamps do not depend on it",
+        0.0,
+        0.2,
+    ),
 }
 LAG_WARNING_NS = 1_000_000_000  # a message taken this long after DDS received it: falling behind
 WARNING_INTERVAL = 5.0  # s between two "falling behind" warnings
@@ -80,7 +90,7 @@ class SimClock:
         self._received.append(received_ns)
         self._sim.append(sim_ns)
         if len(self._received) > 2 * self.KEEP:
-            del self._received[:self.KEEP], self._sim[:self.KEEP]
+            del self._received[: self.KEEP], self._sim[: self.KEEP]
         return sim_ns
 
     def at(self, received_ns: int) -> int:
@@ -94,17 +104,23 @@ class BagRecorder(Node):
     def __init__(self, selection: TopicSelection, writer: QueuedBagWriter, use_sim_time: bool):
         super().__init__("bag_record")
         for name, (default, text, lo, hi) in PARAMETERS.items():
-            self.declare_parameter(name, default, ParameterDescriptor(
-                description=text,
-                floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi)]))
+            self.declare_parameter(
+                name,
+                default,
+                ParameterDescriptor(
+                    description=text,
+                    floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi)],
+                ),
+            )
         self.add_on_set_parameters_callback(self._check_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self.selection = selection
         self.writer = writer
         writer.chunk_interval = self.get_parameter("chunk_interval").value
         self.take_period = self.get_parameter("take_period").value
-        self.sim_clock = SimClock() if use_sim_time or self.get_parameter(
-            "use_sim_time").value else None
+        self.sim_clock = (
+            SimClock() if use_sim_time or self.get_parameter("use_sim_time").value else None
+        )
         self.subscriptions_by_topic: dict[str, object] = {}
         self._group = _TakenByRecorder()
         self._added: list[str] = []  # subscribed topics the take loop has not seen yet
@@ -118,17 +134,22 @@ class BagRecorder(Node):
         # Discovery runs on the steady clock: under sim time, before /clock exists, a ROS timer
         # would never fire.
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self._timer = self.create_timer(self.get_parameter("discovery_period").value,
-                                        self.discover, clock=self._steady)
+        self._timer = self.create_timer(
+            self.get_parameter("discovery_period").value, self.discover, clock=self._steady
+        )
 
     def _check_parameters(self, params) -> SetParametersResult:
         for p in params:
             if p.name in PARAMETERS:
                 _, _, lo, hi = PARAMETERS[p.name]
-                if not isinstance(p.value, float) or not math.isfinite(p.value) \
-                        or not lo <= p.value <= hi:
+                if (
+                    not isinstance(p.value, float)
+                    or not math.isfinite(p.value)
+                    or not lo <= p.value <= hi
+                ):
                     return SetParametersResult(
-                        successful=False, reason=f"{p.name} must be a float in [{lo}, {hi}]")
+                        successful=False, reason=f"{p.name} must be a float in [{lo}, {hi}]"
+                    )
         return SetParametersResult(successful=True)
 
     def _apply_parameters(self, params) -> None:
@@ -147,8 +168,11 @@ class BagRecorder(Node):
         for name, types in self.get_topic_names_and_types():
             recorded = self.selection.matches(name)
             for_clock = name == CLOCK_TOPIC and self.sim_clock is not None
-            if name in self.subscriptions_by_topic or name in self._skipped \
-                    or not (recorded or for_clock):
+            if (
+                name in self.subscriptions_by_topic
+                or name in self._skipped
+                or not (recorded or for_clock)
+            ):
                 continue
             publishers = self.get_publishers_info_by_topic(name)
             if not publishers:
@@ -169,14 +193,20 @@ class BagRecorder(Node):
             if recorded:
                 self.writer.add_topic(TopicRecord(name, types[0], offers, type_hash(types[0])))
             self.subscriptions_by_topic[name] = self.create_subscription(
-                msg_type, name, _never_called, qos_profile(request), raw=True,
-                callback_group=self._group)
+                msg_type,
+                name,
+                _never_called,
+                qos_profile(request),
+                raw=True,
+                callback_group=self._group,
+            )
             with self._added_lock:
                 self._added.append(name)
             self._wake.trigger_guard_condition()
             what = "recording" if recorded else "stamping with"
-            self.get_logger().info(f"{what} {name} ({types[0]}, {request.reliability}, "
-                                   f"{request.durability})")
+            self.get_logger().info(
+                f"{what} {name} ({types[0]}, {request.reliability}, {request.durability})"
+            )
 
     def _loaded_type(self, type_name: str):
         """The message class once the loader thread has it (None until then; BagError if unknown)."""
@@ -245,8 +275,9 @@ class TakeLoop:
             added = recorder.added_topics()
             if added or wait_set is None:
                 self._add(added)
-                wait_set = _rclpy.WaitSet(len(self.subscriptions), 1, 0, 0, 0, 0,
-                                          recorder.context.handle)
+                wait_set = _rclpy.WaitSet(
+                    len(self.subscriptions), 1, 0, 0, 0, 0, recorder.context.handle
+                )
             wait_set.clear_entities()
             for _, subscription, _ in self.subscriptions:
                 wait_set.add_subscription(subscription.handle)
@@ -306,8 +337,12 @@ class TakeLoop:
             while (message := take(msg_type, True)) is not None:
                 data, info = message
                 received = info["received_timestamp"] or time.time_ns()
-                item = (add(received, data), info["source_timestamp"], data,
-                        info["publication_sequence_number"] or 0)
+                item = (
+                    add(received, data),
+                    info["source_timestamp"],
+                    data,
+                    info["publication_sequence_number"] or 0,
+                )
                 if received > self._cut:
                     self._held.setdefault(topic, []).append(item)
                 else:
@@ -335,8 +370,12 @@ class TakeLoop:
                     if received > self._clock_fresh_until and self.clock is not None:
                         self._take_clock()  # a /clock may have arrived before this message
                     stamp = sim_clock.at(received)
-                item = (stamp, info["source_timestamp"], data,
-                        info["publication_sequence_number"] or 0)
+                item = (
+                    stamp,
+                    info["source_timestamp"],
+                    data,
+                    info["publication_sequence_number"] or 0,
+                )
                 if received > cut:  # for the next batch; later ones are later still
                     self._held.setdefault(topic, []).append(item)
                     return
@@ -356,15 +395,21 @@ class TakeLoop:
         self._warned_at = now
         parts = []
         if lost > self._warned_lost:
-            topics = sorted(name for name, loss in list(self.writer.losses.items())
-                            if loss.checked and loss.lost)
-            parts.append(f"{lost - self._warned_lost} more message(s) lost before they reached "
-                         f"the recorder ({', '.join(topics)})")
+            topics = sorted(
+                name
+                for name, loss in list(self.writer.losses.items())
+                if loss.checked and loss.lost
+            )
+            parts.append(
+                f"{lost - self._warned_lost} more message(s) lost before they reached "
+                f"the recorder ({', '.join(topics)})"
+            )
             self._warned_lost = lost
         if lagging:
             parts.append(f"messages taken {self._lag_ns / 1e9:.1f} s after they arrived")
-        print(f"bag_record: warning: falling behind: {'; '.join(parts)}", file=sys.stderr,
-              flush=True)
+        print(
+            f"bag_record: warning: falling behind: {'; '.join(parts)}", file=sys.stderr, flush=True
+        )
 
 
 def _never_called(_message) -> None:

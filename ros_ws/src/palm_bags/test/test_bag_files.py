@@ -1,4 +1,5 @@
 """Bag files without DDS: writing, splitting, rosbags as an independent reader, damage recovery."""
+
 import shutil
 import time
 from pathlib import Path
@@ -24,8 +25,13 @@ def stream(count: int) -> list[tuple[str, int, bytes]]:
     out = []
     for i in range(count):
         if i % 3 == 0:
-            out.append(("/cmd_vel", T0 + i * 1_000_000,
-                        serialize_message(Twist(linear=Vector3(x=float(i))))))
+            out.append(
+                (
+                    "/cmd_vel",
+                    T0 + i * 1_000_000,
+                    serialize_message(Twist(linear=Vector3(x=float(i)))),
+                )
+            )
         else:
             out.append(("/chatter", T0 + i * 1_000_000, serialize_message(String(data=f"m{i}"))))
     return out
@@ -33,10 +39,17 @@ def stream(count: int) -> list[tuple[str, int, bytes]]:
 
 def write_bag(bag: Path, messages, **options) -> BagWriter:
     writer = BagWriter(bag, **options)
-    writer.add_topic(TopicRecord("/chatter", "std_msgs/msg/String", LATCHED,
-                                  type_hash("std_msgs/msg/String")))
-    writer.add_topic(TopicRecord("/cmd_vel", "geometry_msgs/msg/Twist", [QosRecord()],
-                                  type_hash("geometry_msgs/msg/Twist")))
+    writer.add_topic(
+        TopicRecord("/chatter", "std_msgs/msg/String", LATCHED, type_hash("std_msgs/msg/String"))
+    )
+    writer.add_topic(
+        TopicRecord(
+            "/cmd_vel",
+            "geometry_msgs/msg/Twist",
+            [QosRecord()],
+            type_hash("geometry_msgs/msg/Twist"),
+        )
+    )
     for topic, stamp, data in messages:
         writer.write(topic, stamp, stamp - 5, data)
     return writer
@@ -46,8 +59,9 @@ def rosbags_view(bag: Path) -> tuple[dict, list]:
     """What rosbags sees: {topic: (type, count)} and every message deserialized."""
     with AnyReader([bag], default_typestore=get_typestore(Stores.EMPTY)) as reader:
         topics = {c.topic: (c.msgtype, c.msgcount) for c in reader.connections}
-        decoded = [(c.topic, t, reader.deserialize(raw, c.msgtype))
-                   for c, t, raw in reader.messages()]
+        decoded = [
+            (c.topic, t, reader.deserialize(raw, c.msgtype)) for c, t, raw in reader.messages()
+        ]
     return topics, decoded
 
 
@@ -63,31 +77,53 @@ def test_closed_bag_is_read_back_exactly_by_us_and_by_rosbags(tmp_path, compress
     assert [m.publish_time for m in reader.messages()] == [s - 5 for _, s, _ in messages]
     summary = reader.summary()
     assert summary.complete and summary.files[0].chunks > 1 and not reader.warnings
-    assert {t: r.message_count for t, r in summary.topics.items()} == {"/chatter": 200,
-                                                                       "/cmd_vel": 100}
+    assert {t: r.message_count for t, r in summary.topics.items()} == {
+        "/chatter": 200,
+        "/cmd_vel": 100,
+    }
     assert summary.topics["/chatter"].offered_qos == LATCHED
     topics, decoded = rosbags_view(bag)
-    assert topics == {"/chatter": ("std_msgs/msg/String", 200),
-                      "/cmd_vel": ("geometry_msgs/msg/Twist", 100)}
+    assert topics == {
+        "/chatter": ("std_msgs/msg/String", 200),
+        "/cmd_vel": ("geometry_msgs/msg/Twist", 100),
+    }
     assert [d.data for t, _, d in decoded if t == "/chatter"] == [
-        f"m{i}" for i in range(300) if i % 3]
+        f"m{i}" for i in range(300) if i % 3
+    ]
     assert info["message_count"] == 300 and info["duration"]["nanoseconds"] == 299_000_000
 
 
 def test_metadata_yaml_is_rosbag2_version_9(tmp_path):
     write_bag(tmp_path / "b", stream(10)).close()
     info = yaml.safe_load((tmp_path / "b" / "metadata.yaml").read_text())[
-        "rosbag2_bagfile_information"]
-    assert list(info) == ["version", "storage_identifier", "duration", "starting_time",
-                          "message_count", "topics_with_message_count", "compression_format",
-                          "compression_mode", "relative_file_paths", "files", "custom_data",
-                          "ros_distro"]
+        "rosbag2_bagfile_information"
+    ]
+    assert list(info) == [
+        "version",
+        "storage_identifier",
+        "duration",
+        "starting_time",
+        "message_count",
+        "topics_with_message_count",
+        "compression_format",
+        "compression_mode",
+        "relative_file_paths",
+        "files",
+        "custom_data",
+        "ros_distro",
+    ]
     assert (info["version"], info["storage_identifier"], info["ros_distro"]) == (9, "mcap", "jazzy")
     chatter = info["topics_with_message_count"][0]
     assert chatter["topic_metadata"]["offered_qos_profiles"][0]["durability"] == "transient_local"
     assert chatter["topic_metadata"]["type_description_hash"] == type_hash("std_msgs/msg/String")
-    assert info["files"] == [{"path": "b_0.mcap", "starting_time": {"nanoseconds_since_epoch": T0},
-                              "duration": {"nanoseconds": 9_000_000}, "message_count": 10}]
+    assert info["files"] == [
+        {
+            "path": "b_0.mcap",
+            "starting_time": {"nanoseconds_since_epoch": T0},
+            "duration": {"nanoseconds": 9_000_000},
+            "message_count": 10,
+        }
+    ]
 
 
 @pytest.mark.parametrize("split", [{"max_file_bytes": 3000}, {"max_file_duration_ns": 50_000_000}])
@@ -123,8 +159,10 @@ def test_killed_recorder_bag_keeps_every_closed_chunk(tmp_path):
     summary = reader.summary()
     assert not summary.complete and summary.message_count == 120
     assert any("no metadata.yaml" in w for w in reader.warnings)
-    assert any("truncated (no footer: the writer did not close it): recovered 120 messages" in w
-               for w in reader.warnings)
+    assert any(
+        "truncated (no footer: the writer did not close it): recovered 120 messages" in w
+        for w in reader.warnings
+    )
     assert [(m.topic, m.log_time, m.data) for m in reader.messages()] == flushed
 
 
@@ -140,7 +178,7 @@ def test_any_truncation_recovers_a_prefix_of_whole_chunks(tmp_path):
         (bag / "b_0.mcap").write_bytes(data[:cut])
         reader = BagReader(bag)
         got = [(m.topic, m.log_time, m.data) for m in reader.messages()]
-        assert got == messages[:len(got)], cut
+        assert got == messages[: len(got)], cut
         assert reader.summary().message_count == len(got)
         seen_counts.add(len(got))
     assert len(seen_counts) >= full_chunks - 1  # each closed chunk adds to what is recovered
@@ -155,7 +193,7 @@ def test_a_damaged_chunk_is_named_and_skipped_and_every_intact_one_read(tmp_path
     data = bytearray(path.read_bytes())
     data[data.index(b"m151")] ^= 0xFF  # one flipped byte in a message inside a later chunk
     if not summary:
-        data = data[:data.rindex(b"m199") + 4]  # and the end cut off, as a SIGKILL leaves it
+        data = data[: data.rindex(b"m199") + 4]  # and the end cut off, as a SIGKILL leaves it
     path.write_bytes(bytes(data))
     reader = BagReader(path)
     got = [(m.topic, m.log_time, m.data) for m in reader.messages()]
@@ -166,14 +204,16 @@ def test_a_damaged_chunk_is_named_and_skipped_and_every_intact_one_read(tmp_path
     assert ("/chatter", T0 + 151 * 1_000_000, messages[151][2]) in missing
     # exactly one chunk is lost: consecutive messages around the flipped byte, nothing else
     first, last = messages.index(missing[0]), messages.index(missing[-1])
-    assert missing == messages[first:last + 1] and first <= 151 <= last
+    assert missing == messages[first : last + 1] and first <= 151 <= last
     file = reader.summary().files[0]
     assert len(file.damaged) == 1 and file.message_count == len(got)
     chunk = file.damaged[0]
     assert (chunk.start_ns, chunk.end_ns) == (missing[0][1], missing[-1][1])
-    assert any(f"chunk {chunk.index} at byte {chunk.offset} is damaged" in w and
-               f"{missing[0][1] / 1e9:.9f} to {missing[-1][1] / 1e9:.9f} s skipped" in w
-               for w in reader.warnings)
+    assert any(
+        f"chunk {chunk.index} at byte {chunk.offset} is damaged" in w
+        and f"{missing[0][1] / 1e9:.9f} to {missing[-1][1] / 1e9:.9f} s skipped" in w
+        for w in reader.warnings
+    )
     assert bool(file.truncated) == (not summary)
 
 
@@ -189,13 +229,18 @@ def test_a_cut_end_magic_is_reported_as_truncation(tmp_path):
     assert not reader.summary().complete
 
 
-@pytest.mark.parametrize("make, message", [
-    (lambda d: d / "missing", "no bag at"),
-    (lambda d: (d / "empty").mkdir() or d / "empty", "no metadata.yaml and no .mcap"),
-    (lambda d: (d / "x.txt").write_text("hello") and d / "x.txt", "neither a bag folder"),
-    (lambda d: (d / "junk.mcap").write_bytes(b"\x01" * 100) and d / "junk.mcap",
-     "not a readable MCAP file"),
-])
+@pytest.mark.parametrize(
+    "make, message",
+    [
+        (lambda d: d / "missing", "no bag at"),
+        (lambda d: (d / "empty").mkdir() or d / "empty", "no metadata.yaml and no .mcap"),
+        (lambda d: (d / "x.txt").write_text("hello") and d / "x.txt", "neither a bag folder"),
+        (
+            lambda d: (d / "junk.mcap").write_bytes(b"\x01" * 100) and d / "junk.mcap",
+            "not a readable MCAP file",
+        ),
+    ],
+)
 def test_bad_input_is_one_line_bag_error(tmp_path, make, message):
     with pytest.raises(BagError, match=message) as err:
         BagReader(make(tmp_path)).summary()
@@ -234,8 +279,17 @@ def test_queued_writer_keeps_order_and_closes_chunks_by_age(tmp_path):
     chatter = [m for m in stream(60) if m[0] == "/chatter"]
     skipped = 25  # one sequence number never arrives: the writer counts it lost
     for first, end in ((0, 10), (10, 20), (20, 40)):
-        queued.write_batches([("/chatter", [(stamp, stamp, data, i + 1 + (i >= skipped)) for i, (_, stamp, data)
-                                            in enumerate(chatter[first:end], first)])])
+        queued.write_batches(
+            [
+                (
+                    "/chatter",
+                    [
+                        (stamp, stamp, data, i + 1 + (i >= skipped))
+                        for i, (_, stamp, data) in enumerate(chatter[first:end], first)
+                    ],
+                )
+            ]
+        )
         time.sleep(0.3)  # longer than the chunk interval: the open chunk must be closed
     info = queued.close()
     assert info["message_count"] == queued.received == 40

@@ -10,6 +10,7 @@ simulator published after the recorder had subscribed may be missing at the end.
 recording: `log_time - header.stamp` of /odom and the wrenches within two simulator steps, no
 /clock logged before the time it holds, and no long runs of one log_time (bursts stamped alike).
 """
+
 import itertools
 from pathlib import Path
 
@@ -72,26 +73,40 @@ def probe():
 def test_sim_recording_at_trial_rate_loses_nothing(tmp_path, probe):
     env = isolated_environment()
     bag, sim_log = tmp_path / "bag", tmp_path / "sim_bridge.log"
-    recorder = NodeProcess("palm_bags", "bag_record", env=env, log_path=tmp_path / "rec.log",
-                           arguments=["-o", str(bag), "--use-sim-time", *STREAMS, "--regex", WRENCHES])
+    recorder = NodeProcess(
+        "palm_bags",
+        "bag_record",
+        env=env,
+        log_path=tmp_path / "rec.log",
+        arguments=["-o", str(bag), "--use-sim-time", *STREAMS, "--regex", WRENCHES],
+    )
     # at the trials' real-time factor: the simulator's default
-    sim = NodeProcess("sim_bridge", "sim_bridge", env=env, log_path=sim_log, parameters={"scenario": "platform"})
+    sim = NodeProcess(
+        "sim_bridge", "sim_bridge", env=env, log_path=sim_log, parameters={"scenario": "platform"}
+    )
     now = [-1.0]
-    probe.create_subscription(Clock, "/clock", lambda m: now.__setitem__(0, m.clock.sec + 1e-9 * m.clock.nanosec),
-                              QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+    probe.create_subscription(
+        Clock,
+        "/clock",
+        lambda m: now.__setitem__(0, m.clock.sec + 1e-9 * m.clock.nanosec),
+        QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT),
+    )
 
     def spin_until(condition, timeout: float) -> bool:
         return wait_until(lambda: rclpy.spin_once(probe, timeout_sec=0.02) or condition(), timeout)
 
     def recorder_subscribed() -> bool:
-        return all(any(info.node_name == "bag_record" for info in probe.get_subscriptions_info_by_topic(t))
-                   for t in STREAMS)
+        return all(
+            any(info.node_name == "bag_record" for info in probe.get_subscriptions_info_by_topic(t))
+            for t in STREAMS
+        )
 
     recorder.start()
     try:
         sim.start()
-        assert spin_until(lambda: recorder_subscribed() and now[0] >= 0.0, 90.0), \
+        assert spin_until(lambda: recorder_subscribed() and now[0] >= 0.0, 90.0), (
             "the recorder did not subscribe to the sim's streams"
+        )
         start = now[0]
         assert spin_until(lambda: now[0] >= start + SIM_SECONDS, 120.0), "sim time did not advance"
     finally:
@@ -104,7 +119,9 @@ def test_sim_recording_at_trial_rate_loses_nothing(tmp_path, probe):
         assert loss.checked, topic
         assert loss.received >= SIM_SECONDS * rate * 0.9, f"{topic}: {loss.received} messages"
         assert (loss.lost, loss.gaps) == (0, []), f"{topic} lost {loss.lost} in the bag"
-        assert published[topic] == loss.last, f"{topic}: {published[topic] - loss.last} lost at the end"
+        assert published[topic] == loss.last, (
+            f"{topic}: {published[topic] - loss.last} lost at the end"
+        )
     clock = [deserialize_message(m.data, Clock).clock for m in BagReader(bag).messages({"/clock"})]
     stamps = [c.sec + 1e-9 * c.nanosec for c in clock]
     # Every period is at most one physics step longer than 1/rate (steps do not divide it).
@@ -128,8 +145,9 @@ def assert_time_axis(bag: Path) -> None:
         for m in timed:
             header = deserialize_message(m.data, cls).header.stamp
             offsets.append(m.log_time - (header.sec * 1_000_000_000 + header.nanosec))
-        assert max(abs(o) for o in offsets) <= 2 * DT * 1e9, \
+        assert max(abs(o) for o in offsets) <= 2 * DT * 1e9, (
             f"{topic}: log_time - stamp in [{min(offsets) / 1e9}, {max(offsets) / 1e9}] s"
+        )
         assert first_clock > 0
         runs = [len(list(group)) for _, group in itertools.groupby(m.log_time for m in messages)]
         assert max(runs) <= MAX_SHARED_LOG_TIME, f"{topic}: {max(runs)} messages share a log_time"

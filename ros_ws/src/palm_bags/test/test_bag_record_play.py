@@ -3,6 +3,7 @@
 Publishers and subscribers live in this test process; the recorder and player are child
 processes started as `ros2 run` would (palm_common.process), on this run's ROS_DOMAIN_ID.
 """
+
 import signal
 import subprocess
 import time
@@ -12,8 +13,17 @@ import pytest
 import rclpy
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
-from geometry_msgs.msg import (Point, Pose, PoseStamped, PoseWithCovariance,
-                               PoseWithCovarianceStamped, Twist, Vector3, Wrench, WrenchStamped)
+from geometry_msgs.msg import (
+    Point,
+    Pose,
+    PoseStamped,
+    PoseWithCovariance,
+    PoseWithCovarianceStamped,
+    Twist,
+    Vector3,
+    Wrench,
+    WrenchStamped,
+)
 from nav_msgs.msg import MapMetaData, OccupancyGrid, Odometry, Path as PathMsg
 from mcap.reader import make_reader
 from rclpy.duration import Duration
@@ -50,31 +60,73 @@ def pose(i: int) -> Pose:
 SAMPLES = {  # topic: (type, message i)
     "/t/string": (String, lambda i: String(data=f"s{i}")),
     "/t/clock": (Clock, lambda i: Clock(clock=Time(sec=i, nanosec=5))),
-    "/t/joint_states": (JointState, lambda i: JointState(
-        header=header(i), name=["arm_joint", "palm_joint"], position=[0.1 * i, -0.2],
-        velocity=[0.0, 1.0])),
-    "/t/scan": (LaserScan, lambda i: LaserScan(header=header(i), angle_min=-1.5, angle_max=1.5,
-                                               ranges=[float(i)] * 7, range_max=10.0)),
-    "/t/odom": (Odometry, lambda i: Odometry(header=header(i), child_frame_id="base_link",
-                                             pose=PoseWithCovariance(pose=pose(i)))),
-    "/t/grid": (OccupancyGrid, lambda i: OccupancyGrid(
-        header=header(i), info=MapMetaData(resolution=0.5, width=3, height=2),
-        data=[i % 100, 0, -1, 100, 5, 7])),
-    "/t/path": (PathMsg, lambda i: PathMsg(header=header(i), poses=[
-        PoseStamped(header=header(i), pose=pose(k)) for k in range(3)])),
+    "/t/joint_states": (
+        JointState,
+        lambda i: JointState(
+            header=header(i),
+            name=["arm_joint", "palm_joint"],
+            position=[0.1 * i, -0.2],
+            velocity=[0.0, 1.0],
+        ),
+    ),
+    "/t/scan": (
+        LaserScan,
+        lambda i: LaserScan(
+            header=header(i), angle_min=-1.5, angle_max=1.5, ranges=[float(i)] * 7, range_max=10.0
+        ),
+    ),
+    "/t/odom": (
+        Odometry,
+        lambda i: Odometry(
+            header=header(i), child_frame_id="base_link", pose=PoseWithCovariance(pose=pose(i))
+        ),
+    ),
+    "/t/grid": (
+        OccupancyGrid,
+        lambda i: OccupancyGrid(
+            header=header(i),
+            info=MapMetaData(resolution=0.5, width=3, height=2),
+            data=[i % 100, 0, -1, 100, 5, 7],
+        ),
+    ),
+    "/t/path": (
+        PathMsg,
+        lambda i: PathMsg(
+            header=header(i), poses=[PoseStamped(header=header(i), pose=pose(k)) for k in range(3)]
+        ),
+    ),
     "/t/pose": (PoseStamped, lambda i: PoseStamped(header=header(i), pose=pose(i))),
-    "/t/detection": (PoseWithCovarianceStamped, lambda i: PoseWithCovarianceStamped(
-        header=header(i), pose=PoseWithCovariance(pose=pose(i), covariance=[0.01 * i] * 36))),
+    "/t/detection": (
+        PoseWithCovarianceStamped,
+        lambda i: PoseWithCovarianceStamped(
+            header=header(i), pose=PoseWithCovariance(pose=pose(i), covariance=[0.01 * i] * 36)
+        ),
+    ),
     "/t/cmd_vel": (Twist, lambda i: Twist(linear=Vector3(x=0.1 * i), angular=Vector3(z=-0.3))),
-    "/t/wrench": (WrenchStamped, lambda i: WrenchStamped(
-        header=header(i), wrench=Wrench(force=Vector3(z=-float(i))))),
-    "/t/plan": (JointTrajectory, lambda i: JointTrajectory(
-        header=header(i), joint_names=["distance", "arm", "palm"],
-        points=[JointTrajectoryPoint(positions=[0.3, 0.01 * i, 0.2])])),
-    "/t/markers": (MarkerArray, lambda i: MarkerArray(markers=[
-        Marker(header=header(i), ns="box", id=i, type=Marker.CUBE, pose=pose(i))])),
-    "/t/status": (DiagnosticStatus, lambda i: DiagnosticStatus(
-        name="controller", message=f"m{i}", values=[KeyValue(key="mode", value=str(i))])),
+    "/t/wrench": (
+        WrenchStamped,
+        lambda i: WrenchStamped(header=header(i), wrench=Wrench(force=Vector3(z=-float(i)))),
+    ),
+    "/t/plan": (
+        JointTrajectory,
+        lambda i: JointTrajectory(
+            header=header(i),
+            joint_names=["distance", "arm", "palm"],
+            points=[JointTrajectoryPoint(positions=[0.3, 0.01 * i, 0.2])],
+        ),
+    ),
+    "/t/markers": (
+        MarkerArray,
+        lambda i: MarkerArray(
+            markers=[Marker(header=header(i), ns="box", id=i, type=Marker.CUBE, pose=pose(i))]
+        ),
+    ),
+    "/t/status": (
+        DiagnosticStatus,
+        lambda i: DiagnosticStatus(
+            name="controller", message=f"m{i}", values=[KeyValue(key="mode", value=str(i))]
+        ),
+    ),
 }
 
 
@@ -90,8 +142,14 @@ def node():
 
 
 def tool(name: str, tmp_path: Path, arguments: list[str], **kw) -> NodeProcess:
-    return NodeProcess("palm_bags", name, arguments=arguments, env=isolated_environment(),
-                       log_path=tmp_path / f"{name}.log", **kw).start()
+    return NodeProcess(
+        "palm_bags",
+        name,
+        arguments=arguments,
+        env=isolated_environment(),
+        log_path=tmp_path / f"{name}.log",
+        **kw,
+    ).start()
 
 
 def log(tmp_path: Path, name: str) -> str:
@@ -109,8 +167,9 @@ def spin_until(node: Node, predicate, timeout: float) -> bool:
 
 
 def wait_subscribed(node: Node, publishers, timeout: float = 30.0) -> None:
-    assert spin_until(node, lambda: all(p.get_subscription_count() > 0 for p in publishers),
-                      timeout), "the recorder never subscribed"
+    assert spin_until(
+        node, lambda: all(p.get_subscription_count() > 0 for p in publishers), timeout
+    ), "the recorder never subscribed"
 
 
 def acked(publishers) -> None:
@@ -129,7 +188,7 @@ def stop(process: NodeProcess, sig=signal.SIGINT, timeout: float = 30.0) -> int:
 def same_cdr(a: bytes, b: bytes) -> bool:
     """Equal payloads: transports differ only in padding the CDR to a multiple of 4 bytes."""
     short, long = sorted((a, b), key=len)
-    return long.startswith(short) and len(long) - len(short) < 4 and not any(long[len(short):])
+    return long.startswith(short) and len(long) - len(short) < 4 and not any(long[len(short) :])
 
 
 @pytest.mark.ros
@@ -140,12 +199,14 @@ def test_round_trip_of_every_project_message_type(node, tmp_path):
     # exactly these.
     wire = {t: [] for t in SAMPLES}
     for topic, (cls, _) in SAMPLES.items():
-        node.create_subscription(cls, topic, lambda data, t=topic: wire[t].append(data),
-                                 RELIABLE, raw=True)
+        node.create_subscription(
+            cls, topic, lambda data, t=topic: wire[t].append(data), RELIABLE, raw=True
+        )
     recorder = tool("bag_record", tmp_path, ["-o", str(bag), "--regex", "/t/.*"])
     try:
-        assert spin_until(node, lambda: all(p.get_subscription_count() == 2
-                                            for p in publishers.values()), 30)
+        assert spin_until(
+            node, lambda: all(p.get_subscription_count() == 2 for p in publishers.values()), 30
+        )
         before = time.time_ns()
         for i in range(COUNT):
             for topic, (_, make) in SAMPLES.items():
@@ -173,21 +234,26 @@ def test_round_trip_of_every_project_message_type(node, tmp_path):
     with AnyReader([bag], default_typestore=get_typestore(Stores.EMPTY)) as other:
         assert {c.topic: (c.msgtype, c.msgcount) for c in other.connections} == {
             t: (cls.__module__.split(".")[0] + "/msg/" + cls.__name__, COUNT)
-            for t, (cls, _) in SAMPLES.items()}
+            for t, (cls, _) in SAMPLES.items()
+        }
         for connection, _, raw in other.messages():
             decoded = other.deserialize(raw, connection.msgtype)
-            assert same_cdr(bytes(other.typestore.serialize_cdr(decoded, connection.msgtype)),
-                            bytes(raw))
+            assert same_cdr(
+                bytes(other.typestore.serialize_cdr(decoded, connection.msgtype)), bytes(raw)
+            )
 
     # Played back, every subscriber receives the same bytes in the same order.
     received = {t: [] for t in SAMPLES}
     for topic, (cls, _) in SAMPLES.items():
-        node.create_subscription(cls, topic, lambda data, t=topic: received[t].append(data),
-                                 RELIABLE, raw=True)
+        node.create_subscription(
+            cls, topic, lambda data, t=topic: received[t].append(data), RELIABLE, raw=True
+        )
     player = tool("bag_play", tmp_path, [str(bag), "--wait-for-subscribers", "30", "--rate", "2"])
     try:
-        assert spin_until(node, lambda: all(len(v) == COUNT for v in received.values()), 60), \
-            ({t: len(v) for t, v in received.items()}, log(tmp_path, "bag_play"))
+        assert spin_until(node, lambda: all(len(v) == COUNT for v in received.values()), 60), (
+            {t: len(v) for t, v in received.items()},
+            log(tmp_path, "bag_play"),
+        )
         assert player.process.wait(30) == 0, log(tmp_path, "bag_play")
     finally:
         player.stop()
@@ -220,14 +286,16 @@ def test_transient_local_topics_are_captured_and_replayed_latched(node, tmp_path
 
     player = tool("bag_play", tmp_path, [str(bag)])
     try:
-        assert spin_until(node, lambda: node.get_publishers_info_by_topic("/robot_description"),
-                          30), log(tmp_path, "bag_play")
+        assert spin_until(
+            node, lambda: node.get_publishers_info_by_topic("/robot_description"), 30
+        ), log(tmp_path, "bag_play")
         (info,) = node.get_publishers_info_by_topic("/robot_description")  # the player's
         assert info.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
         spin_until(node, lambda: False, 1.0)  # the latched message is out before we listen
         late = []
-        node.create_subscription(String, "/robot_description", lambda m: late.append(m.data),
-                                 LATCHED)
+        node.create_subscription(
+            String, "/robot_description", lambda m: late.append(m.data), LATCHED
+        )
         assert spin_until(node, lambda: late, 10), log(tmp_path, "bag_play")
         assert late == ["<robot name='palm'/>"]
         assert player.process.wait(30) == 0
@@ -268,8 +336,9 @@ def test_signal_closes_a_complete_bag_with_everything_delivered(node, tmp_path, 
 def test_sigkill_leaves_every_finished_chunk_readable(node, tmp_path):
     bag = tmp_path / "bag"
     publisher = node.create_publisher(String, "/seq", BURST)
-    recorder = tool("bag_record", tmp_path, ["-o", str(bag), "/seq"],
-                    parameters={"chunk_interval": 0.2})
+    recorder = tool(
+        "bag_record", tmp_path, ["-o", str(bag), "/seq"], parameters={"chunk_interval": 0.2}
+    )
     try:
         wait_subscribed(node, [publisher])
         for i in range(1000):
@@ -287,18 +356,24 @@ def test_sigkill_leaves_every_finished_chunk_readable(node, tmp_path):
     values = [sequence(m.data) for m in reader.messages()]
     assert values == list(range(len(values))) and 1000 <= len(values) <= 1300, len(values)
     assert not reader.summary().complete
-    info = subprocess.run([str(executable_path("palm_bags", "bag_info")), str(bag)],
-                          capture_output=True, text=True, timeout=60)
+    info = subprocess.run(
+        [str(executable_path("palm_bags", "bag_info")), str(bag)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert info.returncode == 0 and f"Count: {len(values)}" in info.stdout
     assert f"recovered {len(values)} messages" in info.stderr
     with pytest.raises(Exception):  # noqa: B017 - rosbags refuses a bag without metadata.yaml
         AnyReader([bag], default_typestore=get_typestore(Stores.EMPTY)).open()
     reindexed = run_tool("bag_reindex", str(bag))
-    assert reindexed.returncode == 0 and f"{len(values)} messages" in reindexed.stderr, \
+    assert reindexed.returncode == 0 and f"{len(values)} messages" in reindexed.stderr, (
         reindexed.stderr
+    )
     with AnyReader([bag], default_typestore=get_typestore(Stores.EMPTY)) as rosbags:
-        decoded = [int(rosbags.deserialize(raw, c.msgtype).data)
-                   for c, _, raw in rosbags.messages()]
+        decoded = [
+            int(rosbags.deserialize(raw, c.msgtype).data) for c, _, raw in rosbags.messages()
+        ]
     assert decoded == values  # every recovered message, in order, from the bag's own schema
     with open(sorted(bag.glob("*.mcap"))[0], "rb") as stream:  # an indexed MCAP reader too
         indexed = make_reader(stream)
@@ -308,14 +383,20 @@ def test_sigkill_leaves_every_finished_chunk_readable(node, tmp_path):
 
 
 def run_tool(name: str, *arguments: str) -> subprocess.CompletedProcess:
-    return subprocess.run([str(executable_path("palm_bags", name)), *arguments],
-                          capture_output=True, text=True, timeout=60, env=isolated_environment())
+    return subprocess.run(
+        [str(executable_path("palm_bags", name)), *arguments],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env=isolated_environment(),
+    )
 
 
 @pytest.fixture
 def small_bag(tmp_path) -> Path:
     from palm_bags.bag_format import TopicRecord
     from palm_bags.bag_writer import BagWriter
+
     writer = BagWriter(tmp_path / "small")
     writer.add_topic(TopicRecord("/chatter", "std_msgs/msg/String"))
     for i in range(50):
@@ -330,8 +411,11 @@ def test_bad_input_gives_one_line_errors_and_non_zero_exits(tmp_path, small_bag)
         (run_tool("bag_info", str(tmp_path / "missing")), 1, "no bag at"),
         (run_tool("bag_info", str(tmp_path / "junk.mcap")), 1, "not a readable MCAP file"),
         (run_tool("bag_play", str(tmp_path / "missing")), 1, "no bag at"),
-        (run_tool("bag_play", str(small_bag), "--topics", "/chatter", "/nope"), 1,
-         "topic(s) not in the bag: /nope"),
+        (
+            run_tool("bag_play", str(small_bag), "--topics", "/chatter", "/nope"),
+            1,
+            "topic(s) not in the bag: /nope",
+        ),
         (run_tool("bag_record", "-o", str(small_bag), "--all"), 1, "already exists"),
         (run_tool("bag_record", "-o", str(tmp_path / "new")), 2, "choose topics"),
         (run_tool("bag_play", str(small_bag), "--rate", "0"), 2, "--rate must be in"),
@@ -345,11 +429,13 @@ def test_bad_input_gives_one_line_errors_and_non_zero_exits(tmp_path, small_bag)
 def test_truncated_bag_plays_up_to_its_last_good_chunk(tmp_path, small_bag):
     data = (small_bag / "small_0.mcap").read_bytes()
     (small_bag / "metadata.yaml").unlink()
-    (small_bag / "small_0.mcap").write_bytes(data[:len(data) - 200])  # summary section cut
+    (small_bag / "small_0.mcap").write_bytes(data[: len(data) - 200])  # summary section cut
     played = run_tool("bag_play", str(small_bag), "--rate", "10")
     assert played.returncode == 3, played.stderr  # EXIT_SKIPPED: the unreadable end
     assert "recovered 50 messages in 1 intact chunks" in played.stderr
-    assert "played 50 messages" in played.stderr and "unreadable end of small_0.mcap" in played.stderr
+    assert (
+        "played 50 messages" in played.stderr and "unreadable end of small_0.mcap" in played.stderr
+    )
     info = run_tool("bag_info", str(small_bag))
     assert info.returncode == 0 and "Count: 50" in info.stdout and "INCOMPLETE" in info.stdout
     assert "Truncated:" in info.stdout and "small_0.mcap" in info.stdout
@@ -358,10 +444,13 @@ def test_truncated_bag_plays_up_to_its_last_good_chunk(tmp_path, small_bag):
 def test_play_skips_a_damaged_chunk_plays_the_others_and_exits_non_zero(tmp_path):
     from palm_bags.bag_format import TopicRecord
     from palm_bags.bag_writer import BagWriter
+
     writer = BagWriter(tmp_path / "d", compression="none", chunk_size=600)
     writer.add_topic(TopicRecord("/chatter", "std_msgs/msg/String"))
     for i in range(60):
-        writer.write("/chatter", 10**18 + i * 10**6, 10**18, serialize_message(String(data=f"m{i:02d}")))
+        writer.write(
+            "/chatter", 10**18 + i * 10**6, 10**18, serialize_message(String(data=f"m{i:02d}"))
+        )
     writer.close()
     path = tmp_path / "d" / "d_0.mcap"
     data = bytearray(path.read_bytes())
@@ -376,9 +465,12 @@ def test_play_skips_a_damaged_chunk_plays_the_others_and_exits_non_zero(tmp_path
     played = run_tool("bag_play", str(tmp_path / "d"), "--rate", "100")
     assert played.returncode == 3, played.stderr
     assert f"played {intact} messages" in played.stderr
-    assert "skipped 1 damaged chunk(s)" in played.stderr and f"chunk {damaged.index}" in played.stderr
-    nothing = run_tool("bag_play", str(tmp_path / "d"), "--topics", "/chatter",
-                       "--start-offset", "100")
+    assert (
+        "skipped 1 damaged chunk(s)" in played.stderr and f"chunk {damaged.index}" in played.stderr
+    )
+    nothing = run_tool(
+        "bag_play", str(tmp_path / "d"), "--topics", "/chatter", "--start-offset", "100"
+    )
     assert nothing.returncode == 3  # damage wins over "nothing played"
 
 
@@ -396,6 +488,7 @@ def test_use_sim_time_stamps_messages_with_the_clock_topic(node, tmp_path):
     try:
         wait_subscribed(node, [chatter])
         assert spin_until(node, lambda: clock.get_subscription_count() > 0, 30)  # its clock
+
         def hold_clock(second: int, seconds: float) -> None:
             """Re-publish one sim time like a simulator would: the recorder's time source is
             best effort, depth 1, so a single /clock message may be dropped under load."""

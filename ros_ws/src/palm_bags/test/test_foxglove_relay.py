@@ -2,6 +2,7 @@
 every topic advertised with its ros2msg schema, subscribes, and decodes the CDR it receives with
 rclpy's deserializer; latched topics reach a late second client; nothing is subscribed over DDS
 for a channel no client watches."""
+
 from __future__ import annotations
 
 import base64
@@ -34,16 +35,20 @@ class FoxgloveClient:
     def __init__(self, port: int) -> None:
         self.sock = _connect(port, 30.0)
         key = base64.b64encode(os.urandom(16)).decode()
-        self.sock.sendall((f"GET / HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nUpgrade: websocket\r\n"
-                           f"Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n"
-                           "Sec-WebSocket-Protocol: foxglove.sdk.v1\r\n\r\n").encode())
+        self.sock.sendall(
+            (
+                f"GET / HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nUpgrade: websocket\r\n"
+                f"Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n"
+                "Sec-WebSocket-Protocol: foxglove.sdk.v1\r\n\r\n"
+            ).encode()
+        )
         self.buffer = b""
         while b"\r\n\r\n" not in self.buffer:
             self.buffer += self.sock.recv(4096)
         head, self.buffer = self.buffer.split(b"\r\n\r\n", 1)
         assert b" 101 " in head.split(b"\r\n")[0] and b"foxglove.sdk.v1" in head, head
-        self.channels: dict[str, dict] = {}   # by topic
-        self.received: dict[int, list[bytes]] = {}   # by subscription id
+        self.channels: dict[str, dict] = {}  # by topic
+        self.received: dict[int, list[bytes]] = {}  # by subscription id
 
     def _read(self, n: int) -> bytes:
         while len(self.buffer) < n:
@@ -65,8 +70,11 @@ class FoxgloveClient:
 
     def send(self, message: dict) -> None:
         data, mask = json.dumps(message).encode(), os.urandom(4)
-        header = bytes([0x81]) + (bytes([0x80 | len(data)]) if len(data) < 126
-                                  else bytes([0x80 | 126]) + struct.pack(">H", len(data)))
+        header = bytes([0x81]) + (
+            bytes([0x80 | len(data)])
+            if len(data) < 126
+            else bytes([0x80 | 126]) + struct.pack(">H", len(data))
+        )
         self.sock.sendall(header + mask + bytes(b ^ mask[i % 4] for i, b in enumerate(data)))
 
     def pump(self, seconds: float) -> None:
@@ -82,12 +90,17 @@ class FoxgloveClient:
                 message = json.loads(payload)
                 if message.get("op") == "advertise":
                     self.channels.update({c["topic"]: c for c in message["channels"]})
-            elif opcode == 2 and payload[0] == 1:   # message data: op, subscription, log time, CDR
+            elif opcode == 2 and payload[0] == 1:  # message data: op, subscription, log time, CDR
                 subscription = struct.unpack_from("<I", payload, 1)[0]
                 self.received.setdefault(subscription, []).append(payload[13:])
 
     def subscribe(self, subscription: int, topic: str) -> None:
-        self.send({"op": "subscribe", "subscriptions": [{"id": subscription, "channelId": self.channels[topic]["id"]}]})
+        self.send(
+            {
+                "op": "subscribe",
+                "subscriptions": [{"id": subscription, "channelId": self.channels[topic]["id"]}],
+            }
+        )
 
     def close(self) -> None:
         self.sock.close()
@@ -116,9 +129,13 @@ def relay(tmp_path: Path):
     rclpy.init()
     node = rclpy.create_node("relay_test_publisher")
     port = _free_port()
-    child = NodeProcess("palm_bags", "foxglove_relay", arguments=["--port", str(port)],
-                        env=isolated_environment(int(os.environ["ROS_DOMAIN_ID"])),
-                        log_path=tmp_path / "foxglove_relay.log").start()
+    child = NodeProcess(
+        "palm_bags",
+        "foxglove_relay",
+        arguments=["--port", str(port)],
+        env=isolated_environment(int(os.environ["ROS_DOMAIN_ID"])),
+        log_path=tmp_path / "foxglove_relay.log",
+    ).start()
     try:
         yield node, port, child
     finally:
@@ -133,6 +150,7 @@ def _spin_until(node, condition, timeout: float, client: FoxgloveClient | None =
         if client is not None:
             client.pump(0.05)
         return condition()
+
     return wait_until(step, timeout, period=0.0)
 
 
@@ -147,37 +165,57 @@ def test_a_client_decodes_several_types_and_latched_topics_reach_a_late_one(rela
     client = FoxgloveClient(port)
     try:
         topics = ("/robot_description", "/tf_static", "/joint_states")
-        assert _spin_until(node, lambda: all(t in client.channels for t in topics), 30.0, client), \
-            (client.channels.keys(), (Path(child.log_path).read_text()))
+        assert _spin_until(node, lambda: all(t in client.channels for t in topics), 30.0, client), (
+            client.channels.keys(),
+            (Path(child.log_path).read_text()),
+        )
         channel = client.channels["/tf_static"]
-        assert (channel["encoding"], channel["schemaName"], channel["schemaEncoding"]) == \
-            ("cdr", "tf2_msgs/msg/TFMessage", "ros2msg")
+        assert (channel["encoding"], channel["schemaName"], channel["schemaEncoding"]) == (
+            "cdr",
+            "tf2_msgs/msg/TFMessage",
+            "ros2msg",
+        )
         assert "geometry_msgs/TransformStamped[] transforms" in channel["schema"]
-        assert joints.get_subscription_count() == 0   # no client watches it: no DDS subscription
+        assert joints.get_subscription_count() == 0  # no client watches it: no DDS subscription
         for subscription, topic in enumerate(topics, start=1):
             client.subscribe(subscription, topic)
         assert _spin_until(node, lambda: joints.get_subscription_count() == 1, 20.0, client)
         for i in range(5):
             joints.publish(JointState(name=["arm_joint"], position=[0.1 * i]))
-        assert _spin_until(node, lambda: len(client.received.get(3, [])) >= 5 and 1 in client.received
-                           and 2 in client.received, 20.0, client), client.received.keys()
+        assert _spin_until(
+            node,
+            lambda: (
+                len(client.received.get(3, [])) >= 5
+                and 1 in client.received
+                and 2 in client.received
+            ),
+            20.0,
+            client,
+        ), client.received.keys()
         assert deserialize_message(client.received[1][0], String).data == "<robot name='r'/>"
-        assert deserialize_message(client.received[2][0], TFMessage).transforms[0].child_frame_id == "laser_link"
+        assert (
+            deserialize_message(client.received[2][0], TFMessage).transforms[0].child_frame_id
+            == "laser_link"
+        )
         positions = [deserialize_message(d, JointState).position[0] for d in client.received[3]]
         assert positions[-5:] == pytest.approx([0.0, 0.1, 0.2, 0.3, 0.4])
 
-        late = FoxgloveClient(port)   # the SDK does not latch: the relay re-sends
+        late = FoxgloveClient(port)  # the SDK does not latch: the relay re-sends
         try:
             assert _spin_until(node, lambda: "/tf_static" in late.channels, 10.0, late)
             late.subscribe(7, "/tf_static")
             assert _spin_until(node, lambda: 7 in late.received, 10.0, late)
-            assert deserialize_message(late.received[7][0], TFMessage).transforms[0].child_frame_id == "laser_link"
+            assert (
+                deserialize_message(late.received[7][0], TFMessage).transforms[0].child_frame_id
+                == "laser_link"
+            )
         finally:
             late.close()
     finally:
         client.close()
-    assert _spin_until(node, lambda: joints.get_subscription_count() == 0, 20.0), \
+    assert _spin_until(node, lambda: joints.get_subscription_count() == 0, 20.0), (
         "the DDS subscription outlived the last client"
+    )
 
 
 def test_package_assets_are_served_from_share_folders_only():

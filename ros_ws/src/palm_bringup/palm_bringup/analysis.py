@@ -8,6 +8,7 @@ frame at the end of the stages of the refinement paper's Fig. 6. Across trials: 
 the spread (standard deviation) of those quantities per stage. The same bags always give the
 same numbers: messages are read in file order and every reduction is deterministic.
 """
+
 from __future__ import annotations
 
 import itertools
@@ -35,13 +36,15 @@ IDLE = "idle"
 NO_RESULT = "no result in bag"
 # Stages whose end gives a bar of Fig. 6 (estimated box position), per scenario. A skipped stage
 # ends where the next visited stage begins (e.g. comply skipped: the start of lift).
-ESTIMATE_STAGES = {"platform": ("approach_region", "approach_object", "comply"),
-                   "corner": ("approach_region", "approach_object", "guarded_move")}
+ESTIMATE_STAGES = {
+    "platform": ("approach_region", "approach_object", "comply"),
+    "corner": ("approach_region", "approach_object", "guarded_move"),
+}
 # Table order of each scenario's stages (refining_policy.state_table, Table III).
-STAGE_ORDER = {"platform": ("approach_region", "approach_object", "reach", "guarded_move",
-                            "comply", "lift"),
-               "corner": ("approach_region", "approach_object", "guarded_move", "plan_pickup",
-                          "execute_plan")}
+STAGE_ORDER = {
+    "platform": ("approach_region", "approach_object", "reach", "guarded_move", "comply", "lift"),
+    "corner": ("approach_region", "approach_object", "guarded_move", "plan_pickup", "execute_plan"),
+}
 
 # Spread changes below this [m] count as "unchanged" (a base standing still between stages).
 STILL_TOLERANCE = 0.002
@@ -115,18 +118,30 @@ def read_trial(bag: Path | str) -> TrialData:
         elif message.topic == ESTIMATE_TOPIC:
             cov = msg.pose.covariance
             rows.setdefault(message.topic, []).append(
-                (_stamp(msg.header), _pose_row(msg.pose.pose) + [math.sqrt(cov[0] + cov[7])]))
+                (_stamp(msg.header), _pose_row(msg.pose.pose) + [math.sqrt(cov[0] + cov[7])])
+            )
         elif message.topic == ODOM_TOPIC:
-            rows.setdefault(message.topic, []).append((_stamp(msg.header), _pose_row(msg.pose.pose)))
+            rows.setdefault(message.topic, []).append(
+                (_stamp(msg.header), _pose_row(msg.pose.pose))
+            )
         else:
             rows.setdefault(message.topic, []).append((_stamp(msg.header), _pose_row(msg.pose)))
-    poses = {name[len(TRUTH_PREFIX):]: series for name in sorted(rows)
-             if name.startswith(TRUTH_PREFIX) and (series := _series(rows[name])) is not None}
+    poses = {
+        name[len(TRUTH_PREFIX) :]: series
+        for name in sorted(rows)
+        if name.startswith(TRUTH_PREFIX) and (series := _series(rows[name])) is not None
+    }
     scenario = (result or {}).get("scenario") or ("corner" if "palm" in poses else "platform")
-    return TrialData(scenario=scenario, states=states, result=result, result_time=result_time,
-                     poses=poses,
-                     odom=_series(rows.get(ODOM_TOPIC, [])),
-                     estimate=_series(rows.get(ESTIMATE_TOPIC, [])), warnings=list(reader.warnings))
+    return TrialData(
+        scenario=scenario,
+        states=states,
+        result=result,
+        result_time=result_time,
+        poses=poses,
+        odom=_series(rows.get(ODOM_TOPIC, [])),
+        estimate=_series(rows.get(ESTIMATE_TOPIC, [])),
+        warnings=list(reader.warnings),
+    )
 
 
 def to_frame(frame: np.ndarray, xy: np.ndarray) -> np.ndarray:
@@ -140,8 +155,10 @@ def from_frame(frame: np.ndarray, xy: np.ndarray) -> np.ndarray:
     """Planar points (..., 2) given in `frame` into its parent frame."""
     c, s = math.cos(frame[2]), math.sin(frame[2])
     p = np.asarray(xy, dtype=float)
-    return np.stack([frame[0] + c * p[..., 0] - s * p[..., 1],
-                     frame[1] + s * p[..., 0] + c * p[..., 1]], axis=-1)
+    return np.stack(
+        [frame[0] + c * p[..., 0] - s * p[..., 1], frame[1] + s * p[..., 0] + c * p[..., 1]],
+        axis=-1,
+    )
 
 
 def wrap(angle: float) -> float:
@@ -166,8 +183,9 @@ def point_in_box(box_row: np.ndarray, row: np.ndarray) -> list[float]:
     return [float(x), float(y), float(row[2] - box_row[2])]
 
 
-def stage_intervals(states: list[tuple[str, float]],
-                    result_time: float | None = None) -> list[tuple[str, float, float]]:
+def stage_intervals(
+    states: list[tuple[str, float]], result_time: float | None = None
+) -> list[tuple[str, float, float]]:
     """(stage, entered, left) for every stage of the sequence; the final state closes the last.
 
     A state entered before the trial's result is still a stage when the result came (the bag
@@ -191,7 +209,12 @@ def refinement_violations(intervals: list[tuple[str, float, float]], scenario: s
     for name, start, _ in intervals:
         if name in seen:
             problems.append(f"re-entered {name} at t={start:.2f} s")
-        elif seen and name in order and seen[-1] in order and order.index(name) < order.index(seen[-1]):
+        elif (
+            seen
+            and name in order
+            and seen[-1] in order
+            and order.index(name) < order.index(seen[-1])
+        ):
             problems.append(f"went back from {seen[-1]} to {name} at t={start:.2f} s")
         seen.append(name)
     return problems
@@ -209,7 +232,7 @@ def stage_end(intervals: list[tuple[str, float, float]], stage: str, scenario: s
     order = STAGE_ORDER.get(scenario, ())
     if stage not in order:
         return None
-    later = order[order.index(stage) + 1:]
+    later = order[order.index(stage) + 1 :]
     return next((start for name, start, _ in intervals if name in later), None)
 
 
@@ -218,16 +241,21 @@ def analyse_trial(data: TrialData, name: str = "") -> dict:
     intervals = stage_intervals(data.states, data.result_time)
     result = data.result
     trial = {
-        "name": name, "scenario": data.scenario,
+        "name": name,
+        "scenario": data.scenario,
         "success": bool(result and result.get("success")),
         "outcome": (result or {}).get("outcome", NO_RESULT),
         "failure_state": (result or {}).get("failure_state"),
-        "reason": (result or {}).get("reason", "") if result else
-        "the bag holds no /refining_policy/result",
+        "reason": (result or {}).get("reason", "")
+        if result
+        else "the bag holds no /refining_policy/result",
         "states": [state for state, _ in data.states],
         "durations": {},
         "violations": refinement_violations(intervals, data.scenario),
-        "boundaries": {}, "estimate": {}, "warnings": data.warnings, "intervals": intervals,
+        "boundaries": {},
+        "estimate": {},
+        "warnings": data.warnings,
+        "intervals": intervals,
     }
     for stage, start, end in intervals:
         trial["durations"][stage] = trial["durations"].get(stage, 0.0) + (end - start)
@@ -237,12 +265,19 @@ def analyse_trial(data: TrialData, name: str = "") -> dict:
         return trial
     start, finish = intervals[0][1], intervals[-1][2]
     box_start = box.at(start)
-    for stage in dict.fromkeys(name for name, _, _ in intervals):  # each stage once, at its last end
+    for stage in dict.fromkeys(
+        name for name, _, _ in intervals
+    ):  # each stage once, at its last end
         end = stage_end(intervals, stage, data.scenario)
         trial["boundaries"][stage] = {
-            "t": end, "base_in_box": relative_pose(box.at(end), base.at(end)),
-            "palms_in_box": {part: point_in_box(box.at(end), series.at(end))
-                             for part, series in data.poses.items() if part not in ("base", "box")}}
+            "t": end,
+            "base_in_box": relative_pose(box.at(end), base.at(end)),
+            "palms_in_box": {
+                part: point_in_box(box.at(end), series.at(end))
+                for part, series in data.poses.items()
+                if part not in ("base", "box")
+            },
+        }
     if data.estimate is not None and data.odom is not None:
         for stage in ESTIMATE_STAGES.get(data.scenario, ()):
             end = stage_end(intervals, stage, data.scenario)
@@ -254,10 +289,14 @@ def analyse_trial(data: TrialData, name: str = "") -> dict:
             in_base = to_frame(planar(data.odom.at(end)), estimate[:2])
             in_world = from_frame(planar(base.at(end)), in_base)
             in_box = to_frame(planar(box.at(end)), in_world)
-            trial["estimate"][stage] = {"t": end, "in_box": [float(v) for v in in_box],
-                                        "sigma": float(estimate[4])}
-    trial["paths"] = {part: path_in_box(box_start, series, start, finish)
-                      for part, series in data.poses.items()}
+            trial["estimate"][stage] = {
+                "t": end,
+                "in_box": [float(v) for v in in_box],
+                "sigma": float(estimate[4]),
+            }
+    trial["paths"] = {
+        part: path_in_box(box_start, series, start, finish) for part, series in data.poses.items()
+    }
     return trial
 
 
@@ -265,8 +304,9 @@ def path_in_box(box_start: np.ndarray, series: Series, start: float, end: float)
     """Rows of t, x, y (box frame at the trial's start), z above the box's starting centre."""
     mask = (series.t >= start) & (series.t <= end)
     values = series.values[mask]
-    return np.column_stack([series.t[mask], to_frame(planar(box_start), values[:, :2]),
-                            values[:, 2] - box_start[2]])
+    return np.column_stack(
+        [series.t[mask], to_frame(planar(box_start), values[:, :2]), values[:, 2] - box_start[2]]
+    )
 
 
 def spread(values: list[list[float]]) -> list[float] | None:
@@ -291,73 +331,120 @@ def _shrinks(values: list[float | None], tolerance: float = 0.0) -> bool:
     while the arms work): there its spread stays the same up to the sampling.
     """
     known = [v for v in values if v is not None]
-    return (len(known) >= 2 and known[-1] < known[0]
-            and all(b <= a + tolerance for a, b in zip(known, known[1:])))
+    return (
+        len(known) >= 2
+        and known[-1] < known[0]
+        and all(b <= a + tolerance for a, b in zip(known, known[1:]))
+    )
 
 
 def aggregate(trials: list[dict]) -> dict:
     """Across trials: success rate, std per stage boundary and per estimate stage, durations."""
     scenario = trials[0]["scenario"] if trials else ""
-    order = [s for s in STAGE_ORDER.get(scenario, ())
-             if any(s in t["boundaries"] for t in trials)]
+    order = [s for s in STAGE_ORDER.get(scenario, ()) if any(s in t["boundaries"] for t in trials)]
     ok = [t for t in trials if t["success"]]
     base = {}
     for stage in order:
         poses = [t["boundaries"][stage]["base_in_box"] for t in ok if stage in t["boundaries"]]
         stds = spread(poses)
-        palms = [_point_spread(spread([t["boundaries"][stage]["palms_in_box"][part]
-                                       for t in ok if stage in t["boundaries"]]))
-                 for part in sorted({p for t in ok for b in t["boundaries"].values()
-                                     for p in b["palms_in_box"]})]
+        palms = [
+            _point_spread(
+                spread(
+                    [
+                        t["boundaries"][stage]["palms_in_box"][part]
+                        for t in ok
+                        if stage in t["boundaries"]
+                    ]
+                )
+            )
+            for part in sorted(
+                {p for t in ok for b in t["boundaries"].values() for p in b["palms_in_box"]}
+            )
+        ]
         known = [p for p in palms if p is not None]
-        base[stage] = {"n": len(poses), "std_x": None if stds is None else stds[0],
-                       "std_y": None if stds is None else stds[1],
-                       "std_yaw": None if stds is None else stds[2],
-                       "std_xy": _position_spread(stds),
-                       "palm_std_xyz": float(np.mean(known)) if known else None}
+        base[stage] = {
+            "n": len(poses),
+            "std_x": None if stds is None else stds[0],
+            "std_y": None if stds is None else stds[1],
+            "std_yaw": None if stds is None else stds[2],
+            "std_xy": _position_spread(stds),
+            "palm_std_xyz": float(np.mean(known)) if known else None,
+        }
     estimate = {}
     for stage in ESTIMATE_STAGES.get(scenario, ()):
         found = [t["estimate"][stage] for t in ok if stage in t["estimate"]]
         stds = spread([e["in_box"] for e in found])
         estimate[stage] = {
-            "n": len(found), "std_xy": _position_spread(stds),
-            "mean_error": float(np.mean([math.hypot(*e["in_box"]) for e in found])) if found else None,
-            "mean_sigma": float(np.mean([e["sigma"] for e in found])) if found else None}
+            "n": len(found),
+            "std_xy": _position_spread(stds),
+            "mean_error": float(np.mean([math.hypot(*e["in_box"]) for e in found]))
+            if found
+            else None,
+            "mean_sigma": float(np.mean([e["sigma"] for e in found])) if found else None,
+        }
     durations = {}
     for stage in STAGE_ORDER.get(scenario, ()):
         values = [t["durations"][stage] for t in ok if stage in t["durations"]]
         if values:
-            durations[stage] = {"n": len(values), "mean": float(np.mean(values)),
-                                "std": float(np.std(values, ddof=1)) if len(values) > 1 else None,
-                                "max": float(np.max(values))}
+            durations[stage] = {
+                "n": len(values),
+                "mean": float(np.mean(values)),
+                "std": float(np.std(values, ddof=1)) if len(values) > 1 else None,
+                "max": float(np.max(values)),
+            }
     totals = [sum(t["durations"].values()) for t in ok]
     return {
-        "scenario": scenario, "trials": len(trials), "successes": len(ok),
+        "scenario": scenario,
+        "trials": len(trials),
+        "successes": len(ok),
         "success_rate": len(ok) / len(trials) if trials else 0.0,
-        "failures": [{"name": t["name"], "outcome": t["outcome"], "reason": t["reason"]}
-                     for t in trials if not t["success"]],
-        "failures_by_state": dict(sorted(Counter(t["failure_state"] or t["outcome"] for t in trials
-                                                 if not t["success"]).items())),
+        "failures": [
+            {"name": t["name"], "outcome": t["outcome"], "reason": t["reason"]}
+            for t in trials
+            if not t["success"]
+        ],
+        "failures_by_state": dict(
+            sorted(
+                Counter(
+                    t["failure_state"] or t["outcome"] for t in trials if not t["success"]
+                ).items()
+            )
+        ),
         "violations": {t["name"]: t["violations"] for t in trials if t["violations"]},
         "base_pose_std": base,
         # Spreads compare only over the same trials: the boundaries every success passed
         # (a stage some trials skip, such as comply, has a different set).
-        "base_spread_shrinks": _shrinks([base[s]["std_xy"] for s in order
-                                         if base[s]["n"] == len(ok)], STILL_TOLERANCE),
+        "base_spread_shrinks": _shrinks(
+            [base[s]["std_xy"] for s in order if base[s]["n"] == len(ok)], STILL_TOLERANCE
+        ),
         "estimate_std": estimate,
         "estimate_spread_shrinks": _shrinks([e["std_xy"] for e in estimate.values()]),
         "estimate_sigma_shrinks": _shrinks([e["mean_sigma"] for e in estimate.values()]),
         "durations": durations,
         "trial_duration": {"mean": float(np.mean(totals)), "max": float(np.max(totals))}
-        if totals else None,
+        if totals
+        else None,
     }
 
 
 def failed_trial(name: str, scenario: str, outcome: str, reason: str) -> dict:
     """A trial without a readable bag: it counts as a failure, with the runner's reason."""
-    return {"name": name, "scenario": scenario, "success": False, "outcome": outcome,
-            "failure_state": None, "reason": reason, "states": [], "durations": {}, "violations": [], "boundaries": {},
-            "estimate": {}, "warnings": [], "intervals": [], "paths": {}}
+    return {
+        "name": name,
+        "scenario": scenario,
+        "success": False,
+        "outcome": outcome,
+        "failure_state": None,
+        "reason": reason,
+        "states": [],
+        "durations": {},
+        "violations": [],
+        "boundaries": {},
+        "estimate": {},
+        "warnings": [],
+        "intervals": [],
+        "paths": {},
+    }
 
 
 def analyse_index(trials_dir: Path) -> list[dict]:
@@ -378,7 +465,10 @@ def analyse_index(trials_dir: Path) -> list[dict]:
             if trial["outcome"] == NO_RESULT and entry.get("reason"):
                 # The bag never got a result (the trial did not start, or the recording lost
                 # it): the runner knows why.
-                trial["outcome"], trial["reason"] = entry["status"], entry["reason"] + " (no result in the bag)"
+                trial["outcome"], trial["reason"] = (
+                    entry["status"],
+                    entry["reason"] + " (no result in the bag)",
+                )
         trial["cell"], trial["parameters"] = entry.get("cell", 0), parameters
         analysed.append(trial)
     return analysed
@@ -404,22 +494,49 @@ def sweep_analysis(trials: list[dict], sweep: dict[str, list[str]]) -> dict:
         parameters = dict(zip(names, values))
         members = [t for t in trials if t["parameters"] == parameters]
         failures = [t for t in members if not t["success"]]
-        cells.append({"parameters": parameters, "trials": len(members),
-                      "successes": len(members) - len(failures),
-                      "outcomes": dict(sorted(Counter(t["failure_state"] or t["outcome"]
-                                                      for t in failures).items())),
-                      "estimate_std": _estimate_spreads(members)})
+        cells.append(
+            {
+                "parameters": parameters,
+                "trials": len(members),
+                "successes": len(members) - len(failures),
+                "outcomes": dict(
+                    sorted(Counter(t["failure_state"] or t["outcome"] for t in failures).items())
+                ),
+                "estimate_std": _estimate_spreads(members),
+            }
+        )
     maps = []
     for pair in itertools.combinations(names, 2) if len(names) > 1 else [(names[0], None)]:
         x, y = pair
         rows = sweep[y] if y else [None]
-        grid = [[[t for t in trials if t["parameters"][x] == vx and (y is None or t["parameters"][y] == vy)]
-                 for vx in sweep[x]] for vy in rows]
-        maps.append({"x": x, "y": y, "x_values": sweep[x], "y_values": sweep[y] if y else [],
-                     "successes": [[sum(t["success"] for t in c) for c in row] for row in grid],
-                     "trials": [[len(c) for c in row] for row in grid]})
-    by_value = {name: {value: _estimate_spreads([t for t in trials if t["parameters"][name] == value])
-                       for value in values} for name, values in sweep.items()}
+        grid = [
+            [
+                [
+                    t
+                    for t in trials
+                    if t["parameters"][x] == vx and (y is None or t["parameters"][y] == vy)
+                ]
+                for vx in sweep[x]
+            ]
+            for vy in rows
+        ]
+        maps.append(
+            {
+                "x": x,
+                "y": y,
+                "x_values": sweep[x],
+                "y_values": sweep[y] if y else [],
+                "successes": [[sum(t["success"] for t in c) for c in row] for row in grid],
+                "trials": [[len(c) for c in row] for row in grid],
+            }
+        )
+    by_value = {
+        name: {
+            value: _estimate_spreads([t for t in trials if t["parameters"][name] == value])
+            for value in values
+        }
+        for name, values in sweep.items()
+    }
     return {"parameters": names, "cells": cells, "maps": maps, "by_value": by_value}
 
 
@@ -433,9 +550,10 @@ def _estimate_spreads(trials: list[dict]) -> dict[str, float | None]:
 def numbers(trials: list[dict], sweep: dict[str, list[str]] | None = None) -> dict:
     """The JSON-ready analysis: aggregate plus per-trial numbers (paths left out), and a sweep's
     robustness numbers when the trials are one."""
-    result = {"aggregate": aggregate(trials),
-              "trials": [{k: v for k, v in t.items() if k != "paths"}
-                         for t in trials]}
+    result = {
+        "aggregate": aggregate(trials),
+        "trials": [{k: v for k, v in t.items() if k != "paths"} for t in trials],
+    }
     if sweep:
         result["sweep"] = sweep_analysis(trials, sweep)
     return result

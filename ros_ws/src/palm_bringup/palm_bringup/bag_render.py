@@ -10,6 +10,7 @@ sim time and the policy's state. matplotlib only (Pillow writes the GIF).
 
     bag_render BAG [-o trial.gif] [--scenario platform] [--period 0.5] [--fps 10]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -24,15 +25,19 @@ import numpy as np
 
 # the 12 edges of a box, as pairs of corner indices (corner bits: x, y, z)
 EDGES = [(a, b) for a in range(8) for b in range(a + 1, 8) if bin(a ^ b).count("1") == 1]
-CORNERS = np.array(list(product((-0.5, 0.5), repeat=3)))[:, ::-1]   # index bits: x (1), y (2), z (4)
+CORNERS = np.array(list(product((-0.5, 0.5), repeat=3)))[:, ::-1]  # index bits: x (1), y (2), z (4)
 
 
 def rotation(q) -> np.ndarray:
     """3x3 rotation matrix of a unit quaternion (x, y, z, w)."""
     x, y, z, w = q
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 def box_corners(position, quaternion, size) -> np.ndarray:
@@ -49,13 +54,35 @@ def collision_boxes(urdf_xml: str) -> dict[str, list[tuple[np.ndarray, np.ndarra
             if box is None:
                 continue
             origin = collision.find("origin")
-            xyz = np.array([float(v) for v in (origin.get("xyz", "0 0 0") if origin is not None else "0 0 0").split()])
-            roll, pitch, yaw = (float(v) for v in (origin.get("rpy", "0 0 0") if origin is not None else "0 0 0").split())
-            cr, sr, cp, sp, cy, sy = (np.cos(roll / 2), np.sin(roll / 2), np.cos(pitch / 2), np.sin(pitch / 2),
-                                      np.cos(yaw / 2), np.sin(yaw / 2))
-            quat = np.array([sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
-                             cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy])
-            out.setdefault(link.get("name"), []).append((xyz, quat, np.array([float(v) for v in box.get("size").split()])))
+            xyz = np.array(
+                [
+                    float(v)
+                    for v in (origin.get("xyz", "0 0 0") if origin is not None else "0 0 0").split()
+                ]
+            )
+            roll, pitch, yaw = (
+                float(v)
+                for v in (origin.get("rpy", "0 0 0") if origin is not None else "0 0 0").split()
+            )
+            cr, sr, cp, sp, cy, sy = (
+                np.cos(roll / 2),
+                np.sin(roll / 2),
+                np.cos(pitch / 2),
+                np.sin(pitch / 2),
+                np.cos(yaw / 2),
+                np.sin(yaw / 2),
+            )
+            quat = np.array(
+                [
+                    sr * cp * cy - cr * sp * sy,
+                    cr * sp * cy + sr * cp * sy,
+                    cr * cp * sy - sr * sp * cy,
+                    cr * cp * cy + sr * sp * sy,
+                ]
+            )
+            out.setdefault(link.get("name"), []).append(
+                (xyz, quat, np.array([float(v) for v in box.get("size").split()]))
+            )
     return out
 
 
@@ -84,8 +111,13 @@ def read_bag(bag: Path) -> dict:
 
     from palm_bags.bag_reader import BagReader
 
-    topics = {"/robot_description", "/joint_states", "/sim/ground_truth/base", "/sim/ground_truth/box",
-              "/refining_policy/state"}
+    topics = {
+        "/robot_description",
+        "/joint_states",
+        "/sim/ground_truth/base",
+        "/sim/ground_truth/box",
+        "/refining_policy/state",
+    }
     data = {"urdf": None, "joints": Series(), "base": Series(), "box": Series(), "state": Series()}
     for message in BagReader(bag).messages(topics):
         if message.topic == "/robot_description":
@@ -94,13 +126,19 @@ def read_bag(bag: Path) -> dict:
             msg = deserialize_message(message.data, JointState)
             data["joints"].add(_seconds(msg.header.stamp), (list(msg.name), list(msg.position)))
         elif message.topic == "/refining_policy/state":
-            data["state"].add(message.log_time * 1e-9, deserialize_message(message.data, String).data)
+            data["state"].add(
+                message.log_time * 1e-9, deserialize_message(message.data, String).data
+            )
         else:
             msg = deserialize_message(message.data, PoseStamped)
             p, o = msg.pose.position, msg.pose.orientation
-            data[message.topic.rsplit("/", 1)[1]].add(_seconds(msg.header.stamp), ((p.x, p.y, p.z), (o.x, o.y, o.z, o.w)))
+            data[message.topic.rsplit("/", 1)[1]].add(
+                _seconds(msg.header.stamp), ((p.x, p.y, p.z), (o.x, o.y, o.z, o.w))
+            )
     if data["urdf"] is None or not data["base"].times or not data["joints"].times:
-        raise ValueError(f"{bag}: needs /robot_description, /joint_states and /sim/ground_truth/base")
+        raise ValueError(
+            f"{bag}: needs /robot_description, /joint_states and /sim/ground_truth/base"
+        )
     return data
 
 
@@ -116,9 +154,12 @@ def scenario_of(bag: Path) -> str | None:
     return None
 
 
-def render(bag: Path, output: Path, scenario: str | None = None, period: float = 0.5, fps: float = 10.0) -> int:
+def render(
+    bag: Path, output: Path, scenario: str | None = None, period: float = 0.5, fps: float = 10.0
+) -> int:
     """Writes the animation; returns the number of frames."""
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib.animation import FFMpegWriter, PillowWriter
@@ -128,7 +169,9 @@ def render(bag: Path, output: Path, scenario: str | None = None, period: float =
     from sim_bridge.transforms import LinkTree, compose
 
     data = read_bag(bag)
-    scenario = scenario or scenario_of(bag) or ("corner" if "corner" in data["urdf"][:400] else "platform")
+    scenario = (
+        scenario or scenario_of(bag) or ("corner" if "corner" in data["urdf"][:400] else "platform")
+    )
     task = scenario_parameters(scenario, "sim_bridge")
     box_size = (task["box_size_x"], task["box_size_y"], task["box_size_z"])
     tree, boxes = LinkTree(data["urdf"]), collision_boxes(data["urdf"])
@@ -140,7 +183,12 @@ def render(bag: Path, output: Path, scenario: str | None = None, period: float =
         names, positions = data["joints"].at(t)
         xyz, quat = tree.moving(names, positions)
         steps = dict(parents)
-        steps.update({child: (parent, (xyz[i], quat[i])) for i, (parent, child) in enumerate(tree.moving_pairs)})
+        steps.update(
+            {
+                child: (parent, (xyz[i], quat[i]))
+                for i, (parent, child) in enumerate(tree.moving_pairs)
+            }
+        )
         poses = {tree.root_link: data["base"].at(t)}
 
         def pose(link: str):
@@ -148,6 +196,7 @@ def render(bag: Path, output: Path, scenario: str | None = None, period: float =
                 parent, step = steps[link]
                 poses[link] = compose(pose(parent), step)
             return poses[link]
+
         for link in tree.frames:
             pose(link)
         return poses
@@ -157,11 +206,15 @@ def render(bag: Path, output: Path, scenario: str | None = None, period: float =
     fig, (top, side) = plt.subplots(2, 1, figsize=(7, 7.5), gridspec_kw={"height_ratios": [1.6, 1]})
     writer = PillowWriter(fps=fps) if output.suffix.lower() == ".gif" else FFMpegWriter(fps=fps)
     if not writer.isAvailable():
-        raise ValueError(f"no writer for {output.suffix} here (ffmpeg is not installed): write a .gif")
+        raise ValueError(
+            f"no writer for {output.suffix} here (ffmpeg is not installed): write a .gif"
+        )
     for ax in (top, side):
         ax.set_aspect("equal")
         ax.grid(alpha=0.3)
-    top.set(xlim=(low[0], high[0]), ylim=(low[1], high[1]), xlabel="x [m]", ylabel="y [m]", title="top")
+    top.set(
+        xlim=(low[0], high[0]), ylim=(low[1], high[1]), xlabel="x [m]", ylabel="y [m]", title="top"
+    )
     side.set(xlim=(low[0], high[0]), ylim=(0.0, 1.4), xlabel="x [m]", ylabel="z [m]", title="side")
     # one LineCollection per view, updated in place: an artist per edge and clearing the axes
     # each frame made a frame cost 0.25 s
@@ -170,13 +223,18 @@ def render(bag: Path, output: Path, scenario: str | None = None, period: float =
     side.add_collection(side_lines)
     with writer.saving(fig, str(output), dpi=80):
         for t in times:
-            shapes = [(box_corners(*compose(link_pose, (o_xyz, o_quat)), size), "palm" in link)
-                      for link, link_pose in link_poses(t).items()
-                      for o_xyz, o_quat, size in boxes.get(link, [])]
+            shapes = [
+                (box_corners(*compose(link_pose, (o_xyz, o_quat)), size), "palm" in link)
+                for link, link_pose in link_poses(t).items()
+                for o_xyz, o_quat, size in boxes.get(link, [])
+            ]
             if data["box"].at(t) is not None:
                 shapes.append((box_corners(*data["box"].at(t), box_size), None))
-            colors = [("tab:brown" if is_palm is None else "tab:red" if is_palm else "tab:blue")
-                      for _, is_palm in shapes for _ in EDGES]
+            colors = [
+                ("tab:brown" if is_palm is None else "tab:red" if is_palm else "tab:blue")
+                for _, is_palm in shapes
+                for _ in EDGES
+            ]
             edges = np.array([corners[[a, b]] for corners, _ in shapes for a, b in EDGES])
             top_lines.set_segments(edges[:, :, [0, 1]])
             side_lines.set_segments(edges[:, :, [0, 2]])
@@ -192,10 +250,16 @@ def render(bag: Path, output: Path, scenario: str | None = None, period: float =
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("bag", type=Path, help="bag folder (or its .mcap file)")
-    parser.add_argument("-o", "--output", type=Path, default=Path("trial.gif"), help=".gif (or .mp4 with ffmpeg)")
-    parser.add_argument("--scenario", default=None, help="for the box size (default: the run's summary.json)")
+    parser.add_argument(
+        "-o", "--output", type=Path, default=Path("trial.gif"), help=".gif (or .mp4 with ffmpeg)"
+    )
+    parser.add_argument(
+        "--scenario", default=None, help="for the box size (default: the run's summary.json)"
+    )
     parser.add_argument("--period", type=float, default=0.5, help="sim seconds between frames")
-    parser.add_argument("--fps", type=float, default=10.0, help="frames per second of the animation")
+    parser.add_argument(
+        "--fps", type=float, default=10.0, help="frames per second of the animation"
+    )
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
     try:
         frames = render(args.bag, args.output, args.scenario, args.period, args.fps)

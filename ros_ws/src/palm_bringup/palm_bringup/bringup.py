@@ -6,6 +6,7 @@ every topic to an MCAP bag, optionally runs one trial through `/refining_policy/
 its summary, and always stops every child: on completion, on Ctrl-C / SIGTERM, and when any child
 dies (then it names the node and its exit code and exits non-zero).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -16,12 +17,23 @@ import sys
 import time
 from pathlib import Path
 
-from palm_bringup.graph import (FOXGLOVE_RELAY, RECORDER, SCENARIOS, ChildDied, Graph, NodeSpec, load_graph,
-                                scenario_file, start_graph)
+from palm_bringup.graph import (
+    FOXGLOVE_RELAY,
+    RECORDER,
+    SCENARIOS,
+    ChildDied,
+    Graph,
+    NodeSpec,
+    load_graph,
+    scenario_file,
+    start_graph,
+)
 from palm_bringup.params_cli import normalized_copies, requested, undeclared
 from palm_bags.bag_format import BagError
 from palm_bags.bag_reader import BagReader
-from palm_bags.bag_reindex import reindex_unclosed   # imported here: 2 s on a loaded machine, not at exit
+from palm_bags.bag_reindex import (
+    reindex_unclosed,
+)  # imported here: 2 s on a loaded machine, not at exit
 from palm_common.process import isolated_environment
 
 # s the nodes get after SIGINT once a child died: the graph is broken and the robot already told
@@ -48,8 +60,9 @@ def parameter_overrides(entries: list[str], specs: list[NodeSpec]) -> dict[str, 
         if not (node and name and assign):
             raise ValueError(f"--param '{entry}': expected NODE:NAME:=VALUE")
         if node not in keys:
-            raise ValueError(f"--param '{entry}': no node '{node}' in this graph "
-                             f"(choose from {sorted(keys)})")
+            raise ValueError(
+                f"--param '{entry}': no node '{node}' in this graph (choose from {sorted(keys)})"
+            )
         overrides.setdefault(keys[node], {})[name] = value
     return overrides
 
@@ -76,8 +89,11 @@ class GraphProbe:
         self.executor.add_node(self.node)
         self.result: str | None = None
         self.states: list[str] = []
-        latched = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        latched = QoSProfile(
+            depth=10,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL,
+        )
         self.node.create_subscription(String, "/refining_policy/result", self._on_result, latched)
         self.node.create_subscription(String, "/refining_policy/state", self._on_state, latched)
 
@@ -95,26 +111,40 @@ class GraphProbe:
     def is_up(self, spec: NodeSpec) -> bool:
         topics = {name for name, _ in self.node.get_topic_names_and_types()}
         services = {name for name, _ in self.node.get_service_names_and_types()}
-        published = all(t in topics and self.node.count_publishers(t) > 0 for t in spec.ready_topics)
+        published = all(
+            t in topics and self.node.count_publishers(t) > 0 for t in spec.ready_topics
+        )
         return published and all(s in services for s in spec.ready_services)
 
     def other_nodes(self) -> list[str]:
         """Nodes of other processes already on this domain (DDS discovery has to have run)."""
         own = self.node.get_fully_qualified_name()
-        return sorted(f"{ns.rstrip('/')}/{name}" for name, ns in self.node.get_node_names_and_namespaces()
-                      if f"{ns.rstrip('/')}/{name}" != own and not is_hidden(name, ns))
+        return sorted(
+            f"{ns.rstrip('/')}/{name}"
+            for name, ns in self.node.get_node_names_and_namespaces()
+            if f"{ns.rstrip('/')}/{name}" != own and not is_hidden(name, ns)
+        )
 
     def published_by(self, node_name: str) -> list[str]:
         """The topics the node named `node_name` publishes (as discovered so far)."""
-        return sorted(topic for topic, _ in self.node.get_topic_names_and_types()
-                      if any(info.node_name == node_name
-                             for info in self.node.get_publishers_info_by_topic(topic)))
+        return sorted(
+            topic
+            for topic, _ in self.node.get_topic_names_and_types()
+            if any(
+                info.node_name == node_name
+                for info in self.node.get_publishers_info_by_topic(topic)
+            )
+        )
 
     def subscribed_by(self, node_name: str, topics: list[str]) -> bool:
         """Whether the node named `node_name` subscribes to every topic in `topics`."""
-        return all(any(info.node_name == node_name
-                       for info in self.node.get_subscriptions_info_by_topic(topic))
-                   for topic in topics)
+        return all(
+            any(
+                info.node_name == node_name
+                for info in self.node.get_subscriptions_info_by_topic(topic)
+            )
+            for topic in topics
+        )
 
     def call_trigger(self, service: str, timeout: float) -> tuple[bool, str]:
         from std_srvs.srv import Trigger
@@ -149,8 +179,13 @@ class GraphProbe:
         self.rclpy.try_shutdown()
 
 
-def run_graph(probe: GraphProbe, graph: Graph, seconds: float | None,
-              until=None, timeout_message: str | None = None) -> None:
+def run_graph(
+    probe: GraphProbe,
+    graph: Graph,
+    seconds: float | None,
+    until=None,
+    timeout_message: str | None = None,
+) -> None:
     """Spin the probe while every child lives, until `until()` holds or `seconds` pass.
 
     With `timeout_message`, running out of time is an error; without it, it is the normal end.
@@ -167,9 +202,14 @@ def run_graph(probe: GraphProbe, graph: Graph, seconds: float | None,
 
 
 def wait_up(probe: GraphProbe, graph: Graph, spec: NodeSpec, timeout: float) -> None:
-    run_graph(probe, graph, timeout, lambda: probe.is_up(spec),
-              f"node '{spec.name}' not up after {timeout:.0f} s (waiting for topics "
-              f"{list(spec.ready_topics)} and services {list(spec.ready_services)})")
+    run_graph(
+        probe,
+        graph,
+        timeout,
+        lambda: probe.is_up(spec),
+        f"node '{spec.name}' not up after {timeout:.0f} s (waiting for topics "
+        f"{list(spec.ready_topics)} and services {list(spec.ready_services)})",
+    )
     print(f"[bringup] {spec.name} is up", flush=True)
 
 
@@ -182,11 +222,19 @@ def wait_domain_free(probe: GraphProbe, graph: Graph, timeout: float) -> None:
     run_graph(probe, graph, DISCOVERY_WAIT)
     if not probe.other_nodes():
         return
-    print(f"[bringup] waiting up to {timeout:.0f} s for ROS_DOMAIN_ID {os.environ.get('ROS_DOMAIN_ID', '0')} "
-          f"to be free (nodes there: {probe.other_nodes()})", flush=True)
-    run_graph(probe, graph, timeout, lambda: not probe.other_nodes(),
-              f"ROS_DOMAIN_ID {os.environ.get('ROS_DOMAIN_ID', '0')} is in use by {probe.other_nodes()}: "
-              "another graph runs there; stop it or choose another --domain-id")
+    print(
+        f"[bringup] waiting up to {timeout:.0f} s for ROS_DOMAIN_ID {os.environ.get('ROS_DOMAIN_ID', '0')} "
+        f"to be free (nodes there: {probe.other_nodes()})",
+        flush=True,
+    )
+    run_graph(
+        probe,
+        graph,
+        timeout,
+        lambda: not probe.other_nodes(),
+        f"ROS_DOMAIN_ID {os.environ.get('ROS_DOMAIN_ID', '0')} is in use by {probe.other_nodes()}: "
+        "another graph runs there; stop it or choose another --domain-id",
+    )
 
 
 def start_trial(probe: GraphProbe, graph: Graph, timeout: float) -> None:
@@ -224,45 +272,99 @@ def domain_id(text: str) -> int:
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
     parser = argparse.ArgumentParser(
-        prog="bringup", description="Start the palm pickup node graph of a scenario, record a bag, "
-        "optionally run one trial, and stop everything cleanly.")
+        prog="bringup",
+        description="Start the palm pickup node graph of a scenario, record a bag, "
+        "optionally run one trial, and stop everything cleanly.",
+    )
     parser.add_argument("--scenario", default="platform", choices=SCENARIOS)
-    parser.add_argument("--nodes", default=None,
-                        help="comma-separated subset of the scenario's nodes to start "
-                        "(default: all of them; see config/graph.yaml)")
-    parser.add_argument("--domain-id", type=domain_id, default=None,
-                        help="ROS_DOMAIN_ID for every node (default: inherited)")
+    parser.add_argument(
+        "--nodes",
+        default=None,
+        help="comma-separated subset of the scenario's nodes to start "
+        "(default: all of them; see config/graph.yaml)",
+    )
+    parser.add_argument(
+        "--domain-id",
+        type=domain_id,
+        default=None,
+        help="ROS_DOMAIN_ID for every node (default: inherited)",
+    )
     parser.add_argument("--seed", type=int, default=None, help="simulator seed (trial start pose)")
-    parser.add_argument("--real-time-factor", type=non_negative, default=None,
-                        help="simulator real-time factor (0 = as fast as possible)")
+    parser.add_argument(
+        "--real-time-factor",
+        type=non_negative,
+        default=None,
+        help="simulator real-time factor (0 = as fast as possible)",
+    )
     parser.add_argument("--gui", action="store_true", help="PyBullet GUI instead of DIRECT")
-    parser.add_argument("--param", action="append", default=[], metavar="NODE:NAME:=VALUE",
-                        help="parameter override for one node (its key in config/graph.yaml or "
-                        "its name), e.g. sim:box_mass:=2.0; repeatable, wins over the options above")
-    parser.add_argument("--params-file", action="append", default=[], type=Path, metavar="FILE",
-                        help="ROS parameters file for every node after the scenario's (sections: node "
-                        "names or /**); repeatable, a later file wins, --param wins over all")
-    parser.add_argument("--foxglove", nargs="?", type=int, const=8765, default=None, metavar="PORT",
-                        help="live view: relay every topic to the Foxglove app on ws://127.0.0.1:PORT "
-                        "(default 8765; docs/visualization.md)")
-    parser.add_argument("--trial", action="store_true",
-                        help="start one trial and stop when its result arrives")
-    parser.add_argument("--trial-timeout", type=non_negative, default=600.0,
-                        help="wall-clock seconds to wait for the trial result")
-    parser.add_argument("--duration", type=non_negative, default=None,
-                        help="without --trial: stop after this many wall-clock seconds")
+    parser.add_argument(
+        "--param",
+        action="append",
+        default=[],
+        metavar="NODE:NAME:=VALUE",
+        help="parameter override for one node (its key in config/graph.yaml or "
+        "its name), e.g. sim:box_mass:=2.0; repeatable, wins over the options above",
+    )
+    parser.add_argument(
+        "--params-file",
+        action="append",
+        default=[],
+        type=Path,
+        metavar="FILE",
+        help="ROS parameters file for every node after the scenario's (sections: node "
+        "names or /**); repeatable, a later file wins, --param wins over all",
+    )
+    parser.add_argument(
+        "--foxglove",
+        nargs="?",
+        type=int,
+        const=8765,
+        default=None,
+        metavar="PORT",
+        help="live view: relay every topic to the Foxglove app on ws://127.0.0.1:PORT "
+        "(default 8765; docs/visualization.md)",
+    )
+    parser.add_argument(
+        "--trial", action="store_true", help="start one trial and stop when its result arrives"
+    )
+    parser.add_argument(
+        "--trial-timeout",
+        type=non_negative,
+        default=600.0,
+        help="wall-clock seconds to wait for the trial result",
+    )
+    parser.add_argument(
+        "--duration",
+        type=non_negative,
+        default=None,
+        help="without --trial: stop after this many wall-clock seconds",
+    )
     parser.add_argument("--no-record", action="store_true", help="do not record a bag")
-    parser.add_argument("--render", action="store_true",
-                        help="after the run, draw the bag as trial.gif in the run folder (bag_render)")
-    parser.add_argument("--output", type=Path, default=Path("runs"),
-                        help="folder for this run's bag, logs and summary")
+    parser.add_argument(
+        "--render",
+        action="store_true",
+        help="after the run, draw the bag as trial.gif in the run folder (bag_render)",
+    )
+    parser.add_argument(
+        "--output",
+        type=Path,
+        default=Path("runs"),
+        help="folder for this run's bag, logs and summary",
+    )
     parser.add_argument("--startup-timeout", type=non_negative, default=60.0)
-    parser.add_argument("--domain-wait", type=non_negative, default=30.0,
-                        help="seconds to wait for nodes already on the domain to go away "
-                        "before refusing to start")
-    parser.add_argument("--drain", type=non_negative, default=2.0,
-                        help="wall-clock seconds the graph keeps running after the trial result, "
-                        "so the recorder has every last message")
+    parser.add_argument(
+        "--domain-wait",
+        type=non_negative,
+        default=30.0,
+        help="seconds to wait for nodes already on the domain to go away before refusing to start",
+    )
+    parser.add_argument(
+        "--drain",
+        type=non_negative,
+        default=2.0,
+        help="wall-clock seconds the graph keeps running after the trial result, "
+        "so the recorder has every last message",
+    )
     return parser.parse_args(argv)
 
 
@@ -272,16 +374,20 @@ def run(args: argparse.Namespace) -> int:
         chosen = [key.strip() for key in args.nodes.split(",") if key.strip()]
         unknown = sorted(set(chosen) - {spec.key for spec in specs})
         if unknown:
-            raise ValueError(f"unknown node(s) {unknown} for scenario '{args.scenario}' "
-                             f"(choose from {[spec.key for spec in specs]})")
+            raise ValueError(
+                f"unknown node(s) {unknown} for scenario '{args.scenario}' "
+                f"(choose from {[spec.key for spec in specs]})"
+            )
         specs = [spec for spec in specs if spec.key in chosen]
     extra_parameters = parameter_overrides(args.param, specs)
-    wanted = requested(args.params_file, extra_parameters, specs)   # files checked before any start
-    env = isolated_environment(args.domain_id)   # before the run folder: a refused value leaves none
+    wanted = requested(args.params_file, extra_parameters, specs)  # files checked before any start
+    env = isolated_environment(args.domain_id)  # before the run folder: a refused value leaves none
     stamp = time.strftime("%Y%m%d-%H%M%S")
     run_dir = (args.output / f"{args.scenario}-{stamp}").resolve()
     run_dir.mkdir(parents=True, exist_ok=True)
-    os.environ.update({k: env[k] for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID") if k in env})
+    os.environ.update(
+        {k: env[k] for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID") if k in env}
+    )
     graph = Graph(env, run_dir / "logs")
 
     stopping = {"signal": None}
@@ -296,57 +402,98 @@ def run(args: argparse.Namespace) -> int:
     probe = GraphProbe()
     bag_dir = run_dir / "bag"
     summary: dict = {"scenario": args.scenario, "run_dir": str(run_dir)}
-    grace = 10.0   # s the nodes get after SIGINT for a clean shutdown
+    grace = 10.0  # s the nodes get after SIGINT for a clean shutdown
     try:
         wait_domain_free(probe, graph, args.domain_wait)
         # All nodes start at once (each copes with partners that come later: latched robot
         # description, NOT_READY_YET), so the start-up costs the slowest node's, not the sum.
-        sim = {name: value for name, value in (("seed", args.seed), ("real_time_factor", args.real_time_factor),
-                                                ("gui", args.gui or None)) if value is not None}
+        sim = {
+            name: value
+            for name, value in (
+                ("seed", args.seed),
+                ("real_time_factor", args.real_time_factor),
+                ("gui", args.gui or None),
+            )
+            if value is not None
+        }
         if not args.no_record:
             sim["start_paused"] = True  # sim time begins once the recorder has every stream
-        overrides = {spec.key: {**(sim if spec.key == "sim" else {}), **extra_parameters.get(spec.key, {})}
-                     for spec in specs}
-        graph = start_graph(args.scenario, run_dir / "logs", overrides, nodes=[spec.key for spec in specs],
-                            env=env, record=None if args.no_record else bag_dir, quiet=False,
-                            params_files=[scenario_file(args.scenario),
-                                          *normalized_copies(args.params_file, run_dir / "params")])
+        overrides = {
+            spec.key: {**(sim if spec.key == "sim" else {}), **extra_parameters.get(spec.key, {})}
+            for spec in specs
+        }
+        graph = start_graph(
+            args.scenario,
+            run_dir / "logs",
+            overrides,
+            nodes=[spec.key for spec in specs],
+            env=env,
+            record=None if args.no_record else bag_dir,
+            quiet=False,
+            params_files=[
+                scenario_file(args.scenario),
+                *normalized_copies(args.params_file, run_dir / "params"),
+            ],
+        )
         if args.foxglove is not None:
-            graph.start(FOXGLOVE_RELAY, [], arguments=["--port", str(args.foxglove)],
-                        parameters={"use_sim_time": "sim" in graph.nodes})
+            graph.start(
+                FOXGLOVE_RELAY,
+                [],
+                arguments=["--port", str(args.foxglove)],
+                parameters={"use_sim_time": "sim" in graph.nodes},
+            )
         if not args.no_record and "sim" in graph.nodes:
             # The bag holds the trial from its first message: the simulator, started paused,
             # steps only once the recorder subscribes to every stream it publishes.
             sim_spec = next(spec for spec in specs if spec.key == "sim")
             wait_up(probe, graph, sim_spec, args.startup_timeout)
             streams = lambda: probe.published_by(sim_spec.name)  # noqa: E731
-            run_graph(probe, graph, args.startup_timeout,
-                      lambda: probe.subscribed_by(RECORDER.name, streams()),
-                      f"the recorder did not subscribe to the simulator's streams {streams()}")
+            run_graph(
+                probe,
+                graph,
+                args.startup_timeout,
+                lambda: probe.subscribed_by(RECORDER.name, streams()),
+                f"the recorder did not subscribe to the simulator's streams {streams()}",
+            )
             ok, message = probe.call_trigger("/sim/resume", timeout=30.0)
             if not ok:
                 raise RuntimeError(f"/sim/resume failed: {message}")
         for spec in specs:
             wait_up(probe, graph, spec, args.startup_timeout)
-        refused = undeclared(probe, wanted, [spec.name for spec in specs], args.startup_timeout) if wanted else []
+        refused = (
+            undeclared(probe, wanted, [spec.name for spec in specs], args.startup_timeout)
+            if wanted
+            else []
+        )
         if refused:
             raise ValueError("; ".join(refused))
         if not args.no_record:
             # Nothing of the run may be missed: wait until the recorder has found every topic.
             topics = [topic for spec in specs for topic in spec.ready_topics]
-            run_graph(probe, graph, args.startup_timeout,
-                      lambda: probe.subscribed_by(RECORDER.name, topics),
-                      f"the recorder did not subscribe to {topics}")
+            run_graph(
+                probe,
+                graph,
+                args.startup_timeout,
+                lambda: probe.subscribed_by(RECORDER.name, topics),
+                f"the recorder did not subscribe to {topics}",
+            )
         print(f"[bringup] scenario '{args.scenario}' is up; logs in {graph.log_dir}", flush=True)
 
         if args.trial:
             start_trial(probe, graph, args.startup_timeout)
             trial_began = time.monotonic()
-            run_graph(probe, graph, args.trial_timeout, lambda: probe.result is not None,
-                      f"no trial result after {args.trial_timeout:.0f} s")
+            run_graph(
+                probe,
+                graph,
+                args.trial_timeout,
+                lambda: probe.result is not None,
+                f"no trial result after {args.trial_timeout:.0f} s",
+            )
             summary["result"] = json.loads(probe.result)
             summary["trial_wall_time"] = time.monotonic() - trial_began
-            summary["achieved_rtf"] = summary["result"].get("duration", 0.0) / summary["trial_wall_time"]
+            summary["achieved_rtf"] = (
+                summary["result"].get("duration", 0.0) / summary["trial_wall_time"]
+            )
             summary["states"] = probe.states
             # The recorder takes the last messages (the result among them) before the graph stops.
             run_graph(probe, graph, args.drain)
@@ -354,8 +501,12 @@ def run(args: argparse.Namespace) -> int:
             run_graph(probe, graph, args.duration)
         code = 0 if summary.get("result", {}).get("success", True) else 1
     except ChildDied as died:
-        print(f"[bringup] error: {died}; stopping the other nodes "
-              f"(see {graph.log_dir / (died.label + '.log')})", file=sys.stderr, flush=True)
+        print(
+            f"[bringup] error: {died}; stopping the other nodes "
+            f"(see {graph.log_dir / (died.label + '.log')})",
+            file=sys.stderr,
+            flush=True,
+        )
         summary["error"] = str(died)
         code = died.code if died.code > 0 else 1
         grace = DEAD_CHILD_GRACE
@@ -413,12 +564,16 @@ def print_summary(summary: dict) -> None:
         for state, seconds in result.get("durations", {}).items():
             print(f"  {state:<24} {seconds:8.2f} s sim time")
         if "achieved_rtf" in summary:
-            print(f"pace:     {result.get('duration', 0.0):.1f} s sim in {summary['trial_wall_time']:.1f} s wall: "
-                  f"{summary['achieved_rtf']:.1f}x real time")
+            print(
+                f"pace:     {result.get('duration', 0.0):.1f} s sim in {summary['trial_wall_time']:.1f} s wall: "
+                f"{summary['achieved_rtf']:.1f}x real time"
+            )
     if "error" in summary:
         print(f"error:    {summary['error']}")
     if "bag" in summary:
-        print(f"bag:      {summary['bag']}  (inspect: ros2 run palm_bags bag_info {summary['bag']})")
+        print(
+            f"bag:      {summary['bag']}  (inspect: ros2 run palm_bags bag_info {summary['bag']})"
+        )
         counts = summary["bag_topics"]
         if isinstance(counts, str):
             print(f"          {counts}")

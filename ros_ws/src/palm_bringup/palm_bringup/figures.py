@@ -7,6 +7,7 @@
 - Robustness maps of a sweep: success rate per cell as heat maps, failure outcomes per cell, and
   the estimate's spread per stage against each swept parameter.
 """
+
 from __future__ import annotations
 
 import time
@@ -44,15 +45,24 @@ def _draw_box(ax, scenario: str) -> None:
     if size is None:
         ax.plot([0], [0], "ks", ms=8)
         return
-    ax.add_patch(plt.Rectangle((-size[0] / 2, -size[1] / 2), size[0], size[1], color="tab:orange",
-                               alpha=0.7, label="box"))
+    ax.add_patch(
+        plt.Rectangle(
+            (-size[0] / 2, -size[1] / 2),
+            size[0],
+            size[1],
+            color="tab:orange",
+            alpha=0.7,
+            label="box",
+        )
+    )
 
 
 def paths_figure(trials: list[dict], path: Path) -> Path:
     """Base paths (left) and palm paths near the box (right), box frame, every trial."""
     scenario = trials[0]["scenario"]
-    fig, (ax_base, ax_palm) = plt.subplots(1, 2, figsize=(10, 4.2),
-                                           gridspec_kw={"width_ratios": [1.6, 1]})
+    fig, (ax_base, ax_palm) = plt.subplots(
+        1, 2, figsize=(10, 4.2), gridspec_kw={"width_ratios": [1.6, 1]}
+    )
     colors = plt.cm.viridis(np.linspace(0, 0.9, max(len(trials), 1)))
     for color, trial in zip(colors, trials):
         paths = trial["paths"]
@@ -65,13 +75,17 @@ def paths_figure(trials: list[dict], path: Path) -> Path:
         ax_base.plot(ends[:, 0], ends[:, 1], ".", color=color, ms=4)
         # Palms from the end of the base's approach on: the arms' stages, as in Fig. 5 (none
         # for a trial that never got there).
-        arms_from = next((end for name, _, end in trial["intervals"] if name == "approach_object"),
-                         np.inf)
+        arms_from = next(
+            (end for name, _, end in trial["intervals"] if name == "approach_object"), np.inf
+        )
         for part, rows in sorted(paths.items()):
             if part not in ("base", "box"):
                 rows = rows[rows[:, 0] >= arms_from]
                 ax_palm.plot(rows[:, 1], rows[:, 2], style, color=color, lw=0.8)
-    for ax, title in ((ax_base, "base (dots: stage boundaries)"), (ax_palm, "palms, from the end of approach object")):
+    for ax, title in (
+        (ax_base, "base (dots: stage boundaries)"),
+        (ax_palm, "palms, from the end of approach object"),
+    ):
         _draw_box(ax, scenario)
         ax.set_aspect("equal", adjustable="datalim")
         ax.set_xlabel("x in box frame [m]")
@@ -79,8 +93,11 @@ def paths_figure(trials: list[dict], path: Path) -> Path:
         ax.set_title(title, fontsize=9)
         ax.grid(alpha=0.3)
     ok = sum(t["success"] for t in trials)
-    fig.suptitle(f"{scenario}: paths in the box frame, {len(trials)} trials ({ok} succeeded; "
-                 "dotted: failed)", fontsize=10)
+    fig.suptitle(
+        f"{scenario}: paths in the box frame, {len(trials)} trials ({ok} succeeded; "
+        "dotted: failed)",
+        fontsize=10,
+    )
     return _save(fig, path)
 
 
@@ -90,24 +107,46 @@ def spread_figure(aggregate: dict, path: Path) -> Path:
     fig, (ax_est, ax_pose) = plt.subplots(1, 2, figsize=(10, 3.8))
     stages = [s for s in ESTIMATE_STAGES.get(scenario, ()) if s in aggregate["estimate_std"]]
     estimate = aggregate["estimate_std"]
-    _paired_bars(ax_est, [s.replace("_", " ") for s in stages],
-                 ([_cm(estimate[s]["std_xy"]) for s in stages],
-                  "spread over trials of the estimate (error in box frame)"),
-                 ([_cm(estimate[s]["mean_sigma"]) for s in stages], "estimator's own sigma (mean over trials)"),
-                 "standard deviation [cm]", "estimated box position at the end of each stage (Fig. 6)", 8)
+    _paired_bars(
+        ax_est,
+        [s.replace("_", " ") for s in stages],
+        (
+            [_cm(estimate[s]["std_xy"]) for s in stages],
+            "spread over trials of the estimate (error in box frame)",
+        ),
+        (
+            [_cm(estimate[s]["mean_sigma"]) for s in stages],
+            "estimator's own sigma (mean over trials)",
+        ),
+        "standard deviation [cm]",
+        "estimated box position at the end of each stage (Fig. 6)",
+        8,
+    )
     base = aggregate["base_pose_std"]
     order = [s for s in STAGE_ORDER.get(scenario, ()) if s in base]
-    _paired_bars(ax_pose, [s.replace("_", "\n") for s in order],
-                 ([_cm(base[s]["std_xy"]) for s in order], "base position"),
-                 ([_cm(base[s]["palm_std_xyz"]) for s in order], "palm positions (mean over palms)"),
-                 "standard deviation over trials [cm]", "pose relative to the box at the end of each stage", 7)
+    _paired_bars(
+        ax_pose,
+        [s.replace("_", "\n") for s in order],
+        ([_cm(base[s]["std_xy"]) for s in order], "base position"),
+        ([_cm(base[s]["palm_std_xyz"]) for s in order], "palm positions (mean over palms)"),
+        "standard deviation over trials [cm]",
+        "pose relative to the box at the end of each stage",
+        7,
+    )
     for ax in (ax_est, ax_pose):
         ax.grid(axis="y", alpha=0.3)
     return _save(fig, path)
 
 
-def _paired_bars(ax, labels: list[str], left: tuple[list[float], str], right: tuple[list[float], str],
-                 ylabel: str, title: str, tick_size: int) -> None:
+def _paired_bars(
+    ax,
+    labels: list[str],
+    left: tuple[list[float], str],
+    right: tuple[list[float], str],
+    ylabel: str,
+    title: str,
+    tick_size: int,
+) -> None:
     """Two bars per stage side by side: (values, legend label) on the left and on the right."""
     x = np.arange(len(labels))
     ax.bar(x - 0.2, left[0], 0.4, label=left[1])
@@ -155,7 +194,9 @@ def robustness_figure(sweep: dict, scenario: str, path: Path) -> Path:
         rate = np.divide(ok, n, out=np.full_like(ok, np.nan), where=n > 0)
         image = ax.imshow(rate, cmap="RdYlGn", vmin=0.0, vmax=1.0, origin="lower", aspect="auto")
         for (row, col), value in np.ndenumerate(ok):
-            ax.text(col, row, f"{int(value)}/{int(n[row, col])}", ha="center", va="center", fontsize=8)
+            ax.text(
+                col, row, f"{int(value)}/{int(n[row, col])}", ha="center", va="center", fontsize=8
+            )
         ax.set_xticks(range(len(grid["x_values"])), grid["x_values"], fontsize=7)
         ax.set_xlabel(grid["x"], fontsize=8)
         if grid["y"]:
@@ -183,8 +224,9 @@ def outcomes_figure(sweep: dict, scenario: str, path: Path) -> Path:
         counts = np.array([cell["outcomes"].get(kind, 0) for cell in cells], float)
         ax.barh(y, counts, left=left, color=color, label=kind)
         left += counts
-    ax.set_yticks(y, [", ".join(f"{k}={v}" for k, v in c["parameters"].items()) for c in cells],
-                  fontsize=7)
+    ax.set_yticks(
+        y, [", ".join(f"{k}={v}" for k, v in c["parameters"].items()) for c in cells], fontsize=7
+    )
     ax.invert_yaxis()
     ax.set_xlabel("trials")
     ax.set_title(f"{scenario}: outcome of each cell's trials", fontsize=9)
@@ -201,8 +243,12 @@ def sweep_spread_figure(sweep: dict, scenario: str, path: Path) -> Path:
     for ax, name in zip(axes[0], names):
         values = list(sweep["by_value"][name])
         for stage in stages:
-            ax.plot(range(len(values)), [_cm(sweep["by_value"][name][v].get(stage)) for v in values],
-                    "o-", label=stage.replace("_", " "))
+            ax.plot(
+                range(len(values)),
+                [_cm(sweep["by_value"][name][v].get(stage)) for v in values],
+                "o-",
+                label=stage.replace("_", " "),
+            )
         ax.set_xticks(range(len(values)), values, fontsize=7)
         ax.set_xlabel(name, fontsize=8)
         ax.set_ylabel("estimate spread over successes [cm]", fontsize=8)
@@ -219,16 +265,32 @@ def plan_figures(folder: Path) -> list[tuple[str, Path | None, str, float]]:
     is palm_planner.plot_plan's.
     """
     from palm_planner.configuration import RobotGeometry, Task
-    from palm_planner.planner import (PAPER_GEOMETRY, PAPER_START, PAPER_TASK, REFERENCE_START,
-                                      plan_pickup)
+    from palm_planner.planner import (
+        PAPER_GEOMETRY,
+        PAPER_START,
+        PAPER_TASK,
+        REFERENCE_START,
+        plan_pickup,
+    )
     from palm_planner.plot_plan import draw
 
     drawn = []
     for title, task, geometry, start, name in (
-            ("reference corner robot (pivot at the heel)", Task(), RobotGeometry(),
-             REFERENCE_START, "fig9_plan_reference.png"),
-            ("the paper's task, palm pivoting at its middle", PAPER_TASK, PAPER_GEOMETRY,
-             PAPER_START, "fig9_plan_paper.png")):
+        (
+            "reference corner robot (pivot at the heel)",
+            Task(),
+            RobotGeometry(),
+            REFERENCE_START,
+            "fig9_plan_reference.png",
+        ),
+        (
+            "the paper's task, palm pivoting at its middle",
+            PAPER_TASK,
+            PAPER_GEOMETRY,
+            PAPER_START,
+            "fig9_plan_paper.png",
+        ),
+    ):
         begin = time.perf_counter()
         plan = plan_pickup(task, start, geometry)
         seconds = time.perf_counter() - begin

@@ -4,6 +4,7 @@
 scenario's one parameter file, config/<scenario>.yaml) plus per-node overrides, so a test or a
 benchmark runs exactly what the main job runs, with only what it says changed.
 """
+
 from __future__ import annotations
 
 import signal
@@ -47,10 +48,16 @@ def load_graph(scenario: str) -> list[NodeSpec]:
     specs = []
     for key in graph["scenarios"][scenario]:
         entry = graph["nodes"][key]
-        specs.append(NodeSpec(
-            key=key, package=entry["package"], executable=entry["executable"], name=entry["name"],
-            ready_topics=tuple(entry.get("ready_topics", ())),
-            ready_services=tuple(entry.get("ready_services", ()))))
+        specs.append(
+            NodeSpec(
+                key=key,
+                package=entry["package"],
+                executable=entry["executable"],
+                name=entry["name"],
+                ready_topics=tuple(entry.get("ready_topics", ())),
+                ready_services=tuple(entry.get("ready_services", ())),
+            )
+        )
     return specs
 
 
@@ -64,16 +71,21 @@ def scenario_file(scenario: str) -> Path:
 def scenario_parameters(scenario: str, node_name: str) -> dict:
     """What a node of the scenario is given: the shared `/**` values, then its own section's."""
     config = yaml.safe_load(scenario_file(scenario).read_text())
-    return {**config.get("/**", {}).get("ros__parameters", {}),
-            **config.get(node_name, {}).get("ros__parameters", {})}
+    return {
+        **config.get("/**", {}).get("ros__parameters", {}),
+        **config.get(node_name, {}).get("ros__parameters", {}),
+    }
 
 
 class ChildDied(RuntimeError):
     """A child node exited while the graph was supposed to be running."""
 
     def __init__(self, label: str, code: int):
-        how = (f"was killed by {signal.Signals(-code).name}" if code < 0
-               else f"exited with code {code}")
+        how = (
+            f"was killed by {signal.Signals(-code).name}"
+            if code < 0
+            else f"exited with code {code}"
+        )
         super().__init__(f"node '{label}' {how}")
         self.label = label
         self.code = code
@@ -92,12 +104,23 @@ class Graph:
         self.children: list[NodeProcess] = []
         self.nodes: dict[str, NodeProcess] = {}  # by graph key
 
-    def start(self, spec: NodeSpec, params_files: list[Path], arguments: list[str] | None = None,
-              parameters: dict | None = None) -> NodeProcess:
+    def start(
+        self,
+        spec: NodeSpec,
+        params_files: list[Path],
+        arguments: list[str] | None = None,
+        parameters: dict | None = None,
+    ) -> NodeProcess:
         child = NodeProcess(
-            package=spec.package, executable=spec.executable, name=spec.name,
-            params_files=params_files, parameters=parameters or {}, arguments=arguments or [],
-            env=self.env, log_path=self.log_dir / f"{spec.name}.log")
+            package=spec.package,
+            executable=spec.executable,
+            name=spec.name,
+            params_files=params_files,
+            parameters=parameters or {},
+            arguments=arguments or [],
+            env=self.env,
+            log_path=self.log_dir / f"{spec.name}.log",
+        )
         self.children.append(child.start())
         self.nodes[spec.key] = child
         if not self.quiet:
@@ -124,9 +147,16 @@ class Graph:
         self.stop()
 
 
-def start_graph(scenario: str, log_dir: Path, overrides: dict[str, dict] | None = None,
-                nodes: list[str] | None = None, env: dict | None = None, record: Path | None = None,
-                params_files: list[Path] | None = None, quiet: bool = True) -> Graph:
+def start_graph(
+    scenario: str,
+    log_dir: Path,
+    overrides: dict[str, dict] | None = None,
+    nodes: list[str] | None = None,
+    env: dict | None = None,
+    record: Path | None = None,
+    params_files: list[Path] | None = None,
+    quiet: bool = True,
+) -> Graph:
     """Start the scenario's nodes with the shipped configuration plus `overrides` (by graph key:
     {"sim": {"seed": 3}}), optionally only the `nodes` keys, optionally recording every topic to
     `record` (the recorder first, so it is subscribed when the streams begin). `params_files`
@@ -136,15 +166,20 @@ def start_graph(scenario: str, log_dir: Path, overrides: dict[str, dict] | None 
     keys = [spec.key for spec in specs]
     unknown = sorted((set(nodes or ()) | set(overrides or ())) - set(keys))
     if unknown:
-        raise ValueError(f"unknown node(s) {unknown} for scenario '{scenario}' (choose from {keys})")
+        raise ValueError(
+            f"unknown node(s) {unknown} for scenario '{scenario}' (choose from {keys})"
+        )
     graph = Graph(env if env is not None else isolated_environment(), log_dir, quiet=quiet)
     try:
         if record is not None:
             graph.start(RECORDER, [], arguments=["-o", str(record), "--all", "--use-sim-time"])
         for spec in specs:
             if nodes is None or spec.key in nodes:
-                graph.start(spec, params_files or [scenario_file(scenario)],
-                            parameters=(overrides or {}).get(spec.key))
+                graph.start(
+                    spec,
+                    params_files or [scenario_file(scenario)],
+                    parameters=(overrides or {}).get(spec.key),
+                )
     except BaseException:
         graph.stop()
         raise

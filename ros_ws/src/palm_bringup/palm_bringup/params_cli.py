@@ -8,6 +8,7 @@ declares it, so once the nodes are up the bringup asks each one (its list_parame
 refuses the run, with the names the node has, when one was never declared: rclpy would ignore it
 silently and the trial would run without the change.
 """
+
 from __future__ import annotations
 
 import time
@@ -28,15 +29,21 @@ def read_params_file(path: Path, specs: list[NodeSpec]) -> dict[str, set[str]]:
     except (OSError, yaml.YAMLError) as error:
         raise ValueError(f"--params-file '{path}': {error}") from None
     if not isinstance(content, dict):
-        raise ValueError(f"--params-file '{path}': expected a mapping of node names to ros__parameters")
+        raise ValueError(
+            f"--params-file '{path}': expected a mapping of node names to ros__parameters"
+        )
     names = {spec.name for spec in specs}
     out: dict[str, set[str]] = {}
     for key, section in content.items():
         node = WILDCARD if key == WILDCARD else str(key).lstrip("/")
         if node != WILDCARD and node not in names:
-            raise ValueError(f"--params-file '{path}': no node '{key}' in this graph (its nodes: {sorted(names)})")
+            raise ValueError(
+                f"--params-file '{path}': no node '{key}' in this graph (its nodes: {sorted(names)})"
+            )
         if not isinstance(section, dict) or not isinstance(section.get("ros__parameters"), dict):
-            raise ValueError(f"--params-file '{path}': section '{key}' has no ros__parameters mapping")
+            raise ValueError(
+                f"--params-file '{path}': section '{key}' has no ros__parameters mapping"
+            )
         out.setdefault(node, set()).update(_flatten(section["ros__parameters"]))
     return out
 
@@ -53,7 +60,9 @@ def normalized_copies(files: list[Path], folder: Path) -> list[Path]:
         merged: dict = {}
         for key, section in content.items():
             node = WILDCARD if key == WILDCARD else str(key).lstrip("/")
-            merged.setdefault(node, {"ros__parameters": {}})["ros__parameters"].update(section["ros__parameters"])
+            merged.setdefault(node, {"ros__parameters": {}})["ros__parameters"].update(
+                section["ros__parameters"]
+            )
         copy = folder / f"{i:02d}_{Path(path).name}"
         copy.write_text(yaml.safe_dump(merged, sort_keys=False))
         copies.append(copy)
@@ -69,7 +78,9 @@ def _flatten(parameters: dict, prefix: str = "") -> set[str]:
     return names
 
 
-def requested(files: list[Path], overrides: dict[str, dict[str, str]], specs: list[NodeSpec]) -> dict[str, set[str]]:
+def requested(
+    files: list[Path], overrides: dict[str, dict[str, str]], specs: list[NodeSpec]
+) -> dict[str, set[str]]:
     """Every parameter name the user set, by node name (WILDCARD: any node), from the files and
     from the `--param` overrides (keyed by graph key)."""
     out: dict[str, set[str]] = {}
@@ -89,17 +100,21 @@ def undeclared(probe, wanted: dict[str, set[str]], nodes: list[str], timeout: fl
     from rcl_interfaces.srv import ListParameters
 
     declared: dict[str, set[str]] = {}
-    for target in (nodes if WILDCARD in wanted else [n for n in nodes if n in wanted]):
+    for target in nodes if WILDCARD in wanted else [n for n in nodes if n in wanted]:
         client = probe.node.create_client(ListParameters, f"/{target}/list_parameters")
         try:
             if not client.wait_for_service(timeout_sec=timeout):
-                raise TimeoutError(f"node '{target}' offers no list_parameters within {timeout:.0f} s")
+                raise TimeoutError(
+                    f"node '{target}' offers no list_parameters within {timeout:.0f} s"
+                )
             future = client.call_async(ListParameters.Request())
             deadline = time.monotonic() + timeout
             while not future.done() and time.monotonic() < deadline:
                 probe.spin_for(0.05)
             if not future.done():
-                raise TimeoutError(f"node '{target}' did not list its parameters within {timeout:.0f} s")
+                raise TimeoutError(
+                    f"node '{target}' did not list its parameters within {timeout:.0f} s"
+                )
             declared[target] = set(future.result().result.names)
         finally:
             probe.node.destroy_client(client)
@@ -107,8 +122,12 @@ def undeclared(probe, wanted: dict[str, set[str]], nodes: list[str], timeout: fl
     for name, names in sorted(wanted.items()):
         if name == WILDCARD:
             known = set().union(*declared.values())
-            reasons += [f"no node declares parameter '{p}' (set under /**)" for p in sorted(names - known)]
+            reasons += [
+                f"no node declares parameter '{p}' (set under /**)" for p in sorted(names - known)
+            ]
         else:
-            reasons += [f"node '{name}' has no parameter '{p}' (it has: {', '.join(sorted(declared[name]))})"
-                        for p in sorted(names - declared[name])]
+            reasons += [
+                f"node '{name}' has no parameter '{p}' (it has: {', '.join(sorted(declared[name]))})"
+                for p in sorted(names - declared[name])
+            ]
     return reasons

@@ -9,6 +9,7 @@ trials never hear each other. A trial that fails, dies or runs out of time is re
 reason and never run again; a trial whose worker was lost is run again by Ray. The index
 `<output>/trials.json` is rewritten as trials finish, so an interrupted run still says what it did.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -102,8 +103,9 @@ class DomainLease:
     descriptor) keeps it until it has stopped its nodes.
     """
 
-    def __init__(self, domains: range = DOMAINS, wait: float = DOMAIN_WAIT,
-                 lock_dir: Path = LOCK_DIR):
+    def __init__(
+        self, domains: range = DOMAINS, wait: float = DOMAIN_WAIT, lock_dir: Path = LOCK_DIR
+    ):
         self.domains, self.wait, self.lock_dir = domains, wait, lock_dir
         self.fd = -1
         self.domain_id = -1
@@ -113,7 +115,9 @@ class DomainLease:
         deadline = time.monotonic() + self.wait
         while True:
             for domain in self.domains:
-                fd = os.open(self.lock_dir / f"domain_{domain:03d}.lock", os.O_RDWR | os.O_CREAT, 0o666)
+                fd = os.open(
+                    self.lock_dir / f"domain_{domain:03d}.lock", os.O_RDWR | os.O_CREAT, 0o666
+                )
                 try:
                     fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
                 except BlockingIOError:
@@ -122,9 +126,11 @@ class DomainLease:
                 self.fd, self.domain_id = fd, domain
                 return self
             if time.monotonic() > deadline:
-                raise DomainsExhausted(f"no free ROS_DOMAIN_ID in {self.domains.start}.."
-                                       f"{self.domains.stop - 1} on {socket.gethostname()} "
-                                       f"for {self.wait:.0f} s")
+                raise DomainsExhausted(
+                    f"no free ROS_DOMAIN_ID in {self.domains.start}.."
+                    f"{self.domains.stop - 1} on {socket.gethostname()} "
+                    f"for {self.wait:.0f} s"
+                )
             time.sleep(0.5)
 
     def __exit__(self, *_exc) -> None:
@@ -156,8 +162,14 @@ class BringupProcess(NodeProcess):
         self.log_path.parent.mkdir(parents=True, exist_ok=True)
         with open(self.log_path, "wb") as log:
             self.process = subprocess.Popen(
-                self.command(), env=self.env, stdout=log, stderr=subprocess.STDOUT,
-                start_new_session=True, pass_fds=self.keep_fds, preexec_fn=_terminate_with_parent)
+                self.command(),
+                env=self.env,
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                start_new_session=True,
+                pass_fds=self.keep_fds,
+                preexec_fn=_terminate_with_parent,
+            )
         return self
 
 
@@ -183,11 +195,19 @@ def bringup_trial(spec: TrialSpec, lease: DomainLease, folder: Path, record: Tri
     """One `bringup --trial` on the lease's domain, its run folder in `folder`; fills `record`."""
     output = Path(spec.output)
     child = BringupProcess(
-        package="palm_bringup", executable="bringup",
-        arguments=[*spec.bringup_arguments, "--domain-id", str(lease.domain_id),
-                   "--output", str(folder)],
-        env=isolated_environment(lease.domain_id), log_path=folder / "bringup.log",
-        keep_fds=(lease.fd,))
+        package="palm_bringup",
+        executable="bringup",
+        arguments=[
+            *spec.bringup_arguments,
+            "--domain-id",
+            str(lease.domain_id),
+            "--output",
+            str(folder),
+        ],
+        env=isolated_environment(lease.domain_id),
+        log_path=folder / "bringup.log",
+        keep_fds=(lease.fd,),
+    )
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     child.start()
     deadline = time.monotonic() + spec.timeout
@@ -213,28 +233,48 @@ def bringup_trial(spec: TrialSpec, lease: DomainLease, folder: Path, record: Tri
 def _attempt_folder(spec: TrialSpec) -> tuple[int, Path]:
     """This attempt's number and folder: the trial's folder, then retry_K for a retried trial."""
     base = Path(spec.output) / spec.folder
-    earlier = [p for p in [base / "attempt.json", *base.glob("retry_*/attempt.json")]
-               if p.is_file() and json.loads(p.read_text()).get("run_id") == spec.run_id]
+    earlier = [
+        p
+        for p in [base / "attempt.json", *base.glob("retry_*/attempt.json")]
+        if p.is_file() and json.loads(p.read_text()).get("run_id") == spec.run_id
+    ]
     attempt = len(earlier) + 1
     folder = base if attempt == 1 else base / f"retry_{attempt}"
     folder.mkdir(parents=True, exist_ok=True)
     return attempt, folder
 
 
-def run_on_host(spec: TrialSpec, domains: range = DOMAINS, trial: Trial = bringup_trial) -> TrialRecord:
+def run_on_host(
+    spec: TrialSpec, domains: range = DOMAINS, trial: Trial = bringup_trial
+) -> TrialRecord:
     """A trial on this host under a domain id it holds alone; always returns its record.
 
     Run as a Ray task by the runner, or called directly (the overhead benchmark). The attempt's
     start goes to its folder's attempt.json, which gives the runner its time left.
     """
     attempt, folder = _attempt_folder(spec)
-    record = TrialRecord(seed=spec.seed, domain_id=-1, cell=spec.cell, parameters=spec.parameters,
-                         host=socket.gethostname(), attempts=attempt, started=time.time())
+    record = TrialRecord(
+        seed=spec.seed,
+        domain_id=-1,
+        cell=spec.cell,
+        parameters=spec.parameters,
+        host=socket.gethostname(),
+        attempts=attempt,
+        started=time.time(),
+    )
     if "ray" in sys.modules and sys.modules["ray"].is_initialized():
         record.node = sys.modules["ray"].get_runtime_context().get_node_id()[:12]
-    (folder / "attempt.json").write_text(json.dumps(
-        {"run_id": spec.run_id, "attempt": attempt, "started": record.started,
-         "host": record.host, "node": record.node}))
+    (folder / "attempt.json").write_text(
+        json.dumps(
+            {
+                "run_id": spec.run_id,
+                "attempt": attempt,
+                "started": record.started,
+                "host": record.host,
+                "node": record.node,
+            }
+        )
+    )
     begin = time.monotonic()
     try:
         with DomainLease(domains) as lease:
@@ -256,7 +296,9 @@ def parse_sweep(entries: list[str], scenario: str) -> dict[str, list[str]]:
     """
     from sim_bridge.world_params import SPECS
 
-    nodes = {spec.key for spec in load_graph(scenario)} | {spec.name for spec in load_graph(scenario)}
+    nodes = {spec.key for spec in load_graph(scenario)} | {
+        spec.name for spec in load_graph(scenario)
+    }
     sweep: dict[str, list[str]] = {}
     for entry in entries:
         name, _, values = entry.partition("=")
@@ -268,8 +310,10 @@ def parse_sweep(entries: list[str], scenario: str) -> dict[str, list[str]]:
         if ":" in name:
             node = name.split(":", 1)[0]
             if node not in nodes:
-                raise ValueError(f"--sweep '{entry}': no node '{node}' in the {scenario} graph "
-                                 f"(choose from {sorted(nodes)})")
+                raise ValueError(
+                    f"--sweep '{entry}': no node '{node}' in the {scenario} graph "
+                    f"(choose from {sorted(nodes)})"
+                )
         elif name == "seed":
             raise ValueError("--sweep: seeds come from --first-seed and --trials")
         elif name in SPECS:
@@ -283,8 +327,10 @@ def parse_sweep(entries: list[str], scenario: str) -> dict[str, list[str]]:
                 raise ValueError(f"--sweep '{entry}': {'; '.join(problems)}")
             texts = [str(v).lower() if kind is bool else str(v) for v in typed]
         else:
-            raise ValueError(f"--sweep '{entry}': '{name}' is neither a simulator world parameter "
-                             "(docs/simulator.md) nor NODE:PARAM")
+            raise ValueError(
+                f"--sweep '{entry}': '{name}' is neither a simulator world parameter "
+                "(docs/simulator.md) nor NODE:PARAM"
+            )
         sweep[name] = texts
     return sweep
 
@@ -311,12 +357,20 @@ def start_ray(address: str | None, cpus: int, dashboard: bool):
     import ray
 
     if address is None:
-        ray.init(address="local", num_cpus=cpus, include_dashboard=dashboard,
-                 dashboard_host="127.0.0.1", namespace=NAMESPACE, log_to_driver=False,
-                 logging_level=logging.WARNING, object_store_memory=100 * 2**20)
+        ray.init(
+            address="local",
+            num_cpus=cpus,
+            include_dashboard=dashboard,
+            dashboard_host="127.0.0.1",
+            namespace=NAMESPACE,
+            log_to_driver=False,
+            logging_level=logging.WARNING,
+            object_store_memory=100 * 2**20,
+        )
     else:
-        ray.init(address=address, namespace=NAMESPACE, log_to_driver=False,
-                 logging_level=logging.WARNING)
+        ray.init(
+            address=address, namespace=NAMESPACE, log_to_driver=False, logging_level=logging.WARNING
+        )
     return ray
 
 
@@ -334,13 +388,24 @@ class TrialRunner:
         self.specs: list[TrialSpec] = []
         for cell, parameters in enumerate(self.cells):
             for seed in range(args.first_seed, args.first_seed + args.trials):
-                folder = f"seed_{seed:03d}" if not args.sweep else f"cell_{cell:03d}/seed_{seed:03d}"
-                self.records.append(TrialRecord(seed=seed, domain_id=-1, cell=cell,
-                                                parameters=parameters))
-                self.specs.append(TrialSpec(
-                    seed=seed, cell=cell, parameters=parameters, output=str(self.output),
-                    folder=folder, run_id=run_id, bringup_arguments=tuple(self.bringup_arguments(
-                        seed, parameters)), timeout=args.timeout + STARTUP_AND_STOP))
+                folder = (
+                    f"seed_{seed:03d}" if not args.sweep else f"cell_{cell:03d}/seed_{seed:03d}"
+                )
+                self.records.append(
+                    TrialRecord(seed=seed, domain_id=-1, cell=cell, parameters=parameters)
+                )
+                self.specs.append(
+                    TrialSpec(
+                        seed=seed,
+                        cell=cell,
+                        parameters=parameters,
+                        output=str(self.output),
+                        folder=folder,
+                        run_id=run_id,
+                        bringup_arguments=tuple(self.bringup_arguments(seed, parameters)),
+                        timeout=args.timeout + STARTUP_AND_STOP,
+                    )
+                )
         self.slots = 1
         self.ray_info: dict = {}
         self.started = time.monotonic()
@@ -348,11 +413,18 @@ class TrialRunner:
 
     def bringup_arguments(self, seed: int, parameters: dict[str, str]) -> list[str]:
         args = self.args
-        command = ["--trial", "--scenario", args.scenario, "--seed", str(seed),
-                   "--trial-timeout", str(args.timeout)]
+        command = [
+            "--trial",
+            "--scenario",
+            args.scenario,
+            "--seed",
+            str(seed),
+            "--trial-timeout",
+            str(args.timeout),
+        ]
         if args.real_time_factor is not None:
             command += ["--real-time-factor", str(args.real_time_factor)]
-        for path in args.params_file:   # absolute: a Ray worker may run elsewhere
+        for path in args.params_file:  # absolute: a Ray worker may run elsewhere
             command += ["--params-file", str(path.resolve())]
         # the sweep cell's values win over the fixed --param ones, as they come later
         for entry in args.param:
@@ -361,14 +433,22 @@ class TrialRunner:
 
     def write_index(self) -> None:
         index = {
-            "scenario": self.args.scenario, "workers": self.slots,
-            "cpus_per_trial": self.args.cpus_per_trial, "ray": self.ray_info,
-            "timeout": self.args.timeout, "real_time_factor": self.args.real_time_factor,
-            "sweep": self.args.sweep, "cells": self.cells,
-            "started": self.started_at, "wall_time": time.monotonic() - self.started,
+            "scenario": self.args.scenario,
+            "workers": self.slots,
+            "cpus_per_trial": self.args.cpus_per_trial,
+            "ray": self.ray_info,
+            "timeout": self.args.timeout,
+            "real_time_factor": self.args.real_time_factor,
+            "sweep": self.args.sweep,
+            "cells": self.cells,
+            "started": self.started_at,
+            "wall_time": time.monotonic() - self.started,
             "load_average": list(os.getloadavg()),
-            "machine": {"cpu_count": os.cpu_count(), "python": platform.python_version(),
-                        "platform": platform.platform()},
+            "machine": {
+                "cpu_count": os.cpu_count(),
+                "python": platform.python_version(),
+                "platform": platform.platform(),
+            },
             "trials": [asdict(r) for r in self.records],
         }
         tmp = self.output / "trials.json.tmp"
@@ -405,9 +485,11 @@ class TrialRunner:
             eta = (waiting * mean + sum(max(mean - t, 0.0) for t in running)) / self.slots
         width = 30
         filled = int(width * len(done) / total) if total else width
-        line = (f"\r[{'#' * filled}{'.' * (width - filled)}] {len(done)}/{total} trials, "
-                f"{ok} ok, {len(done) - ok} failed, {_clock(elapsed)} elapsed, "
-                f"ETA {_clock(eta) if eta is not None else '?'}  ")
+        line = (
+            f"\r[{'#' * filled}{'.' * (width - filled)}] {len(done)}/{total} trials, "
+            f"{ok} ok, {len(done) - ok} failed, {_clock(elapsed)} elapsed, "
+            f"ETA {_clock(eta) if eta is not None else '?'}  "
+        )
         sys.stderr.write(line + ("\n" if final else ""))
         sys.stderr.flush()
 
@@ -419,7 +501,10 @@ class TrialRunner:
             try:
                 self.records[i] = ray.get(ref)
             except ray.exceptions.TaskCancelledError:
-                self.records[i].status, self.records[i].reason = "interrupted", "the run was interrupted"
+                self.records[i].status, self.records[i].reason = (
+                    "interrupted",
+                    "the run was interrupted",
+                )
             except ray.exceptions.RayError as error:
                 # A trial function's own exception is its cause; a lost worker has none.
                 cause = getattr(error, "cause", None) or error
@@ -436,16 +521,24 @@ class TrialRunner:
         try:
             self.slots = max(1, int(ray.cluster_resources().get("CPU", 0) // args.cpus_per_trial))
             alive = [n for n in ray.nodes() if n["Alive"]]
-            self.ray_info = {"address": args.address or "local", "version": ray.__version__,
-                             "nodes": len(alive),
-                             "node_ips": sorted({n["NodeManagerAddress"] for n in alive})}
+            self.ray_info = {
+                "address": args.address or "local",
+                "version": ray.__version__,
+                "nodes": len(alive),
+                "node_ips": sorted({n["NodeManagerAddress"] for n in alive}),
+            }
             self.write_index()
             task = ray.remote(run_on_host).options(
-                num_cpus=args.cpus_per_trial, max_retries=LOST_WORKER_RETRIES,
-                retry_exceptions=False, scheduling_strategy="SPREAD")
+                num_cpus=args.cpus_per_trial,
+                max_retries=LOST_WORKER_RETRIES,
+                retry_exceptions=False,
+                scheduling_strategy="SPREAD",
+            )
             domains = range(args.domains[0], args.domains[1] + 1)
             # Seed-major order: every cell has trials early, so a stopped sweep still maps.
-            order = sorted(range(len(self.specs)), key=lambda i: (self.specs[i].seed, self.specs[i].cell))
+            order = sorted(
+                range(len(self.specs)), key=lambda i: (self.specs[i].seed, self.specs[i].cell)
+            )
             refs = {task.remote(self.specs[i], domains, self.trial): i for i in order}
             try:
                 while refs:
@@ -462,8 +555,9 @@ class TrialRunner:
                 ready, _ = ray.wait(list(refs), num_returns=len(refs), timeout=90.0)
                 self.collect(ray, refs, ready)
                 for i in refs.values():
-                    self.records[i] = replace(self.records[i], status="interrupted",
-                                              reason="the run was interrupted")
+                    self.records[i] = replace(
+                        self.records[i], status="interrupted", reason="the run was interrupted"
+                    )
                 refs.clear()
         finally:
             self.write_index()
@@ -484,40 +578,89 @@ def _domain_range(text: str) -> tuple[int, int]:
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
     parser = argparse.ArgumentParser(
-        prog="run_trials", description="Run seeded trials of a scenario (or of every cell of a "
+        prog="run_trials",
+        description="Run seeded trials of a scenario (or of every cell of a "
         "parameter sweep) through the bringup as Ray tasks, one bag per trial; writes "
-        "<output>/trials.json.")
+        "<output>/trials.json.",
+    )
     parser.add_argument("--scenario", default="platform", choices=SCENARIOS)
     parser.add_argument("--trials", type=int, default=20, help="seeds (trials per cell)")
     parser.add_argument("--first-seed", type=int, default=1, help="seeds are first..first+N-1")
-    parser.add_argument("--sweep", action="append", default=[], metavar="NAME=V1,V2,...",
-                        help="swept parameter: a simulator world parameter (box_mass, "
-                        "floor_friction, start_distance, scan_noise, ...) or NODE:PARAM of a node "
-                        "of the graph (policy:..., controller:...); repeat for a grid")
-    parser.add_argument("--cpus-per-trial", type=float, default=DEFAULT_CPUS_PER_TRIAL,
-                        help=f"Ray CPUs each trial reserves (default {DEFAULT_CPUS_PER_TRIAL})")
-    parser.add_argument("--workers", type=int, default=None,
-                        help="local Ray instance: trials at the same time (its CPUs are workers x "
-                        "cpus-per-trial; default: this machine's CPUs / cpus-per-trial)")
-    parser.add_argument("--address", default=None,
-                        help="an existing Ray cluster (host:port or ray://...) instead of a local "
-                        "instance; its nodes must share --output")
-    parser.add_argument("--dashboard", action="store_true",
-                        help="local Ray instance: start Ray's dashboard (on localhost)")
-    parser.add_argument("--domains", type=_domain_range, default=(DOMAINS.start, DOMAINS.stop - 1),
-                        metavar="LOW-HIGH", help="ROS_DOMAIN_IDs the trials of a host take from "
-                        f"(default {DOMAINS.start}-{DOMAINS.stop - 1})")
-    parser.add_argument("--timeout", type=float, default=300.0,
-                        help="wall seconds a trial may take once its nodes are up")
-    parser.add_argument("--real-time-factor", type=float, default=None,
-                        help="simulator real-time factor (default: the scenario's)")
+    parser.add_argument(
+        "--sweep",
+        action="append",
+        default=[],
+        metavar="NAME=V1,V2,...",
+        help="swept parameter: a simulator world parameter (box_mass, "
+        "floor_friction, start_distance, scan_noise, ...) or NODE:PARAM of a node "
+        "of the graph (policy:..., controller:...); repeat for a grid",
+    )
+    parser.add_argument(
+        "--cpus-per-trial",
+        type=float,
+        default=DEFAULT_CPUS_PER_TRIAL,
+        help=f"Ray CPUs each trial reserves (default {DEFAULT_CPUS_PER_TRIAL})",
+    )
+    parser.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="local Ray instance: trials at the same time (its CPUs are workers x "
+        "cpus-per-trial; default: this machine's CPUs / cpus-per-trial)",
+    )
+    parser.add_argument(
+        "--address",
+        default=None,
+        help="an existing Ray cluster (host:port or ray://...) instead of a local "
+        "instance; its nodes must share --output",
+    )
+    parser.add_argument(
+        "--dashboard",
+        action="store_true",
+        help="local Ray instance: start Ray's dashboard (on localhost)",
+    )
+    parser.add_argument(
+        "--domains",
+        type=_domain_range,
+        default=(DOMAINS.start, DOMAINS.stop - 1),
+        metavar="LOW-HIGH",
+        help="ROS_DOMAIN_IDs the trials of a host take from "
+        f"(default {DOMAINS.start}-{DOMAINS.stop - 1})",
+    )
+    parser.add_argument(
+        "--timeout",
+        type=float,
+        default=300.0,
+        help="wall seconds a trial may take once its nodes are up",
+    )
+    parser.add_argument(
+        "--real-time-factor",
+        type=float,
+        default=None,
+        help="simulator real-time factor (default: the scenario's)",
+    )
     parser.add_argument("--output", type=Path, required=True, help="folder for the trials")
-    parser.add_argument("--params-file", action="append", default=[], type=Path, metavar="FILE",
-                        help="passed to every bringup (a ROS parameters file; repeatable, later wins)")
-    parser.add_argument("--param", action="append", default=[], metavar="NODE:NAME:=VALUE",
-                        help="passed to every bringup (repeatable)")
-    parser.add_argument("--bringup-arg", action="append", default=[],
-                        help="extra argument passed to every bringup as is (repeat for each)")
+    parser.add_argument(
+        "--params-file",
+        action="append",
+        default=[],
+        type=Path,
+        metavar="FILE",
+        help="passed to every bringup (a ROS parameters file; repeatable, later wins)",
+    )
+    parser.add_argument(
+        "--param",
+        action="append",
+        default=[],
+        metavar="NODE:NAME:=VALUE",
+        help="passed to every bringup (repeatable)",
+    )
+    parser.add_argument(
+        "--bringup-arg",
+        action="append",
+        default=[],
+        help="extra argument passed to every bringup as is (repeat for each)",
+    )
     args = parser.parse_args(argv)
     if args.trials < 1 or args.cpus_per_trial <= 0:
         parser.error("--trials must be at least 1 and --cpus-per-trial positive")
@@ -551,8 +694,10 @@ def main(argv: list[str] | None = None) -> None:
     print(f"{ok}/{len(records)} trials succeeded; index: {args.output.resolve() / 'trials.json'}")
     paces = [r.achieved_rtf for r in records if r.achieved_rtf > 0.0]
     if paces:
-        print(f"achieved real-time factor per trial: {min(paces):.1f}x-{max(paces):.1f}x "
-              f"(median {sorted(paces)[len(paces) // 2]:.1f}x)")
+        print(
+            f"achieved real-time factor per trial: {min(paces):.1f}x-{max(paces):.1f}x "
+            f"(median {sorted(paces)[len(paces) // 2]:.1f}x)"
+        )
     for r in records:
         where = f" {r.parameters}" if r.parameters else ""
         if r.status != "succeeded":

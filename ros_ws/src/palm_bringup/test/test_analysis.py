@@ -4,6 +4,7 @@ Messages are serialized by rclpy's own serializer and written with the project's
 analysis decodes them with rosbags, so the two sides share no code. Expected numbers are worked
 out by hand (frames chosen so the geometry is exact) or with the statistics module.
 """
+
 import json
 import math
 import statistics
@@ -23,14 +24,16 @@ from palm_bringup.trials import TrialRecord, classify
 from palm_bags.bag_format import QosRecord, TopicRecord, type_hash
 from palm_bags.bag_writer import BagWriter
 
-TYPES = {"/refining_policy/state": "std_msgs/msg/String",
-         "/refining_policy/result": "std_msgs/msg/String",
-         "/sim/ground_truth/base": "geometry_msgs/msg/PoseStamped",
-         "/sim/ground_truth/box": "geometry_msgs/msg/PoseStamped",
-         "/sim/ground_truth/left_palm": "geometry_msgs/msg/PoseStamped",
-         "/sim/ground_truth/palm": "geometry_msgs/msg/PoseStamped",
-         "/odom": "nav_msgs/msg/Odometry",
-         "/object/estimate": "geometry_msgs/msg/PoseWithCovarianceStamped"}
+TYPES = {
+    "/refining_policy/state": "std_msgs/msg/String",
+    "/refining_policy/result": "std_msgs/msg/String",
+    "/sim/ground_truth/base": "geometry_msgs/msg/PoseStamped",
+    "/sim/ground_truth/box": "geometry_msgs/msg/PoseStamped",
+    "/sim/ground_truth/left_palm": "geometry_msgs/msg/PoseStamped",
+    "/sim/ground_truth/palm": "geometry_msgs/msg/PoseStamped",
+    "/odom": "nav_msgs/msg/Odometry",
+    "/object/estimate": "geometry_msgs/msg/PoseWithCovarianceStamped",
+}
 PLATFORM = ["approach_region", "approach_object", "reach", "guarded_move", "comply", "lift"]
 
 
@@ -87,40 +90,64 @@ def states(sequence: list[tuple[str, float]]) -> list:
     return [("/refining_policy/state", t, String(data=name)) for name, t in sequence]
 
 
-def result(t: float, success: bool, reason: str = "", failure_state=None,
-           scenario: str = "platform") -> tuple:
+def result(
+    t: float, success: bool, reason: str = "", failure_state=None, scenario: str = "platform"
+) -> tuple:
     """The policy's result, published just before its final state (at the same sim time)."""
-    body = {"success": success, "outcome": "succeeded" if success else "failed",
-            "scenario": scenario, "reason": reason, "failure_state": failure_state}
+    body = {
+        "success": success,
+        "outcome": "succeeded" if success else "failed",
+        "scenario": scenario,
+        "reason": reason,
+        "failure_state": failure_state,
+    }
     return ("/refining_policy/result", t, String(data=json.dumps(body)))
 
 
-def platform_trial(bag: Path, base_y_at_region_end: float = 0.0, with_comply: bool = True,
-                   estimate_error: float = 0.1) -> Path:
+def platform_trial(
+    bag: Path,
+    base_y_at_region_end: float = 0.0,
+    with_comply: bool = True,
+    estimate_error: float = 0.1,
+) -> Path:
     """Box at (3, 1) turned 90 deg; the base drives up the y axis towards it.
 
     In the box frame (x along world +y, y along world -x) a base at world (3 + dx, 1 - d)
     facing +y is at x = -d, y = -dx, yaw 0. Odometry equals the truth (no drift), so an estimate
     at world (3 + e, 1) is at box-frame (0, -e).
     """
-    sequence = [("idle", 0.5), ("approach_region", 1.0), ("approach_object", 3.0), ("reach", 6.0),
-                ("guarded_move", 7.0)]
+    sequence = [
+        ("idle", 0.5),
+        ("approach_region", 1.0),
+        ("approach_object", 3.0),
+        ("reach", 6.0),
+        ("guarded_move", 7.0),
+    ]
     sequence += [("comply", 8.0), ("lift", 8.5)] if with_comply else [("lift", 8.5)]
     sequence += [("succeeded", 10.0)]
     messages = [result(10.0, True)] + states(sequence)
-    base_track = [(0.0, 3.0, -1.5), (1.0, 3.0, -1.0), (2.9, 3.0 + base_y_at_region_end, -0.5),
-                  (4.0, 3.0, 0.2), (9.9, 3.0, 0.2)]
+    base_track = [
+        (0.0, 3.0, -1.5),
+        (1.0, 3.0, -1.0),
+        (2.9, 3.0 + base_y_at_region_end, -0.5),
+        (4.0, 3.0, 0.2),
+        (9.9, 3.0, 0.2),
+    ]
     for t, x, y in base_track:
         messages.append(("/sim/ground_truth/base", t, truth(t, x, y, 0.0, math.pi / 2)))
         messages.append(("/odom", t, odom(t, x, y, math.pi / 2)))
     for t in (0.0, 5.0, 9.9):
         messages.append(("/sim/ground_truth/box", t, truth(t, 3.0, 1.0, 0.9, math.pi / 2)))
         messages.append(("/sim/ground_truth/left_palm", t, truth(t, 2.9, 0.9, 1.0, math.pi / 2)))
-    messages.append(("/object/estimate", 2.5, estimate(2.5, 3.0 + estimate_error, 1.0, 9e-4, 16e-4)))
-    messages.append(("/object/estimate", 5.0, estimate(5.0, 3.0 + estimate_error / 10, 1.0,
-                                                       1e-4, 1e-4)))
-    messages.append(("/object/estimate", 8.2, estimate(8.2, 3.0, 1.0 + estimate_error / 100,
-                                                       1e-6, 1e-6)))
+    messages.append(
+        ("/object/estimate", 2.5, estimate(2.5, 3.0 + estimate_error, 1.0, 9e-4, 16e-4))
+    )
+    messages.append(
+        ("/object/estimate", 5.0, estimate(5.0, 3.0 + estimate_error / 10, 1.0, 1e-4, 1e-4))
+    )
+    messages.append(
+        ("/object/estimate", 8.2, estimate(8.2, 3.0, 1.0 + estimate_error / 100, 1e-6, 1e-6))
+    )
     return write_bag(bag, messages)
 
 
@@ -128,13 +155,24 @@ def test_durations_boundaries_and_estimates_from_a_known_bag(tmp_path):
     trial = analyse_trial(read_trial(platform_trial(tmp_path / "bag", base_y_at_region_end=0.05)))
     assert trial["success"] and trial["violations"] == []
     assert trial["durations"] == pytest.approx(
-        {"approach_region": 2.0, "approach_object": 3.0, "reach": 1.0, "guarded_move": 1.0,
-         "comply": 0.5, "lift": 1.5})
+        {
+            "approach_region": 2.0,
+            "approach_object": 3.0,
+            "reach": 1.0,
+            "guarded_move": 1.0,
+            "comply": 0.5,
+            "lift": 1.5,
+        }
+    )
     # approach_region ends at t=3: the last base sample before is world (3.05, -0.5).
-    assert trial["boundaries"]["approach_region"]["base_in_box"] == pytest.approx([-1.5, -0.05, 0.0])
+    assert trial["boundaries"]["approach_region"]["base_in_box"] == pytest.approx(
+        [-1.5, -0.05, 0.0]
+    )
     assert trial["boundaries"]["lift"]["base_in_box"] == pytest.approx([-0.8, 0.0, 0.0])
     # Palm 10 cm short of the box in world x and y, 10 cm above its centre.
-    assert trial["boundaries"]["reach"]["palms_in_box"]["left_palm"] == pytest.approx([-0.1, 0.1, 0.1])
+    assert trial["boundaries"]["reach"]["palms_in_box"]["left_palm"] == pytest.approx(
+        [-0.1, 0.1, 0.1]
+    )
     est = trial["estimate"]
     assert est["approach_region"]["in_box"] == pytest.approx([0.0, -0.1])
     assert est["approach_region"]["sigma"] == pytest.approx(0.05)
@@ -152,19 +190,35 @@ def test_a_skipped_comply_takes_the_estimate_where_lift_begins(tmp_path):
 
 
 def test_re_entering_or_backing_up_is_a_refinement_violation(tmp_path):
-    reentry = [("approach_region", 1.0), ("approach_object", 2.0), ("approach_region", 3.0),
-               ("approach_object", 4.0), ("succeeded", 5.0)]
-    backwards = [("approach_region", 1.0), ("reach", 2.0), ("approach_object", 3.0),
-                 ("failed", 4.0)]
+    reentry = [
+        ("approach_region", 1.0),
+        ("approach_object", 2.0),
+        ("approach_region", 3.0),
+        ("approach_object", 4.0),
+        ("succeeded", 5.0),
+    ]
+    backwards = [
+        ("approach_region", 1.0),
+        ("reach", 2.0),
+        ("approach_object", 3.0),
+        ("failed", 4.0),
+    ]
     # Skipping forward is allowed; a state message repeated while it runs is not a re-entry.
-    good = [("approach_region", 1.0), ("approach_object", 2.0), ("approach_object", 2.5),
-            ("lift", 3.0), ("succeeded", 4.0)]
+    good = [
+        ("approach_region", 1.0),
+        ("approach_object", 2.0),
+        ("approach_object", 2.5),
+        ("lift", 3.0),
+        ("succeeded", 4.0),
+    ]
     found = {}
     for name, sequence in (("reentry", reentry), ("backwards", backwards), ("good", good)):
         bag = write_bag(tmp_path / name, [result(sequence[-1][1], True)] + states(sequence))
         found[name] = analyse_trial(read_trial(bag))["violations"]
-    assert found["reentry"] == ["re-entered approach_region at t=3.00 s",
-                                "re-entered approach_object at t=4.00 s"]
+    assert found["reentry"] == [
+        "re-entered approach_region at t=3.00 s",
+        "re-entered approach_object at t=4.00 s",
+    ]
     assert found["backwards"] == ["went back from reach to approach_object at t=3.00 s"]
     assert found["good"] == []
 
@@ -172,14 +226,23 @@ def test_re_entering_or_backing_up_is_a_refinement_violation(tmp_path):
 def test_a_re_entered_stage_is_measured_where_the_trial_finally_left_it(tmp_path):
     """guarded_move -> execute_plan -> guarded_move -> execute_plan: the plan's boundary is its
     last end (the base has moved by then), not the first, 0.5 s after it began."""
-    sequence = [("approach_region", 1.0), ("guarded_move", 2.0), ("execute_plan", 3.0),
-                ("guarded_move", 3.5), ("execute_plan", 4.0), ("succeeded", 6.0)]
+    sequence = [
+        ("approach_region", 1.0),
+        ("guarded_move", 2.0),
+        ("execute_plan", 3.0),
+        ("guarded_move", 3.5),
+        ("execute_plan", 4.0),
+        ("succeeded", 6.0),
+    ]
     messages = [result(6.0, True)] + states(sequence)
     for t, x in ((0.0, -2.0), (3.4, -1.0), (5.9, -0.5)):
         messages.append(("/sim/ground_truth/base", t, truth(t, x, 0.0)))
     messages.append(("/sim/ground_truth/box", 0.0, truth(0.0, 0.0, 0.0)))
     trial = analyse_trial(read_trial(write_bag(tmp_path / "bag", messages)))
-    assert trial["violations"] == ["re-entered guarded_move at t=3.50 s", "re-entered execute_plan at t=4.00 s"]
+    assert trial["violations"] == [
+        "re-entered guarded_move at t=3.50 s",
+        "re-entered execute_plan at t=4.00 s",
+    ]
     assert trial["boundaries"]["execute_plan"]["t"] == pytest.approx(6.0)
     assert trial["boundaries"]["execute_plan"]["base_in_box"] == pytest.approx([-0.5, 0.0, 0.0])
     assert trial["boundaries"]["guarded_move"]["t"] == pytest.approx(4.0)
@@ -188,16 +251,26 @@ def test_a_re_entered_stage_is_measured_where_the_trial_finally_left_it(tmp_path
 
 def test_spread_over_trials_is_the_sample_standard_deviation(tmp_path):
     offsets = [0.0, 0.03, -0.02]
-    trials = [analyse_trial(read_trial(platform_trial(tmp_path / f"b{i}", base_y_at_region_end=dx,
-                                                      estimate_error=0.1 * (i + 1))), f"t{i}")
-              for i, dx in enumerate(offsets)]
+    trials = [
+        analyse_trial(
+            read_trial(
+                platform_trial(
+                    tmp_path / f"b{i}", base_y_at_region_end=dx, estimate_error=0.1 * (i + 1)
+                )
+            ),
+            f"t{i}",
+        )
+        for i, dx in enumerate(offsets)
+    ]
     agg = aggregate(trials)
     assert agg["success_rate"] == 1.0 and agg["trials"] == 3
     region = agg["base_pose_std"]["approach_region"]
     assert region["std_y"] == pytest.approx(statistics.stdev(offsets))
     assert region["std_x"] == pytest.approx(0.0, abs=1e-12)
     errors = [-0.1, -0.2, -0.3]  # box-frame y of the first estimate, per trial
-    assert agg["estimate_std"]["approach_region"]["std_xy"] == pytest.approx(statistics.stdev(errors))
+    assert agg["estimate_std"]["approach_region"]["std_xy"] == pytest.approx(
+        statistics.stdev(errors)
+    )
     assert agg["estimate_std"]["approach_region"]["mean_sigma"] == pytest.approx(0.05)
     assert agg["estimate_spread_shrinks"] and agg["estimate_sigma_shrinks"]
     assert agg["base_spread_shrinks"]
@@ -205,24 +278,41 @@ def test_spread_over_trials_is_the_sample_standard_deviation(tmp_path):
 
 
 def index(folder: Path, records: list[TrialRecord]) -> Path:
-    (folder / "trials.json").write_text(json.dumps({
-        "scenario": "platform", "workers": 2, "timeout": 300.0, "real_time_factor": None,
-        "started": "2026-01-01 00:00:00", "wall_time": 120.0, "load_average": [2.0, 2.0, 2.0],
-        "trials": [asdict(r) for r in records]}))
+    (folder / "trials.json").write_text(
+        json.dumps(
+            {
+                "scenario": "platform",
+                "workers": 2,
+                "timeout": 300.0,
+                "real_time_factor": None,
+                "started": "2026-01-01 00:00:00",
+                "wall_time": 120.0,
+                "load_average": [2.0, 2.0, 2.0],
+                "trials": [asdict(r) for r in records],
+            }
+        )
+    )
     return folder
 
 
 def failing_folder(tmp_path: Path) -> Path:
     """Three trials: a success, a failure the bag reports, and a timeout with no bag at all."""
     platform_trial(tmp_path / "seed_001" / "bag")
-    write_bag(tmp_path / "seed_002" / "bag",
-              [result(4.0, False, "no path", "approach_region")] +
-              states([("approach_region", 1.0), ("failed", 4.0)]))
-    return index(tmp_path, [
-        TrialRecord(1, 201, "succeeded", "", 0, 30.0, "seed_001", "seed_001/bag"),
-        TrialRecord(2, 202, "failed", "approach_region: no path", 1, 20.0, "seed_002",
-                    "seed_002/bag"),
-        TrialRecord(3, 201, "timeout", "stopped by the runner", None, 420.0)])
+    write_bag(
+        tmp_path / "seed_002" / "bag",
+        [result(4.0, False, "no path", "approach_region")]
+        + states([("approach_region", 1.0), ("failed", 4.0)]),
+    )
+    return index(
+        tmp_path,
+        [
+            TrialRecord(1, 201, "succeeded", "", 0, 30.0, "seed_001", "seed_001/bag"),
+            TrialRecord(
+                2, 202, "failed", "approach_region: no path", 1, 20.0, "seed_002", "seed_002/bag"
+            ),
+            TrialRecord(3, 201, "timeout", "stopped by the runner", None, 420.0),
+        ],
+    )
 
 
 def test_failed_and_missing_trials_count_as_failures_with_their_reasons(tmp_path):
@@ -232,13 +322,15 @@ def test_failed_and_missing_trials_count_as_failures_with_their_reasons(tmp_path
     assert agg["successes"] == 1 and agg["success_rate"] == pytest.approx(1 / 3)
     assert agg["failures"] == [
         {"name": "seed 2", "outcome": "failed", "reason": "no path"},
-        {"name": "seed 3", "outcome": "timeout", "reason": "stopped by the runner"}]
+        {"name": "seed 3", "outcome": "timeout", "reason": "stopped by the runner"},
+    ]
     assert agg["failures_by_state"] == {"approach_region": 1, "timeout": 1}
 
 
 def test_a_bag_ending_before_the_final_state_closes_the_last_stage_at_the_result(tmp_path):
-    bag = write_bag(tmp_path / "bag", states([("approach_region", 1.0), ("lift", 2.5)]) +
-                    [result(4.0, True)])
+    bag = write_bag(
+        tmp_path / "bag", states([("approach_region", 1.0), ("lift", 2.5)]) + [result(4.0, True)]
+    )
     trial = analyse_trial(read_trial(bag))
     assert trial["success"]
     assert trial["durations"] == pytest.approx({"approach_region": 1.5, "lift": 1.5})
@@ -248,10 +340,15 @@ def test_a_bag_without_a_result_is_a_failure_with_the_runners_reason(tmp_path):
     bag = write_bag(tmp_path / "seed_001" / "bag", states([("approach_region", 1.0)]))
     trial = analyse_trial(read_trial(bag))
     assert not trial["success"] and trial["outcome"] == "no result in bag"
-    index(tmp_path, [TrialRecord(1, 201, "error", "start refused", 1, 9.0, "seed_001",
-                                 "seed_001/bag")])
+    index(
+        tmp_path,
+        [TrialRecord(1, 201, "error", "start refused", 1, 9.0, "seed_001", "seed_001/bag")],
+    )
     [listed] = analyse_index(tmp_path)
-    assert (listed["outcome"], listed["reason"]) == ("error", "start refused (no result in the bag)")
+    assert (listed["outcome"], listed["reason"]) == (
+        "error",
+        "start refused (no result in the bag)",
+    )
 
 
 def test_the_same_bags_give_identical_numbers_twice(tmp_path):
@@ -264,7 +361,10 @@ def test_the_same_bags_give_identical_numbers_twice(tmp_path):
 def test_report_writes_tables_and_small_figures(tmp_path):
     report = write_report([failing_folder(tmp_path / "trials")], tmp_path / "results")
     text = report.read_text()
-    assert "| successes | refinement paper: 8 of 8, from about 2.25 m, random poses | 1 of 3 (33%)" in text
+    assert (
+        "| successes | refinement paper: 8 of 8, from about 2.25 m, random poses | 1 of 3 (33%)"
+        in text
+    )
     assert "seed 3: timeout: stopped by the runner" in text
     pngs = sorted(p.name for p in report.parent.glob("*.png"))
     assert {"fig5_paths_platform.png", "fig6_std_platform.png"} <= set(pngs)
@@ -273,24 +373,49 @@ def test_report_writes_tables_and_small_figures(tmp_path):
         assert (report.parent / png).stat().st_size < 300_000
 
 
-@pytest.mark.parametrize("summary, code, timed_out, expected", [
-    ({"result": {"success": True}}, 0, False, ("succeeded", "")),
-    ({"result": {"success": False, "failure_state": "reach", "reason": "palms stuck"}}, 1, False,
-     ("failed", "reach: palms stuck")),
-    ({"error": "no trial result after 300 s"}, 1, False, ("timeout", "no trial result after 300 s")),
-    ({"error": "node 'controller' exited with code 1"}, 1, False,
-     ("error", "node 'controller' exited with code 1")),
-    (None, -9, False, ("error", "no summary.json (bringup exit code -9)")),
-    (None, None, True, ("timeout", "stopped by the runner: the bringup did not finish in time")),
-])
+@pytest.mark.parametrize(
+    "summary, code, timed_out, expected",
+    [
+        ({"result": {"success": True}}, 0, False, ("succeeded", "")),
+        (
+            {"result": {"success": False, "failure_state": "reach", "reason": "palms stuck"}},
+            1,
+            False,
+            ("failed", "reach: palms stuck"),
+        ),
+        (
+            {"error": "no trial result after 300 s"},
+            1,
+            False,
+            ("timeout", "no trial result after 300 s"),
+        ),
+        (
+            {"error": "node 'controller' exited with code 1"},
+            1,
+            False,
+            ("error", "node 'controller' exited with code 1"),
+        ),
+        (None, -9, False, ("error", "no summary.json (bringup exit code -9)")),
+        (
+            None,
+            None,
+            True,
+            ("timeout", "stopped by the runner: the bringup did not finish in time"),
+        ),
+    ],
+)
 def test_runner_classifies_each_way_a_trial_ends(summary, code, timed_out, expected):
     assert classify(summary, code, timed_out) == expected
 
 
 def test_corner_box_path_during_plan_execution(tmp_path):
     """Box against a wall at x = 2.5 (box frame = world): it rises 5 cm while the plan runs."""
-    sequence = [("guarded_move", 1.0), ("plan_pickup", 2.0), ("execute_plan", 3.0),
-                ("succeeded", 6.0)]
+    sequence = [
+        ("guarded_move", 1.0),
+        ("plan_pickup", 2.0),
+        ("execute_plan", 3.0),
+        ("succeeded", 6.0),
+    ]
     messages = [result(6.0, True, scenario="corner")] + states(sequence)
     for i, t in enumerate((0.0, 2.5, 4.0, 5.0, 5.9)):
         rise = [0.0, 0.0, 0.02, 0.04, 0.05][i]
@@ -300,7 +425,8 @@ def test_corner_box_path_during_plan_execution(tmp_path):
     trial = analyse_trial(read_trial(write_bag(tmp_path / "bag", messages)), "corner 1")
     assert trial["scenario"] == "corner" and trial["success"] and trial["violations"] == []
     assert trial["boundaries"]["guarded_move"]["palms_in_box"]["palm"] == pytest.approx(
-        [-0.1, 0.0, -0.01])
+        [-0.1, 0.0, -0.01]
+    )
     box = trial["paths"]["box"]
     during = box[(box[:, 0] >= 3.0) & (box[:, 0] <= 6.0)]
     assert during[:, 3].tolist() == pytest.approx([0.02, 0.04, 0.05])
@@ -315,26 +441,46 @@ def sweep_folder(tmp_path: Path) -> Path:
     approach_region is 1 cm x (seed + 2 x mass index) (box-frame y = -error)."""
     sweep = {"box_mass": ["0.5", "2.0"], "floor_friction": ["0.3", "0.5"]}
     records = []
-    for cell, (mass, friction) in enumerate([(m, f) for m in sweep["box_mass"] for f in sweep["floor_friction"]]):
+    for cell, (mass, friction) in enumerate(
+        [(m, f) for m in sweep["box_mass"] for f in sweep["floor_friction"]]
+    ):
         parameters = {"box_mass": mass, "floor_friction": friction}
         for seed in (1, 2):
             folder = f"cell_{cell:03d}/seed_{seed:03d}"
             record = TrialRecord(seed, 201, cell=cell, parameters=parameters, run_dir=folder)
             if friction == "0.3" and seed == 1:
-                record.status, record.reason, record.run_dir = "timeout", "stopped by the runner", ""
+                record.status, record.reason, record.run_dir = (
+                    "timeout",
+                    "stopped by the runner",
+                    "",
+                )
             elif mass == "2.0" and seed == 2:
-                write_bag(tmp_path / folder / "bag", [result(4.0, False, "palms stuck", "reach")] +
-                          states([("approach_region", 1.0), ("reach", 2.0), ("failed", 4.0)]))
+                write_bag(
+                    tmp_path / folder / "bag",
+                    [result(4.0, False, "palms stuck", "reach")]
+                    + states([("approach_region", 1.0), ("reach", 2.0), ("failed", 4.0)]),
+                )
                 record.status, record.bag = "failed", f"{folder}/bag"
             else:
                 error = 0.01 * (seed + 2 * sweep["box_mass"].index(mass))
                 platform_trial(tmp_path / folder / "bag", estimate_error=error)
                 record.status, record.bag = "succeeded", f"{folder}/bag"
             records.append(record)
-    (tmp_path / "trials.json").write_text(json.dumps({
-        "scenario": "platform", "workers": 2, "timeout": 300.0, "real_time_factor": None,
-        "started": "2026-01-01 00:00:00", "wall_time": 120.0, "load_average": [2.0, 2.0, 2.0],
-        "sweep": sweep, "trials": [asdict(r) for r in records]}))
+    (tmp_path / "trials.json").write_text(
+        json.dumps(
+            {
+                "scenario": "platform",
+                "workers": 2,
+                "timeout": 300.0,
+                "real_time_factor": None,
+                "started": "2026-01-01 00:00:00",
+                "wall_time": 120.0,
+                "load_average": [2.0, 2.0, 2.0],
+                "sweep": sweep,
+                "trials": [asdict(r) for r in records],
+            }
+        )
+    )
     return tmp_path
 
 
@@ -345,20 +491,27 @@ def test_a_sweep_is_mapped_per_cell_pair_and_value(tmp_path):
     sweep = numbers(trials, json.loads((folder / "trials.json").read_text())["sweep"])["sweep"]
     cells = {tuple(c["parameters"].values()): c for c in sweep["cells"]}
     assert [(c["trials"], c["successes"], c["outcomes"]) for c in sweep["cells"]] == [
-        (2, 1, {"timeout": 1}), (2, 2, {}), (2, 0, {"reach": 1, "timeout": 1}), (2, 1, {"reach": 1})]
+        (2, 1, {"timeout": 1}),
+        (2, 2, {}),
+        (2, 0, {"reach": 1, "timeout": 1}),
+        (2, 1, {"reach": 1}),
+    ]
     # Two successes in cell (0.5, 0.5): errors 1 and 2 cm; one success elsewhere: no spread.
     assert cells[("0.5", "0.5")]["estimate_std"]["approach_region"] == pytest.approx(
-        statistics.stdev([0.01, 0.02]))
+        statistics.stdev([0.01, 0.02])
+    )
     assert cells[("0.5", "0.3")]["estimate_std"]["approach_region"] is None
     [grid] = sweep["maps"]
     assert (grid["x"], grid["y"]) == ("box_mass", "floor_friction")
     assert grid["successes"] == [[1, 0], [2, 1]] and grid["trials"] == [[2, 2], [2, 2]]
     # box_mass=0.5 pools both frictions: successes with errors 2 (seed 2, 0.3), 1 and 2 cm.
     assert sweep["by_value"]["box_mass"]["0.5"]["approach_region"] == pytest.approx(
-        statistics.stdev([0.02, 0.01, 0.02]))
+        statistics.stdev([0.02, 0.01, 0.02])
+    )
     assert sweep["by_value"]["box_mass"]["2.0"]["approach_region"] is None  # one success only
     assert sweep["by_value"]["floor_friction"]["0.5"]["approach_region"] == pytest.approx(
-        statistics.stdev([0.01, 0.02, 0.03]))
+        statistics.stdev([0.01, 0.02, 0.03])
+    )
 
     report = write_report([folder], tmp_path / "results")
     text = report.read_text()

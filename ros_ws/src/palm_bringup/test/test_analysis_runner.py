@@ -1,4 +1,5 @@
 """The trial runner with real bringup trials over DDS, read back by the analysis (slow: minutes)."""
+
 import json
 
 import pytest
@@ -22,8 +23,9 @@ def test_trials_that_run_out_of_time_are_recorded_and_the_run_goes_on(tmp_path):
     # Each ends in time (or, on a loaded machine, may be refused at its start): never a success,
     # always with the reason, and both were run.
     assert all(r["status"] in ("timeout", "error") and r["reason"] for r in records), records
-    assert all("no trial result after 3 s" in r["reason"]
-               for r in records if r["status"] == "timeout")
+    assert all(
+        "no trial result after 3 s" in r["reason"] for r in records if r["status"] == "timeout"
+    )
     analysed = analyse_index(tmp_path)
     assert [t["success"] for t in analysed] == [False, False]
 

@@ -4,6 +4,7 @@ The cluster test runs a cheap stand-in trial (it records where it ran and which 
 the local test runs real bringup trials, so the whole path (Ray task, domain lease, `--param`
 into the simulator, bag in the output folder) is covered once.
 """
+
 import fcntl
 import json
 import os
@@ -21,8 +22,17 @@ from ray.cluster_utils import Cluster  # noqa: E402
 
 from palm_bringup.analysis import read_trial  # noqa: E402
 from palm_bringup.bringup import load_graph, parameter_overrides  # noqa: E402
-from palm_bringup.trials import (LOCK_DIR, DomainLease, TrialRecord, TrialRunner,  # noqa: E402
-                                 TrialSpec, param_arguments, parse_args, parse_sweep, sweep_cells)
+from palm_bringup.trials import (
+    LOCK_DIR,
+    DomainLease,
+    TrialRecord,
+    TrialRunner,  # noqa: E402
+    TrialSpec,
+    param_arguments,
+    parse_args,
+    parse_sweep,
+    sweep_cells,
+)
 
 # Stand-in trials are pickled by value: Ray's workers cannot import this test module by name.
 ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
@@ -50,7 +60,9 @@ def stand_in(spec: TrialSpec, lease: DomainLease, folder: Path, record: TrialRec
 @pytest.fixture
 def cluster():
     """Two Ray nodes of 2 CPUs on this machine."""
-    nodes = Cluster(initialize_head=True, head_node_args={"num_cpus": 2, "include_dashboard": False})
+    nodes = Cluster(
+        initialize_head=True, head_node_args={"num_cpus": 2, "include_dashboard": False}
+    )
     nodes.add_node(num_cpus=2)
     nodes.wait_for_nodes()
     yield nodes
@@ -59,19 +71,34 @@ def cluster():
 
 
 def overlapping(a: dict, b: dict) -> bool:
-    return a["started"] < b["started"] + b["wall_time"] and b["started"] < a["started"] + a["wall_time"]
+    return (
+        a["started"] < b["started"] + b["wall_time"]
+        and b["started"] < a["started"] + a["wall_time"]
+    )
 
 
 def test_cluster_trials_spread_over_both_nodes_with_domains_unique_per_host(cluster, tmp_path):
-    args = parse_args(["--address", cluster.address, "--trials", "10", "--domains", "221-224",
-                       "--output", str(tmp_path)])
+    args = parse_args(
+        [
+            "--address",
+            cluster.address,
+            "--trials",
+            "10",
+            "--domains",
+            "221-224",
+            "--output",
+            str(tmp_path),
+        ]
+    )
     TrialRunner(args, trial=stand_in).run()
     index = json.loads((tmp_path / "trials.json").read_text())
     records = {r["seed"]: r for r in index["trials"]}
     assert index["ray"]["nodes"] == 2 and index["workers"] == 4
     ran = [r for r in records.values() if r["seed"] != 3]
     assert len({r["node"] for r in ran}) == 2, [r["node"] for r in ran]
-    assert all(221 <= r["domain_id"] <= 224 and r["reason"] == "" for r in ran if r["seed"] != 2), ran
+    assert all(221 <= r["domain_id"] <= 224 and r["reason"] == "" for r in ran if r["seed"] != 2), (
+        ran
+    )
     # Trials running at the same time on the same host never share a domain id.
     for a in ran:
         for b in ran:
@@ -93,17 +120,26 @@ def test_sweep_cells_and_their_bringup_options():
     assert sweep == {"box_mass": ["0.5", "1.0"], "policy:reach_timeout": ["20.0", "40.0"]}
     cells = sweep_cells(sweep)
     assert cells[1] == {"box_mass": "0.5", "policy:reach_timeout": "40.0"} and len(cells) == 4
-    assert param_arguments(cells[1]) == ["--param", "sim:box_mass:=0.5",
-                                         "--param", "policy:reach_timeout:=40.0"]
+    assert param_arguments(cells[1]) == [
+        "--param",
+        "sim:box_mass:=0.5",
+        "--param",
+        "policy:reach_timeout:=40.0",
+    ]
     assert sweep_cells({}) == [{}]
-    for bad, why in (("box_mass=9.0", "above the maximum"), ("box_mas=1.0", "neither"),
-                     ("planner:x=1", "no node 'planner'"), ("seed=1,2", "seeds come from"),
-                     ("obstacle_count=2.5", "invalid literal")):
+    for bad, why in (
+        ("box_mass=9.0", "above the maximum"),
+        ("box_mas=1.0", "neither"),
+        ("planner:x=1", "no node 'planner'"),
+        ("seed=1,2", "seeds come from"),
+        ("obstacle_count=2.5", "invalid literal"),
+    ):
         with pytest.raises(ValueError, match=why):
             parse_sweep([bad], "platform")
     specs = load_graph("platform")
-    assert parameter_overrides(["sim:box_mass:=0.5", "refining_policy:reach_timeout:=20.0"], specs) == {
-        "sim": {"box_mass": "0.5"}, "policy": {"reach_timeout": "20.0"}}
+    assert parameter_overrides(
+        ["sim:box_mass:=0.5", "refining_policy:reach_timeout:=20.0"], specs
+    ) == {"sim": {"box_mass": "0.5"}, "policy": {"reach_timeout": "20.0"}}
     for bad in ("sim:box_mass=0.5", "nowhere:x:=1"):
         with pytest.raises(ValueError, match="--param"):
             parameter_overrides([bad], specs)
@@ -115,9 +151,26 @@ def test_local_ray_runs_a_two_cell_sweep_of_real_trials(tmp_path):
 
     Each trial reserves both CPUs, so they run one after the other (a shared 2-core CI machine).
     """
-    args = parse_args(["--scenario", "platform", "--trials", "1", "--first-seed", "4",
-                       "--sweep", "box_size_z=0.25,0.3", "--workers", "1", "--cpus-per-trial", "2",
-                       "--timeout", "20", "--output", str(tmp_path)])
+    args = parse_args(
+        [
+            "--scenario",
+            "platform",
+            "--trials",
+            "1",
+            "--first-seed",
+            "4",
+            "--sweep",
+            "box_size_z=0.25,0.3",
+            "--workers",
+            "1",
+            "--cpus-per-trial",
+            "2",
+            "--timeout",
+            "20",
+            "--output",
+            str(tmp_path),
+        ]
+    )
     try:
         TrialRunner(args).run()
     finally:
@@ -127,7 +180,9 @@ def test_local_ray_runs_a_two_cell_sweep_of_real_trials(tmp_path):
     assert index["sweep"] == {"box_size_z": ["0.25", "0.3"]} and index["workers"] == 1
     records = index["trials"]
     assert [(r["cell"], r["parameters"]) for r in records] == [
-        (0, {"box_size_z": "0.25"}), (1, {"box_size_z": "0.3"})]
+        (0, {"box_size_z": "0.25"}),
+        (1, {"box_size_z": "0.3"}),
+    ]
     for record in records:
         assert 201 <= record["domain_id"] <= 232
         assert record["status"] in ("succeeded", "failed", "timeout"), record

@@ -12,6 +12,7 @@ The subscriptions belong to a hidden companion node (`_<node>_inputs`) that no e
 no executor ever waits on them. Topic names are resolved by the owning node first, so its
 namespace and command-line remappings (`-r /odom:=/robot/odom`) apply to them as to its own.
 """
+
 from __future__ import annotations
 
 from typing import Generic, TypeVar
@@ -54,16 +55,24 @@ class PolledInputs:
 
     def __init__(self, owner: Node):
         self._owner = owner
-        self._reader = Node(f"_{owner.get_name()}_inputs", namespace=owner.get_namespace(),
-                            context=owner.context, use_global_arguments=False,
-                            enable_rosout=False, start_parameter_services=False)
+        self._reader = Node(
+            f"_{owner.get_name()}_inputs",
+            namespace=owner.get_namespace(),
+            context=owner.context,
+            use_global_arguments=False,
+            enable_rosout=False,
+            start_parameter_services=False,
+        )
 
-    def subscribe(self, msg_type: type[MsgT], topic: str, depth: int,
-                  reliable: bool = False) -> Polled[MsgT]:
+    def subscribe(
+        self, msg_type: type[MsgT], topic: str, depth: int, reliable: bool = False
+    ) -> Polled[MsgT]:
         """A subscription keeping the newest `depth` messages until taken; best effort unless
         `reliable` (a reliable reader also matches only reliable writers' full history)."""
-        qos = QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE if reliable
-                         else ReliabilityPolicy.BEST_EFFORT)
+        qos = QoSProfile(
+            depth=depth,
+            reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        )
         name = self._owner.resolve_topic_name(topic)
         return Polled(self._reader.create_subscription(msg_type, name, _never_called, qos))
 

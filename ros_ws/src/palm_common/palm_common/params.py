@@ -14,6 +14,7 @@ rclpy declares `use_sim_time` itself (its TimeSource, inside `Node.__init__`) an
 values while declaring; both read the values given at start from `Node._parameter_overrides`,
 for which rclpy has no public accessor, so this class reads it too.
 """
+
 from __future__ import annotations
 
 import sys
@@ -41,8 +42,12 @@ def allowed(descriptor: ParameterDescriptor) -> str:
     if descriptor.integer_range:
         r = descriptor.integer_range[0]
         return f"an integer in [{r.from_value}, {r.to_value}]"
-    kind = {ParameterType.PARAMETER_BOOL: "true or false", ParameterType.PARAMETER_INTEGER: "an integer",
-            ParameterType.PARAMETER_DOUBLE: "a number", ParameterType.PARAMETER_STRING: "a string"}
+    kind = {
+        ParameterType.PARAMETER_BOOL: "true or false",
+        ParameterType.PARAMETER_INTEGER: "an integer",
+        ParameterType.PARAMETER_DOUBLE: "a number",
+        ParameterType.PARAMETER_STRING: "a string",
+    }
     return kind.get(descriptor.type, Parameter.Type(descriptor.type).name.lower())
 
 
@@ -55,14 +60,20 @@ class ProjectNode(Node):
         if sim_time_default and USE_SIM_TIME not in self._parameter_overrides:
             self.set_parameters([Parameter(USE_SIM_TIME, value=True)])
 
-    def declare_parameters(self, namespace: str, parameters: Sequence[tuple], ignore_override: bool = False):
+    def declare_parameters(
+        self, namespace: str, parameters: Sequence[tuple], ignore_override: bool = False
+    ):
         """rclpy's declaration, one parameter at a time: an integer start value of a double is
         converted, and a start value rclpy refuses raises BadParameter naming what is allowed."""
         declared = []
         for entry in parameters:
             name = f"{namespace}.{entry[0]}" if namespace else entry[0]
             given = None if ignore_override else self._parameter_overrides.get(name)
-            if given is not None and isinstance(entry[1], float) and given.type_ == Parameter.Type.INTEGER:
+            if (
+                given is not None
+                and isinstance(entry[1], float)
+                and given.type_ == Parameter.Type.INTEGER
+            ):
                 given = self._parameter_overrides[name] = Parameter(name, value=float(given.value))
             try:
                 declared += super().declare_parameters(namespace, [entry], ignore_override)
@@ -71,17 +82,30 @@ class ProjectNode(Node):
                 if not descriptor.type:
                     descriptor.type = Parameter.Type.from_parameter_value(entry[1]).value
                 value = entry[1] if given is None else given.value
-                raise BadParameter(f"{self.get_name()}: parameter '{name}' must be {allowed(descriptor)}, "
-                                   f"got {value!r}") from None
+                raise BadParameter(
+                    f"{self.get_name()}: parameter '{name}' must be {allowed(descriptor)}, "
+                    f"got {value!r}"
+                ) from None
         return declared
 
-    def declare_choice(self, name: str, default: str, choices: Sequence[str], description: str) -> str:
+    def declare_choice(
+        self, name: str, default: str, choices: Sequence[str], description: str
+    ) -> str:
         """A read-only string parameter with its choices in the descriptor, checked at start."""
-        value = self.declare_parameter(name, default, ParameterDescriptor(
-            description=description, read_only=True, additional_constraints="one of: " + ", ".join(choices))).value
+        value = self.declare_parameter(
+            name,
+            default,
+            ParameterDescriptor(
+                description=description,
+                read_only=True,
+                additional_constraints="one of: " + ", ".join(choices),
+            ),
+        ).value
         if value not in choices:
-            raise BadParameter(f"{self.get_name()}: parameter '{name}' must be one of {', '.join(choices)}, "
-                               f"got {value!r}")
+            raise BadParameter(
+                f"{self.get_name()}: parameter '{name}' must be one of {', '.join(choices)}, "
+                f"got {value!r}"
+            )
         return value
 
     def refuse_start(self, reason: str) -> BadParameter:
@@ -92,8 +116,11 @@ class ProjectNode(Node):
         """At run time: an integer set on a declared double becomes that double."""
         out = []
         for p in params:
-            if (p.type_ == Parameter.Type.INTEGER and self.has_parameter(p.name)
-                    and self.describe_parameter(p.name).type == ParameterType.PARAMETER_DOUBLE):
+            if (
+                p.type_ == Parameter.Type.INTEGER
+                and self.has_parameter(p.name)
+                and self.describe_parameter(p.name).type == ParameterType.PARAMETER_DOUBLE
+            ):
                 p = Parameter(p.name, value=float(p.value))
             out.append(p)
         return out

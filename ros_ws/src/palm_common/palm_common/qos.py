@@ -4,6 +4,7 @@ Publishers keep a deep history (PUBLISH_QOS): a reliable reader that stalls for 
 recorder above all, is resent what it missed instead of having it overwritten (docs/bags.md).
 Subscriptions keep a short queue: a node acts on the newest command, not on a backlog.
 """
+
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 SENSOR_QOS = QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT)
@@ -11,11 +12,13 @@ COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 PUBLISH_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)  # 3 s at 100 Hz, 3x
 # the occupancy grid is 40 kB a message: 10 s of history at 10 Hz instead of PUBLISH_QOS's 1000
 GRID_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
-LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+LATCHED_QOS = QoSProfile(
+    depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+)
 # /refining_policy/state: every transition of a trial reaches a late or briefly stalled reader
-STATE_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE,
-                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
+STATE_QOS = QoSProfile(
+    depth=50, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+)
 # The simulator's sensor streams. A keep-last writer overwrites its oldest sample once `depth`
 # are unacknowledged, and that sample is lost for a reader that had not taken it yet: the
 # recorder stalled for 0.5-1 s on the loaded machine (importing a message type while

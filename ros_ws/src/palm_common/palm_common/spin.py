@@ -7,6 +7,7 @@ docs/performance.md). It runs timers on sim time and services as the other execu
 a 100 Hz timer never fired, `rclpy.shutdown()` from a timer or a thread did not end it), while
 `spin_once` works; so `spin_until_shutdown` loops over `spin_once`.
 """
+
 from __future__ import annotations
 
 from collections.abc import Callable

@@ -1,4 +1,5 @@
 """Child node processes: the environment they get (isolation, the DDS profile, a checked domain) and how they stop."""
+
 import signal
 import subprocess
 import sys
@@ -33,12 +34,14 @@ def test_an_out_of_range_domain_is_refused():
 
 def _child(ignored: tuple[str, ...]) -> NodeProcess:
     """A real process that ignores the named signals and otherwise waits to be stopped."""
-    script = ("import signal, sys, time\n"
-              + "".join(f"signal.signal(signal.{name}, signal.SIG_IGN)\n" for name in ignored)
-              + "print('ready', flush=True)\ntime.sleep(60)\n")
+    script = (
+        "import signal, sys, time\n"
+        + "".join(f"signal.signal(signal.{name}, signal.SIG_IGN)\n" for name in ignored)
+        + "print('ready', flush=True)\ntime.sleep(60)\n"
+    )
     child = NodeProcess("none", "none")
     child.process = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE)
-    assert child.process.stdout.readline().strip() == b"ready"   # its handlers are installed
+    assert child.process.stdout.readline().strip() == b"ready"  # its handlers are installed
     return child
 
 

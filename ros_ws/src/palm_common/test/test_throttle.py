@@ -1,4 +1,5 @@
 """Refusal logs throttled per reason (issue 17): a second reason within the period is logged."""
+
 from palm_common.throttle import MAX_REASONS, ReasonThrottle
 
 
@@ -17,11 +18,16 @@ def test_each_reason_is_logged_once_a_period_and_none_hides_another():
     assert throttle.warning("refused /cmd_vel: not finite")
     now[0] = 0.2
     assert not throttle.warning("refused /cmd_vel: not finite")
-    assert throttle.warning("refused /joint_command: unknown joint 'x'")   # a different reason: logged
+    assert throttle.warning(
+        "refused /joint_command: unknown joint 'x'"
+    )  # a different reason: logged
     now[0] = 1.1
     assert throttle.warning("refused /cmd_vel: not finite")
-    assert log.lines == ["refused /cmd_vel: not finite", "refused /joint_command: unknown joint 'x'",
-                         "refused /cmd_vel: not finite"]
+    assert log.lines == [
+        "refused /cmd_vel: not finite",
+        "refused /joint_command: unknown joint 'x'",
+        "refused /cmd_vel: not finite",
+    ]
 
 
 def test_reasons_carrying_values_do_not_grow_it_without_bound():

@@ -12,6 +12,7 @@ Between the checked points we rely on the paper's near-convexity argument (secti
 configuration-space paths of these simple actions are close to straight and the stable regions
 close to convex in this regime, so checking sampled points stands in for the whole segment.
 """
+
 from __future__ import annotations
 
 import enum
@@ -28,9 +29,9 @@ from .mechanics import allowed_palm_velocities
 @dataclass(frozen=True)
 class ActionSpec:
     label: str
-    axis: int          # 0 distance, 1 arm, 2 palm
-    sign: int          # direction of the coordinate change
-    mode: Mode         # the same mode at wall, floor and palm
+    axis: int  # 0 distance, 1 arm, 2 palm
+    sign: int  # direction of the coordinate change
+    mode: Mode  # the same mode at wall, floor and palm
 
 
 class Action(enum.Enum):
@@ -87,11 +88,15 @@ def _mode_holds(solver: Solver, config: RobotConfig, tilt: float, action: Action
     cone = allowed_palm_velocities(list(state.contacts), modes, state.com, palm, solver.task.weight)
     if not cone.stable:
         return False
-    v = state.palm.velocity_at(state.contacts[palm].point, action.rate, solver.geometry, state.config.arm)
+    v = state.palm.velocity_at(
+        state.contacts[palm].point, action.rate, solver.geometry, state.config.arm
+    )
     return cone.contains(v)
 
 
-def apply(solver: Solver, state: State, action: Action, amount: float, samples: int) -> State | None:
+def apply(
+    solver: Solver, state: State, action: Action, amount: float, samples: int
+) -> State | None:
     """The state after `amount` of `action`, or None if the edge is not valid all along."""
     if not mode_holds(solver, state, action):
         return None

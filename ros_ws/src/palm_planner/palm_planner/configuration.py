@@ -14,6 +14,7 @@ into which gravity turns the box (below the balance tilt atan(w/h) the box falls
 palm, above it the box slumps against the palm). That makes the pose unique. Configurations with
 no such contact, or where palm or chassis penetrates floor, wall or box, are invalid.
 """
+
 from __future__ import annotations
 
 import enum
@@ -118,8 +119,9 @@ class PalmPose:
         down = -self.thickness * self.normal
         return np.array([self.heel, self.tip, self.tip + down, self.heel + down])
 
-    def velocity_at(self, point: np.ndarray, config_rate: np.ndarray, geometry: RobotGeometry,
-                    arm: float) -> np.ndarray:
+    def velocity_at(
+        self, point: np.ndarray, config_rate: np.ndarray, geometry: RobotGeometry, arm: float
+    ) -> np.ndarray:
         """Velocity of the palm's material point at `point` for d(distance, arm, palm)/dt."""
         d_dist, d_arm, d_palm = config_rate
         v = np.array([d_dist, 0.0])
@@ -133,12 +135,22 @@ class PalmPose:
 def palm_pose(config: RobotConfig, geometry: RobotGeometry) -> PalmPose:
     """Forward kinematics of the parallel-arm palm in the plane (the coupler stays level, so the
     pivot is `palm_pivot_offset` towards the wall from the arm's end)."""
-    pivot = np.array([
-        config.distance - geometry.shoulder_x - geometry.arm_length * math.cos(config.arm)
-        - geometry.palm_pivot_offset,
-        geometry.shoulder_z + geometry.arm_length * math.sin(config.arm)])
-    return PalmPose(pivot, config.palm, geometry.palm_length, geometry.palm_thickness,
-                    geometry.palm_pivot_offset)
+    pivot = np.array(
+        [
+            config.distance
+            - geometry.shoulder_x
+            - geometry.arm_length * math.cos(config.arm)
+            - geometry.palm_pivot_offset,
+            geometry.shoulder_z + geometry.arm_length * math.sin(config.arm),
+        ]
+    )
+    return PalmPose(
+        pivot,
+        config.palm,
+        geometry.palm_length,
+        geometry.palm_thickness,
+        geometry.palm_pivot_offset,
+    )
 
 
 def box_polygon(task: Task, tilt: float) -> np.ndarray:
@@ -166,8 +178,10 @@ def _edge_normals(polys: np.ndarray) -> np.ndarray:
 def separations(many: np.ndarray, other: np.ndarray) -> np.ndarray:
     """Separating-axis gap of each convex polygon many[k] (N, m, 2) to `other` (n, 2): > 0 apart,
     0 touching, < 0 overlap depth (vectorised over k)."""
-    normals = np.concatenate([_edge_normals(many),
-                              np.broadcast_to(_edge_normals(other), (len(many), len(other), 2))], axis=1)
+    normals = np.concatenate(
+        [_edge_normals(many), np.broadcast_to(_edge_normals(other), (len(many), len(other), 2))],
+        axis=1,
+    )
     pa = np.einsum("kij,kaj->kia", many, normals)
     pb = np.einsum("ij,kaj->kia", other, normals)
     gap = np.maximum(pb.min(axis=1) - pa.max(axis=1), pa.min(axis=1) - pb.max(axis=1))
@@ -182,8 +196,16 @@ def separation(a: np.ndarray, b: np.ndarray) -> float:
 def base_polygons(config: RobotConfig, geometry: RobotGeometry) -> list[np.ndarray]:
     """The chassis front in the plane (the part that can hit the box or the wall)."""
     x0 = config.distance - geometry.base_front
-    return [np.array([[x0, geometry.base_bottom], [x0 + 2 * geometry.base_front, geometry.base_bottom],
-                      [x0 + 2 * geometry.base_front, geometry.base_top], [x0, geometry.base_top]])]
+    return [
+        np.array(
+            [
+                [x0, geometry.base_bottom],
+                [x0 + 2 * geometry.base_front, geometry.base_bottom],
+                [x0 + 2 * geometry.base_front, geometry.base_top],
+                [x0, geometry.base_top],
+            ]
+        )
+    ]
 
 
 @dataclass(frozen=True)
@@ -214,7 +236,9 @@ class Solver:
     def gap(self, palm: PalmPose, tilt: float) -> float:
         return separation(box_polygon(self.task, tilt), palm.polygon())
 
-    def contact_tilts(self, palm: PalmPose, lo: float | None = None, hi: float | None = None) -> list[tuple[float, int]]:
+    def contact_tilts(
+        self, palm: PalmPose, lo: float | None = None, hi: float | None = None
+    ) -> list[tuple[float, int]]:
         """Tilts in [lo, hi] where box and palm just touch, with +1 if the overlap is below (the
         palm holds the box up) or -1 if it is above (the palm stops it slumping)."""
         lo = self.min_tilt if lo is None else max(lo, self.min_tilt)
@@ -227,7 +251,9 @@ class Solver:
                 found.append((self._root(palm, tilts[i], tilts[i + 1]), 1 if gaps[i] < 0.0 else -1))
         return found
 
-    def _root(self, palm: PalmPose, lo: float, hi: float, rounds: int = 2, samples: int = 33) -> float:
+    def _root(
+        self, palm: PalmPose, lo: float, hi: float, rounds: int = 2, samples: int = 33
+    ) -> float:
         """The touching tilt in a sign-changing bracket: `rounds` vectorised subdivisions (1 deg ->
         1e-3 deg), then linear interpolation of the locally smooth gap (error ~1e-10 m); about five
         times faster than brentq on single gap evaluations."""
@@ -283,22 +309,37 @@ class Solver:
         if not palm_contacts:
             return None
         contacts = (corner.wall, corner.floor, *palm_contacts)
-        return State(config, palm, tilt, corner.corners, corner.com, contacts, kind,
-                     tuple(range(2, len(contacts))))
+        return State(
+            config,
+            palm,
+            tilt,
+            corner.corners,
+            corner.com,
+            contacts,
+            kind,
+            tuple(range(2, len(contacts))),
+        )
 
-    def _palm_contacts(self, palm: PalmPose, box: np.ndarray) -> tuple[list[Contact], PalmContactType]:
+    def _palm_contacts(
+        self, palm: PalmPose, box: np.ndarray
+    ) -> tuple[list[Contact], PalmContactType]:
         mu = self.task.mu_palm
         n, d = palm.normal, palm.direction
         rel = box - palm.heel
         height, along = rel @ n, rel @ d
-        on_face = [i for i in range(4)
-                   if abs(height[i]) < 1e-5 and -1e-9 <= along[i] <= palm.length + 1e-9]
+        on_face = [
+            i for i in range(4) if abs(height[i]) < 1e-5 and -1e-9 <= along[i] <= palm.length + 1e-9
+        ]
         if len(on_face) == 2:
             pts = [box[i] for i in on_face]
-            return ([Contact(p, n.copy(), mu, f"palm_{k}") for k, p in enumerate(pts)],
-                    PalmContactType.PALM_FACE_OBJECT_FACE)
+            return (
+                [Contact(p, n.copy(), mu, f"palm_{k}") for k, p in enumerate(pts)],
+                PalmContactType.PALM_FACE_OBJECT_FACE,
+            )
         if len(on_face) == 1:
-            return [Contact(box[on_face[0]], n.copy(), mu, "palm")], PalmContactType.PALM_FACE_OBJECT_EDGE
+            return [
+                Contact(box[on_face[0]], n.copy(), mu, "palm")
+            ], PalmContactType.PALM_FACE_OBJECT_EDGE
         # palm tip (or heel) corner on a box face: the normal is the face's inward normal
         centre = box.mean(axis=0)
         for corner in (palm.tip, palm.heel, *palm.polygon()[2:]):
@@ -311,5 +352,7 @@ class Solver:
                 off = (corner - a) @ inward
                 t = (corner - a) @ e
                 if abs(off) < 1e-5 and 0.0 <= t <= np.linalg.norm(b - a):
-                    return [Contact(corner.copy(), inward, mu, "palm")], PalmContactType.PALM_EDGE_OBJECT_FACE
+                    return [
+                        Contact(corner.copy(), inward, mu, "palm")
+                    ], PalmContactType.PALM_EDGE_OBJECT_FACE
         return [], PalmContactType.PALM_FACE_OBJECT_EDGE

@@ -23,6 +23,7 @@ face on object face) all reduce to such a point and normal: for a face the norma
 normal, for a face-face contact the point is any point of the shared segment (choose the end
 that carries the load, or split it into two contacts at the segment's ends).
 """
+
 from __future__ import annotations
 
 import functools
@@ -63,7 +64,9 @@ def cross2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Cross products of 3-vectors (..., 3), broadcasting; np.cross costs ten times more on the
     tiny arrays of this library."""
-    return a.take(_NEXT, axis=-1) * b.take(_AFTER, axis=-1) - a.take(_AFTER, axis=-1) * b.take(_NEXT, axis=-1)
+    return a.take(_NEXT, axis=-1) * b.take(_AFTER, axis=-1) - a.take(_AFTER, axis=-1) * b.take(
+        _NEXT, axis=-1
+    )
 
 
 _NEXT, _AFTER = np.array([1, 2, 0]), np.array([2, 0, 1])
@@ -106,7 +109,9 @@ class Contact:
         try:
             mu = float(self.mu)
         except (TypeError, ValueError) as exc:
-            raise ValueError(f"{label} friction coefficient must be a number, got {self.mu!r}") from exc
+            raise ValueError(
+                f"{label} friction coefficient must be a number, got {self.mu!r}"
+            ) from exc
         if math.isnan(mu) or math.isinf(mu):
             raise ValueError(f"{label} friction coefficient must be finite, got {mu}")
         if mu < 0.0:
@@ -129,8 +134,10 @@ class Contact:
         return n + self.mu * t, n - self.mu * t
 
     def __repr__(self) -> str:
-        return (f"Contact(point={self.point.tolist()}, normal={self.normal.tolist()}, "
-                f"mu={self.mu}, name={self.name!r})")
+        return (
+            f"Contact(point={self.point.tolist()}, normal={self.normal.tolist()}, "
+            f"mu={self.mu}, name={self.name!r})"
+        )
 
 
 @dataclass(frozen=True)
@@ -159,7 +166,9 @@ class Box:
             raise ValueError(f"box angle must be finite, got {angle}")
         c, s = math.cos(angle), math.sin(angle)
         ex, ey = np.array([c, s]), np.array([-s, c])
-        local = np.array([[0.0, 0.0], [self.width, 0.0], [self.width, self.height], [0.0, self.height]])
+        local = np.array(
+            [[0.0, 0.0], [self.width, 0.0], [self.width, self.height], [0.0, self.height]]
+        )
         return origin + local[:, :1] * ex + local[:, 1:] * ey
 
 

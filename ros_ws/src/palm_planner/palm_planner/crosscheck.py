@@ -10,6 +10,7 @@ agreement is evidence (see the property tests and docs/mechanics.md):
   homogeneous system {rows > 0, rows = 0} in (vx, vy, omega, scale); `lp_twist_feasible` solves
   the same question by a slack-maximising LP.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -29,8 +30,12 @@ def _wrenches(contacts: list[Contact], modes: tuple[Mode, ...], com: np.ndarray,
     cols = []
     for c, m in zip(contacts, modes):
         n, t = c.normal, rot90(c.normal)
-        edges = {Mode.ST: (n + c.mu * t, n - c.mu * t), Mode.SL: (n - c.mu * t,),
-                 Mode.SR: (n + c.mu * t,), Mode.BR: ()}[Mode(m)]
+        edges = {
+            Mode.ST: (n + c.mu * t, n - c.mu * t),
+            Mode.SL: (n - c.mu * t,),
+            Mode.SR: (n + c.mu * t,),
+            Mode.BR: (),
+        }[Mode(m)]
         arm = (c.point - com) / scale
         for f in edges:
             f = f / np.linalg.norm(f)
@@ -39,8 +44,9 @@ def _wrenches(contacts: list[Contact], modes: tuple[Mode, ...], com: np.ndarray,
     return g, np.array([0.0, 1.0, 0.0]) * np.sign(weight)
 
 
-def lp_equilibrium(contacts: list[Contact], modes: tuple[Mode, ...], com: np.ndarray,
-                   weight: float = 1.0) -> bool:
+def lp_equilibrium(
+    contacts: list[Contact], modes: tuple[Mode, ...], com: np.ndarray, weight: float = 1.0
+) -> bool:
     """Feasibility of G lambda = -gravity, lambda >= 0 (torques about the centre of mass)."""
     g, target = _wrenches(contacts, modes, com, weight)
     if g.shape[1] == 0:
@@ -49,8 +55,9 @@ def lp_equilibrium(contacts: list[Contact], modes: tuple[Mode, ...], com: np.nda
     return res.status == 0
 
 
-def lp_margin(contacts: list[Contact], modes: tuple[Mode, ...], com: np.ndarray,
-              weight: float = 1.0) -> float:
+def lp_margin(
+    contacts: list[Contact], modes: tuple[Mode, ...], com: np.ndarray, weight: float = 1.0
+) -> float:
     """Signed robustness of equilibrium in wrench space (unit target, torques over scene size):
     > 0 the largest r with target +- r e_j reachable for every axis j; < 0 minus the infinity-norm
     distance from the target to the reachable cone."""
@@ -73,17 +80,21 @@ def lp_margin(contacts: list[Contact], modes: tuple[Mode, ...], com: np.ndarray,
     a_eq = np.zeros((3 * nd, nv))
     b_eq = np.zeros(3 * nd)
     for q, d in enumerate(dirs):
-        a_eq[3 * q:3 * q + 3, q * k:(q + 1) * k] = g
-        a_eq[3 * q:3 * q + 3, -1] = -d
-        b_eq[3 * q:3 * q + 3] = target
+        a_eq[3 * q : 3 * q + 3, q * k : (q + 1) * k] = g
+        a_eq[3 * q : 3 * q + 3, -1] = -d
+        b_eq[3 * q : 3 * q + 3] = target
     c = np.zeros(nv)
     c[-1] = -1.0
     res = linprog(c, A_eq=a_eq, b_eq=b_eq, bounds=[(0, None)] * (nv - 1) + [(0, 1)], method="highs")
     return float(-res.fun) if res.status == 0 else 0.0
 
 
-def mode_system(contacts: list[Contact], modes: tuple[Mode, ...], palm_index: int | None,
-                palm_velocity: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+def mode_system(
+    contacts: list[Contact],
+    modes: tuple[Mode, ...],
+    palm_index: int | None,
+    palm_velocity: np.ndarray | None,
+) -> tuple[np.ndarray, np.ndarray]:
     """The twist-space system of a mode tuple in y = (vx, vy, omega, scale):
     (strict rows S with S y > 0, equality rows E with E y = 0), all rows unit.
 
@@ -93,7 +104,11 @@ def mode_system(contacts: list[Contact], modes: tuple[Mode, ...], palm_index: in
     """
     strict, equal = [np.array([0.0, 0.0, 0.0, 1.0])], []
     for i, (c, m) in enumerate(zip(contacts, modes)):
-        v = np.zeros(2) if palm_velocity is None or i != palm_index else np.asarray(palm_velocity, float)
+        v = (
+            np.zeros(2)
+            if palm_velocity is None or i != palm_index
+            else np.asarray(palm_velocity, float)
+        )
         n, t = c.normal, rot90(c.normal)
 
         def rel(d: np.ndarray) -> np.ndarray:
@@ -147,8 +162,12 @@ def strictly_feasible(a: np.ndarray) -> bool:
         a = rest
 
 
-def twist_feasible(contacts: list[Contact], modes: tuple[Mode, ...], palm_index: int | None = None,
-                   palm_velocity: np.ndarray | None = None) -> bool:
+def twist_feasible(
+    contacts: list[Contact],
+    modes: tuple[Mode, ...],
+    palm_index: int | None = None,
+    palm_velocity: np.ndarray | None = None,
+) -> bool:
     """Whether some motion (or rest) realises the modes, decided exactly in twist space."""
     strict, equal = mode_system(contacts, modes, palm_index, palm_velocity)
     basis = _nullspace(equal, 4)
@@ -157,8 +176,12 @@ def twist_feasible(contacts: list[Contact], modes: tuple[Mode, ...], palm_index:
     return strictly_feasible(strict @ basis)
 
 
-def lp_twist_feasible(contacts: list[Contact], modes: tuple[Mode, ...], palm_index: int | None = None,
-                      palm_velocity: np.ndarray | None = None) -> tuple[bool, float]:
+def lp_twist_feasible(
+    contacts: list[Contact],
+    modes: tuple[Mode, ...],
+    palm_index: int | None = None,
+    palm_velocity: np.ndarray | None = None,
+) -> tuple[bool, float]:
     """LP form of `twist_feasible`: max s with S y >= s, E y = 0, |y| <= 1; returns (s > tol, s)."""
     strict, equal = mode_system(contacts, modes, palm_index, palm_velocity)
     c = np.zeros(5)
@@ -166,8 +189,15 @@ def lp_twist_feasible(contacts: list[Contact], modes: tuple[Mode, ...], palm_ind
     a_ub = np.column_stack([-strict, np.ones(len(strict))])
     a_eq = np.column_stack([equal, np.zeros(len(equal))]) if len(equal) else None
     b_eq = np.zeros(len(equal)) if len(equal) else None
-    res = linprog(c, A_ub=a_ub, b_ub=np.zeros(len(strict)), A_eq=a_eq, b_eq=b_eq,
-                  bounds=[(-1, 1)] * 4 + [(None, 1)], method="highs")
+    res = linprog(
+        c,
+        A_ub=a_ub,
+        b_ub=np.zeros(len(strict)),
+        A_eq=a_eq,
+        b_eq=b_eq,
+        bounds=[(-1, 1)] * 4 + [(None, 1)],
+        method="highs",
+    )
     s = float(-res.fun) if res.status == 0 else -np.inf
     return s > 1e-9, s
 
@@ -181,8 +211,9 @@ FRICTION_BAND = 1e-6
 ROUNDING = 1e-12
 
 
-def stability_degenerate(contacts: list[Contact], modes: tuple[Mode, ...], com: np.ndarray,
-                         weight: float = 1.0) -> bool:
+def stability_degenerate(
+    contacts: list[Contact], modes: tuple[Mode, ...], com: np.ndarray, weight: float = 1.0
+) -> bool:
     """Whether equilibrium under the modes is within the degenerate band: the LP margin is tiny,
     or the answer jumps under a friction change of FRICTION_BAND (e.g. a box wedged between a
     wall and a nearly frictionless palm is held for any mu > 0 by forces growing like 1/mu)."""
@@ -195,8 +226,12 @@ def stability_degenerate(contacts: list[Contact], modes: tuple[Mode, ...], com: 
     return len(answers) > 1
 
 
-def kinematics_degenerate(contacts: list[Contact], modes: tuple[Mode, ...], palm_index: int | None = None,
-                          palm_velocity: np.ndarray | None = None) -> bool:
+def kinematics_degenerate(
+    contacts: list[Contact],
+    modes: tuple[Mode, ...],
+    palm_index: int | None = None,
+    palm_velocity: np.ndarray | None = None,
+) -> bool:
     """Whether the mode tuple is within the degenerate band: its twist-space slack (LP) is tiny,
     or its unit equality rows are nearly but not exactly dependent (a singular value between
     ROUNDING and DEGENERATE_BAND), so that each method's rank tolerance decides the answer: e.g.

@@ -18,6 +18,7 @@ direction, so its facet normals are among the perpendiculars of point difference
 recession directions (plus the axes, for a hull that is a point), each checked against the
 recession cone.
 """
+
 from __future__ import annotations
 
 import functools
@@ -32,7 +33,9 @@ from .contact import Contact, Mode
 DUAL_TOL = 1e-9
 
 
-def force_duals(forces: np.ndarray, points: np.ndarray, origin: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def force_duals(
+    forces: np.ndarray, points: np.ndarray, origin: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Force duals (k, 2) and torque signs (k,) of forces (k, 2) acting at points (k, 2).
 
     Duals of wrenches through the origin (sign 0) are returned as the direction R90(f) at
@@ -41,7 +44,11 @@ def force_duals(forces: np.ndarray, points: np.ndarray, origin: np.ndarray) -> t
     forces = np.asarray(forces, dtype=float).reshape(-1, 2)
     arm = np.asarray(points, dtype=float).reshape(-1, 2) - np.asarray(origin, dtype=float)
     tau = arm[:, 0] * forces[:, 1] - arm[:, 1] * forces[:, 0]
-    size = DUAL_TOL * np.hypot(forces[:, 0], forces[:, 1]) * np.maximum(np.hypot(arm[:, 0], arm[:, 1]), 1.0)
+    size = (
+        DUAL_TOL
+        * np.hypot(forces[:, 0], forces[:, 1])
+        * np.maximum(np.hypot(arm[:, 0], arm[:, 1]), 1.0)
+    )
     sign = (tau > size).astype(int) - (tau < -size)
     perp = forces[:, ::-1] * np.array([-1.0, 1.0])
     zero = sign == 0
@@ -50,7 +57,12 @@ def force_duals(forces: np.ndarray, points: np.ndarray, origin: np.ndarray) -> t
 
 
 #: which friction-cone edges (+: n + mu t, -: n - mu t) each mode lets act
-EDGES = {Mode.ST: (True, True), Mode.SL: (False, True), Mode.SR: (True, False), Mode.BR: (False, False)}
+EDGES = {
+    Mode.ST: (True, True),
+    Mode.SL: (False, True),
+    Mode.SR: (True, False),
+    Mode.BR: (False, False),
+}
 
 
 def edge_forces(contacts: list[Contact]) -> tuple[np.ndarray, np.ndarray]:
@@ -118,7 +130,7 @@ def signed_hull(duals: np.ndarray, sign: np.ndarray, target_sign: int, use: np.n
     rec_ok = ok[split:]
     if rec_ok.any():
         # a normal is valid only if every recession direction of the subset is on its inner side
-        bad = (cand @ unit[int(np.count_nonzero(ok[:split])):].T) < -DUAL_TOL
+        bad = (cand @ unit[int(np.count_nonzero(ok[:split])) :].T) < -DUAL_TOL
         valid &= (base_use[:, split:][:, rec_ok].astype(float) @ bad.T.astype(float)) == 0
     same_use = use[:, same]
     vals = cand @ duals[same].T
@@ -126,8 +138,12 @@ def signed_hull(duals: np.ndarray, sign: np.ndarray, target_sign: int, use: np.n
     return cand, valid, support, same_use.any(axis=1)
 
 
-def margins(contacts: list[Contact], modes_list: list[tuple[Mode, ...]], com: np.ndarray,
-            weight: float = 1.0) -> np.ndarray:
+def margins(
+    contacts: list[Contact],
+    modes_list: list[tuple[Mode, ...]],
+    com: np.ndarray,
+    weight: float = 1.0,
+) -> np.ndarray:
     """Force-dual equilibrium margins (> 0 stable) of several mode tuples of one configuration.
 
     The duals are taken about an origin one scene size left of the centre of mass, with lengths
@@ -136,7 +152,11 @@ def margins(contacts: list[Contact], modes_list: list[tuple[Mode, ...]], com: np
     target against the supporting lines (+inf if the part is the plane, -inf if empty).
     """
     try:
-        finite = not isinstance(weight, (bool, np.bool_)) and math.isfinite(float(weight)) and float(weight) > 0
+        finite = (
+            not isinstance(weight, (bool, np.bool_))
+            and math.isfinite(float(weight))
+            and float(weight) > 0
+        )
     except (TypeError, ValueError):
         finite = False
     if not finite:
@@ -166,7 +186,8 @@ def margins(contacts: list[Contact], modes_list: list[tuple[Mode, ...]], com: np
 _ORIGIN = np.zeros(2)
 
 
-def stability_margin(contacts: list[Contact], modes: tuple[Mode, ...], com: np.ndarray,
-                     weight: float = 1.0) -> float:
+def stability_margin(
+    contacts: list[Contact], modes: tuple[Mode, ...], com: np.ndarray, weight: float = 1.0
+) -> float:
     """Force-dual margin of quasistatic equilibrium under one mode tuple (> 0 stable)."""
     return float(margins(contacts, [tuple(modes)], com, weight)[0])

@@ -14,6 +14,7 @@ of the contacts, named by its index; its velocity is the palm's material point v
 contact (2D, m/s). The palm's angular rate is not an input: instantaneously the contact mode
 depends only on that point velocity.
 """
+
 from __future__ import annotations
 
 import math
@@ -140,7 +141,9 @@ def _vector(value: object, what: str) -> np.ndarray:
     return arr
 
 
-def _check_contacts(contacts: list[Contact], palm_index: object, needs_palm: bool = False) -> int | None:
+def _check_contacts(
+    contacts: list[Contact], palm_index: object, needs_palm: bool = False
+) -> int | None:
     """Validates the contacts and the palm index; returns the index as an int (or None).
 
     A bool, float or string index is refused rather than converted: True would silently name
@@ -157,7 +160,9 @@ def _check_contacts(contacts: list[Contact], palm_index: object, needs_palm: boo
             raise ValueError("palm_index is required: the index of the palm's contact")
         return None
     if isinstance(palm_index, (bool, np.bool_)) or not isinstance(palm_index, (int, np.integer)):
-        raise ValueError(f"palm_index must be an int (the palm's contact index), got {palm_index!r}")
+        raise ValueError(
+            f"palm_index must be an int (the palm's contact index), got {palm_index!r}"
+        )
     if not 0 <= palm_index < len(contacts):
         raise ValueError(f"palm_index {palm_index} is out of range for {len(contacts)} contacts")
     return int(palm_index)
@@ -165,7 +170,9 @@ def _check_contacts(contacts: list[Contact], palm_index: object, needs_palm: boo
 
 def _check_modes(contacts: list[Contact], modes: object) -> tuple[Mode, ...]:
     if isinstance(modes, (str, bytes)) or not hasattr(modes, "__len__"):
-        raise ValueError(f"modes must be a sequence of contact modes (ST, SL, SR, BR), got {modes!r}")
+        raise ValueError(
+            f"modes must be a sequence of contact modes (ST, SL, SR, BR), got {modes!r}"
+        )
     if len(modes) != len(contacts):
         raise ValueError(f"{len(modes)} modes given for {len(contacts)} contacts")
     try:
@@ -186,7 +193,9 @@ def _weight(weight: object) -> float:
     return value
 
 
-def _velocities(contacts: list[Contact], palm_index: object, palm_velocity) -> tuple[np.ndarray, int | None]:
+def _velocities(
+    contacts: list[Contact], palm_index: object, palm_velocity
+) -> tuple[np.ndarray, int | None]:
     palm_index = _check_contacts(contacts, palm_index)
     vel = np.zeros((len(contacts), 2))
     if palm_velocity is not None:
@@ -196,8 +205,9 @@ def _velocities(contacts: list[Contact], palm_index: object, palm_velocity) -> t
     return vel, palm_index
 
 
-def consistent_modes(contacts: list[Contact], palm_index: int | None = None,
-                     palm_velocity: np.ndarray | None = None) -> list[ModeRegion]:
+def consistent_modes(
+    contacts: list[Contact], palm_index: int | None = None, palm_velocity: np.ndarray | None = None
+) -> list[ModeRegion]:
     """Kinematically consistent mode tuples with their exact velocity-centre regions.
 
     Without a palm velocity every contact is fixed (a palm at rest is a fixed contact).
@@ -213,20 +223,31 @@ def _consistent(contacts: list[Contact], vel: np.ndarray) -> list[ModeRegion]:
     return [ModeRegion(m, tuple(r)) for m, r in grouped.items()]
 
 
-def stability_margin(contacts: list[Contact], modes: tuple[Mode, ...], com: np.ndarray,
-                     weight: float = 1.0) -> float:
+def stability_margin(
+    contacts: list[Contact], modes: tuple[Mode, ...], com: np.ndarray, weight: float = 1.0
+) -> float:
     """Force-dual equilibrium margin (dual-plane units of the normalised scene; > 0 stable)."""
     _check_contacts(contacts, None)
-    return float(margins(contacts, [_check_modes(contacts, modes)], _vector(com, "centre of mass"),
-                         _weight(weight))[0])
+    return float(
+        margins(
+            contacts,
+            [_check_modes(contacts, modes)],
+            _vector(com, "centre of mass"),
+            _weight(weight),
+        )[0]
+    )
 
 
-def is_stable(contacts: list[Contact], modes: tuple[Mode, ...], com: np.ndarray, weight: float = 1.0) -> bool:
+def is_stable(
+    contacts: list[Contact], modes: tuple[Mode, ...], com: np.ndarray, weight: float = 1.0
+) -> bool:
     """Quasistatic equilibrium of the object under gravity with the forces the modes allow."""
     return stability_margin(contacts, modes, com, weight) >= -DUAL_TOL
 
 
-def _scaled_twist(region: CentreRegion, contact: Contact, mode: Mode, v: np.ndarray) -> np.ndarray | None:
+def _scaled_twist(
+    region: CentreRegion, contact: Contact, mode: Mode, v: np.ndarray
+) -> np.ndarray | None:
     """The twist of a unique motion whose scale the palm velocity v fixes (None if it does not)."""
     if region.kind == "rest":
         return np.zeros(3)
@@ -255,9 +276,14 @@ def _motion(contacts, modes, regions, stable: bool, palm_index, palm_velocity) -
     return Motion(modes, regions, unique, twist, stable)
 
 
-def object_motion(contacts: list[Contact], modes: tuple[Mode, ...], com: np.ndarray,
-                  palm_index: int | None = None, palm_velocity: np.ndarray | None = None,
-                  weight: float = 1.0) -> Motion:
+def object_motion(
+    contacts: list[Contact],
+    modes: tuple[Mode, ...],
+    com: np.ndarray,
+    palm_index: int | None = None,
+    palm_velocity: np.ndarray | None = None,
+    weight: float = 1.0,
+) -> Motion:
     """Velocity centre(s) of the object under `modes` given the palm velocity; `unique` flags a
     single centre (section 2.4.2: all-sliding/breaking modes may have a set of centres)."""
     vel, palm_index = _velocities(contacts, palm_index, palm_velocity)
@@ -269,8 +295,13 @@ def object_motion(contacts: list[Contact], modes: tuple[Mode, ...], com: np.ndar
     return _motion(contacts, modes, regions, stable, palm_index, vel)
 
 
-def analyze(contacts: list[Contact], com: np.ndarray, weight: float = 1.0, palm_index: int | None = None,
-            palm_velocity: np.ndarray | None = None) -> Analysis:
+def analyze(
+    contacts: list[Contact],
+    com: np.ndarray,
+    weight: float = 1.0,
+    palm_index: int | None = None,
+    palm_velocity: np.ndarray | None = None,
+) -> Analysis:
     """Consistent modes, the stable ones, and the motion of the single stable mode."""
     com = _vector(com, "centre of mass")
     weight = _weight(weight)
@@ -295,7 +326,7 @@ def _cone_rays(pos: np.ndarray, zero: np.ndarray) -> tuple[np.ndarray | None, bo
     a positive combination of all generators lies in the relative interior)."""
     if len(zero):
         _, s, vt = np.linalg.svd(_unit_rows(zero))
-        basis = vt[int(np.count_nonzero(s > SIGN_TOL)):]
+        basis = vt[int(np.count_nonzero(s > SIGN_TOL)) :]
     else:
         basis = _EYE3
     if len(basis) == 0:
@@ -303,8 +334,14 @@ def _cone_rays(pos: np.ndarray, zero: np.ndarray) -> tuple[np.ndarray | None, bo
     # candidate generators: the subspace basis, the rows' projections, pairwise intersections
     proj = pos @ basis.T @ basis
     i, j = index_pairs(len(proj))
-    cand = np.concatenate([basis, proj, cross3(proj[:, None, :], basis[None, :, :]).reshape(-1, 3),
-                           cross3(proj.take(i, axis=0), proj.take(j, axis=0))])
+    cand = np.concatenate(
+        [
+            basis,
+            proj,
+            cross3(proj[:, None, :], basis[None, :, :]).reshape(-1, 3),
+            cross3(proj.take(i, axis=0), proj.take(j, axis=0)),
+        ]
+    )
     if len(basis) == 2:  # keep candidates in the plane
         normal = cross3(basis[0], basis[1])
         cand = np.concatenate([cand, cross3(normal, cand)])
@@ -329,16 +366,26 @@ def _cone_rays(pos: np.ndarray, zero: np.ndarray) -> tuple[np.ndarray | None, bo
 _EYE3 = np.eye(3)
 
 
-def allowed_palm_velocities(contacts: list[Contact], modes: tuple[Mode, ...], com: np.ndarray,
-                            palm_index: int, weight: float = 1.0) -> PalmVelocityCone:
+def allowed_palm_velocities(
+    contacts: list[Contact],
+    modes: tuple[Mode, ...],
+    com: np.ndarray,
+    palm_index: int,
+    weight: float = 1.0,
+) -> PalmVelocityCone:
     """Palm velocities keeping `modes` (section 3.1): with w the object's contact point velocity
     allowed by the fixed contacts' modes, ST needs v = w; SL/SR need v inside the cone of w and
     the negated sliding direction; BR needs the palm to leave (or the point to move away)."""
     return palm_velocity_cones(contacts, [modes], com, palm_index, weight)[0]
 
 
-def palm_velocity_cones(contacts: list[Contact], modes_list: list[tuple[Mode, ...]], com: np.ndarray,
-                        palm_index: int, weight: float = 1.0) -> list[PalmVelocityCone]:
+def palm_velocity_cones(
+    contacts: list[Contact],
+    modes_list: list[tuple[Mode, ...]],
+    com: np.ndarray,
+    palm_index: int,
+    weight: float = 1.0,
+) -> list[PalmVelocityCone]:
     """`allowed_palm_velocities` of several mode tuples of one configuration (e.g. every action
     at a planner state) at once: one vectorised stability call for all of them, and the fixed
     contacts' twist cone once per distinct tuple of fixed-contact modes."""
@@ -346,20 +393,24 @@ def palm_velocity_cones(contacts: list[Contact], modes_list: list[tuple[Mode, ..
     if isinstance(modes_list, (str, bytes)) or not hasattr(modes_list, "__iter__"):
         raise ValueError(f"modes_list must be a list of mode tuples, got {modes_list!r}")
     modes_list = [_check_modes(contacts, modes) for modes in modes_list]
-    stable = (margins(contacts, modes_list, _vector(com, "centre of mass"), _weight(weight)) >= -DUAL_TOL).tolist()
+    stable = (
+        margins(contacts, modes_list, _vector(com, "centre of mass"), _weight(weight)) >= -DUAL_TOL
+    ).tolist()
     fixed = [c for i, c in enumerate(contacts) if i != palm_index]
     palm = contacts[palm_index]
     velocities: dict[tuple[Mode, ...], np.ndarray | None] = {}
     out = []
     for modes, ok in zip(modes_list, stable):
-        fixed_modes = modes[:palm_index] + modes[palm_index + 1:]
+        fixed_modes = modes[:palm_index] + modes[palm_index + 1 :]
         if fixed_modes not in velocities:
             velocities[fixed_modes] = _contact_velocities(fixed, fixed_modes, palm.point)
         out.append(_palm_cone(modes, modes[palm_index], palm, velocities[fixed_modes], ok))
     return out
 
 
-def _contact_velocities(fixed: list[Contact], fixed_modes: tuple[Mode, ...], p: np.ndarray) -> np.ndarray | None:
+def _contact_velocities(
+    fixed: list[Contact], fixed_modes: tuple[Mode, ...], p: np.ndarray
+) -> np.ndarray | None:
     """Unit velocities (k, 2) of the object's point p under the generators of the fixed contacts'
     closed twist cone (None if those modes are inconsistent; zero velocities dropped)."""
     pos, zer = tuple_rows([c.point for c in fixed], [c.normal for c in fixed], fixed_modes)
@@ -374,8 +425,9 @@ def _contact_velocities(fixed: list[Contact], fixed_modes: tuple[Mode, ...], p: 
     return w[keep] / speed[keep, None]
 
 
-def _palm_cone(modes: tuple[Mode, ...], mode: Mode, palm: Contact, w: np.ndarray | None,
-               stable: bool) -> PalmVelocityCone:
+def _palm_cone(
+    modes: tuple[Mode, ...], mode: Mode, palm: Contact, w: np.ndarray | None, stable: bool
+) -> PalmVelocityCone:
     """The palm velocity cone of section 3.1 for the palm's `mode`, from the object's contact
     point velocities w allowed by the fixed contacts (None: their modes are inconsistent)."""
     if w is None:

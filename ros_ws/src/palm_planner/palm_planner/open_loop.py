@@ -7,6 +7,7 @@ feedback from the box. The joints are servoed on their own encoders (velocity fe
 proportional term, as a joint trajectory controller would), the base on its wheel odometry.
 Success: afterwards the box touches the palm alone, clear of floor and wall (PyBullet contacts).
 """
+
 from __future__ import annotations
 
 import math
@@ -28,45 +29,65 @@ NOMINAL_SPEEDS = (0.02, 0.1, 0.1)
 class Outcome:
     """What the simulator shows after the plan and a hold: contact forces and clearances."""
 
-    contacts: dict[str, float]   # normal force [N] on the box from floor, wall, palm, robot
-    floor_clearance: float       # lowest box point above the floor [m]
-    wall_clearance: float        # box's nearest point to the wall plane [m]
+    contacts: dict[str, float]  # normal force [N] on the box from floor, wall, palm, robot
+    floor_clearance: float  # lowest box point above the floor [m]
+    wall_clearance: float  # box's nearest point to the wall plane [m]
     weight: float
 
     @property
     def success(self) -> bool:
         """The box rests on the palm alone, lifted clear (>= 5 mm) of floor and wall."""
         c = self.contacts
-        return (all(force == 0.0 for name, force in c.items() if name != "palm")
-                and c["palm"] > 0.5 * self.weight
-                and self.floor_clearance > 0.005 and self.wall_clearance > 0.005)
+        return (
+            all(force == 0.0 for name, force in c.items() if name != "palm")
+            and c["palm"] > 0.5 * self.weight
+            and self.floor_clearance > 0.005
+            and self.wall_clearance > 0.005
+        )
 
     def describe(self) -> str:
         forces = ", ".join(f"{k} {v:.2f} N" for k, v in self.contacts.items())
-        return (f"{'on the palm alone' if self.success else 'NOT on the palm alone'}: {forces}; "
-                f"{self.floor_clearance * 1000:.0f} mm above the floor, {self.wall_clearance * 1000:.0f} mm off the wall")
+        return (
+            f"{'on the palm alone' if self.success else 'NOT on the palm alone'}: {forces}; "
+            f"{self.floor_clearance * 1000:.0f} mm above the floor, {self.wall_clearance * 1000:.0f} mm off the wall"
+        )
 
 
 def sim_parameters(task: Task, box_depth: float = 0.16, start: State | None = None) -> dict:
     """Corner simulator parameters for the planner's task (box_depth across the palm); with a
     `start` state, the robot starts at its configuration and the box at its tilt against wall
     and floor (the simulator's `start_wall_distance` option: a palm plan's start over ROS)."""
-    params = {"box_size_x": task.width, "box_size_y": box_depth, "box_size_z": task.height,
-              "box_mass": task.mass, "wall_friction": task.mu_wall, "floor_friction": task.mu_floor,
-              "palm_friction": task.mu_palm}
+    params = {
+        "box_size_x": task.width,
+        "box_size_y": box_depth,
+        "box_size_z": task.height,
+        "box_mass": task.mass,
+        "wall_friction": task.mu_wall,
+        "floor_friction": task.mu_floor,
+        "palm_friction": task.mu_palm,
+    }
     if start is not None:
-        params.update({"box_tilt": float(start.tilt), "box_wall_gap": 0.0,
-                       "start_wall_distance": start.config.distance, "start_arm": start.config.arm,
-                       "start_palm": start.config.palm})
+        params.update(
+            {
+                "box_tilt": float(start.tilt),
+                "box_wall_gap": 0.0,
+                "start_wall_distance": start.config.distance,
+                "start_arm": start.config.arm,
+                "start_palm": start.config.palm,
+            }
+        )
     return params
 
 
-def corner_world(task: Task, box_depth: float = 0.16, seed: int = 0,
-                 geometry: RobotGeometry = RobotGeometry()) -> CornerWorld:
+def corner_world(
+    task: Task, box_depth: float = 0.16, seed: int = 0, geometry: RobotGeometry = RobotGeometry()
+) -> CornerWorld:
     """A corner world whose box and frictions are the planner's task (box_depth across the palm)
     and whose robot has the geometry's palm pivot."""
-    return CornerWorld({**sim_parameters(task, box_depth), "seed": seed},
-                       palm_pivot_offset=geometry.palm_pivot_offset)
+    return CornerWorld(
+        {**sim_parameters(task, box_depth), "seed": seed},
+        palm_pivot_offset=geometry.palm_pivot_offset,
+    )
 
 
 def place_start(world: CornerWorld, state: State, settle: float = 0.5) -> None:
@@ -76,18 +97,29 @@ def place_start(world: CornerWorld, state: State, settle: float = 0.5) -> None:
     world.set_robot_pose(wall_x - state.config.distance, 0.0, 0.0)
     world.set_arm(state.config.arm, state.config.palm)
     half = 0.5 * state.tilt  # CCW in the plane = about world +y
-    world.set_box_pose((wall_x - float(state.com[0]), 0.0, float(state.com[1])),
-                       (0.0, math.sin(half), 0.0, math.cos(half)))
+    world.set_box_pose(
+        (wall_x - float(state.com[0]), 0.0, float(state.com[1])),
+        (0.0, math.sin(half), 0.0, math.cos(half)),
+    )
     world.step(int(round(settle / DT)))
 
 
-def _servo(world: CornerWorld, reference: np.ndarray, rate: np.ndarray, odom_at_start: float,
-           start_distance: float, gain: float) -> None:
+def _servo(
+    world: CornerWorld,
+    reference: np.ndarray,
+    rate: np.ndarray,
+    odom_at_start: float,
+    start_distance: float,
+    gain: float,
+) -> None:
     """One step of joint and base tracking of the reference (distance, arm, palm) and its rate."""
     names, q, _, _ = world.joint_states()
     position = dict(zip(names, q))
     speeds = []
-    for name, ref, ff in (("arm_joint", reference[1], rate[1]), ("palm_joint", reference[2], rate[2])):
+    for name, ref, ff in (
+        ("arm_joint", reference[1], rate[1]),
+        ("palm_joint", reference[2], rate[2]),
+    ):
         limit = 0.95 * world.robot.joints[name].velocity
         speeds.append(float(np.clip(ff + gain * (ref - position[name]), -limit, limit)))
     reason = world.command_joints(["arm_joint", "palm_joint"], velocities=speeds)
@@ -97,8 +129,12 @@ def _servo(world: CornerWorld, reference: np.ndarray, rate: np.ndarray, odom_at_
     world.command_base(-rate[0] + 0.2 * gain * (x_ref - world.robot.odometry.x), 0.0)
 
 
-def execute(world: CornerWorld, trajectory: list[tuple[float, RobotConfig]], hold: float = 1.0,
-            gain: float = 20.0) -> None:
+def execute(
+    world: CornerWorld,
+    trajectory: list[tuple[float, RobotConfig]],
+    hold: float = 1.0,
+    gain: float = 20.0,
+) -> None:
     """Follow the trajectory open loop, then hold its last point for `hold` seconds."""
     odom0 = world.robot.odometry.x
     d0 = trajectory[0][1].distance
@@ -116,7 +152,9 @@ def execute(world: CornerWorld, trajectory: list[tuple[float, RobotConfig]], hol
     world.command_base(0.0, 0.0)
 
 
-def lift_until_touch(world: CornerWorld, rate: float = 0.03, threshold: float = 1.0, limit: float = 10.0) -> float:
+def lift_until_touch(
+    world: CornerWorld, rate: float = 0.03, threshold: float = 1.0, limit: float = 10.0
+) -> float:
     """Raise the arm at `rate` (rad/s), palm angle held, until the palm's normal force exceeds
     `threshold` (N), then hold the joints there; returns that force (0 if none within `limit` s)."""
     names, q, _, _ = world.joint_states()
@@ -143,15 +181,27 @@ def outcome(world: CornerWorld, task: Task) -> Outcome:
     """Contacts and clearances of the box now."""
     pos, quat = world.box_pose()
     rot = np.array(p.getMatrixFromQuaternion(quat)).reshape(3, 3)
-    half = 0.5 * np.array([world.params["box_size_x"], world.params["box_size_y"], world.params["box_size_z"]])
+    half = 0.5 * np.array(
+        [world.params["box_size_x"], world.params["box_size_y"], world.params["box_size_z"]]
+    )
     signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
     corners = np.asarray(pos) + (signs * half) @ rot.T
-    return Outcome(world.box_contacts(), float(corners[:, 2].min()),
-                   float(world.params["wall_x"] - corners[:, 0].max()), task.weight)
+    return Outcome(
+        world.box_contacts(),
+        float(corners[:, 2].min()),
+        float(world.params["wall_x"] - corners[:, 0].max()),
+        task.weight,
+    )
 
 
-def run_plan(task: Task, plan: Plan, speeds: tuple[float, float, float] = NOMINAL_SPEEDS,
-             box_depth: float = 0.16, seed: int = 0, geometry: RobotGeometry = RobotGeometry()) -> Outcome:
+def run_plan(
+    task: Task,
+    plan: Plan,
+    speeds: tuple[float, float, float] = NOMINAL_SPEEDS,
+    box_depth: float = 0.16,
+    seed: int = 0,
+    geometry: RobotGeometry = RobotGeometry(),
+) -> Outcome:
     """Place the plan's start in a fresh corner world, execute the plan open loop, judge it."""
     state = Solver(task, geometry).solve(plan.start)
     if state is None:

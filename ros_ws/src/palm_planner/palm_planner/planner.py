@@ -1,4 +1,5 @@
 """The whole palm pickup pipeline: start configuration -> box pose -> A* -> post-processing -> Plan."""
+
 from __future__ import annotations
 
 import math
@@ -40,7 +41,9 @@ class Plan:
         speed = (drive_speed, arm_speed, palm_speed)
         return [float(max(abs(s.end.as_array() - s.start.as_array()) / speed)) for s in self.steps]
 
-    def trajectory(self, drive_speed: float, arm_speed: float, palm_speed: float) -> list[tuple[float, RobotConfig]]:
+    def trajectory(
+        self, drive_speed: float, arm_speed: float, palm_speed: float
+    ) -> list[tuple[float, RobotConfig]]:
         """(time from start, configuration) at every action boundary: what /palm_planner/plan carries
         and what an executor interpolates linearly in between."""
         times = np.cumsum([0.0] + self.durations(drive_speed, arm_speed, palm_speed))
@@ -53,18 +56,29 @@ def describe(step: Step) -> str:
     return f"{step.action} {math.degrees(step.amount):.0f} deg"
 
 
-def plan_pickup(task: Task, start: RobotConfig, geometry: RobotGeometry = RobotGeometry(),
-                limits: SearchLimits = SearchLimits(), actions: tuple[Action, ...] = PAPER_ACTIONS) -> Plan:
+def plan_pickup(
+    task: Task,
+    start: RobotConfig,
+    geometry: RobotGeometry = RobotGeometry(),
+    limits: SearchLimits = SearchLimits(),
+    actions: tuple[Action, ...] = PAPER_ACTIONS,
+) -> Plan:
     """Plan from `start`; on failure the Plan's reason says why."""
     solver = Solver(task, geometry)
     state = solver.solve(start)
     if state is None:
-        return Plan(start, reason="start configuration is invalid: the palm does not hold the box "
-                                  f"against wall and floor there (or something penetrates); {describe_start(start)}")
+        return Plan(
+            start,
+            reason="start configuration is invalid: the palm does not hold the box "
+            f"against wall and floor there (or something penetrates); {describe_start(start)}",
+        )
     if not any(mode_holds(solver, state, a) for a in actions):
-        return Plan(start, start_tilt=state.tilt,
-                    reason="start configuration is not statically stable under any action's mode; "
-                           + describe_start(start, state))
+        return Plan(
+            start,
+            start_tilt=state.tilt,
+            reason="start configuration is not statically stable under any action's mode; "
+            + describe_start(start, state),
+        )
     result = astar(solver, state, actions, limits)
     reason = f"{result.reason}; {describe_start(start, state)}" if result.reason else ""
     return Plan(start, merged(result.steps), result.explored, reason, state.tilt)
@@ -79,8 +93,15 @@ def merged(steps: list[Step]) -> list[Step]:
     for step in steps:
         if out and out[-1].action == step.action:
             last = out[-1]
-            out[-1] = Step(last.action, last.amount + step.amount, last.start, step.end, step.box, last.modes,
-                           last.post and step.post)
+            out[-1] = Step(
+                last.action,
+                last.amount + step.amount,
+                last.start,
+                step.end,
+                step.box,
+                last.modes,
+                last.post and step.post,
+            )
         else:
             out.append(step)
     return out
@@ -89,24 +110,33 @@ def merged(steps: list[Step]) -> list[Step]:
 def describe_start(start: RobotConfig, state: State | None = None) -> str:
     """The start in words, for failure reasons: a user sees whether the touch was where a plan
     can begin (e.g. the contact too near the palm's tips, docs/planner.md)."""
-    text = (f"start {start.distance * 100:.1f} cm from the wall, arm {math.degrees(start.arm):.1f} deg, "
-            f"palm {math.degrees(start.palm):.1f} deg")
+    text = (
+        f"start {start.distance * 100:.1f} cm from the wall, arm {math.degrees(start.arm):.1f} deg, "
+        f"palm {math.degrees(start.palm):.1f} deg"
+    )
     if state is None:
         return text
     palm = state.palm
-    from_tips = min(float((palm.tip - state.contacts[i].point) @ palm.direction) for i in state.palm_indices)
-    return (f"{text}: box tilt {math.degrees(state.tilt):.1f} deg, {state.palm_type.value} contact "
-            f"{from_tips * 100:.1f} cm from the palm's tips")
+    from_tips = min(
+        float((palm.tip - state.contacts[i].point) @ palm.direction) for i in state.palm_indices
+    )
+    return (
+        f"{text}: box tilt {math.degrees(state.tilt):.1f} deg, {state.palm_type.value} contact "
+        f"{from_tips * 100:.1f} cm from the palm's tips"
+    )
 
 
-def start_holding(task: Task, tilt: float, palm: float, from_tip: float,
-                  geometry: RobotGeometry = RobotGeometry()) -> RobotConfig | None:
+def start_holding(
+    task: Task, tilt: float, palm: float, from_tip: float, geometry: RobotGeometry = RobotGeometry()
+) -> RobotConfig | None:
     """The configuration whose palm (absolute angle `palm`) holds the box, tilted `tilt` in the
     corner, with its face under the box's raised bottom-right edge `from_tip` from the tips (None
     if the arm cannot reach it). Gives starts for other boxes than the reference one."""
     edge = box_polygon(task, tilt)[1]
     direction = np.array([-math.cos(palm), math.sin(palm)])  # heel -> tips
-    return config_for_heel(Solver(task, geometry), edge - (geometry.palm_length - from_tip) * direction, palm)
+    return config_for_heel(
+        Solver(task, geometry), edge - (geometry.palm_length - from_tip) * direction, palm
+    )
 
 
 #: the reference corner task's start: box tilted 15 deg, held by the palm's face under its raised

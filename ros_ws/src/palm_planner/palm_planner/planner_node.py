@@ -8,6 +8,7 @@ projected on its heading, and `wall_along_heading` the wall plane's coordinate a
 corner policy sets from its laser; odom starts wherever the robot starts, so the wall's normal is
 the heading, not odom +x). The robot is assumed to face the wall.
 """
+
 from __future__ import annotations
 
 import math
@@ -15,7 +16,12 @@ import math
 from builtin_interfaces.msg import Duration
 from geometry_msgs.msg import Point
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
@@ -33,7 +39,12 @@ from .search import SearchLimits
 # name: (default, lo, hi, description)
 FLOAT_PARAMS = {
     # the task, under the names every node of the scenario shares (palm_bringup/config/corner.yaml)
-    "box_size_x": (Task.width, 0.02, 0.6, "box extent along the robot's heading, wall to robot (m)"),
+    "box_size_x": (
+        Task.width,
+        0.02,
+        0.6,
+        "box extent along the robot's heading, wall to robot (m)",
+    ),
     "box_size_z": (Task.height, 0.02, 0.6, "box height (m)"),
     "box_mass": (Task.mass, 0.01, 20.0, "box mass (kg)"),
     "wall_friction": (Task.mu_wall, 0.0, 2.0, "box-wall friction coefficient"),
@@ -44,21 +55,45 @@ FLOAT_PARAMS = {
     "arm_length": (RobotGeometry.arm_length, 0.05, 1.0, "shoulder to palm pivot (m)"),
     "palm_length": (RobotGeometry.palm_length, 0.05, 0.6, "palm plate length from the heel (m)"),
     "palm_thickness": (RobotGeometry.palm_thickness, 0.001, 0.05, "palm plate thickness (m)"),
-    "palm_pivot_offset": (RobotGeometry.palm_pivot_offset, 0.0, 0.6,
-                          "palm joint's distance from the heel along the plate (m, <= palm_length)"),
+    "palm_pivot_offset": (
+        RobotGeometry.palm_pivot_offset,
+        0.0,
+        0.6,
+        "palm joint's distance from the heel along the plate (m, <= palm_length)",
+    ),
     "base_front": (RobotGeometry.base_front, 0.0, 1.0, "chassis front x in base_link (m)"),
-    "wall_along_heading": (2.5, -100.0, 100.0, "the wall plane's coordinate along the robot's heading in "
-                           "odom (m; the corner policy sets it from its laser)"),
+    "wall_along_heading": (
+        2.5,
+        -100.0,
+        100.0,
+        "the wall plane's coordinate along the robot's heading in "
+        "odom (m; the corner policy sets it from its laser)",
+    ),
     "resolution_distance": (0.005, 0.001, 0.05, "grid step of the distance from the wall (m)"),
-    "resolution_arm": (math.radians(2.0), math.radians(0.2), math.radians(10.0), "grid step of the arm angle (rad)"),
-    "resolution_palm": (math.radians(2.0), math.radians(0.2), math.radians(10.0), "grid step of the palm angle (rad)"),
+    "resolution_arm": (
+        math.radians(2.0),
+        math.radians(0.2),
+        math.radians(10.0),
+        "grid step of the arm angle (rad)",
+    ),
+    "resolution_palm": (
+        math.radians(2.0),
+        math.radians(0.2),
+        math.radians(10.0),
+        "grid step of the palm angle (rad)",
+    ),
     "distance_min": (0.3, 0.0, 5.0, "smallest distance from the wall searched (m)"),
     "distance_max": (1.5, 0.0, 5.0, "largest distance from the wall searched (m)"),
     "drive_speed": (0.02, 0.001, 1.0, "nominal PUSH/PULL speed for the trajectory timing (m/s)"),
     "arm_speed": (0.1, 0.001, 1.0, "nominal LIFT/LOWER speed (rad/s)"),
     "palm_speed": (0.1, 0.001, 1.5, "nominal TILT speed (rad/s)"),
-    "max_state_age": (1.0, 0.01, 60.0, "a plan is refused when the newest /joint_states or /odom is "
-                      "older than this (s, on the node's clock: sim time under the simulator)"),
+    "max_state_age": (
+        1.0,
+        0.01,
+        60.0,
+        "a plan is refused when the newest /joint_states or /odom is "
+        "older than this (s, on the node's clock: sim time under the simulator)",
+    ),
 }
 #: /palm_planner/plan's columns: base_link's distance from the wall plane along the heading (m, the
 #: base drives it), then the two joints (rad); docs/interfaces.md
@@ -75,11 +110,25 @@ class PalmPlannerNode(ProjectNode):
     def __init__(self) -> None:
         super().__init__("palm_planner")
         for name, (default, lo, hi, text) in FLOAT_PARAMS.items():
-            self.declare_parameter(name, float(default), ParameterDescriptor(
-                description=text, floating_point_range=[FloatingPointRange(from_value=float(lo), to_value=float(hi))]))
+            self.declare_parameter(
+                name,
+                float(default),
+                ParameterDescriptor(
+                    description=text,
+                    floating_point_range=[
+                        FloatingPointRange(from_value=float(lo), to_value=float(hi))
+                    ],
+                ),
+            )
         for name, (default, lo, hi, text) in INT_PARAMS.items():
-            self.declare_parameter(name, int(default), ParameterDescriptor(
-                description=text, integer_range=[IntegerRange(from_value=lo, to_value=hi, step=1)]))
+            self.declare_parameter(
+                name,
+                int(default),
+                ParameterDescriptor(
+                    description=text,
+                    integer_range=[IntegerRange(from_value=lo, to_value=hi, step=1)],
+                ),
+            )
         start_problem = self._cross_problem({})
         if start_problem:
             raise self.refuse_start(start_problem)
@@ -93,8 +142,10 @@ class PalmPlannerNode(ProjectNode):
         self._marker_pub = self.create_publisher(MarkerArray, "/palm_planner/markers", LATCHED_QOS)
         self.create_service(Trigger, "/plan_pickup", self._on_plan)
         # what a plan will be searched with, for a user comparing it with the scenario's task
-        self.get_logger().info("parameters: " + ", ".join(
-            f"{name} {self._p(name):g}" for name in (*FLOAT_PARAMS, *INT_PARAMS)))
+        self.get_logger().info(
+            "parameters: "
+            + ", ".join(f"{name} {self._p(name):g}" for name in (*FLOAT_PARAMS, *INT_PARAMS))
+        )
 
     def _check_parameters(self, params) -> SetParametersResult:
         """Ranges are enforced by the descriptors; this adds the cross-parameter rules."""
@@ -120,14 +171,20 @@ class PalmPlannerNode(ProjectNode):
         """Why the newest state cannot be planned from ('' when it can); takes what arrived."""
         self._joints = self._joint_states.take_latest() or self._joints
         self._odom = self._odometry.take_latest() or self._odom
-        if self._odom is None or self._joints is None or not {"arm_joint", "palm_joint"} <= set(self._joints.name):
+        if (
+            self._odom is None
+            or self._joints is None
+            or not {"arm_joint", "palm_joint"} <= set(self._joints.name)
+        ):
             return "no state received yet (need /joint_states with arm_joint and palm_joint, and /odom)"
         now = self.get_clock().now().nanoseconds * 1e-9
         for topic, msg in (("/joint_states", self._joints), ("/odom", self._odom)):
             age = now - (msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
             if age > self._p("max_state_age"):
-                return (f"the newest {topic} is {age:.1f} s old (max_state_age {self._p('max_state_age')} s): "
-                        "is the simulator running?")
+                return (
+                    f"the newest {topic} is {age:.1f} s old (max_state_age {self._p('max_state_age')} s): "
+                    "is the simulator running?"
+                )
         return ""
 
     def _on_plan(self, _request, response: Trigger.Response) -> Trigger.Response:
@@ -139,16 +196,39 @@ class PalmPlannerNode(ProjectNode):
         joints = dict(zip(self._joints.name, self._joints.position))
         p, q = self._odom.pose.pose.position, self._odom.pose.pose.orientation
         yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
-        start = RobotConfig(self._p("wall_along_heading") - (p.x * math.cos(yaw) + p.y * math.sin(yaw)),
-                            joints["arm_joint"], joints["palm_joint"])
-        task = Task(self._p("box_size_x"), self._p("box_size_z"), self._p("box_mass"),
-                    self._p("wall_friction"), self._p("floor_friction"), self._p("palm_friction"))
-        geometry = RobotGeometry(**{name: self._p(name) for name in (
-            "shoulder_x", "shoulder_z", "arm_length", "palm_length", "palm_thickness", "palm_pivot_offset",
-            "base_front")})
-        limits = SearchLimits((self._p("resolution_distance"), self._p("resolution_arm"), self._p("resolution_palm")),
-                              (self._p("distance_min"), self._p("distance_max")),
-                              self._p("max_states"), self._p("edge_samples"))
+        start = RobotConfig(
+            self._p("wall_along_heading") - (p.x * math.cos(yaw) + p.y * math.sin(yaw)),
+            joints["arm_joint"],
+            joints["palm_joint"],
+        )
+        task = Task(
+            self._p("box_size_x"),
+            self._p("box_size_z"),
+            self._p("box_mass"),
+            self._p("wall_friction"),
+            self._p("floor_friction"),
+            self._p("palm_friction"),
+        )
+        geometry = RobotGeometry(
+            **{
+                name: self._p(name)
+                for name in (
+                    "shoulder_x",
+                    "shoulder_z",
+                    "arm_length",
+                    "palm_length",
+                    "palm_thickness",
+                    "palm_pivot_offset",
+                    "base_front",
+                )
+            }
+        )
+        limits = SearchLimits(
+            (self._p("resolution_distance"), self._p("resolution_arm"), self._p("resolution_palm")),
+            (self._p("distance_min"), self._p("distance_max")),
+            self._p("max_states"),
+            self._p("edge_samples"),
+        )
         plan = plan_pickup(task, start, geometry, limits)
         response.success, response.message = plan.success, plan.summary()
         line = f"plan_pickup: {response.message} ({plan.explored} states explored)"
@@ -164,7 +244,9 @@ class PalmPlannerNode(ProjectNode):
         traj.header.stamp = self.get_clock().now().to_msg()
         traj.header.frame_id = "odom"
         traj.joint_names = list(PLAN_JOINTS)
-        for t, config in plan.trajectory(self._p("drive_speed"), self._p("arm_speed"), self._p("palm_speed")):
+        for t, config in plan.trajectory(
+            self._p("drive_speed"), self._p("arm_speed"), self._p("palm_speed")
+        ):
             point = JointTrajectoryPoint(positions=[config.distance, config.arm, config.palm])
             point.time_from_start = Duration(sec=int(t), nanosec=int((t % 1.0) * 1e9))
             traj.points.append(point)
@@ -177,14 +259,19 @@ class PalmPlannerNode(ProjectNode):
         out.markers.append(Marker(action=Marker.DELETEALL))
         stamp = self.get_clock().now().to_msg()
         for i, step in enumerate(plan.steps):
-            for ns, pts, colour in (("box", step.box, (0.9, 0.5, 0.1)),
-                                    ("palm", palm_pose(step.end, geometry).polygon(), (0.2, 0.4, 0.9))):
+            for ns, pts, colour in (
+                ("box", step.box, (0.9, 0.5, 0.1)),
+                ("palm", palm_pose(step.end, geometry).polygon(), (0.2, 0.4, 0.9)),
+            ):
                 m = Marker(ns=ns, id=i, type=Marker.LINE_STRIP, action=Marker.ADD)
                 m.header.frame_id, m.header.stamp = "odom", stamp
                 m.scale.x = 0.004
                 m.color.r, m.color.g, m.color.b, m.color.a = (*colour, 1.0)
                 m.pose.orientation.w = 1.0
-                m.points = [Point(x=wall_x - float(p[0]), y=0.0, z=float(p[1])) for p in list(pts) + [pts[0]]]
+                m.points = [
+                    Point(x=wall_x - float(p[0]), y=0.0, z=float(p[1]))
+                    for p in list(pts) + [pts[0]]
+                ]
                 out.markers.append(m)
         return out
 

@@ -1,4 +1,5 @@
 """`plot_plan`: draw a plan as a strip of frames (wall, floor, box, palm, modes), like Fig. 9."""
+
 from __future__ import annotations
 
 import argparse
@@ -9,8 +10,15 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 from .configuration import RobotGeometry, Solver, Task, palm_pose  # noqa: E402
-from .planner import (PAPER_GEOMETRY, PAPER_START, PAPER_TASK, REFERENCE_START, Plan,  # noqa: E402
-                      describe, plan_pickup)
+from .planner import (
+    PAPER_GEOMETRY,
+    PAPER_START,
+    PAPER_TASK,
+    REFERENCE_START,
+    Plan,  # noqa: E402
+    describe,
+    plan_pickup,
+)
 
 
 def draw(plan: Plan, task: Task, geometry: RobotGeometry, path: str) -> None:
@@ -36,11 +44,17 @@ def draw(plan: Plan, task: Task, geometry: RobotGeometry, path: str) -> None:
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--out", default="plan.png")
-    parser.add_argument("--paper", action="store_true",
-                        help="the paper's plan shape: PAPER_TASK with the mid-pivot robot")
+    parser.add_argument(
+        "--paper",
+        action="store_true",
+        help="the paper's plan shape: PAPER_TASK with the mid-pivot robot",
+    )
     args = parser.parse_args(argv)
-    task, geometry, start = ((PAPER_TASK, PAPER_GEOMETRY, PAPER_START) if args.paper
-                             else (Task(), RobotGeometry(), REFERENCE_START))
+    task, geometry, start = (
+        (PAPER_TASK, PAPER_GEOMETRY, PAPER_START)
+        if args.paper
+        else (Task(), RobotGeometry(), REFERENCE_START)
+    )
     plan = plan_pickup(task, start, geometry)
     if not plan.success:
         raise SystemExit(plan.reason)

@@ -22,6 +22,7 @@ ST: mu w = v; SL/SR: mu w = v + s d (s > 0, d = +t / -t), the cone of Fig. 4; BR
 contact may move, so that the motion's scale is free to match it. The palm's own rotation rate
 does not enter: instantaneously only its material point velocity at the contact matters.
 """
+
 from __future__ import annotations
 
 import functools
@@ -40,7 +41,11 @@ SPEED_TOL = 1e-12
 # small constant arrays of the arrangement and candidate assembly
 _DIMS3 = np.array([2, 1, 0])
 _FLIP_X, _SWAP = np.array([1.0, -1.0, 0.0]), np.array([1, 0, 2])
-_EX, _EY, _EZ = np.array([[1.0, 0.0, 0.0]]), np.array([[0.0, 1.0, 0.0]]), np.array([[0.0, 0.0, 1.0]])
+_EX, _EY, _EZ = (
+    np.array([[1.0, 0.0, 0.0]]),
+    np.array([[0.0, 1.0, 0.0]]),
+    np.array([[0.0, 0.0, 1.0]]),
+)
 
 
 @dataclass(frozen=True, eq=False)
@@ -62,12 +67,21 @@ class CentreRegion:
     example: np.ndarray
 
     @classmethod
-    def make(cls, kind: str, sign: int, positive: np.ndarray, zero: np.ndarray, dim: int,
-             example: np.ndarray) -> "CentreRegion":
+    def make(
+        cls,
+        kind: str,
+        sign: int,
+        positive: np.ndarray,
+        zero: np.ndarray,
+        dim: int,
+        example: np.ndarray,
+    ) -> "CentreRegion":
         """Same as the constructor, without the frozen dataclass's per-field object.__setattr__
         (an analysis builds about 40 regions; that was a fifth of its time)."""
         self = object.__new__(cls)
-        self.__dict__.update(kind=kind, sign=sign, positive=positive, zero=zero, dim=dim, example=example)
+        self.__dict__.update(
+            kind=kind, sign=sign, positive=positive, zero=zero, dim=dim, example=example
+        )
         return self
 
     def twist(self, point: np.ndarray | None = None) -> np.ndarray:
@@ -83,8 +97,16 @@ class CentreRegion:
         """Whether a centre (rotation) or direction (translation) lies in the region."""
         xi = self.twist(point)
         xi = xi / max(np.linalg.norm(xi), 1e-300)
-        pos = self.positive / np.linalg.norm(self.positive, axis=1, keepdims=True) if len(self.positive) else self.positive
-        zer = self.zero / np.linalg.norm(self.zero, axis=1, keepdims=True) if len(self.zero) else self.zero
+        pos = (
+            self.positive / np.linalg.norm(self.positive, axis=1, keepdims=True)
+            if len(self.positive)
+            else self.positive
+        )
+        zer = (
+            self.zero / np.linalg.norm(self.zero, axis=1, keepdims=True)
+            if len(self.zero)
+            else self.zero
+        )
         return bool(np.all(pos @ xi > tol) and np.all(np.abs(zer @ xi) <= tol))
 
 
@@ -106,7 +128,9 @@ def _mode_rows(p: np.ndarray, n: np.ndarray, v: np.ndarray) -> list[tuple[list, 
         dx, dy = sgn_d * tx, sgn_d * ty
         c = vx * dy - vy * dx
         if abs(c) <= SIGN_TOL:  # palm at rest or moving along the tangent
-            out.append(([row(dx, dy)], [row(nx, ny)]) if vx * dx + vy * dy >= 0.0 else ([], [row(nx, ny)]))
+            out.append(
+                ([row(dx, dy)], [row(nx, ny)]) if vx * dx + vy * dy >= 0.0 else ([], [row(nx, ny)])
+            )
         else:
             s = 1.0 if c > 0 else -1.0
             # cross(v, w) > 0 and cross(w, d) > 0 (times s): w.R90(v) > 0, -w.R90(d) > 0
@@ -131,7 +155,9 @@ def rest_mode(contact: Contact, velocity: np.ndarray) -> Mode | None:
     return Mode.SL if rt > 0 else Mode.SR
 
 
-def tuple_rows(points: np.ndarray, normals: np.ndarray, modes: tuple[Mode, ...]) -> tuple[np.ndarray, np.ndarray]:
+def tuple_rows(
+    points: np.ndarray, normals: np.ndarray, modes: tuple[Mode, ...]
+) -> tuple[np.ndarray, np.ndarray]:
     """Exact label of one mode tuple of fixed contacts: its (positive (k, 3), zero (l, 3)) rows."""
     pos: list = []
     zer: list = []
@@ -142,7 +168,9 @@ def tuple_rows(points: np.ndarray, normals: np.ndarray, modes: tuple[Mode, ...])
     return np.array(pos, dtype=float).reshape(-1, 3), np.array(zer, dtype=float).reshape(-1, 3)
 
 
-def _sphere_points(circles: np.ndarray, through: np.ndarray, boundary: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _sphere_points(
+    circles: np.ndarray, through: np.ndarray, boundary: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """One unit twist on every face (cell, arc, vertex) of the arrangement of great circles on the
     sphere of twists, with the face dims.
 
@@ -171,7 +199,7 @@ def _sphere_points(circles: np.ndarray, through: np.ndarray, boundary: np.ndarra
     on = np.abs(verts @ circles.T) <= SIGN_TOL
     made = np.zeros((len(keep), m), bool)
     made[np.arange(len(i)), i] = made[np.arange(len(i)), j] = True
-    made[len(i) + len(boundary):, :] = at_contact.T
+    made[len(i) + len(boundary) :, :] = at_contact.T
     made = made[keep]
     on |= np.concatenate([made, made])
     # an orthonormal basis (e1, e2) of each circle's plane; the equator's is (x, y)
@@ -196,7 +224,9 @@ def _sphere_points(circles: np.ndarray, through: np.ndarray, boundary: np.ndarra
     bare = np.flatnonzero(~distinct.any(axis=1))  # a circle no other meets: one point on it
     if len(bare):
         ks_a, mids_a = np.concatenate([ks_a, bare]), np.concatenate([mids_a, np.zeros(len(bare))])
-    edges = np.cos(mids_a)[:, None] * e1.take(ks_a, axis=0) + np.sin(mids_a)[:, None] * e2.take(ks_a, axis=0)
+    edges = np.cos(mids_a)[:, None] * e1.take(ks_a, axis=0) + np.sin(mids_a)[:, None] * e2.take(
+        ks_a, axis=0
+    )
     dist = np.abs(edges @ circles.T)
     dist[np.arange(len(edges)), ks_a] = np.inf
     eps = 0.5 * dist.min(axis=1)
@@ -207,7 +237,9 @@ def _sphere_points(circles: np.ndarray, through: np.ndarray, boundary: np.ndarra
     return points, np.repeat(_DIMS3, [len(cells), len(edges), len(verts)])
 
 
-def label_regions(contacts: list[Contact], velocities: np.ndarray) -> list[tuple[tuple[Mode, ...], CentreRegion]]:
+def label_regions(
+    contacts: list[Contact], velocities: np.ndarray
+) -> list[tuple[tuple[Mode, ...], CentreRegion]]:
     """All non-empty (mode tuple, centre region) pairs, including rest, by Reuleaux's method.
 
     `velocities` (n, 2): the other body's point velocity at each contact (zero for fixed ones;
@@ -248,10 +280,10 @@ def label_regions(contacts: list[Contact], velocities: np.ndarray) -> list[tuple
                         raw.append(r)
                     exact[r] = q
                 ids.append(q)
-            per_mode.append((ids[:len(pos)], ids[len(pos):]))
+            per_mode.append((ids[: len(pos)], ids[len(pos) :]))
             # a positive row only matters on a zero row's line when it has one (there it splits
             # the line at the contact point, an explicit vertex), else its line is a boundary
-            line_ids.update(ids[len(pos):] if zer else ids)
+            line_ids.update(ids[len(pos) :] if zer else ids)
         index.append(per_mode)
     rows = np.array(raw)
     unit = rows / np.sqrt((rows * rows).sum(axis=1, keepdims=True))
@@ -272,8 +304,13 @@ def label_regions(contacts: list[Contact], velocities: np.ndarray) -> list[tuple
     kind = (xi[:, 2] > SIGN_TOL).astype(int) - (xi[:, 2] < -SIGN_TOL)
     vals = xi @ unit.T
     # met[c, j, m]: candidate c satisfies contact j's label in mode m (all its rows' signs)
-    which = [(w * len(raw) + r, 4 * j + m) for j, per_mode in enumerate(index)
-             for m, label in enumerate(per_mode) for w in (0, 1) for r in label[w]]
+    which = [
+        (w * len(raw) + r, 4 * j + m)
+        for j, per_mode in enumerate(index)
+        for m, label in enumerate(per_mode)
+        for w in (0, 1)
+        for r in label[w]
+    ]
     need = np.zeros((2 * len(raw), 4 * n))
     need[tuple(np.array(which).T)] = 1.0
     signs = np.concatenate([vals > SIGN_TOL, np.abs(vals) <= SIGN_TOL], axis=1).astype(float)
@@ -282,7 +319,7 @@ def label_regions(contacts: list[Contact], velocities: np.ndarray) -> list[tuple
     code = np.zeros(len(xi), dtype=np.int64)
     for j in range(n):  # expand to every mode tuple each candidate satisfies (candidates ascending)
         hit, m = met[cand, j].nonzero()
-        cand, code = cand.take(hit), code.take(hit) + m * 4 ** j
+        cand, code = cand.take(hit), code.take(hit) + m * 4**j
     # per (mode tuple, kind) its first candidate, in candidate order (ties: by mode code)
     key = code * 3 + kind.take(cand) + 1
     by_key = key.argsort(kind="stable")
@@ -296,8 +333,12 @@ def label_regions(contacts: list[Contact], velocities: np.ndarray) -> list[tuple
     # examples: a rotation's centre (in world coordinates), a translation's unit direction
     chosen, rot = xi.take(cands, axis=0), kind.take(cands) != 0
     om = np.where(rot, chosen[:, 2], 1.0)[:, None]
-    centres = np.concatenate([-chosen[:, 1:2] / om, chosen[:, :1] / om], axis=1) * scale + np.array([ox, oy])
-    dirs = chosen[:, :2] / np.maximum(np.sqrt((chosen[:, :2] ** 2).sum(axis=1, keepdims=True)), 1e-300)
+    centres = np.concatenate([-chosen[:, 1:2] / om, chosen[:, :1] / om], axis=1) * scale + np.array(
+        [ox, oy]
+    )
+    dirs = chosen[:, :2] / np.maximum(
+        np.sqrt((chosen[:, :2] ** 2).sum(axis=1, keepdims=True)), 1e-300
+    )
     where = np.where(rot[:, None], centres, dirs)
     # every distinct tuple's rows, gathered in one go (read-only, shared by its regions)
     tuples: dict[int, tuple] = {}
@@ -320,11 +361,27 @@ def label_regions(contacts: list[Contact], velocities: np.ndarray) -> list[tuple
     out = []
     for cd, k, d, example in zip(codes, kind.take(cands).tolist(), dim.take(cands).tolist(), where):
         modes, s0, s1, s2, cap = tuples[cd]
-        out.append((modes, CentreRegion.make("translation" if k == 0 else "rotation", k, gathered[s0:s1],
-                                             gathered[s1:s2], min(d, cap[k == 0]), example)))
+        out.append(
+            (
+                modes,
+                CentreRegion.make(
+                    "translation" if k == 0 else "rotation",
+                    k,
+                    gathered[s0:s1],
+                    gathered[s1:s2],
+                    min(d, cap[k == 0]),
+                    example,
+                ),
+            )
+        )
     rest = [rest_mode(c, v) for c, v in zip(contacts, vel)]
     if all(m is not None for m in rest):
-        out.append((tuple(rest), CentreRegion.make("rest", 0, np.zeros((0, 3)), np.zeros((0, 3)), 0, np.zeros(0))))
+        out.append(
+            (
+                tuple(rest),
+                CentreRegion.make("rest", 0, np.zeros((0, 3)), np.zeros((0, 3)), 0, np.zeros(0)),
+            )
+        )
     return out
 
 

@@ -12,6 +12,7 @@ the wall or floor) slides the palm under the box, which rises along the wall, un
 centre of mass is above the palm's contact segment; a final TILT-UP to a level palm turns the box
 off the wall, leaving it resting on the palm alone.
 """
+
 from __future__ import annotations
 
 import functools
@@ -48,8 +49,8 @@ class Step:
     amount: float
     start: RobotConfig
     end: RobotConfig
-    box: np.ndarray          # box corners at the end
-    modes: tuple[str, ...]   # contact modes along the step (wall, floor, palm)
+    box: np.ndarray  # box corners at the end
+    modes: tuple[str, ...]  # contact modes along the step (wall, floor, palm)
     post: bool = False
 
 
@@ -78,17 +79,22 @@ def face_contacts(solver: Solver, palm: PalmPose, corners: np.ndarray) -> list[C
     if hi - lo < 1e-4:
         return None
     n = palm.normal
-    return [Contact(bl + lo * u, n, solver.task.mu_palm, "palm_tip_end"),
-            Contact(bl + hi * u, n, solver.task.mu_palm, "palm_heel_end")]
+    return [
+        Contact(bl + lo * u, n, solver.task.mu_palm, "palm_tip_end"),
+        Contact(bl + hi * u, n, solver.task.mu_palm, "palm_heel_end"),
+    ]
 
 
-def goal_contacts(solver: Solver, config: RobotConfig) -> tuple[list[Contact], np.ndarray, np.ndarray] | None:
+def goal_contacts(
+    solver: Solver, config: RobotConfig
+) -> tuple[list[Contact], np.ndarray, np.ndarray] | None:
     """Wall, floor and palm-face contacts of the flush state at `config` (box tilt = -palm)."""
     tilt = -config.palm
     if not solver.min_tilt < tilt < solver.max_tilt:
         return None
-    corner = box_in_corner(Box(solver.task.width, solver.task.height), tilt,
-                           solver.task.mu_wall, solver.task.mu_floor)
+    corner = box_in_corner(
+        Box(solver.task.width, solver.task.height), tilt, solver.task.mu_wall, solver.task.mu_floor
+    )
     palm = palm_pose(config, solver.geometry)
     faces = face_contacts(solver, palm, corner.corners)
     if faces is None or not solver.environment_clear(config, palm, corner.corners):
@@ -113,12 +119,17 @@ def config_for_heel(solver: Solver, heel: np.ndarray, palm: float) -> RobotConfi
     if abs(s) > 1.0:
         return None
     arm = math.asin(s)
-    return RobotConfig(float(pivot[0] + g.palm_pivot_offset + g.shoulder_x + g.arm_length * math.cos(arm)),
-                       arm, palm)
+    return RobotConfig(
+        float(pivot[0] + g.palm_pivot_offset + g.shoulder_x + g.arm_length * math.cos(arm)),
+        arm,
+        palm,
+    )
 
 
 @functools.lru_cache(maxsize=64)
-def goal_bounds(solver: Solver, palm_samples: int = 16, slide_samples: int = 4) -> tuple[np.ndarray, np.ndarray] | None:
+def goal_bounds(
+    solver: Solver, palm_samples: int = 16, slide_samples: int = 4
+) -> tuple[np.ndarray, np.ndarray] | None:
     """Bounding box (lo, hi) of sampled goal configurations: palm flush under the bottom face.
     Cached per task and robot (it does not depend on the start), so replanning skips it."""
     task, g = solver.task, solver.geometry
@@ -126,7 +137,9 @@ def goal_bounds(solver: Solver, palm_samples: int = 16, slide_samples: int = 4) 
     for tilt in np.linspace(solver.min_tilt + 1e-3, min(solver.max_tilt, 1.4), palm_samples):
         u = np.array([math.cos(tilt), math.sin(tilt)])
         bl = np.array([task.height * math.sin(tilt), 0.0])
-        for s in np.linspace(g.palm_length, g.palm_length + task.width, slide_samples, endpoint=False):
+        for s in np.linspace(
+            g.palm_length, g.palm_length + task.width, slide_samples, endpoint=False
+        ):
             config = config_for_heel(solver, bl + s * u, -float(tilt))
             if config is not None and is_goal(solver, config):
                 found.append(config.as_array())
@@ -136,7 +149,9 @@ def goal_bounds(solver: Solver, palm_samples: int = 16, slide_samples: int = 4) 
     return arr.min(axis=0), arr.max(axis=0)
 
 
-def heuristic(config: RobotConfig, bounds: tuple[np.ndarray, np.ndarray], resolution: np.ndarray) -> float:
+def heuristic(
+    config: RobotConfig, bounds: tuple[np.ndarray, np.ndarray], resolution: np.ndarray
+) -> float:
     q = config.as_array()
     gap = np.maximum(0.0, np.maximum(bounds[0] - q, q - bounds[1])) / resolution
     return float(np.linalg.norm(gap))
@@ -146,7 +161,9 @@ def heuristic(config: RobotConfig, bounds: tuple[np.ndarray, np.ndarray], resolu
 GOAL_BRACKET_SAMPLES = 8
 
 
-def _goal_bracket(solver: Solver, state: State, action: Action, step: float) -> tuple[float, float, float] | None:
+def _goal_bracket(
+    solver: Solver, state: State, action: Action, step: float
+) -> tuple[float, float, float] | None:
     """(lo, hi, tilt at lo): amounts of `action` within one grid step between which the flush
     error changes sign, the box followed continuously from `state`. The whole step is tried
     first; when it is invalid, the step is searched in GOAL_BRACKET_SAMPLES sub-steps: past the
@@ -168,7 +185,9 @@ def _goal_bracket(solver: Solver, state: State, action: Action, step: float) -> 
     return None
 
 
-def partial_goal(solver: Solver, state: State, action: Action, step: float, samples: int) -> tuple[float, State] | None:
+def partial_goal(
+    solver: Solver, state: State, action: Action, step: float, samples: int
+) -> tuple[float, State] | None:
     """The exact partial step (< one grid step) of `action` from `state` onto the goal surface."""
     if flush_error(state) >= 0.0:
         return None
@@ -196,7 +215,9 @@ def _modes_label(mode: Mode) -> tuple[str, ...]:
     return (mode.value,) * 3
 
 
-def astar(solver: Solver, start: State, actions: tuple[Action, ...], limits: SearchLimits) -> SearchResult:
+def astar(
+    solver: Solver, start: State, actions: tuple[Action, ...], limits: SearchLimits
+) -> SearchResult:
     """Shortest action sequence (in grid steps) from `start` to the goal surface."""
     res = np.array(limits.resolution)
     bounds = goal_bounds(solver)
@@ -218,8 +239,10 @@ def astar(solver: Solver, start: State, actions: tuple[Action, ...], limits: Sea
         closed.add(key)
         state = states[key]
         if len(closed) > limits.max_states:
-            return SearchResult(explored=len(closed),
-                                reason=f"no plan within {limits.max_states} states (explored {len(closed)})")
+            return SearchResult(
+                explored=len(closed),
+                reason=f"no plan within {limits.max_states} states (explored {len(closed)})",
+            )
         for action in actions:
             step = res[action.value.axis]
             hit = partial_goal(solver, state, action, step, limits.edge_samples)
@@ -227,8 +250,10 @@ def astar(solver: Solver, start: State, actions: tuple[Action, ...], limits: Sea
                 path = _path(parents, states, key)
                 amount, reached = hit
                 path.append((action, amount, state, reached))
-                return SearchResult(steps=_steps(path) + post_process(solver, reached.config, limits),
-                                    explored=len(closed))
+                return SearchResult(
+                    steps=_steps(path) + post_process(solver, reached.config, limits),
+                    explored=len(closed),
+                )
         for action in actions:
             nkey = tuple(int(k) for k in np.array(key) + action.rate.astype(int))
             if nkey in closed:
@@ -243,8 +268,10 @@ def astar(solver: Solver, start: State, actions: tuple[Action, ...], limits: Sea
             if g < cost.get(nkey, math.inf):
                 cost[nkey], states[nkey], parents[nkey] = g, nxt, (key, action)
                 heapq.heappush(heap, (g + heuristic(nxt.config, bounds, res), next(counter), nkey))
-    return SearchResult(explored=len(closed),
-                        reason=f"no plan: the reachable space is exhausted (explored {len(closed)} states)")
+    return SearchResult(
+        explored=len(closed),
+        reason=f"no plan: the reachable space is exhausted (explored {len(closed)} states)",
+    )
 
 
 def _path(parents, states, key) -> list[tuple[Action, float, State, State]]:
@@ -263,13 +290,21 @@ def _steps(path: list[tuple[Action, float, State, State]]) -> list[Step]:
         amount = abs(b.config.as_array() - a.config.as_array())[action.value.axis]
         if steps and steps[-1].action == action.label and not steps[-1].post:
             last = steps[-1]
-            steps[-1] = Step(last.action, last.amount + amount, last.start, b.config, b.box, last.modes)
+            steps[-1] = Step(
+                last.action, last.amount + amount, last.start, b.config, b.box, last.modes
+            )
         else:
-            steps.append(Step(action.label, amount, a.config, b.config, b.box, _modes_label(action.value.mode)))
+            steps.append(
+                Step(
+                    action.label, amount, a.config, b.config, b.box, _modes_label(action.value.mode)
+                )
+            )
     return steps
 
 
-def _on_palm_box(solver: Solver, palm: PalmPose) -> tuple[list[Contact], np.ndarray, np.ndarray] | None:
+def _on_palm_box(
+    solver: Solver, palm: PalmPose
+) -> tuple[list[Contact], np.ndarray, np.ndarray] | None:
     """Box flush on the palm with its top-left corner on the wall (floor contact broken)."""
     task = solver.task
     tilt = -palm.angle
@@ -315,7 +350,9 @@ def post_process(solver: Solver, config: RobotConfig, limits: SearchLimits) -> l
     final = RobotConfig(config.distance, config.arm, 0.0)
     found = _on_palm_box(solver, palm_pose(config, solver.geometry))
     if found is not None:
-        corners = _rotate_about(found[1], palm_pose(config, solver.geometry).pivot, -(final.palm - config.palm))
+        corners = _rotate_about(
+            found[1], palm_pose(config, solver.geometry).pivot, -(final.palm - config.palm)
+        )
         _append(steps, Action.TILT_UP, config, final, corners, ("BR", "BR", "ST"))
     return steps
 
@@ -326,8 +363,14 @@ def _rotate_about(points: np.ndarray, centre: np.ndarray, angle: float) -> np.nd
     return (points - centre) @ rot.T + centre
 
 
-def _append(steps: list[Step], action: Action, start: RobotConfig, end: RobotConfig, box: np.ndarray,
-            modes: tuple[str, ...]) -> None:
+def _append(
+    steps: list[Step],
+    action: Action,
+    start: RobotConfig,
+    end: RobotConfig,
+    box: np.ndarray,
+    modes: tuple[str, ...],
+) -> None:
     amount = abs(end.as_array() - start.as_array())[action.value.axis]
     if steps and steps[-1].action == action.label:
         last = steps[-1]

@@ -1,4 +1,5 @@
 """Configuration -> palm pose -> box pose: URDF agreement, plane mapping, contact solving."""
+
 import math
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -6,8 +7,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from palm_planner.configuration import (PalmContactType, RobotConfig, RobotGeometry, Solver, Task,
-                                        box_polygon, box_polygons, palm_pose, separation, separations)
+from palm_planner.configuration import (
+    PalmContactType,
+    RobotConfig,
+    RobotGeometry,
+    Solver,
+    Task,
+    box_polygon,
+    box_polygons,
+    palm_pose,
+    separation,
+    separations,
+)
 from palm_planner.contact import Box, box_in_corner
 from palm_planner.planner import REFERENCE_START, start_holding
 from sim_bridge.worlds import corner_urdf
@@ -40,7 +51,9 @@ def test_defaults_match_urdf(offset):
     heel = _xyz(_joint(root, "palm_heel_joint"))[0]
     plate = next(l for l in root.iter("link") if l.get("name") == "palm_tips_link")
     size = [float(v) for v in plate.find("collision/geometry/box").get("size").split()]
-    assert face + heel - size[0] / 2 == pytest.approx(-g.palm_pivot_offset)  # heel end, from the pivot
+    assert face + heel - size[0] / 2 == pytest.approx(
+        -g.palm_pivot_offset
+    )  # heel end, from the pivot
     assert face + tips + size[0] / 2 == pytest.approx(g.palm_length - g.palm_pivot_offset)
     assert size[2] == pytest.approx(g.palm_thickness)
     base = next(l for l in root.iter("link") if l.get("name") == "base_link")
@@ -87,7 +100,9 @@ def test_tilting_up_lowers_a_contact_behind_the_pivot_and_raises_one_in_front():
     rate = np.array([0.0, 0.0, 1.0])  # palm tips up
     behind = pose.velocity_at(pose.heel + 0.06 * pose.direction, rate, geometry, config.arm)
     front = pose.velocity_at(pose.tip - 0.06 * pose.direction, rate, geometry, config.arm)
-    assert behind @ pose.normal == pytest.approx(-0.06) and front @ pose.normal == pytest.approx(0.06)
+    assert behind @ pose.normal == pytest.approx(-0.06) and front @ pose.normal == pytest.approx(
+        0.06
+    )
     heel_pivot = RobotGeometry()
     pose0 = palm_pose(config, heel_pivot)
     anywhere = pose0.velocity_at(pose0.heel + 0.06 * pose0.direction, rate, heel_pivot, config.arm)
@@ -96,7 +111,9 @@ def test_tilting_up_lowers_a_contact_behind_the_pivot_and_raises_one_in_front():
 
 def test_positive_rotation_about_world_y_is_ccw_in_plane():
     beta = 0.3
-    rot_y = np.array([[math.cos(beta), 0, math.sin(beta)], [0, 1, 0], [-math.sin(beta), 0, math.cos(beta)]])
+    rot_y = np.array(
+        [[math.cos(beta), 0, math.sin(beta)], [0, 1, 0], [-math.sin(beta), 0, math.cos(beta)]]
+    )
     for v in (np.array([1.0, 0, 0]), np.array([0, 0, 1.0]), np.array([0.6, 0, -0.8])):
         before = np.array([-v[0], v[2]])
         w = rot_y @ v
@@ -110,7 +127,9 @@ def test_reference_start_touches_wall_floor_and_palm():
     state = solver.solve(REFERENCE_START)
     assert state is not None
     wall, floor, palm = state.contacts
-    assert wall.point[0] == pytest.approx(0.0, abs=1e-12) and floor.point[1] == pytest.approx(0.0, abs=1e-12)
+    assert wall.point[0] == pytest.approx(0.0, abs=1e-12) and floor.point[1] == pytest.approx(
+        0.0, abs=1e-12
+    )
     assert abs(separation(state.box, state.palm.polygon())) < 1e-7
     assert state.box[:, 0].min() >= -1e-12 and state.box[:, 1].min() >= -1e-12
     assert palm.normal @ np.array([0.0, 1.0]) > 0  # the palm holds the box up
@@ -118,10 +137,17 @@ def test_reference_start_touches_wall_floor_and_palm():
 
 def test_far_palm_is_invalid_and_box_poses_do_not_penetrate():
     solver = Solver(Task())
-    assert solver.solve(RobotConfig(REFERENCE_START.distance + 0.3, REFERENCE_START.arm, REFERENCE_START.palm)) is None
+    assert (
+        solver.solve(
+            RobotConfig(REFERENCE_START.distance + 0.3, REFERENCE_START.arm, REFERENCE_START.palm)
+        )
+        is None
+    )
     for tilt in np.radians([5, 20, 45, 70]):
         box = box_polygon(Task(), tilt)
-        assert box[:, 0].min() == pytest.approx(0.0, abs=1e-12) and box[:, 1].min() == pytest.approx(0.0, abs=1e-12)
+        assert box[:, 0].min() == pytest.approx(0.0, abs=1e-12) and box[
+            :, 1
+        ].min() == pytest.approx(0.0, abs=1e-12)
 
 
 def test_vectorised_box_polygons_equal_the_mechanics_corner_box():

@@ -7,6 +7,7 @@ of 1e-3, agree with an exact rational-arithmetic oracle (written here, independe
 library: Gaussian elimination and Fourier-Motzkin elimination on fractions.Fraction), and its
 three views of kinematics (`consistent_modes`, `analyze`, `allowed_palm_velocities`) must agree.
 """
+
 import itertools
 import math
 from fractions import Fraction
@@ -17,8 +18,15 @@ from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from palm_planner.contact import MODES, Box, Contact, Mode, box_in_corner
-from palm_planner.mechanics import (allowed_palm_velocities, analyze, consistent_modes, is_stable,
-                                    object_motion, palm_velocity_cones, stability_margin)
+from palm_planner.mechanics import (
+    allowed_palm_velocities,
+    analyze,
+    consistent_modes,
+    is_stable,
+    object_motion,
+    palm_velocity_cones,
+    stability_margin,
+)
 
 # --- the exact oracle -------------------------------------------------------------------------
 
@@ -31,7 +39,11 @@ def _exact_rows(contacts, modes, palm_index, v):
     for i, (c, m) in enumerate(zip(contacts, modes)):
         px, py = (Fraction(float(x)) for x in c.point)
         nx, ny = (Fraction(float(x)) for x in c.normal)
-        vx, vy = (Fraction(0), Fraction(0)) if v is None or i != palm_index else (Fraction(float(v[0])), Fraction(float(v[1])))
+        vx, vy = (
+            (Fraction(0), Fraction(0))
+            if v is None or i != palm_index
+            else (Fraction(float(v[0])), Fraction(float(v[1])))
+        )
 
         def rel(dx, dy):
             return [dx, dy, px * dy - py * dx, -(vx * dx + vy * dy)]
@@ -85,8 +97,9 @@ def _strictly_feasible(rows):
 
 
 def _feasible_on(strict, basis):
-    return bool(basis) and _strictly_feasible([[sum(s * b for s, b in zip(row, vec)) for vec in basis]
-                                               for row in strict])
+    return bool(basis) and _strictly_feasible(
+        [[sum(s * b for s, b in zip(row, vec)) for vec in basis] for row in strict]
+    )
 
 
 def exact_mode(contacts, modes, palm_index=None, v=None) -> tuple[bool, bool]:
@@ -117,7 +130,11 @@ def test_exact_oracle_on_the_paper_examples():
     """The oracle itself: Fig. 8's PUSH has the squeezed-upward SL-BR-SR with a set of centres
     (2.4.2: not unique) and a unique rotation about the wall contact, ST-BR-SR."""
     cb = box_in_corner(Box(1.0, 1.0), math.radians(30), 0.3, 0.3)
-    contacts = [cb.wall, cb.floor, Contact(cb.bottom_face_point(0.7), cb.bottom_face_normal, 0.3, "palm")]
+    contacts = [
+        cb.wall,
+        cb.floor,
+        Contact(cb.bottom_face_point(0.7), cb.bottom_face_normal, 0.3, "palm"),
+    ]
     found = exact_modes(contacts, 2, (-1.0, 0.0))
     assert found[(Mode.SL, Mode.BR, Mode.SR)] is False
     assert found[(Mode.ST, Mode.BR, Mode.SR)] is True
@@ -132,7 +149,9 @@ KINDS = ("face-face", "face-edge", "edge-face")
 def near_scene(width, height, tilt, upright, mu_wall, mu_floor, kind, f, mu_palm):
     """A corner box `tilt` rad from lying flat (or from standing upright) with a palm contact of
     one of the paper's three types; returns (contacts, com)."""
-    cb = box_in_corner(Box(width, height), math.pi / 2 - tilt if upright else tilt, mu_wall, mu_floor)
+    cb = box_in_corner(
+        Box(width, height), math.pi / 2 - tilt if upright else tilt, mu_wall, mu_floor
+    )
     right = -(cb.corners[1] - cb.corners[0]) / width
     if kind == "face-face":
         point, normal = cb.bottom_face_point(f), cb.bottom_face_normal
@@ -164,14 +183,27 @@ def answer(contacts, v):
 
 
 def fast(examples: int) -> settings:
-    return settings(derandomize=True, deadline=None, max_examples=examples,
-                    suppress_health_check=list(HealthCheck), database=None)
+    return settings(
+        derandomize=True,
+        deadline=None,
+        max_examples=examples,
+        suppress_health_check=list(HealthCheck),
+        database=None,
+    )
 
 
-geometry = st.tuples(st.floats(0.05, 2.0), st.floats(0.05, 2.0), st.booleans(), st.floats(0.0, 1.5),
-                     st.floats(0.0, 1.5), st.sampled_from(KINDS), st.floats(0.05, 0.95), st.floats(0.0, 1.5))
+geometry = st.tuples(
+    st.floats(0.05, 2.0),
+    st.floats(0.05, 2.0),
+    st.booleans(),
+    st.floats(0.0, 1.5),
+    st.floats(0.0, 1.5),
+    st.sampled_from(KINDS),
+    st.floats(0.05, 0.95),
+    st.floats(0.0, 1.5),
+)
 velocities = st.one_of(st.sampled_from(["push", "lift"]), st.floats(0.0, 2 * math.pi))
-tilts = st.floats(-9.0, -4.0).map(lambda e: 10.0 ** e)
+tilts = st.floats(-9.0, -4.0).map(lambda e: 10.0**e)
 
 
 @fast(150)
@@ -188,7 +220,11 @@ def test_near_flat_and_upright_boxes_answer_as_at_a_tilt_of_1e_3(params, tilt, s
     (e.g. BR-SR-SR) for tilts below about 1.5e-6 rad. `test_sliding_along_a_near_upright_face`
     pins where it still holds."""
     w, h, upright, *rest = params
-    if upright and rest[2] == "face-face" and tangential(near_scene(w, h, tilt, upright, *rest)[0][2], spec):
+    if (
+        upright
+        and rest[2] == "face-face"
+        and tangential(near_scene(w, h, tilt, upright, *rest)[0][2], spec)
+    ):
         event("palm sliding along a near-upright bottom face: features of tilt^2 (skipped)")
         return
 
@@ -204,9 +240,22 @@ def test_near_flat_and_upright_boxes_answer_as_at_a_tilt_of_1e_3(params, tilt, s
 
 
 @fast(150)
-@given(geometry, tilts, st.floats(0.0, 2 * math.pi),
-       st.sampled_from([(Mode.SR,) * 3, (Mode.SL,) * 3, (Mode.SL, Mode.BR, Mode.SR), (Mode.ST, Mode.BR, Mode.SR),
-                        (Mode.BR, Mode.SR, Mode.SR), (Mode.SR, Mode.ST, Mode.SL), (Mode.ST, Mode.SR, Mode.ST)]))
+@given(
+    geometry,
+    tilts,
+    st.floats(0.0, 2 * math.pi),
+    st.sampled_from(
+        [
+            (Mode.SR,) * 3,
+            (Mode.SL,) * 3,
+            (Mode.SL, Mode.BR, Mode.SR),
+            (Mode.ST, Mode.BR, Mode.SR),
+            (Mode.BR, Mode.SR, Mode.SR),
+            (Mode.SR, Mode.ST, Mode.SL),
+            (Mode.ST, Mode.SR, Mode.ST),
+        ]
+    ),
+)
 def test_the_three_views_agree_near_flat_and_upright(params, tilt, ang, modes):
     """`allowed_palm_velocities` contains v iff the mode is in `consistent_modes` under v (v not
     within 1e-6 rad of the cone's boundary), and `analyze` lists the same modes with the same
@@ -216,14 +265,16 @@ def test_the_three_views_agree_near_flat_and_upright(params, tilt, ang, modes):
     v = np.array([math.cos(ang), math.sin(ang)])
     cone = allowed_palm_velocities(contacts, modes, com, 2)
     if cone.contains(np.array([math.cos(ang - 1e-6), math.sin(ang - 1e-6)])) != cone.contains(
-            np.array([math.cos(ang + 1e-6), math.sin(ang + 1e-6)])):
+        np.array([math.cos(ang + 1e-6), math.sin(ang + 1e-6)])
+    ):
         event("palm velocity on the cone boundary (excluded)")
         return
     found = consistent_modes(contacts, 2, v)
     assert cone.contains(v) == (modes in {m.modes for m in found}), (tilt, modes, v)
     result = analyze(contacts, com, palm_index=2, palm_velocity=v)
-    assert [(m.modes, m.unique, len(m.regions)) for m in result.consistent] == \
-        [(m.modes, m.unique, len(m.regions)) for m in found]
+    assert [(m.modes, m.unique, len(m.regions)) for m in result.consistent] == [
+        (m.modes, m.unique, len(m.regions)) for m in found
+    ]
     if result.motion is not None:
         motion = object_motion(contacts, result.motion.modes, com, 2, v)
         assert motion.unique == result.motion.unique and motion.stable
@@ -263,12 +314,21 @@ def test_library_matches_the_exact_oracle_near_flat_and_upright():
     checked = disagreements = 0
     for k in range(120):
         kind = ("face-edge", "edge-face")[k % 2]
-        contacts, _ = near_scene(*rng.uniform(0.1, 2.0, 2), 10.0 ** rng.uniform(-9, -4), k % 4 < 2,
-                                 *rng.uniform(0.0, 1.5, 2), kind, rng.uniform(0.1, 0.9), rng.uniform(0.0, 1.5))
+        contacts, _ = near_scene(
+            *rng.uniform(0.1, 2.0, 2),
+            10.0 ** rng.uniform(-9, -4),
+            k % 4 < 2,
+            *rng.uniform(0.0, 1.5, 2),
+            kind,
+            rng.uniform(0.1, 0.9),
+            rng.uniform(0.0, 1.5),
+        )
         spec = ["push", "lift", rng.uniform(0, 2 * math.pi), None][k % 4]
         v = None if spec is None else palm_velocity(contacts[2], spec)
         expected = exact_modes(contacts, 2 if v is not None else None, v)
-        got = {m.modes: m.unique for m in consistent_modes(contacts, 2 if v is not None else None, v)}
+        got = {
+            m.modes: m.unique for m in consistent_modes(contacts, 2 if v is not None else None, v)
+        }
         checked += 1
         disagreements += got != expected
     assert checked == 120 and disagreements == 0
@@ -276,9 +336,14 @@ def test_library_matches_the_exact_oracle_near_flat_and_upright():
 
 # --- bad arguments ----------------------------------------------------------------------------
 
+
 def _scene():
     cb = box_in_corner(Box(1.0, 1.0), math.radians(30), 0.3, 0.3)
-    return [cb.wall, cb.floor, Contact(cb.bottom_face_point(0.7), cb.bottom_face_normal, 0.3, "palm")], cb.com
+    return [
+        cb.wall,
+        cb.floor,
+        Contact(cb.bottom_face_point(0.7), cb.bottom_face_normal, 0.3, "palm"),
+    ], cb.com
 
 
 SR3 = (Mode.SR,) * 3
@@ -286,13 +351,16 @@ BAD_PALM_INDEX = [2.0, "2", True, False, np.bool_(True), -1, 3, 1.5, [2]]
 
 
 @pytest.mark.parametrize("index", BAD_PALM_INDEX)
-@pytest.mark.parametrize("call", [
-    lambda cs, com, i: consistent_modes(cs, i, (-1.0, 0.0)),
-    lambda cs, com, i: analyze(cs, com, palm_index=i, palm_velocity=(-1.0, 0.0)),
-    lambda cs, com, i: object_motion(cs, SR3, com, i, (-1.0, 0.0)),
-    lambda cs, com, i: allowed_palm_velocities(cs, SR3, com, i),
-    lambda cs, com, i: palm_velocity_cones(cs, [SR3], com, i),
-])
+@pytest.mark.parametrize(
+    "call",
+    [
+        lambda cs, com, i: consistent_modes(cs, i, (-1.0, 0.0)),
+        lambda cs, com, i: analyze(cs, com, palm_index=i, palm_velocity=(-1.0, 0.0)),
+        lambda cs, com, i: object_motion(cs, SR3, com, i, (-1.0, 0.0)),
+        lambda cs, com, i: allowed_palm_velocities(cs, SR3, com, i),
+        lambda cs, com, i: palm_velocity_cones(cs, [SR3], com, i),
+    ],
+)
 def test_bad_palm_index_raises_a_value_error_naming_it(call, index):
     contacts, com = _scene()
     with pytest.raises(ValueError, match="palm_index"):
@@ -301,30 +369,35 @@ def test_bad_palm_index_raises_a_value_error_naming_it(call, index):
 
 def test_numpy_integer_palm_index_is_accepted():
     contacts, com = _scene()
-    assert allowed_palm_velocities(contacts, SR3, com, np.int64(2)).kind == \
-        allowed_palm_velocities(contacts, SR3, com, 2).kind
+    assert (
+        allowed_palm_velocities(contacts, SR3, com, np.int64(2)).kind
+        == allowed_palm_velocities(contacts, SR3, com, 2).kind
+    )
 
 
-@pytest.mark.parametrize("call, match", [
-    (lambda cs, com: allowed_palm_velocities(cs, SR3, com, None), "palm_index"),
-    (lambda cs, com: palm_velocity_cones(cs, [SR3], com, None), "palm_index"),
-    (lambda cs, com: palm_velocity_cones(cs, None, com, 2), "modes_list"),
-    (lambda cs, com: consistent_modes(None), "contacts"),
-    (lambda cs, com: consistent_modes("wall"), "contacts"),
-    (lambda cs, com: consistent_modes([1, 2]), "Contact"),
-    (lambda cs, com: consistent_modes(cs, 2, "left"), "palm velocity"),
-    (lambda cs, com: consistent_modes(cs, 2, (1.0, 0.0, 0.0)), "palm velocity"),
-    (lambda cs, com: analyze(cs, "middle"), "centre of mass"),
-    (lambda cs, com: analyze(cs, com, weight="heavy"), "weight"),
-    (lambda cs, com: analyze(cs, com, weight=True), "weight"),
-    (lambda cs, com: is_stable(cs, SR3, com, weight=float("inf")), "weight"),
-    (lambda cs, com: is_stable(cs, None, com), "modes"),
-    (lambda cs, com: is_stable(cs, "STSTST", com), "modes"),
-    (lambda cs, com: is_stable(cs, (Mode.ST, [1], Mode.ST), com), "unknown contact mode"),
-    (lambda cs, com: stability_margin(cs, SR3, None), "centre of mass"),
-    (lambda cs, com: object_motion(cs, SR3, com, 2, (1.0, float("nan"))), "palm velocity"),
-    (lambda cs, com: object_motion(cs, SR3, com, None, (1.0, 0.0)), "palm_index"),
-])
+@pytest.mark.parametrize(
+    "call, match",
+    [
+        (lambda cs, com: allowed_palm_velocities(cs, SR3, com, None), "palm_index"),
+        (lambda cs, com: palm_velocity_cones(cs, [SR3], com, None), "palm_index"),
+        (lambda cs, com: palm_velocity_cones(cs, None, com, 2), "modes_list"),
+        (lambda cs, com: consistent_modes(None), "contacts"),
+        (lambda cs, com: consistent_modes("wall"), "contacts"),
+        (lambda cs, com: consistent_modes([1, 2]), "Contact"),
+        (lambda cs, com: consistent_modes(cs, 2, "left"), "palm velocity"),
+        (lambda cs, com: consistent_modes(cs, 2, (1.0, 0.0, 0.0)), "palm velocity"),
+        (lambda cs, com: analyze(cs, "middle"), "centre of mass"),
+        (lambda cs, com: analyze(cs, com, weight="heavy"), "weight"),
+        (lambda cs, com: analyze(cs, com, weight=True), "weight"),
+        (lambda cs, com: is_stable(cs, SR3, com, weight=float("inf")), "weight"),
+        (lambda cs, com: is_stable(cs, None, com), "modes"),
+        (lambda cs, com: is_stable(cs, "STSTST", com), "modes"),
+        (lambda cs, com: is_stable(cs, (Mode.ST, [1], Mode.ST), com), "unknown contact mode"),
+        (lambda cs, com: stability_margin(cs, SR3, None), "centre of mass"),
+        (lambda cs, com: object_motion(cs, SR3, com, 2, (1.0, float("nan"))), "palm velocity"),
+        (lambda cs, com: object_motion(cs, SR3, com, None, (1.0, 0.0)), "palm_index"),
+    ],
+)
 def test_other_bad_arguments_raise_value_errors_naming_them(call, match):
     contacts, com = _scene()
     with pytest.raises(ValueError, match=match):

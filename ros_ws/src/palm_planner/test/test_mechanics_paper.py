@@ -1,4 +1,5 @@
 """The palm paper's worked examples (sections 2-3.1) and physically obvious cases."""
+
 import math
 
 import numpy as np
@@ -7,8 +8,14 @@ import pytest
 from palm_planner import crosscheck
 from palm_planner.contact import MODES, Box, Contact, Mode, box_in_corner, cross2, rot90
 from palm_planner.force_dual import force_duals
-from palm_planner.mechanics import (allowed_palm_velocities, analyze, consistent_modes, is_stable,
-                                    object_motion, stability_margin)
+from palm_planner.mechanics import (
+    allowed_palm_velocities,
+    analyze,
+    consistent_modes,
+    is_stable,
+    object_motion,
+    stability_margin,
+)
 
 ST, SL, SR, BR = Mode.ST, Mode.SL, Mode.SR, Mode.BR
 ANGLE = math.radians(30)
@@ -34,11 +41,21 @@ def test_fig3_wall_and_floor_mode_groups():
     the modes off each face (and off the directions of translations) gives these 16 groups."""
     cb = corner()
     expected = {
-        ("rotation", 1, (BR, BR)), ("rotation", 1, (SR, BR)), ("rotation", 1, (SL, BR)),
-        ("rotation", 1, (ST, BR)), ("rotation", 1, (SR, SR)), ("rotation", 1, (BR, SR)),
-        ("rotation", -1, (BR, BR)), ("rotation", -1, (SL, BR)), ("rotation", -1, (BR, SL)),
-        ("rotation", -1, (BR, SR)), ("rotation", -1, (BR, ST)), ("rotation", -1, (SL, SL)),
-        ("translation", 0, (BR, BR)), ("translation", 0, (BR, SR)), ("translation", 0, (SL, BR)),
+        ("rotation", 1, (BR, BR)),
+        ("rotation", 1, (SR, BR)),
+        ("rotation", 1, (SL, BR)),
+        ("rotation", 1, (ST, BR)),
+        ("rotation", 1, (SR, SR)),
+        ("rotation", 1, (BR, SR)),
+        ("rotation", -1, (BR, BR)),
+        ("rotation", -1, (SL, BR)),
+        ("rotation", -1, (BR, SL)),
+        ("rotation", -1, (BR, SR)),
+        ("rotation", -1, (BR, ST)),
+        ("rotation", -1, (SL, SL)),
+        ("translation", 0, (BR, BR)),
+        ("translation", 0, (BR, SR)),
+        ("translation", 0, (SL, BR)),
         ("rest", 0, (ST, ST)),
     }
     found = consistent_modes([cb.wall, cb.floor])
@@ -52,10 +69,16 @@ def test_fig3_wall_and_floor_mode_groups():
     np.testing.assert_allclose(by[("translation", 0, (SL, BR))].example, [0, 1], atol=1e-12)
     np.testing.assert_allclose(by[("translation", 0, (BR, SR))].example, [1, 0], atol=1e-12)
     ccw = by[("rotation", 1, (BR, BR))]
-    assert ccw.dim == 2 and ccw.contains([xf - 0.3, yw + 0.2]) and not ccw.contains([xf + 0.3, yw + 0.2])
+    assert (
+        ccw.dim == 2
+        and ccw.contains([xf - 0.3, yw + 0.2])
+        and not ccw.contains([xf + 0.3, yw + 0.2])
+    )
     # SR at the wall for + centres on the wall's normal line between the wall and x = xf only
     wall_sr = by[("rotation", 1, (SR, BR))]
-    assert wall_sr.dim == 1 and wall_sr.contains([0.5 * xf, yw]) and not wall_sr.contains([-0.1, yw])
+    assert (
+        wall_sr.dim == 1 and wall_sr.contains([0.5 * xf, yw]) and not wall_sr.contains([-0.1, yw])
+    )
 
 
 def palm_point_velocity(centre, sign, point):
@@ -95,7 +118,9 @@ def test_fig5_palm_labels_intersect_the_fixed_labels():
     cb = corner()
     contacts = with_palm(cb)
     v = np.array([-1.0, 0.0])
-    fixed = {(r.kind, r.sign, m.modes): r for m in consistent_modes(contacts[:2]) for r in m.regions}
+    fixed = {
+        (r.kind, r.sign, m.modes): r for m in consistent_modes(contacts[:2]) for r in m.regions
+    }
     found = consistent_modes(contacts, 2, v)
     sr_palm = [(m, r) for m in found for r in m.regions if m.modes[2] is SR]
     assert sr_palm
@@ -107,8 +132,9 @@ def test_fig5_palm_labels_intersect_the_fixed_labels():
             assert in_open_cone(w, v, -contacts[2].tangent)
     modes = {m.modes: m for m in found}
     assert modes[(SR, SR, SR)].unique
-    np.testing.assert_allclose(modes[(SR, SR, SR)].regions[0].example,
-                               [cb.floor.point[0], cb.wall.point[1]], atol=1e-12)
+    np.testing.assert_allclose(
+        modes[(SR, SR, SR)].regions[0].example, [cb.floor.point[0], cb.wall.point[1]], atol=1e-12
+    )
 
 
 def test_fig6_fig7_force_duals_about_the_corner():
@@ -200,7 +226,12 @@ def test_friction_holds_a_leaning_plank_like_a_ladder():
     probe = box_in_corner(plank, ANGLE, 0.0, 0.0)
     needed = (probe.floor.point[0] - probe.com[0]) / probe.wall.point[1]
     assert needed > 0
-    for mu_floor, stable in ((0.0, False), (0.97 * needed, False), (1.03 * needed, True), (1.0, True)):
+    for mu_floor, stable in (
+        (0.0, False),
+        (0.97 * needed, False),
+        (1.03 * needed, True),
+        (1.0, True),
+    ):
         cb = box_in_corner(plank, ANGLE, 0.0, mu_floor)
         assert is_stable([cb.wall, cb.floor], (ST, ST), cb.com) == stable
         assert crosscheck.lp_equilibrium([cb.wall, cb.floor], (ST, ST), cb.com) == stable
@@ -217,14 +248,17 @@ def test_analyze_stable_mode_gives_the_motion():
         assert is_stable(contacts, m.modes, cb.com) == (m.modes in result.stable)
 
 
-@pytest.mark.parametrize("kwargs, match", [
-    (dict(point=(0, 0), normal=(0, 0), mu=0.1), "zero length"),
-    (dict(point=(0, 0), normal=(0, 1), mu=-0.1), ">= 0"),
-    (dict(point=(0, 0), normal=(0, 1), mu=float("nan")), "finite"),
-    (dict(point=(float("nan"), 0), normal=(0, 1), mu=0.1), "point must be finite"),
-    (dict(point=(0, 0, 0), normal=(0, 1), mu=0.1), "2-vector"),
-    (dict(point=(0, 0), normal=(0, float("inf")), mu=0.1), "normal must be finite"),
-])
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(point=(0, 0), normal=(0, 0), mu=0.1), "zero length"),
+        (dict(point=(0, 0), normal=(0, 1), mu=-0.1), ">= 0"),
+        (dict(point=(0, 0), normal=(0, 1), mu=float("nan")), "finite"),
+        (dict(point=(float("nan"), 0), normal=(0, 1), mu=0.1), "point must be finite"),
+        (dict(point=(0, 0, 0), normal=(0, 1), mu=0.1), "2-vector"),
+        (dict(point=(0, 0), normal=(0, float("inf")), mu=0.1), "normal must be finite"),
+    ],
+)
 def test_bad_contacts_raise(kwargs, match):
     with pytest.raises(ValueError, match=match):
         Contact(**kwargs)

@@ -6,6 +6,7 @@ the documented band of `crosscheck` (LP margin or slack below 1e-6, an equilibri
 flips when the frictions move by 1e-6, or equality rows within 1e-6 of losing rank); such cases
 are counted with hypothesis.event.
 """
+
 import itertools
 import math
 
@@ -17,15 +18,25 @@ from hypothesis import strategies as st
 from palm_planner import crosscheck
 from palm_planner.contact import MODES, Box, Contact, Mode, box_in_corner
 from palm_planner.force_dual import edge_forces, edge_use, force_duals, margins, signed_hull
-from palm_planner.mechanics import allowed_palm_velocities, consistent_modes, is_stable, palm_velocity_cones
+from palm_planner.mechanics import (
+    allowed_palm_velocities,
+    consistent_modes,
+    is_stable,
+    palm_velocity_cones,
+)
 
 DEGENERATE_BAND = crosscheck.DEGENERATE_BAND
 
 
 def fast(examples: int) -> settings:
     """Reproducible hypothesis settings (derandomised, no deadline: timing is not tested)."""
-    return settings(derandomize=True, deadline=None, max_examples=examples,
-                    suppress_health_check=list(HealthCheck), database=None)
+    return settings(
+        derandomize=True,
+        deadline=None,
+        max_examples=examples,
+        suppress_health_check=list(HealthCheck),
+        database=None,
+    )
 
 
 KINDS = ("face-face", "face-edge", "edge-face")
@@ -47,15 +58,28 @@ def box_scene(params: tuple) -> tuple[list[Contact], np.ndarray]:
 
 
 # flat tuples mapped to scenes: several times cheaper per example than @st.composite / st.data()
-box_scenes = st.tuples(st.floats(0.05, 2.0), st.floats(0.05, 2.0), st.floats(0.01, 1.56), st.floats(0.0, 1.5),
-                       st.floats(0.0, 1.5), st.sampled_from(KINDS), st.floats(0.0, 1.0),
-                       st.floats(0.0, 1.5)).map(box_scene)
+box_scenes = st.tuples(
+    st.floats(0.05, 2.0),
+    st.floats(0.05, 2.0),
+    st.floats(0.01, 1.56),
+    st.floats(0.0, 1.5),
+    st.floats(0.0, 1.5),
+    st.sampled_from(KINDS),
+    st.floats(0.0, 1.0),
+    st.floats(0.0, 1.5),
+).map(box_scene)
 _random_velocity = st.tuples(st.just("random"), st.floats(0.0, 2 * math.pi), st.floats(0.01, 3.0))
 _signs = st.sampled_from([-1.0, 1.0])
 #: palm velocity specs, resolved against the palm contact by `palm_velocity` (random 3 in 7)
-velocity_specs = st.one_of(_random_velocity, _random_velocity, _random_velocity,
-                           st.tuples(st.just("tangent"), _signs), st.tuples(st.just("normal"), _signs),
-                           st.just(("push",)), st.just(("zero",)))
+velocity_specs = st.one_of(
+    _random_velocity,
+    _random_velocity,
+    _random_velocity,
+    st.tuples(st.just("tangent"), _signs),
+    st.tuples(st.just("normal"), _signs),
+    st.just(("push",)),
+    st.just(("zero",)),
+)
 
 
 def palm_velocity(palm: Contact, spec: tuple) -> np.ndarray | None:
@@ -74,13 +98,27 @@ def palm_velocity(palm: Contact, spec: tuple) -> np.ndarray | None:
 def generic_scene(params: tuple) -> tuple[list[Contact], np.ndarray | None]:
     """2-4 contacts at random points with random normals; contact 0 may move."""
     raw, moving, a = params
-    contacts = [Contact((x, y), (math.cos(t), math.sin(t)), mu, f"c{i}") for i, (x, y, t, mu) in enumerate(raw)]
+    contacts = [
+        Contact((x, y), (math.cos(t), math.sin(t)), mu, f"c{i}")
+        for i, (x, y, t, mu) in enumerate(raw)
+    ]
     return contacts, (np.array([math.cos(a), math.sin(a)]) if moving else None)
 
 
-generic_scenes = st.tuples(st.lists(st.tuples(st.floats(-1.0, 1.0), st.floats(-1.0, 1.0), st.floats(0.0, 2 * math.pi),
-                                              st.floats(0.0, 1.0)), min_size=2, max_size=4),
-                           st.booleans(), st.floats(0.0, 2 * math.pi)).map(generic_scene)
+generic_scenes = st.tuples(
+    st.lists(
+        st.tuples(
+            st.floats(-1.0, 1.0),
+            st.floats(-1.0, 1.0),
+            st.floats(0.0, 2 * math.pi),
+            st.floats(0.0, 1.0),
+        ),
+        min_size=2,
+        max_size=4,
+    ),
+    st.booleans(),
+    st.floats(0.0, 2 * math.pi),
+).map(generic_scene)
 #: picks one of the consistent tuples found (index modulo their number)
 picks = st.integers(0, 63)
 
@@ -92,7 +130,9 @@ def pick(found, index: int):
 
 
 modes3 = st.sampled_from(list(itertools.product(MODES, repeat=3)))  # one draw, not three
-modes4 = st.sampled_from(list(itertools.product(MODES, repeat=4)))  # the first len(contacts) are used
+modes4 = st.sampled_from(
+    list(itertools.product(MODES, repeat=4))
+)  # the first len(contacts) are used
 
 
 def check_stability(contacts, modes, com):
@@ -124,7 +164,11 @@ def check_kinematics(contacts, modes, palm_index, v, found):
     reuleaux = modes in found
     twist = crosscheck.twist_feasible(contacts, modes, palm_index, v)
     if reuleaux != twist:
-        assert crosscheck.kinematics_degenerate(contacts, modes, palm_index, v), (modes, reuleaux, twist)
+        assert crosscheck.kinematics_degenerate(contacts, modes, palm_index, v), (
+            modes,
+            reuleaux,
+            twist,
+        )
         event("degenerate kinematic case (within band)")
     event(f"consistent={twist}")
 
@@ -138,8 +182,12 @@ def test_nearly_dependent_rows_are_in_the_degenerate_band():
     (test_mechanics_exact.py)."""
     wall = Contact([0.0, 1.9378248434212895], [1.0, 0.0], 0.0, "wall")
     floor = Contact([0.4948079185090459, 0.0], [0.0, 1.0], 0.0, "floor")
-    palm = Contact([1.4637203397248828, 0.24740396119234778], [-0.9689124217106447, -0.24740395925452296],
-                   0.0, "palm")
+    palm = Contact(
+        [1.4637203397248828, 0.24740396119234778],
+        [-0.9689124217106447, -0.24740395925452296],
+        0.0,
+        "palm",
+    )
     contacts, v, modes = [wall, floor, palm], -palm.tangent, (Mode.BR, Mode.ST, Mode.SL)
     assert modes not in {m.modes for m in consistent_modes(contacts, 2, v)}
     assert crosscheck.kinematics_degenerate(contacts, modes, 2, v)
@@ -161,7 +209,7 @@ def test_reuleaux_agrees_with_twist_space_boxes(scene, spec, index, modes):
 def test_reuleaux_agrees_with_twist_space_generic(scene, modes, index):
     contacts, v = scene
     found = {m.modes for m in consistent_modes(contacts, 0 if v is not None else None, v)}
-    check_kinematics(contacts, tuple(modes[:len(contacts)]), 0, v, found)
+    check_kinematics(contacts, tuple(modes[: len(contacts)]), 0, v, found)
     if found:
         check_kinematics(contacts, pick(found, index), 0, v, found)
     else:  # e.g. fixed normals that positively span the plane at a point the palm pushes into
@@ -192,15 +240,22 @@ def test_force_dual_answer_does_not_depend_on_the_origin(scene, modes, ox, oy):
     duals, sign = force_duals(forces, points, origin)
     cand, valid, support, any_same = signed_hull(duals, sign, int(target_s[0]), edge_use([modes]))
     slack = np.where(valid[0], cand @ target_d[0] - support[0], np.inf)
-    here = bool(any_same[0]) and float(np.min(slack)) >= -1e-9 * max(1.0, float(np.max(np.abs(duals))))
+    here = bool(any_same[0]) and float(np.min(slack)) >= -1e-9 * max(
+        1.0, float(np.max(np.abs(duals)))
+    )
     reference = margins(contacts, [modes], com)[0]
     if here != (reference > 0) and abs(reference) > 1e-6:  # the LP band check only on disagreement
         assert crosscheck.stability_degenerate(contacts, modes, com)
 
 
 @fast(300)
-@given(box_scenes, st.sampled_from([(Mode.SR,) * 3, (Mode.SL,) * 3, (Mode.SL, Mode.BR, Mode.SR),
-                                    (Mode.ST, Mode.BR, Mode.SR)]), st.floats(0.0, 2 * math.pi))
+@given(
+    box_scenes,
+    st.sampled_from(
+        [(Mode.SR,) * 3, (Mode.SL,) * 3, (Mode.SL, Mode.BR, Mode.SR), (Mode.ST, Mode.BR, Mode.SR)]
+    ),
+    st.floats(0.0, 2 * math.pi),
+)
 def test_palm_velocity_cone_matches_consistent_modes(scene, modes, ang):
     """Section 3.1 against section 2.3: v is in the allowed cone of a mode iff that mode is
     kinematically consistent under palm velocity v (directions within 1e-6 rad of the cone's
@@ -217,8 +272,14 @@ def test_palm_velocity_cone_matches_consistent_modes(scene, modes, ang):
     assert inside == consistent, (modes, v, cone)
 
 
-FIXED_PAIRS = [(Mode.SR, Mode.SR), (Mode.SL, Mode.SL), (Mode.ST, Mode.ST), (Mode.SL, Mode.BR), (Mode.BR, Mode.ST),
-               (Mode.BR, Mode.BR)]
+FIXED_PAIRS = [
+    (Mode.SR, Mode.SR),
+    (Mode.SL, Mode.SL),
+    (Mode.ST, Mode.ST),
+    (Mode.SL, Mode.BR),
+    (Mode.BR, Mode.ST),
+    (Mode.BR, Mode.BR),
+]
 
 
 @fast(40)

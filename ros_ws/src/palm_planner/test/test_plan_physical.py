@@ -1,5 +1,6 @@
 """The reference plan works physically: executed open loop in the corner physics core (PyBullet,
 no ROS), the box ends on the palm alone, lifted clear of floor and wall."""
+
 import math
 from pathlib import Path
 
@@ -11,10 +12,27 @@ from sim_bridge.worlds import CornerWorld
 
 from palm_planner.configuration import RobotConfig, Solver, Task
 from palm_planner.open_loop import (
-    NOMINAL_SPEEDS, corner_world, execute, lift_until_touch, measured_config, outcome, place_start, run_plan)
-from palm_planner.planner import PAPER_GEOMETRY, PAPER_START, PAPER_TASK, REFERENCE_START, plan_pickup, start_holding
+    NOMINAL_SPEEDS,
+    corner_world,
+    execute,
+    lift_until_touch,
+    measured_config,
+    outcome,
+    place_start,
+    run_plan,
+)
+from palm_planner.planner import (
+    PAPER_GEOMETRY,
+    PAPER_START,
+    PAPER_TASK,
+    REFERENCE_START,
+    plan_pickup,
+    start_holding,
+)
 
-SCENARIO = Path(__file__).resolve().parents[2] / "palm_bringup" / "config" / "corner.yaml"  # the task spec
+SCENARIO = (
+    Path(__file__).resolve().parents[2] / "palm_bringup" / "config" / "corner.yaml"
+)  # the task spec
 
 
 @pytest.fixture(scope="module")
@@ -54,7 +72,9 @@ def test_reference_plan_lifts_the_box_onto_the_palm_alone(task, plan, world):
     execute(world, plan.trajectory(*NOMINAL_SPEEDS))
     result = outcome(world, task)
     assert result.success, result.describe()
-    assert result.contacts["palm"] == pytest.approx(task.weight, rel=0.05)  # it carries all the weight
+    assert result.contacts["palm"] == pytest.approx(
+        task.weight, rel=0.05
+    )  # it carries all the weight
 
 
 def test_without_the_final_tilt_the_box_is_not_picked_up(task, plan, world):
@@ -75,7 +95,9 @@ def test_joints_follow_the_trajectory(task, plan, world):
     joints = dict(zip(names, q))
     end = plan.configs()[-1]
     assert np.allclose([joints["arm_joint"], joints["palm_joint"]], [end.arm, end.palm], atol=0.01)
-    assert world.robot.odometry.x - odom0 == pytest.approx(plan.start.distance - end.distance, abs=0.002)
+    assert world.robot.odometry.x - odom0 == pytest.approx(
+        plan.start.distance - end.distance, abs=0.002
+    )
 
 
 def test_papers_plan_shape_lifts_the_box_with_the_mid_pivot_robot():
@@ -94,12 +116,16 @@ def test_a_touch_under_the_chocked_boxs_raised_edge_is_a_start_whose_plan_lifts_
     until it touches is a plannable start, and that plan lifts the box onto the palm alone."""
     config = yaml.safe_load(SCENARIO.read_text())
     params = {**config["/**"]["ros__parameters"], **config["sim_bridge"]["ros__parameters"]}
-    world = CornerWorld({k: v for k, v in params.items() if k in SPECS} | {"start_wall_distance": 1.0})
+    world = CornerWorld(
+        {k: v for k, v in params.items() if k in SPECS} | {"start_wall_distance": 1.0}
+    )
     try:
         world.step(240)
         _, quat = world.box_pose()
-        assert math.degrees(2 * math.asin(quat[1])) == pytest.approx(math.degrees(params["box_tilt"]), abs=1.5)
-        assert world.box_contacts()["chock"] > 0.5            # resting on the chocks, not on the robot
+        assert math.degrees(2 * math.asin(quat[1])) == pytest.approx(
+            math.degrees(params["box_tilt"]), abs=1.5
+        )
+        assert world.box_contacts()["chock"] > 0.5  # resting on the chocks, not on the robot
         holding = start_holding(task, params["box_tilt"], math.radians(-25.0), 0.04)
         world.set_robot_pose(params["wall_x"] - holding.distance, 0.0, 0.0)
         world.set_arm(holding.arm - math.radians(4.0), holding.palm)

@@ -1,4 +1,5 @@
 """The planner on the reference corner task: order of actions, mechanics along the plan, failures."""
+
 import dataclasses
 import math
 
@@ -10,9 +11,24 @@ from palm_planner.configuration import RobotConfig, Solver, Task
 from palm_planner.contact import Mode
 from palm_planner.mechanics import allowed_palm_velocities, is_stable
 from palm_planner.actions import apply
-from palm_planner.planner import (PAPER_GEOMETRY, PAPER_START, PAPER_TASK, REFERENCE_START, merged, plan_pickup,
-                                   start_holding)
-from palm_planner.search import SearchLimits, Step, flush_error, goal_contacts, GOAL_MODES, is_goal, partial_goal
+from palm_planner.planner import (
+    PAPER_GEOMETRY,
+    PAPER_START,
+    PAPER_TASK,
+    REFERENCE_START,
+    merged,
+    plan_pickup,
+    start_holding,
+)
+from palm_planner.search import (
+    SearchLimits,
+    Step,
+    flush_error,
+    goal_contacts,
+    GOAL_MODES,
+    is_goal,
+    partial_goal,
+)
 
 
 @pytest.fixture(scope="module")
@@ -58,7 +74,9 @@ def test_every_main_state_is_stable_with_the_required_mode(plan):
     res = SearchLimits().resolution
     for step in [s for s in plan.steps if not s.post]:
         action = Action.from_label(step.action)
-        n = int(step.amount / res[action.value.axis] + 1e-6)  # whole grid steps, then the partial one
+        n = int(
+            step.amount / res[action.value.axis] + 1e-6
+        )  # whole grid steps, then the partial one
         amounts = [res[action.value.axis]] * n + [step.amount - n * res[action.value.axis]]
         for amount in amounts:
             if amount <= 1e-12:
@@ -66,11 +84,15 @@ def test_every_main_state_is_stable_with_the_required_mode(plan):
             mode = (action.value.mode,) * 3
             assert is_stable(list(state.contacts), mode, state.com, Task().weight)
             cone = allowed_palm_velocities(list(state.contacts), mode, state.com, 2, Task().weight)
-            v = state.palm.velocity_at(state.contacts[2].point, action.rate, solver.geometry, state.config.arm)
+            v = state.palm.velocity_at(
+                state.contacts[2].point, action.rate, solver.geometry, state.config.arm
+            )
             assert cone.contains(v)
             state = solver.solve(moved(state.config, action, amount), near=state.tilt)
             assert state is not None
-    contacts, _, com = goal_contacts(solver, plan.steps[[s.post for s in plan.steps].index(True) - 1].end)
+    contacts, _, com = goal_contacts(
+        solver, plan.steps[[s.post for s in plan.steps].index(True) - 1].end
+    )
     assert is_stable(contacts, GOAL_MODES, com, Task().weight)
 
 
@@ -86,8 +108,11 @@ def test_search_limit_failure_says_how_many_states():
 
 
 def _named(start: RobotConfig) -> list[str]:
-    return [f"{start.distance * 100:.1f} cm from the wall", f"arm {math.degrees(start.arm):.1f} deg",
-            f"palm {math.degrees(start.palm):.1f} deg"]
+    return [
+        f"{start.distance * 100:.1f} cm from the wall",
+        f"arm {math.degrees(start.arm):.1f} deg",
+        f"palm {math.degrees(start.palm):.1f} deg",
+    ]
 
 
 def test_invalid_start_is_refused():
@@ -104,7 +129,10 @@ def test_no_plan_names_the_start_and_where_the_palm_touches_the_box():
         start = start_holding(Task(), math.radians(15.0), math.radians(-25.0), from_tip)
         out = plan_pickup(Task(), start, limits=SearchLimits(max_states=1))
         assert not out.success and "explored" in out.reason
-        expected = _named(start) + ["box tilt 15.0 deg", f"contact {from_tip * 100:.1f} cm from the palm's tips"]
+        expected = _named(start) + [
+            "box tilt 15.0 deg",
+            f"contact {from_tip * 100:.1f} cm from the palm's tips",
+        ]
         assert all(part in out.reason for part in expected), out.reason
 
 
@@ -153,7 +181,10 @@ def test_consecutive_actions_of_one_kind_are_one_step(plan):
     post_push = Step("PUSH", 0.01, b, c, box, ("SL", "BR", "SR"), post=True)
     lift = Step("LIFT", 0.02, c, d, box, ("SL", "BR", "SR"), post=True)
     out = merged([search_push, post_push, lift])
-    assert [(s.action, s.start, s.end, s.post) for s in out] == [("PUSH", a, c, False), ("LIFT", c, d, True)]
+    assert [(s.action, s.start, s.end, s.post) for s in out] == [
+        ("PUSH", a, c, False),
+        ("LIFT", c, d, True),
+    ]
     assert out[0].amount == pytest.approx(0.02) and out[0].modes == ("SL", "SL", "SR")
     for p in (plan, plan_pickup(PAPER_TASK, PAPER_START, PAPER_GEOMETRY)):
         actions = [s.action for s in p.steps]

@@ -1,4 +1,5 @@
 """plan_pickup over real DDS: no state yet, success, stale state, invalid parameters, an unreachable task."""
+
 import time
 
 import pytest
@@ -23,8 +24,12 @@ def ros():
     rclpy.init()  # first: if it fails, nothing has been started that would outlive the test
     # no simulator here: the planner (on sim time by default) is put on the system clock, the
     # clock this test's state stamps are taken from
-    planner = NodeProcess("palm_planner", "palm_planner", parameters={"use_sim_time": False},
-                          env=isolated_environment())
+    planner = NodeProcess(
+        "palm_planner",
+        "palm_planner",
+        parameters={"use_sim_time": False},
+        env=isolated_environment(),
+    )
     node = rclpy.create_node("planner_test_client")
     try:
         planner.start()
@@ -47,9 +52,19 @@ def _call(node, client, request, timeout=30.0):
 def _set(node, name, value):
     client = node.create_client(SetParameters, "/palm_planner/set_parameters")
     assert client.wait_for_service(timeout_sec=20.0)
-    kind = ParameterType.PARAMETER_INTEGER if isinstance(value, int) else ParameterType.PARAMETER_DOUBLE
-    pv = ParameterValue(type=kind, integer_value=value) if isinstance(value, int) else ParameterValue(type=kind, double_value=value)
-    return _call(node, client, SetParameters.Request(parameters=[Parameter(name=name, value=pv)])).results[0]
+    kind = (
+        ParameterType.PARAMETER_INTEGER
+        if isinstance(value, int)
+        else ParameterType.PARAMETER_DOUBLE
+    )
+    pv = (
+        ParameterValue(type=kind, integer_value=value)
+        if isinstance(value, int)
+        else ParameterValue(type=kind, double_value=value)
+    )
+    return _call(
+        node, client, SetParameters.Request(parameters=[Parameter(name=name, value=pv)])
+    ).results[0]
 
 
 def test_plan_pickup_service(ros):
@@ -63,12 +78,18 @@ def test_plan_pickup_service(ros):
     joints = node.create_publisher(JointState, "/joint_states", qos)
     odom = node.create_publisher(Odometry, "/odom", qos)
     plans = []
-    node.create_subscription(JointTrajectory, "/palm_planner/plan", plans.append,
-                             QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    node.create_subscription(
+        JointTrajectory,
+        "/palm_planner/plan",
+        plans.append,
+        QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL),
+    )
 
     def publish_state(age: float = 0.0):
         stamp = (node.get_clock().now() - rclpy.duration.Duration(seconds=age)).to_msg()
-        js = JointState(name=["arm_joint", "palm_joint"], position=[REFERENCE_START.arm, REFERENCE_START.palm])
+        js = JointState(
+            name=["arm_joint", "palm_joint"], position=[REFERENCE_START.arm, REFERENCE_START.palm]
+        )
         od = Odometry()
         od.pose.pose.position.x = 2.5 - REFERENCE_START.distance
         js.header.stamp = od.header.stamp = stamp
@@ -103,7 +124,9 @@ def test_plan_pickup_service(ros):
     assert _set(node, "max_states", 1).successful
     stuck = planned()
     assert not stuck.success and "explored" in stuck.message
-    assert f"{REFERENCE_START.distance * 100:.1f} cm from the wall" in stuck.message  # names the start
+    assert (
+        f"{REFERENCE_START.distance * 100:.1f} cm from the wall" in stuck.message
+    )  # names the start
     assert _set(node, "max_states", 2000).successful
     assert planned().success  # the node keeps serving
     assert planner.poll() is None

@@ -10,6 +10,7 @@ executed by the controller's `turn_drive_turn` mode) to a via point:
 The paper's state 3 is "a small radius around the pose 1.5 m in front"; it is extended here along
 the front axis so that the final drive toward 0.6 m stays in state 3 instead of falling back to 2.
 """
+
 from __future__ import annotations
 
 import math
@@ -33,8 +34,10 @@ class ApproachParams:
     def problems(self) -> list[str]:
         out = []
         if not self.standoff < self.via_distance < self.far_radius:
-            out.append(f"need standoff < via_distance < far_radius, got {self.standoff}, "
-                       f"{self.via_distance}, {self.far_radius}")
+            out.append(
+                f"need standoff < via_distance < far_radius, got {self.standoff}, "
+                f"{self.via_distance}, {self.far_radius}"
+            )
         if self.corridor_half_width <= 0 or self.heading_tolerance <= 0:
             out.append("corridor_half_width and heading_tolerance must be positive")
         return out
@@ -51,7 +54,9 @@ def front_pose(obj: tuple[float, float, float], distance: float) -> tuple[float,
     return (ox + distance * math.cos(oyaw), oy + distance * math.sin(oyaw), wrap(oyaw + math.pi))
 
 
-def front_coordinates(robot: tuple[float, float, float], obj: tuple[float, float, float]) -> tuple[float, float]:
+def front_coordinates(
+    robot: tuple[float, float, float], obj: tuple[float, float, float]
+) -> tuple[float, float]:
     """(along, lateral): the robot's position in the object's frame (its front axis is +x)."""
     dx, dy = robot[0] - obj[0], robot[1] - obj[1]
     c, s = math.cos(obj[2]), math.sin(obj[2])
@@ -63,21 +68,31 @@ def facing_frame(obj: tuple[float, float, float], p: ApproachParams) -> tuple[fl
     return obj[0], obj[1], wrap(obj[2] + p.front_angle)
 
 
-def approach_state(robot: tuple[float, float, float], obj: tuple[float, float, float],
-                   p: ApproachParams = ApproachParams()) -> int:
+def approach_state(
+    robot: tuple[float, float, float],
+    obj: tuple[float, float, float],
+    p: ApproachParams = ApproachParams(),
+) -> int:
     """Table II's discrete state (1, 2 or 3) of a robot pose relative to an object pose."""
     obj = facing_frame(obj, p)
     along, lateral = front_coordinates(robot, obj)
     facing = abs(wrap(robot[2] - wrap(obj[2] + math.pi))) < p.heading_tolerance
-    if (facing and along > 0 and abs(lateral) < p.corridor_half_width
-            and along < p.via_distance + p.corridor_slack):
+    if (
+        facing
+        and along > 0
+        and abs(lateral) < p.corridor_half_width
+        and along < p.via_distance + p.corridor_slack
+    ):
         return 3
     return 1 if math.hypot(robot[0] - obj[0], robot[1] - obj[1]) >= p.far_radius else 2
 
 
-def approach_reference(robot: tuple[float, float, float], obj: tuple[float, float, float],
-                       p: ApproachParams = ApproachParams(),
-                       reached: int = 1) -> tuple[int, tuple[float, float, float]]:
+def approach_reference(
+    robot: tuple[float, float, float],
+    obj: tuple[float, float, float],
+    p: ApproachParams = ApproachParams(),
+    reached: int = 1,
+) -> tuple[int, tuple[float, float, float]]:
     """(state, turn-drive-turn goal pose) for the current robot and object poses.
 
     `reached` is the highest state the approach has been in: the policy never returns to an

@@ -3,6 +3,7 @@
 Both produce a differential-drive command (v, w) within speed and acceleration limits from a
 planar pose (x, y, yaw) in `odom`.
 """
+
 from __future__ import annotations
 
 import bisect
@@ -26,10 +27,10 @@ def clamp(value: float, low: float, high: float) -> float:
 
 @dataclass(frozen=True)
 class BaseLimits:
-    max_linear: float = 0.5        # m/s
-    max_angular: float = 1.0       # rad/s
-    max_linear_acc: float = 1.0    # m/s^2
-    max_angular_acc: float = 3.0   # rad/s^2
+    max_linear: float = 0.5  # m/s
+    max_angular: float = 1.0  # rad/s
+    max_linear_acc: float = 1.0  # m/s^2
+    max_angular_acc: float = 3.0  # rad/s^2
 
 
 @dataclass(frozen=True)
@@ -41,20 +42,24 @@ class BaseCommand:
     heading_error: float
 
 
-def limit(v: float, w: float, previous: tuple[float, float], limits: BaseLimits, dt: float) -> tuple[float, float]:
+def limit(
+    v: float, w: float, previous: tuple[float, float], limits: BaseLimits, dt: float
+) -> tuple[float, float]:
     """Clamp (v, w) to the speed limits and to the acceleration limits from the last command."""
     v = clamp(float(v), -limits.max_linear, limits.max_linear)
     w = clamp(float(w), -limits.max_angular, limits.max_angular)
     v = clamp(v, previous[0] - limits.max_linear_acc * dt, previous[0] + limits.max_linear_acc * dt)
-    w = clamp(w, previous[1] - limits.max_angular_acc * dt, previous[1] + limits.max_angular_acc * dt)
+    w = clamp(
+        w, previous[1] - limits.max_angular_acc * dt, previous[1] + limits.max_angular_acc * dt
+    )
     return float(v), float(w)
 
 
 @dataclass(frozen=True)
 class PathGains:
-    lookahead: float = 0.4      # m, via point ahead of the projection
-    linear_gain: float = 1.0    # 1/s on the distance to the via point
-    heading_gain: float = 2.0   # 1/s
+    lookahead: float = 0.4  # m, via point ahead of the projection
+    linear_gain: float = 1.0  # 1/s on the distance to the via point
+    heading_gain: float = 2.0  # 1/s
     heading_d_gain: float = 0.1  # s
     goal_tolerance: float = 0.10  # m
 
@@ -116,12 +121,19 @@ class PathFollower:
         self.progress = self._project(p)
         goal = self.points[-1]
         to_goal = math.hypot(goal[0] - pose[0], goal[1] - pose[1])
-        if to_goal < g.goal_tolerance and self.length - self.progress < g.goal_tolerance + g.lookahead:
+        if (
+            to_goal < g.goal_tolerance
+            and self.length - self.progress < g.goal_tolerance + g.lookahead
+        ):
             return BaseCommand(0.0, 0.0, True, to_goal, 0.0)
         via = self._at(min(self.progress + g.lookahead, self.length))
         dx, dy = float(via[0] - p[0]), float(via[1] - p[1])
         heading_error = wrap(math.atan2(dy, dx) - pose[2])
-        rate = 0.0 if self._last_heading_error is None else wrap(heading_error - self._last_heading_error) / dt
+        rate = (
+            0.0
+            if self._last_heading_error is None
+            else wrap(heading_error - self._last_heading_error) / dt
+        )
         self._last_heading_error = heading_error
         v = g.linear_gain * math.hypot(dx, dy) * max(0.0, math.cos(heading_error))
         w = g.heading_gain * heading_error + g.heading_d_gain * rate
@@ -134,14 +146,14 @@ class TurnDriveTurnGains:
     # travels k r T < r, so it cannot overshoot the goal. Under load the controller stalled for
     # 0.8 s (sim) at RTF 3; with 1.0/s a 0.37 m/s drive then overshot by 0.2 m.
     linear_gain: float = 0.5
-    angular_gain: float = 2.0    # 1/s
-    position_tolerance: float = 0.02   # m
+    angular_gain: float = 2.0  # 1/s
+    position_tolerance: float = 0.02  # m
     angle_tolerance: float = np.deg2rad(2.0)  # rad
     drive_heading_tolerance: float = np.deg2rad(10.0)  # turn first if pointing further off
-    min_linear: float = 0.02     # m/s, so the last centimetres do not take forever
-    min_angular: float = 0.05    # rad/s
-    latch: float = 0.75          # position latched within this fraction of position_tolerance
-    near: float = 0.10           # m, the drive keeps driving (no turn on the spot) this close
+    min_linear: float = 0.02  # m/s, so the last centimetres do not take forever
+    min_angular: float = 0.05  # rad/s
+    latch: float = 0.75  # position latched within this fraction of position_tolerance
+    near: float = 0.10  # m, the drive keeps driving (no turn on the spot) this close
     reverse_distance: float = 0.5  # m, past a goal this close: back up onto it, do not turn round
 
 
@@ -181,9 +193,13 @@ class TurnDriveTurn:
             self.at_position = False
         if self.at_position:
             self.state = 3
-            if abs(alpha) < g.latch * g.angle_tolerance:  # stop inside the tolerance, not on its edge
+            if (
+                abs(alpha) < g.latch * g.angle_tolerance
+            ):  # stop inside the tolerance, not on its edge
                 return BaseCommand(0.0, 0.0, r < g.position_tolerance, r, alpha)
-            return BaseCommand(0.0, _at_least(g.angular_gain * alpha, g.min_angular), False, r, alpha)
+            return BaseCommand(
+                0.0, _at_least(g.angular_gain * alpha, g.min_angular), False, r, alpha
+            )
         beta = wrap(math.atan2(dy, dx) - pose[2])
         near = r < g.near
         # Close to the goal and past it: back up onto it rather than turning around.
@@ -194,7 +210,9 @@ class TurnDriveTurn:
         drifting = abs(bearing) > g.drive_heading_tolerance and not (self.state == 2 and near)
         if self.state != 2 and abs(bearing) > g.drive_heading_tolerance / 2 or drifting:
             self.state = 1
-            return BaseCommand(0.0, _at_least(g.angular_gain * bearing, g.min_angular), False, r, alpha)
+            return BaseCommand(
+                0.0, _at_least(g.angular_gain * bearing, g.min_angular), False, r, alpha
+            )
         self.state = 2
         v = direction * max(g.linear_gain * r * abs(math.cos(bearing)), g.min_linear)
         w = g.angular_gain * bearing * min(1.0, r / g.near)
@@ -245,5 +263,7 @@ class MotionWindow:
             return fastest
         # The sample at or before the window's start bounds it; from there on no gap may hide motion.
         bound = first if first < len(times) and times[first] == start else first - 1
-        observed = bound >= 0 and all(b - a <= max_gap for a, b in zip(times[bound:], times[bound + 1:]))
+        observed = bound >= 0 and all(
+            b - a <= max_gap for a, b in zip(times[bound:], times[bound + 1 :])
+        )
         return fastest if observed else math.inf

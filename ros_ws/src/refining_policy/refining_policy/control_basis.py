@@ -5,6 +5,7 @@ Jacobian (task rows x joints) and the desired task velocity. `subject_to` compos
 priority, so that a subordinate acts only in the null space of its superiors; the paper writes
 this `subordinate ◁ superior`. No rclpy here: the node and the benchmarks call these functions.
 """
+
 from __future__ import annotations
 
 import math
@@ -40,10 +41,12 @@ def _svd(matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return np.linalg.svd(matrix, full_matrices=False)
     lwork = _SVD_LWORK.get(shape)
     if lwork is None:
-        lwork = _SVD_LWORK[shape] = int(lapack.dgesdd_lwork(*shape, compute_uv=1, full_matrices=0)[0])
+        lwork = _SVD_LWORK[shape] = int(
+            lapack.dgesdd_lwork(*shape, compute_uv=1, full_matrices=0)[0]
+        )
     u, s, vt, info = lapack.dgesdd(matrix, compute_uv=1, full_matrices=0, lwork=lwork)
     if info != 0:
-        return np.linalg.svd(matrix, full_matrices=False)   # raises LinAlgError as it always did
+        return np.linalg.svd(matrix, full_matrices=False)  # raises LinAlgError as it always did
     return u, s, vt
 
 
@@ -58,13 +61,17 @@ def _svd_inverse(jacobian: np.ndarray, damping: float) -> tuple[np.ndarray, np.n
     return pinv, vt[:rank]
 
 
-def _damped_solve(jacobian: np.ndarray, gram: np.ndarray, residual: np.ndarray, damping: float) -> np.ndarray:
+def _damped_solve(
+    jacobian: np.ndarray, gram: np.ndarray, residual: np.ndarray, damping: float
+) -> np.ndarray:
     """J^+ r with the damped pseudo-inverse J^T (J J^T + l^2 I)^-1, by a Cholesky solve of the
     small normal equations (`gram` = J J^T): the same inverse as the SVD's V S / (S^2 + l^2) U^T
     at a fraction of the cost, where the row space (for a projector) is not needed."""
     damped = gram + _scaled_eye(len(gram), damping * damping)
     _, x, info = lapack.dposv(damped, residual)
-    if info != 0:   # not positive definite: no damping on a singular J (the SVD's answer, NaN or not)
+    if (
+        info != 0
+    ):  # not positive definite: no damping on a singular J (the SVD's answer, NaN or not)
         return _svd_inverse(jacobian, damping)[0] @ residual
     return jacobian.T @ x
 
@@ -98,8 +105,8 @@ def _row_space(jacobian: np.ndarray) -> np.ndarray | None:
         return None
     diagonal = np.abs(np.diagonal(qr)).tolist()
     root_m = math.sqrt(m)
-    keep_above = RANK_TOLERANCE * max(root_m * diagonal[0], 1.0)   # >= the SVD's threshold
-    drop_below = RANK_TOLERANCE * max(diagonal[0], 1.0)            # <= the SVD's threshold
+    keep_above = RANK_TOLERANCE * max(root_m * diagonal[0], 1.0)  # >= the SVD's threshold
+    drop_below = RANK_TOLERANCE * max(diagonal[0], 1.0)  # <= the SVD's threshold
     rank = 0
     while rank < len(diagonal) and diagonal[rank] > 2.0 ** (rank + 1) * keep_above:
         rank += 1
@@ -111,7 +118,9 @@ def _row_space(jacobian: np.ndarray) -> np.ndarray | None:
     return q.T if info == 0 else None
 
 
-def _solve_and_rows(jacobian: np.ndarray, residual: np.ndarray, damping: float) -> tuple[np.ndarray, np.ndarray]:
+def _solve_and_rows(
+    jacobian: np.ndarray, residual: np.ndarray, damping: float
+) -> tuple[np.ndarray, np.ndarray]:
     """(J^+ r with the damped inverse, rows spanning J's row space), as `_svd_inverse` gives them."""
     rows = _row_space(jacobian)
     if rows is None:
@@ -140,7 +149,7 @@ def null_space_projector(jacobian: np.ndarray) -> np.ndarray:
 
 def clamp_norm(vector: np.ndarray, limit: float) -> np.ndarray:
     """Scale `vector` down to norm `limit` (keeps its direction): a speed limit per task."""
-    norm = math.sqrt(vector.dot(vector))   # np.linalg.norm's own formula, without its overhead
+    norm = math.sqrt(vector.dot(vector))  # np.linalg.norm's own formula, without its overhead
     return vector if norm <= limit or norm == 0.0 else vector * (limit / norm)
 
 
@@ -157,8 +166,12 @@ def _clamped_rows(rows: list[list[float]], gain: float, limit: float) -> np.ndar
 
 def stack(name: str, tasks: list[Task]) -> Task:
     """Concurrent objectives of equal priority (e.g. both palms) as one task."""
-    return Task(name, np.concatenate([t.error for t in tasks]),
-                np.vstack([t.jacobian for t in tasks]), np.concatenate([t.velocity for t in tasks]))
+    return Task(
+        name,
+        np.concatenate([t.error for t in tasks]),
+        np.vstack([t.jacobian for t in tasks]),
+        np.concatenate([t.velocity for t in tasks]),
+    )
 
 
 def subject_to(*tasks: Task, damping: float = 1e-3) -> np.ndarray:
@@ -181,13 +194,15 @@ def subject_to(*tasks: Task, damping: float = 1e-3) -> np.ndarray:
     active = [task for task in tasks if task.jacobian.shape[0]]
     if not active:
         return np.zeros(n)
-    qdot = projector = None   # zero, the identity
+    qdot = projector = None  # zero, the identity
     for task in active[:-1]:
         if projector is None:
             step, rows = _solve_and_rows(task.jacobian, task.velocity, damping)
             qdot, projector = step, _scaled_eye(n, 1.0) - rows.T @ rows
         else:
-            step, rows = _solve_and_rows(task.jacobian @ projector, task.velocity - task.jacobian @ qdot, damping)
+            step, rows = _solve_and_rows(
+                task.jacobian @ projector, task.velocity - task.jacobian @ qdot, damping
+            )
             # Project once more so that damping never lets motion escape the superiors' null space.
             qdot = qdot + projector @ step
             projector = projector - (projector @ rows.T) @ rows
@@ -195,12 +210,21 @@ def subject_to(*tasks: Task, damping: float = 1e-3) -> np.ndarray:
     if projector is None:
         return _damped_solve(task.jacobian, task.jacobian @ task.jacobian.T, task.velocity, damping)
     projected = task.jacobian @ projector
-    step = _damped_solve(projected, projected @ projected.T, task.velocity - task.jacobian @ qdot, damping)
+    step = _damped_solve(
+        projected, projected @ projected.T, task.velocity - task.jacobian @ qdot, damping
+    )
     return qdot + projector @ step
 
 
-def position_task(name: str, positions: np.ndarray, jacobians: np.ndarray, references: np.ndarray,
-                  gain: float, max_speed: float, axes: np.ndarray | None = None) -> Task:
+def position_task(
+    name: str,
+    positions: np.ndarray,
+    jacobians: np.ndarray,
+    references: np.ndarray,
+    gain: float,
+    max_speed: float,
+    axes: np.ndarray | None = None,
+) -> Task:
     """pi_p: control points (k x 3, linear Jacobians k x 3 x n) toward reference positions.
 
     `axes` (k x a x 3) restricts each point to the given unit directions (rows of the task), as
@@ -212,12 +236,12 @@ def position_task(name: str, positions: np.ndarray, jacobians: np.ndarray, refer
     k = min(len(positions), len(jacobians), len(references))
     if k == 0:
         return Task(name, np.zeros(0), np.zeros((0, n)), np.zeros(0))
-    diff = np.asarray(references, float)[:k] - np.asarray(positions, float)[:k]   # k x 3
+    diff = np.asarray(references, float)[:k] - np.asarray(positions, float)[:k]  # k x 3
     jacobians = jacobians[:k]
     if axes is None:
         err, rows = diff, jacobians.reshape(-1, n)
     else:
-        basis = np.asarray(axes, float)[:k]                                       # k x a x 3
+        basis = np.asarray(axes, float)[:k]  # k x a x 3
         err, rows = (basis @ diff[:, :, None])[:, :, 0], (basis @ jacobians).reshape(-1, n)
     return Task(name, err.reshape(-1), rows, _clamped_rows(err.tolist(), gain, max_speed))
 
@@ -244,20 +268,38 @@ def rotation_error(rotation: np.ndarray, reference: np.ndarray) -> np.ndarray:
     return np.array(_axis_angle((reference @ rotation.T).tolist()))
 
 
-def orientation_task(name: str, rotations: np.ndarray, jacobians: np.ndarray, references: np.ndarray,
-                     gain: float, max_rate: float) -> Task:
+def orientation_task(
+    name: str,
+    rotations: np.ndarray,
+    jacobians: np.ndarray,
+    references: np.ndarray,
+    gain: float,
+    max_rate: float,
+) -> Task:
     """pi_r: control frames (k x 3 x 3, angular Jacobians k x 3 x n) toward reference orientations."""
     rotations, references = np.asarray(rotations, float), np.asarray(references, float)
     k = min(len(rotations), len(references))
-    relative = references[:k] @ rotations[:k].transpose(0, 2, 1)   # every frame's error rotation at once
+    relative = references[:k] @ rotations[:k].transpose(
+        0, 2, 1
+    )  # every frame's error rotation at once
     errs = [_axis_angle(r) for r in relative.tolist()]
     jacobians = np.asarray(jacobians, float)
-    return Task(name, np.array(errs).reshape(-1), jacobians.reshape(-1, jacobians.shape[-1]),
-                _clamped_rows(errs, gain, max_rate))
+    return Task(
+        name,
+        np.array(errs).reshape(-1),
+        jacobians.reshape(-1, jacobians.shape[-1]),
+        _clamped_rows(errs, gain, max_rate),
+    )
 
 
-def force_task(name: str, forces: np.ndarray, references: np.ndarray, jacobians: np.ndarray,
-               gain: float, max_speed: float) -> Task:
+def force_task(
+    name: str,
+    forces: np.ndarray,
+    references: np.ndarray,
+    jacobians: np.ndarray,
+    gain: float,
+    max_speed: float,
+) -> Task:
     """pi_f: move each contact along its pushing direction by admittance, v = k (f_ref - f).
 
     `forces` are the measured normal forces (N, positive pressing), `jacobians` (k x n) the rows
@@ -266,6 +308,6 @@ def force_task(name: str, forces: np.ndarray, references: np.ndarray, jacobians:
     away from applied forces".
     """
     err = np.asarray(references, float) - np.asarray(forces, float)
-    vel = np.minimum(np.maximum(gain * err, -max_speed), max_speed)   # np.clip, without its overhead
+    vel = np.minimum(np.maximum(gain * err, -max_speed), max_speed)  # np.clip, without its overhead
     jac = np.asarray(jacobians, float)
     return Task(name, err, jac if jac.ndim == 2 else jac[None], vel)

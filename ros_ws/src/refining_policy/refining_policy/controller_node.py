@@ -8,6 +8,7 @@ It publishes /joint_command (position targets by name) and /cmd_vel when they ch
 every `keepalive` seconds (the simulator holds the last command and stops the base after its
 cmd_vel_timeout), and /controller/status at `status_rate`. Every time is sim time from the stamps.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -34,72 +35,304 @@ STALL_GAP = 0.5  # s sim without a cycle: this process stalled (skipped ticks ar
 
 # name: (settings group or None for top level, field, description, low, high)
 PARAMETERS = {
-    "control_rate": (None, None, "most control cycles per second of sim time; a cycle runs on a "
-                     "/joint_states message (Hz)", 1.0, 1000.0),
-    "status_rate": (None, None, "/controller/status messages per second of sim time (Hz)", 0.1, 200.0),
-    "keepalive": (None, None, "an unchanged /cmd_vel or /joint_command is sent again after this "
-                  "long (s, sim; under the simulator's cmd_vel_timeout)", 0.01, 5.0),
-    "input_timeout": (None, "input_timeout", "joint_states / wrench / odom older than this stop the robot (s)", 0.01, 10.0),
-    "reach_standoff": (None, "reach_standoff", "reach: palm face distance outside the box side (m)", 0.0, 0.5),
+    "control_rate": (
+        None,
+        None,
+        "most control cycles per second of sim time; a cycle runs on a /joint_states message (Hz)",
+        1.0,
+        1000.0,
+    ),
+    "status_rate": (
+        None,
+        None,
+        "/controller/status messages per second of sim time (Hz)",
+        0.1,
+        200.0,
+    ),
+    "keepalive": (
+        None,
+        None,
+        "an unchanged /cmd_vel or /joint_command is sent again after this "
+        "long (s, sim; under the simulator's cmd_vel_timeout)",
+        0.01,
+        5.0,
+    ),
+    "input_timeout": (
+        None,
+        "input_timeout",
+        "joint_states / wrench / odom older than this stop the robot (s)",
+        0.01,
+        10.0,
+    ),
+    "reach_standoff": (
+        None,
+        "reach_standoff",
+        "reach: palm face distance outside the box side (m)",
+        0.0,
+        0.5,
+    ),
     # the task's name (palm_bringup/config/<scenario>.yaml): the palms squeeze the box across its y
     # (the policy approaches its x face, front_angle pi), so half of it is the squeeze's half width
     "box_size_y": (None, None, "box size along its y, across the squeeze (m)", 0.02, 2.0),
-    "max_joint_lead": (None, "max_joint_lead", "max lead of commanded over measured joint position (rad)", 0.001, 1.0),
+    "max_joint_lead": (
+        None,
+        "max_joint_lead",
+        "max lead of commanded over measured joint position (rad)",
+        0.001,
+        1.0,
+    ),
     "position_gain": ("arm", "position_gain", "pi_p gain (1/s)", 0.0, 20.0),
     "max_speed": ("arm", "max_speed", "pi_p speed limit per control point (m/s)", 0.001, 1.0),
     "orientation_gain": ("arm", "orientation_gain", "pi_r gain (1/s)", 0.0, 20.0),
     "max_rate": ("arm", "max_rate", "pi_r rate limit (rad/s)", 0.001, 5.0),
     "force_gain": ("arm", "force_gain", "pi_f admittance (m/s per N)", 0.0, 0.1),
     "max_force_speed": ("arm", "max_force_speed", "pi_f speed limit (m/s)", 0.001, 0.5),
-    "comply_rotation_gain": ("arm", "comply_rotation_gain", "comply: palm turn rate per N of heel/tips imbalance (rad/s/N)", 0.0, 1.0),
+    "comply_rotation_gain": (
+        "arm",
+        "comply_rotation_gain",
+        "comply: palm turn rate per N of heel/tips imbalance (rad/s/N)",
+        0.0,
+        1.0,
+    ),
     "damping": ("arm", "damping", "damped least-squares factor", 1e-6, 1.0),
-    "contact_threshold": ("arm", "contact_threshold", "normal force above which a sensor is in contact (N)", 0.01, 50.0),
-    "guarded_force": ("arm", "guarded_force", "guarded move: force reference once touching (N)", 0.01, 50.0),
+    "contact_threshold": (
+        "arm",
+        "contact_threshold",
+        "normal force above which a sensor is in contact (N)",
+        0.01,
+        50.0,
+    ),
+    "guarded_force": (
+        "arm",
+        "guarded_force",
+        "guarded move: force reference once touching (N)",
+        0.01,
+        50.0,
+    ),
     "guarded_speed": ("arm", "guarded_speed", "guarded move: approach speed (m/s)", 0.001, 0.5),
-    "guarded_overshoot": ("arm", "guarded_overshoot", "guarded move: pi_p goal depth inside the box face (m)", 0.0, 0.2),
+    "guarded_overshoot": (
+        "arm",
+        "guarded_overshoot",
+        "guarded move: pi_p goal depth inside the box face (m)",
+        0.0,
+        0.2,
+    ),
     "comply_force": ("arm", "comply_force", "comply: pressing force per palm (N)", 0.1, 200.0),
     "lift_force": ("arm", "lift_force", "lift: inward squeezing force per palm (N)", 0.1, 300.0),
     "lift_speed": ("arm", "lift_speed", "lift: palms' rise speed limit (m/s)", 0.001, 0.5),
-    "lift_grip": ("arm", "lift_grip", "lift: fraction of lift_force every palm reaches before rising", 0.0, 1.0),
-    "lift_tolerance": ("arm", "lift_tolerance", "lift: converged within this of the goal (m)", 0.001, 0.2),
-    "reach_position_tolerance": ("arm", "reach_position_tolerance", "reach: converged within (m)", 0.001, 0.2),
-    "reach_angle_tolerance": ("arm", "reach_angle_tolerance", "reach: converged within (rad)", 0.001, 0.5),
+    "lift_grip": (
+        "arm",
+        "lift_grip",
+        "lift: fraction of lift_force every palm reaches before rising",
+        0.0,
+        1.0,
+    ),
+    "lift_tolerance": (
+        "arm",
+        "lift_tolerance",
+        "lift: converged within this of the goal (m)",
+        0.001,
+        0.2,
+    ),
+    "reach_position_tolerance": (
+        "arm",
+        "reach_position_tolerance",
+        "reach: converged within (m)",
+        0.001,
+        0.2,
+    ),
+    "reach_angle_tolerance": (
+        "arm",
+        "reach_angle_tolerance",
+        "reach: converged within (rad)",
+        0.001,
+        0.5,
+    ),
     "max_linear": ("base", "max_linear", "base speed limit (m/s)", 0.01, 3.0),
     "max_angular": ("base", "max_angular", "base turn-rate limit (rad/s)", 0.01, 6.0),
     "max_linear_acc": ("base", "max_linear_acc", "base acceleration limit (m/s^2)", 0.01, 20.0),
-    "max_angular_acc": ("base", "max_angular_acc", "base angular acceleration limit (rad/s^2)", 0.01, 50.0),
-    "lookahead": ("path", "lookahead", "follow_path: via point distance ahead on the path (m)", 0.05, 5.0),
-    "path_linear_gain": ("path", "linear_gain", "follow_path: P gain on via-point distance (1/s)", 0.0, 20.0),
-    "path_heading_gain": ("path", "heading_gain", "follow_path: P gain on heading (1/s)", 0.0, 20.0),
-    "path_heading_d_gain": ("path", "heading_d_gain", "follow_path: D gain on heading (s)", 0.0, 5.0),
-    "path_goal_tolerance": ("path", "goal_tolerance", "follow_path: converged within (m)", 0.005, 2.0),
+    "max_angular_acc": (
+        "base",
+        "max_angular_acc",
+        "base angular acceleration limit (rad/s^2)",
+        0.01,
+        50.0,
+    ),
+    "lookahead": (
+        "path",
+        "lookahead",
+        "follow_path: via point distance ahead on the path (m)",
+        0.05,
+        5.0,
+    ),
+    "path_linear_gain": (
+        "path",
+        "linear_gain",
+        "follow_path: P gain on via-point distance (1/s)",
+        0.0,
+        20.0,
+    ),
+    "path_heading_gain": (
+        "path",
+        "heading_gain",
+        "follow_path: P gain on heading (1/s)",
+        0.0,
+        20.0,
+    ),
+    "path_heading_d_gain": (
+        "path",
+        "heading_d_gain",
+        "follow_path: D gain on heading (s)",
+        0.0,
+        5.0,
+    ),
+    "path_goal_tolerance": (
+        "path",
+        "goal_tolerance",
+        "follow_path: converged within (m)",
+        0.005,
+        2.0,
+    ),
     "tdt_linear_gain": ("tdt", "linear_gain", "turn_drive_turn: drive gain (1/s)", 0.0, 20.0),
     "tdt_angular_gain": ("tdt", "angular_gain", "turn_drive_turn: turn gain (1/s)", 0.0, 20.0),
-    "tdt_position_tolerance": ("tdt", "position_tolerance", "turn_drive_turn: converged within (m)", 0.002, 1.0),
-    "tdt_angle_tolerance": ("tdt", "angle_tolerance", "turn_drive_turn: converged within (rad)", 0.002, 1.0),
-    "tdt_drive_heading_tolerance": ("tdt", "drive_heading_tolerance", "turn_drive_turn: turn first if the goal bearing exceeds (rad)", 0.01, 1.5),
+    "tdt_position_tolerance": (
+        "tdt",
+        "position_tolerance",
+        "turn_drive_turn: converged within (m)",
+        0.002,
+        1.0,
+    ),
+    "tdt_angle_tolerance": (
+        "tdt",
+        "angle_tolerance",
+        "turn_drive_turn: converged within (rad)",
+        0.002,
+        1.0,
+    ),
+    "tdt_drive_heading_tolerance": (
+        "tdt",
+        "drive_heading_tolerance",
+        "turn_drive_turn: turn first if the goal bearing exceeds (rad)",
+        0.01,
+        1.5,
+    ),
     "plan_base_speed": ("plan", "base_speed", "execute_plan: PUSH/PULL speed (m/s)", 0.001, 0.5),
-    "plan_joint_speed": ("plan", "joint_speed", "execute_plan: LIFT/LOWER/TILT speed (rad/s)", 0.001, 2.0),
-    "plan_force": ("plan", "force_reference", "execute_plan: palm normal force to keep (N)", 0.0, 100.0),
-    "plan_force_gain": ("plan", "force_gain", "execute_plan: base admittance (m/s per N)", 0.0, 0.1),
-    "plan_max_force_offset": ("plan", "max_force_offset", "execute_plan: max base offset for force (m)", 0.0, 0.2),
-    "plan_max_start_offset": ("plan", "max_start_offset", "execute_plan: refuse a plan whose arm/palm start is farther than this from the measured joints (rad)", 0.001, 0.5),
-    "corner_palm_angle": ("corner", "palm_angle", "corner guarded_move: palm pitch for the contact (rad, tips down < 0)", -1.5, 1.5),
-    "corner_contact_offset": ("corner", "contact_offset", "corner guarded_move: contact point from the palm centre towards the tips (m)", -0.12, 0.12),
-    "corner_approach_height": ("corner", "approach_height", "corner guarded_move: contact point height before the lift (m)", 0.0, 0.3),
-    "corner_approach_speed": ("corner", "approach_speed", "corner guarded_move: base speed to the edge (m/s)", 0.001, 0.3),
-    "corner_lift_rate": ("corner", "lift_rate", "corner guarded_move: arm rate until touch (rad/s)", 0.001, 0.5),
-    "corner_force_gain": ("corner", "force_gain", "corner guarded_move: arm admittance after touch (rad/s per N)", 0.0, 0.5),
-    "corner_force_reference": ("corner", "force_reference", "corner guarded_move: palm force kept after touch (N)", 0.01, 20.0),
-    "corner_contact_threshold": ("corner", "contact_threshold", "corner guarded_move: palm force that is the touch (N)", 0.01, 20.0),
-    "corner_max_lift": ("corner", "max_lift", "corner guarded_move: arm rise without a touch that fails the move (rad)", 0.01, 1.5),
-    "corner_redrive_tolerance": ("corner", "redrive_tolerance", "corner guarded_move: before the touch the arm waits while the contact point is this far off the refined edge (m)", 0.001, 0.1),
+    "plan_joint_speed": (
+        "plan",
+        "joint_speed",
+        "execute_plan: LIFT/LOWER/TILT speed (rad/s)",
+        0.001,
+        2.0,
+    ),
+    "plan_force": (
+        "plan",
+        "force_reference",
+        "execute_plan: palm normal force to keep (N)",
+        0.0,
+        100.0,
+    ),
+    "plan_force_gain": (
+        "plan",
+        "force_gain",
+        "execute_plan: base admittance (m/s per N)",
+        0.0,
+        0.1,
+    ),
+    "plan_max_force_offset": (
+        "plan",
+        "max_force_offset",
+        "execute_plan: max base offset for force (m)",
+        0.0,
+        0.2,
+    ),
+    "plan_max_start_offset": (
+        "plan",
+        "max_start_offset",
+        "execute_plan: refuse a plan whose arm/palm start is farther than this from the measured joints (rad)",
+        0.001,
+        0.5,
+    ),
+    "corner_palm_angle": (
+        "corner",
+        "palm_angle",
+        "corner guarded_move: palm pitch for the contact (rad, tips down < 0)",
+        -1.5,
+        1.5,
+    ),
+    "corner_contact_offset": (
+        "corner",
+        "contact_offset",
+        "corner guarded_move: contact point from the palm centre towards the tips (m)",
+        -0.12,
+        0.12,
+    ),
+    "corner_approach_height": (
+        "corner",
+        "approach_height",
+        "corner guarded_move: contact point height before the lift (m)",
+        0.0,
+        0.3,
+    ),
+    "corner_approach_speed": (
+        "corner",
+        "approach_speed",
+        "corner guarded_move: base speed to the edge (m/s)",
+        0.001,
+        0.3,
+    ),
+    "corner_lift_rate": (
+        "corner",
+        "lift_rate",
+        "corner guarded_move: arm rate until touch (rad/s)",
+        0.001,
+        0.5,
+    ),
+    "corner_force_gain": (
+        "corner",
+        "force_gain",
+        "corner guarded_move: arm admittance after touch (rad/s per N)",
+        0.0,
+        0.5,
+    ),
+    "corner_force_reference": (
+        "corner",
+        "force_reference",
+        "corner guarded_move: palm force kept after touch (N)",
+        0.01,
+        20.0,
+    ),
+    "corner_contact_threshold": (
+        "corner",
+        "contact_threshold",
+        "corner guarded_move: palm force that is the touch (N)",
+        0.01,
+        20.0,
+    ),
+    "corner_max_lift": (
+        "corner",
+        "max_lift",
+        "corner guarded_move: arm rise without a touch that fails the move (rad)",
+        0.01,
+        1.5,
+    ),
+    "corner_redrive_tolerance": (
+        "corner",
+        "redrive_tolerance",
+        "corner guarded_move: before the touch the arm waits while the contact point is this far off the refined edge (m)",
+        0.001,
+        0.1,
+    ),
 }
 
 
 def _defaults() -> dict[str, float]:
     s = LoopSettings()
-    out = {"control_rate": 100.0, "status_rate": 20.0, "keepalive": 0.1, "box_size_y": 2.0 * s.box_half_width}
+    out = {
+        "control_rate": 100.0,
+        "status_rate": 20.0,
+        "keepalive": 0.1,
+        "box_size_y": 2.0 * s.box_half_width,
+    }
     for name, (group, fld, *_rest) in PARAMETERS.items():
         if fld is not None:
             out[name] = float(getattr(getattr(s, group) if group else s, fld))
@@ -109,15 +342,23 @@ def _defaults() -> dict[str, float]:
 def settings_from(values: dict[str, float]) -> LoopSettings:
     """LoopSettings from a full set of parameter values."""
     base = LoopSettings()
-    groups: dict[str, dict] = {"arm": {}, "base": {}, "path": {}, "tdt": {}, "plan": {}, "corner": {}}
+    groups: dict[str, dict] = {
+        "arm": {},
+        "base": {},
+        "path": {},
+        "tdt": {},
+        "plan": {},
+        "corner": {},
+    }
     top = {}
     for name, (group, fld, *_rest) in PARAMETERS.items():
         if fld is None:
             continue
         (groups[group] if group else top)[fld] = values[name]
     top["box_half_width"] = values["box_size_y"] / 2.0
-    return dataclasses.replace(base, **top, **{g: dataclasses.replace(getattr(base, g), **kw)
-                                               for g, kw in groups.items()})
+    return dataclasses.replace(
+        base, **top, **{g: dataclasses.replace(getattr(base, g), **kw) for g, kw in groups.items()}
+    )
 
 
 class ControllerNode(ProjectNode):
@@ -125,8 +366,14 @@ class ControllerNode(ProjectNode):
         super().__init__("controller")
         for name, value in _defaults().items():
             _, _, text, lo, hi = PARAMETERS[name]
-            self.declare_parameter(name, value, ParameterDescriptor(
-                description=text, floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi)]))
+            self.declare_parameter(
+                name,
+                value,
+                ParameterDescriptor(
+                    description=text,
+                    floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi)],
+                ),
+            )
         self.values = {n: self.get_parameter(n).value for n in PARAMETERS}
         start = self._check_parameters([])
         if not start.successful:
@@ -138,7 +385,9 @@ class ControllerNode(ProjectNode):
         self.joint_pub = self.create_publisher(JointState, "/joint_command", PUBLISH_QOS)
         self.cmd_pub = self.create_publisher(Twist, "/cmd_vel", PUBLISH_QOS)
         self.status_pub = self.create_publisher(DiagnosticStatus, "/controller/status", PUBLISH_QOS)
-        self.create_subscription(String, "/controller/mode", lambda m: self.loop.set_mode(m.data), COMMAND_QOS)
+        self.create_subscription(
+            String, "/controller/mode", lambda m: self.loop.set_mode(m.data), COMMAND_QOS
+        )
         self.create_subscription(PoseStamped, "/controller/target", self._on_target, COMMAND_QOS)
         self.create_subscription(Path, "/controller/path", self._on_path, COMMAND_QOS)
         self.create_subscription(JointTrajectory, "/palm_planner/plan", self._on_plan, LATCHED_QOS)
@@ -149,7 +398,7 @@ class ControllerNode(ProjectNode):
         self.wrenches: dict[tuple[str, str], object] = {}
         self.last_status = -math.inf
         self.last_report: tuple = ()  # (level, reason) of the last status published
-        self.refusals = ReasonThrottle(self.get_logger())   # per reason: none hides another
+        self.refusals = ReasonThrottle(self.get_logger())  # per reason: none hides another
         self.last_tick: float | None = None
         self.sent: dict[str, tuple[float, tuple]] = {}  # topic: (sim time, what was sent)
         self.braked = False  # the last cycle only stopped the base after a stall
@@ -160,15 +409,23 @@ class ControllerNode(ProjectNode):
         for p in params:
             if p.name in PARAMETERS:
                 if not isinstance(p.value, float) or not math.isfinite(p.value):
-                    return SetParametersResult(successful=False, reason=f"{p.name} must be a finite float")
+                    return SetParametersResult(
+                        successful=False, reason=f"{p.name} must be a finite float"
+                    )
                 values[p.name] = p.value
         if values["status_rate"] > values["control_rate"]:
-            return SetParametersResult(successful=False, reason="status_rate must not exceed control_rate")
+            return SetParametersResult(
+                successful=False, reason="status_rate must not exceed control_rate"
+            )
         if values["guarded_force"] <= values["contact_threshold"]:
-            return SetParametersResult(successful=False, reason="guarded_force must exceed contact_threshold")
+            return SetParametersResult(
+                successful=False, reason="guarded_force must exceed contact_threshold"
+            )
         if values["corner_force_reference"] <= values["corner_contact_threshold"]:
-            return SetParametersResult(successful=False,
-                                       reason="corner_force_reference must exceed corner_contact_threshold")
+            return SetParametersResult(
+                successful=False,
+                reason="corner_force_reference must exceed corner_contact_threshold",
+            )
         return SetParametersResult(successful=True)
 
     def _apply_parameters(self, params) -> None:
@@ -181,7 +438,9 @@ class ControllerNode(ProjectNode):
         self.loop.set_target(msg.header.frame_id, (p.x, p.y, p.z), (q.x, q.y, q.z, q.w))
 
     def _on_path(self, msg: Path) -> None:
-        self.loop.set_path([(ps.pose.position.x, ps.pose.position.y) for ps in msg.poses], msg.header.frame_id)
+        self.loop.set_path(
+            [(ps.pose.position.x, ps.pose.position.y) for ps in msg.poses], msg.header.frame_id
+        )
 
     def _on_plan(self, msg: JointTrajectory) -> None:
         self.loop.set_plan(list(msg.joint_names), [list(pt.positions) for pt in msg.points])
@@ -190,15 +449,18 @@ class ControllerNode(ProjectNode):
         try:
             self.loop.set_robot(msg.data)
         except (ValueError, RuntimeError) as exc:
-            self.get_logger().warning(f"robot_description refused: {exc}")   # a refusal: WARN
+            self.get_logger().warning(f"robot_description refused: {exc}")  # a refusal: WARN
             return
         for palm in self.loop.kin.palms:
             for sensor in ("heel", "tips"):
                 if (palm.name, sensor) not in self.wrenches:
                     self.wrenches[(palm.name, sensor)] = self.inputs.subscribe(
-                        WrenchStamped, f"/{palm.name}/{sensor}/wrench", depth=1)
-        self.get_logger().info(f"robot: {self.loop.kin.dof} arm joints, palms "
-                               f"{', '.join(p.name for p in self.loop.kin.palms) or 'none'}")
+                        WrenchStamped, f"/{palm.name}/{sensor}/wrench", depth=1
+                    )
+        self.get_logger().info(
+            f"robot: {self.loop.kin.dof} arm joints, palms "
+            f"{', '.join(p.name for p in self.loop.kin.palms) or 'none'}"
+        )
 
     def _on_joints(self, msg: JointState) -> None:
         """One control cycle at the joint states' stamp, with the newest odometry and wrenches."""
@@ -213,11 +475,15 @@ class ControllerNode(ProjectNode):
         odom = self.odom.take_latest()
         if odom is not None:
             p = odom.pose.pose.position
-            self.loop.on_odom(p.x, p.y, yaw_of(odom.pose.pose.orientation), _seconds(odom.header.stamp))
+            self.loop.on_odom(
+                p.x, p.y, yaw_of(odom.pose.pose.orientation), _seconds(odom.header.stamp)
+            )
         for (palm, sensor), polled in self.wrenches.items():
             wrench = polled.take_latest()
             if wrench is not None:
-                self.loop.on_wrench(palm, sensor, wrench.wrench.force.z, _seconds(wrench.header.stamp))
+                self.loop.on_wrench(
+                    palm, sensor, wrench.wrench.force.z, _seconds(wrench.header.stamp)
+                )
         self.last_tick = now
         if gap > STALL_GAP and not self.braked:
             # Joint states went missing for a while (this process or the simulator stalled): the
@@ -232,7 +498,9 @@ class ControllerNode(ProjectNode):
         self.braked = False
         out = self.loop.step(now, min(gap, MAX_CYCLE_GAP * period))
         if out.joint_names:
-            js = JointState(name=list(out.joint_names), position=[float(x) for x in out.joint_positions])
+            js = JointState(
+                name=list(out.joint_names), position=[float(x) for x in out.joint_positions]
+            )
             js.header.stamp = msg.header.stamp
             self._send(self.joint_pub, now, js, key=(tuple(js.name), tuple(js.position)))
         tw = Twist()
@@ -243,19 +511,31 @@ class ControllerNode(ProjectNode):
         report = (out.level, out.values.get("reason"))
         if report[1] is not None:
             self.refusals.warning(f"{out.message} ({out.values['fault']})")
-        if now - self.last_status >= 1.0 / self.values["status_rate"] - 1e-9 or now < self.last_status \
-                or report != self.last_report:
+        if (
+            now - self.last_status >= 1.0 / self.values["status_rate"] - 1e-9
+            or now < self.last_status
+            or report != self.last_report
+        ):
             self.last_status, self.last_report = now, report
-            st = DiagnosticStatus(level=bytes([out.level]), name="controller", message=out.message,
-                                  hardware_id="palm_pickup")
+            st = DiagnosticStatus(
+                level=bytes([out.level]),
+                name="controller",
+                message=out.message,
+                hardware_id="palm_pickup",
+            )
             st.values = [KeyValue(key=k, value=_text(v)) for k, v in out.values.items()]
             self.status_pub.publish(st)
 
     def _send(self, publisher, now: float, msg, key: tuple = (), force: bool = False) -> None:
         """Publishes `msg` unless the same was sent less than `keepalive` ago."""
         last = self.sent.get(publisher.topic_name)
-        if force or last is None or last[1] != key or now - last[0] >= self.values["keepalive"] - 1e-9 \
-                or now < last[0]:
+        if (
+            force
+            or last is None
+            or last[1] != key
+            or now - last[0] >= self.values["keepalive"] - 1e-9
+            or now < last[0]
+        ):
             publisher.publish(msg)
             self.sent[publisher.topic_name] = (now, key)
 

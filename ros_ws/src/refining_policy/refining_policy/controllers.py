@@ -4,6 +4,7 @@ Each controller is a small object: `reset` when its mode starts (it may remember
 were), `step` once per control cycle with the current kinematics and palm forces, returning joint
 velocities, whether it has converged, and its task errors for the status.
 """
+
 from __future__ import annotations
 
 import math
@@ -12,7 +13,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from refining_policy.control_basis import (
-    Task, force_task, orientation_task, position_task, subject_to)
+    Task,
+    force_task,
+    orientation_task,
+    position_task,
+    subject_to,
+)
 from refining_policy.kinematics import Kinematics, Palm
 
 SQUEEZE_PALMS = ("left_palm", "right_palm")
@@ -22,24 +28,24 @@ SQUEEZE_PALMS = ("left_palm", "right_palm")
 class ArmGains:
     """Gains and limits shared by the arm controllers (set from ROS parameters)."""
 
-    position_gain: float = 1.5          # 1/s
-    max_speed: float = 0.10             # m/s per control point
-    orientation_gain: float = 1.5       # 1/s
-    max_rate: float = 0.5               # rad/s
-    force_gain: float = 0.002           # m/s per N (admittance through ~3 kN/m palm pads)
-    max_force_speed: float = 0.03       # m/s
+    position_gain: float = 1.5  # 1/s
+    max_speed: float = 0.10  # m/s per control point
+    orientation_gain: float = 1.5  # 1/s
+    max_rate: float = 0.5  # rad/s
+    force_gain: float = 0.002  # m/s per N (admittance through ~3 kN/m palm pads)
+    max_force_speed: float = 0.03  # m/s
     comply_rotation_gain: float = 0.02  # rad/s per N of heel/tips imbalance
-    damping: float = 0.01               # damped least squares
-    contact_threshold: float = 1.0      # N
-    guarded_force: float = 3.0          # N, pi_f reference while in contact: a flat palm's heel and
-                                        # tips then carry 1.5 N each, clearly above contact_threshold
-    guarded_speed: float = 0.01         # m/s, approach speed of the guarded move
-    guarded_overshoot: float = 0.03     # m, pi_p goal inside the box face
-    comply_force: float = 8.0           # N per palm
-    lift_force: float = 25.0            # N per palm, inward squeeze
-    lift_speed: float = 0.03            # m/s, palms' rise (friction creeps at higher speeds in the sim)
-    lift_grip: float = 0.9              # fraction of lift_force every palm reaches before rising
-    lift_tolerance: float = 0.01        # m
+    damping: float = 0.01  # damped least squares
+    contact_threshold: float = 1.0  # N
+    guarded_force: float = 3.0  # N, pi_f reference while in contact: a flat palm's heel and
+    # tips then carry 1.5 N each, clearly above contact_threshold
+    guarded_speed: float = 0.01  # m/s, approach speed of the guarded move
+    guarded_overshoot: float = 0.03  # m, pi_p goal inside the box face
+    comply_force: float = 8.0  # N per palm
+    lift_force: float = 25.0  # N per palm, inward squeeze
+    lift_speed: float = 0.03  # m/s, palms' rise (friction creeps at higher speeds in the sim)
+    lift_grip: float = 0.9  # fraction of lift_force every palm reaches before rising
+    lift_tolerance: float = 0.01  # m
     reach_position_tolerance: float = 0.01  # m
     reach_angle_tolerance: float = np.deg2rad(3.0)  # rad
 
@@ -83,7 +89,7 @@ def squeeze_frame(box: BoxPose) -> tuple[np.ndarray, np.ndarray]:
     The box's yaw only matters modulo 90 deg: of its horizontal axes, the one closest to the
     robot's lateral axis is the squeeze axis.
     """
-    (r00, r01, _), (r10, r11, _), _ = box.rotation.tolist()   # floats: no numpy per element
+    (r00, r01, _), (r10, r11, _), _ = box.rotation.tolist()  # floats: no numpy per element
     axes = []
     for x, y in ((r00, r10), (r01, r11)):
         norm = max(math.sqrt(x * x + y * y), 1e-9)
@@ -91,7 +97,9 @@ def squeeze_frame(box: BoxPose) -> tuple[np.ndarray, np.ndarray]:
     ax, ay = max(axes, key=lambda v: abs(v[1]))
     if ay < 0:
         ax, ay = -ax, -ay
-    return np.array([ax, ay, 0.0]), np.array([ay, -ax, 0.0])  # f = a x z: away from the robot as ay >= 0
+    return np.array([ax, ay, 0.0]), np.array(
+        [ay, -ax, 0.0]
+    )  # f = a x z: away from the robot as ay >= 0
 
 
 def palm_references(box: BoxPose, offset: float) -> dict[str, tuple[np.ndarray, np.ndarray]]:
@@ -107,7 +115,10 @@ def palm_references(box: BoxPose, offset: float) -> dict[str, tuple[np.ndarray, 
         z0, z1, z2 = -side * a0, -side * a1, -side * a2
         y0, y1, y2 = z1 * f2 - z2 * f1, z2 * f0 - z0 * f2, z0 * f1 - z1 * f0  # y = z x f
         rot = np.array([[f0, y0, z0], [f1, y1, z1], [f2, y2, z2]])
-        refs[name] = (box.position + np.array([side * a0 * reach, side * a1 * reach, side * a2 * reach]), rot)
+        refs[name] = (
+            box.position + np.array([side * a0 * reach, side * a1 * reach, side * a2 * reach]),
+            rot,
+        )
     return refs
 
 
@@ -142,11 +153,20 @@ def _row_norms(rows: np.ndarray) -> list[float]:
     return [math.sqrt(r.dot(r)) for r in rows]
 
 
-def _pose_tasks(pos: np.ndarray, rot: np.ndarray, jac: np.ndarray, refs, gains: ArmGains,
-                max_speed: float) -> tuple[Task, Task]:
-    ptask = position_task("pi_p", pos, jac[:, :3], np.array([r[0] for r in refs]), gains.position_gain, max_speed)
-    rtask = orientation_task("pi_r", rot, jac[:, 3:], np.array([r[1] for r in refs]),
-                             gains.orientation_gain, gains.max_rate)
+def _pose_tasks(
+    pos: np.ndarray, rot: np.ndarray, jac: np.ndarray, refs, gains: ArmGains, max_speed: float
+) -> tuple[Task, Task]:
+    ptask = position_task(
+        "pi_p", pos, jac[:, :3], np.array([r[0] for r in refs]), gains.position_gain, max_speed
+    )
+    rtask = orientation_task(
+        "pi_r",
+        rot,
+        jac[:, 3:],
+        np.array([r[1] for r in refs]),
+        gains.orientation_gain,
+        gains.max_rate,
+    )
     return ptask, rtask
 
 
@@ -165,10 +185,14 @@ class Reach:
         refs = [targets[p.name] for p in palms]
         ptask, rtask = _pose_tasks(*_frames(kin, palms), refs, self.gains, self.gains.max_speed)
         # The tasks' errors are the reference minus the pose and the rotation errors, per palm.
-        errors = {"position_error": max(_row_norms(ptask.error.reshape(-1, 3))),
-                  "orientation_error": max(_row_norms(rtask.error.reshape(-1, 3)))}
-        converged = (errors["position_error"] < self.gains.reach_position_tolerance
-                     and errors["orientation_error"] < self.gains.reach_angle_tolerance)
+        errors = {
+            "position_error": max(_row_norms(ptask.error.reshape(-1, 3))),
+            "orientation_error": max(_row_norms(rtask.error.reshape(-1, 3))),
+        }
+        converged = (
+            errors["position_error"] < self.gains.reach_position_tolerance
+            and errors["orientation_error"] < self.gains.reach_angle_tolerance
+        )
         return ArmResult(subject_to(rtask, ptask, damping=self.gains.damping), converged, errors)
 
 
@@ -197,17 +221,38 @@ class GuardedMove:
         free = [i for i, p in enumerate(palms) if p.name not in self.touched]
         touched_at = [i for i, p in enumerate(palms) if p.name in self.touched]
         touched = [palms[i] for i in touched_at]
-        ptask = position_task("pi_p", _rows(pos, free), _rows(jac, free)[:, :3],
-                              np.array([refs[i][0] for i in free]).reshape(-1, 3), g.position_gain, g.guarded_speed)
-        rows = _normal_rows(_rows(rot, touched_at), _rows(jac, touched_at)) if touched else np.zeros((0, kin.dof))
-        ftask = force_task("pi_f", [forces[p.name].total for p in touched],
-                           [g.guarded_force] * len(touched), rows, g.force_gain, g.max_force_speed)
-        rtask = orientation_task("pi_r", rot, jac[:, 3:], np.array([r[1] for r in refs]), g.orientation_gain,
-                                 g.max_rate)
-        errors = {"force_error": max((abs(g.guarded_force - forces[p.name].total) for p in touched),
-                                     default=0.0)}
+        ptask = position_task(
+            "pi_p",
+            _rows(pos, free),
+            _rows(jac, free)[:, :3],
+            np.array([refs[i][0] for i in free]).reshape(-1, 3),
+            g.position_gain,
+            g.guarded_speed,
+        )
+        rows = (
+            _normal_rows(_rows(rot, touched_at), _rows(jac, touched_at))
+            if touched
+            else np.zeros((0, kin.dof))
+        )
+        ftask = force_task(
+            "pi_f",
+            [forces[p.name].total for p in touched],
+            [g.guarded_force] * len(touched),
+            rows,
+            g.force_gain,
+            g.max_force_speed,
+        )
+        rtask = orientation_task(
+            "pi_r", rot, jac[:, 3:], np.array([r[1] for r in refs]), g.orientation_gain, g.max_rate
+        )
+        errors = {
+            "force_error": max(
+                (abs(g.guarded_force - forces[p.name].total) for p in touched), default=0.0
+            )
+        }
         converged = len(self.touched) == len(palms) and all(
-            forces[p.name].total > g.contact_threshold for p in palms)
+            forces[p.name].total > g.contact_threshold for p in palms
+        )
         return ArmResult(subject_to(ftask, ptask, rtask, damping=g.damping), converged, errors)
 
 
@@ -233,18 +278,39 @@ class Comply:
         g = self.gains
         palms = _palms(kin)
         pos, rot, jac = _frames(kin, palms)
-        line = position_task("pi_p", pos, jac[:, :3], np.array([self.lines[p.name][0] for p in palms]),
-                             g.position_gain, g.max_speed, axes=np.array([self.lines[p.name][1] for p in palms]))
-        press = force_task("pi_f", [forces[p.name].total for p in palms], [g.comply_force] * 2,
-                           _normal_rows(rot, jac), g.force_gain, g.max_force_speed)
+        line = position_task(
+            "pi_p",
+            pos,
+            jac[:, :3],
+            np.array([self.lines[p.name][0] for p in palms]),
+            g.position_gain,
+            g.max_speed,
+            axes=np.array([self.lines[p.name][1] for p in palms]),
+        )
+        press = force_task(
+            "pi_f",
+            [forces[p.name].total for p in palms],
+            [g.comply_force] * 2,
+            _normal_rows(rot, jac),
+            g.force_gain,
+            g.max_force_speed,
+        )
         imbalance = np.array([forces[p.name].tips - forces[p.name].heel for p in palms])
-        turn_rows = (rot[:, None, :, 1] @ jac[:, 3:])[:, 0]   # about each palm's y axis
-        turn = Task("pi_r_contacts", imbalance, turn_rows,
-                    np.minimum(np.maximum(g.comply_rotation_gain * imbalance, -g.max_rate), g.max_rate))
-        in_contact = all(forces[p.name].heel > g.contact_threshold
-                         and forces[p.name].tips > g.contact_threshold for p in palms)
-        errors = {"force_error": float(np.abs(press.error).max()),
-                  "position_error": float(np.abs(line.error).max())}
+        turn_rows = (rot[:, None, :, 1] @ jac[:, 3:])[:, 0]  # about each palm's y axis
+        turn = Task(
+            "pi_r_contacts",
+            imbalance,
+            turn_rows,
+            np.minimum(np.maximum(g.comply_rotation_gain * imbalance, -g.max_rate), g.max_rate),
+        )
+        in_contact = all(
+            forces[p.name].heel > g.contact_threshold and forces[p.name].tips > g.contact_threshold
+            for p in palms
+        )
+        errors = {
+            "force_error": float(np.abs(press.error).max()),
+            "position_error": float(np.abs(line.error).max()),
+        }
         return ArmResult(subject_to(line, press, turn, damping=g.damping), in_contact, errors)
 
 
@@ -271,25 +337,42 @@ class Lift:
         palms = _palms(kin)
         pos, rot, jac = _frames(kin, palms)
         start = np.array([self.start[p.name][0] for p in palms])
-        mid0 = start.sum(axis=0) / len(start)   # np.mean's own sum and division
-        self.gripped = self.gripped or all(forces[p.name].total >= g.lift_grip * g.lift_force for p in palms)
+        mid0 = start.sum(axis=0) / len(start)  # np.mean's own sum and division
+        self.gripped = self.gripped or all(
+            forces[p.name].total >= g.lift_grip * g.lift_force for p in palms
+        )
         shift = goal - mid0 if self.gripped else np.zeros(3)
         refs = [(self.start[p.name][0] + shift, self.start[p.name][1]) for p in palms]
         ptask, rtask = _pose_tasks(pos, rot, jac, refs, g, g.lift_speed)
-        squeeze = force_task("pi_f", [forces[p.name].total for p in palms], [g.lift_force] * 2,
-                             _normal_rows(rot, jac), g.force_gain, g.max_force_speed)
+        squeeze = force_task(
+            "pi_f",
+            [forces[p.name].total for p in palms],
+            [g.lift_force] * 2,
+            _normal_rows(rot, jac),
+            g.force_gain,
+            g.max_force_speed,
+        )
         mid = pos.sum(axis=0) / len(pos)
         err = _row_norms((goal - mid)[None])[0]
         held = all(forces[p.name].total > g.contact_threshold for p in palms)
         errors = {"position_error": err, "force_error": float(np.abs(squeeze.error).max())}
-        return ArmResult(subject_to(squeeze, ptask, rtask, damping=g.damping),
-                         held and err < g.lift_tolerance, errors)
+        return ArmResult(
+            subject_to(squeeze, ptask, rtask, damping=g.damping),
+            held and err < g.lift_tolerance,
+            errors,
+        )
 
 
-def box_in_base(position_odom: np.ndarray, rotation_odom: np.ndarray, base_xy_yaw: tuple[float, float, float],
-                half_width: float) -> BoxPose:
+def box_in_base(
+    position_odom: np.ndarray,
+    rotation_odom: np.ndarray,
+    base_xy_yaw: tuple[float, float, float],
+    half_width: float,
+) -> BoxPose:
     """Express a box pose held in odom in base_link, from the planar odometry pose."""
     x, y, yaw = base_xy_yaw
     c, s = math.cos(yaw), math.sin(yaw)
-    r_bo = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])   # the transpose of odom's Rz(yaw)
-    return BoxPose(r_bo @ (np.asarray(position_odom) - [x, y, 0.0]), r_bo @ rotation_odom, half_width)
+    r_bo = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])  # the transpose of odom's Rz(yaw)
+    return BoxPose(
+        r_bo @ (np.asarray(position_odom) - [x, y, 0.0]), r_bo @ rotation_odom, half_width
+    )

@@ -3,6 +3,7 @@
 The node feeds it decoded messages and sim time and publishes what `step` returns; the
 benchmark runs the same object, so the measured cost is the node's.
 """
+
 from __future__ import annotations
 
 import math
@@ -12,15 +13,38 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from refining_policy.base_control import (
-    BaseLimits, PathFollower, PathGains, TurnDriveTurn, TurnDriveTurnGains, clamp, limit)
+    BaseLimits,
+    PathFollower,
+    PathGains,
+    TurnDriveTurn,
+    TurnDriveTurnGains,
+    clamp,
+    limit,
+)
 from refining_policy.controllers import (
-    ArmGains, Comply, GuardedMove, Lift, PalmForces, Reach, box_in_base)
+    ArmGains,
+    Comply,
+    GuardedMove,
+    Lift,
+    PalmForces,
+    Reach,
+    box_in_base,
+)
 from refining_policy.corner_stages import CornerGuardedMove, CornerGuardGains, is_corner_robot
 from refining_policy.kinematics import Kinematics
 from refining_policy.plan_execution import PlanExecutor, PlanGains, Segment, segments_from
 
-MODES = ("idle", "hold", "follow_path", "turn_drive_turn", "reach", "guarded_move", "comply", "lift",
-         "execute_plan")
+MODES = (
+    "idle",
+    "hold",
+    "follow_path",
+    "turn_drive_turn",
+    "reach",
+    "guarded_move",
+    "comply",
+    "lift",
+    "execute_plan",
+)
 BASE_MODES = ("follow_path", "turn_drive_turn", "execute_plan")
 ARM_CONTROLLERS = ("reach", "guarded_move", "comply", "lift")
 KEEP_ON_NEW_TARGET = ("idle", "hold") + ARM_CONTROLLERS
@@ -40,10 +64,10 @@ FAULTS = ("command", "reference", "input", "plan", "controller")
 class LoopSettings:
     """Everything the node exposes as parameters besides the controllers' own gains."""
 
-    input_timeout: float = 0.5          # s sim time
-    reach_standoff: float = 0.06        # m, clear of a box estimate's few-mm error, short guarded move
-    box_half_width: float = 0.1016      # m
-    max_joint_lead: float = 0.01        # rad, commanded position ahead of the measured one
+    input_timeout: float = 0.5  # s sim time
+    reach_standoff: float = 0.06  # m, clear of a box estimate's few-mm error, short guarded move
+    box_half_width: float = 0.1016  # m
+    max_joint_lead: float = 0.01  # rad, commanded position ahead of the measured one
     arm: ArmGains = field(default_factory=ArmGains)
     base: BaseLimits = field(default_factory=BaseLimits)
     path: PathGains = field(default_factory=PathGains)
@@ -80,7 +104,7 @@ class ControlLoop:
         self.mode = "idle"
         self.mode_fault = ""
         self.target_fault = ""
-        self.target: tuple[np.ndarray, np.ndarray] | None = None   # odom position, rotation
+        self.target: tuple[np.ndarray, np.ndarray] | None = None  # odom position, rotation
         self.target_serial = 0
         self.path: np.ndarray | None = None
         self.path_serial = 0
@@ -90,19 +114,24 @@ class ControlLoop:
         self.q: np.ndarray | None = None
         self.q_time = -np.inf
         self.q_fault = ""
-        self.q_out: np.ndarray | None = None   # the last joint command sent
+        self.q_out: np.ndarray | None = None  # the last joint command sent
         self.pose: tuple[float, float, float] | None = None
         self.pose_time = -np.inf
-        self.forces_z: dict[tuple[str, str], tuple[float, float]] = {}  # (palm, sensor) -> (force.z, t)
+        self.forces_z: dict[
+            tuple[str, str], tuple[float, float]
+        ] = {}  # (palm, sensor) -> (force.z, t)
         self.configure(settings)
 
     # --- configuration and inputs -------------------------------------------------------------
     def configure(self, settings: LoopSettings) -> None:
         """New gains and limits; the running controller restarts with them."""
         self.settings = settings
-        self.controllers = {"reach": Reach(settings.arm, settings.reach_standoff),
-                            "guarded_move": GuardedMove(settings.arm), "comply": Comply(settings.arm),
-                            "lift": Lift(settings.arm)}
+        self.controllers = {
+            "reach": Reach(settings.arm, settings.reach_standoff),
+            "guarded_move": GuardedMove(settings.arm),
+            "comply": Comply(settings.arm),
+            "lift": Lift(settings.arm),
+        }
         self.follower = PathFollower(settings.path)
         self.tdt = TurnDriveTurn(settings.tdt)
         self.executor = PlanExecutor(settings.plan)
@@ -110,10 +139,10 @@ class ControlLoop:
         self._restart()
 
     def _restart(self) -> None:
-        self.active: tuple | None = None   # what the running controller was started with
+        self.active: tuple | None = None  # what the running controller was started with
         self.q_cmd: np.ndarray | None = None
         self.q_hold: np.ndarray | None = None
-        self.plan_lead: np.ndarray | None = None   # arm command lead carried into execute_plan
+        self.plan_lead: np.ndarray | None = None  # arm command lead carried into execute_plan
         self.last_twist = (0.0, 0.0)
 
     def set_robot(self, urdf: str) -> None:
@@ -136,7 +165,9 @@ class ControlLoop:
             q_cmd = self.q_cmd
             self._restart()
             if mode in ARM_CONTROLLERS + ("execute_plan",):
-                self.q_cmd = q_cmd  # bumpless: the next arm controller continues from the last command
+                self.q_cmd = (
+                    q_cmd  # bumpless: the next arm controller continues from the last command
+                )
 
     def set_target(self, frame: str, position, quaternion_xyzw) -> None:
         values = np.array([*position, *quaternion_xyzw], float)
@@ -163,7 +194,9 @@ class ControlLoop:
     def set_path(self, points_xy: np.ndarray, frame: str) -> None:
         pts = np.asarray(points_xy, float).reshape(-1, 2)
         if frame != "odom" or len(pts) < 2 or not np.all(np.isfinite(pts)):
-            self.target_fault = f"path refused (frame '{frame}', {len(pts)} points; needs odom, >= 2 finite)"
+            self.target_fault = (
+                f"path refused (frame '{frame}', {len(pts)} points; needs odom, >= 2 finite)"
+            )
             return
         self.path, self.target_fault = pts, ""
         self.path_serial += 1
@@ -205,10 +238,14 @@ class ControlLoop:
         for palm in self.kin.palms:
             heel = self.forces_z.get((palm.name, "heel"))
             tips = self.forces_z.get((palm.name, "tips"))
-            fresh = [s for s in (heel, tips) if s is not None and t - s[1] <= self.settings.input_timeout]
+            fresh = [
+                s for s in (heel, tips) if s is not None and t - s[1] <= self.settings.input_timeout
+            ]
             if len(fresh) < 2:
                 if required:
-                    raise Refused(f"stale /{palm.name} wrench (none within {self.settings.input_timeout} s)")
+                    raise Refused(
+                        f"stale /{palm.name} wrench (none within {self.settings.input_timeout} s)"
+                    )
                 continue
             out[palm.name] = PalmForces.from_wrench_z(heel[0], tips[0])
         return out
@@ -225,7 +262,8 @@ class ControlLoop:
         if self.target_fault:
             raise Refused(self.target_fault, "command")
         if self.mode in BASE_MODES + ("reach", "guarded_move", "comply", "lift") and (
-                self.pose is None or t - self.pose_time > self.settings.input_timeout):
+            self.pose is None or t - self.pose_time > self.settings.input_timeout
+        ):
             raise Refused(f"stale /odom (none within {self.settings.input_timeout} s)")
 
     def step(self, t: float, dt: float) -> Output:
@@ -233,9 +271,14 @@ class ControlLoop:
             self._check_inputs(t)
             forces = self._palm_forces(t, self.mode in ARM_FORCE_MODES)
             qdot_or_q, v, w, converged, values = self._run(forces, dt)
-        except (Refused, ValueError) as exc:   # ValueError: a controller failed or not for this robot
+        except (
+            Refused,
+            ValueError,
+        ) as exc:  # ValueError: a controller failed or not for this robot
             fault = exc.fault if isinstance(exc, Refused) else "controller"
-            return self._hold_output(ERROR, f"{self.mode}: error: {exc}", {"reason": str(exc), "fault": fault})
+            return self._hold_output(
+                ERROR, f"{self.mode}: error: {exc}", {"reason": str(exc), "fault": fault}
+            )
         v, w = limit(v, w, self.last_twist, self.settings.base, dt)
         self.last_twist = (v, w)
         for name, f in forces.items():
@@ -243,8 +286,15 @@ class ControlLoop:
         values.update(mode=self.mode, converged=converged)
         self.q_hold = None
         self.q_out = np.array(qdot_or_q, dtype=float)
-        return Output(self.kin.joint_names, qdot_or_q, v, w, OK,
-                      f"{self.mode}: {'converged' if converged else 'running'}", values)
+        return Output(
+            self.kin.joint_names,
+            qdot_or_q,
+            v,
+            w,
+            OK,
+            f"{self.mode}: {'converged' if converged else 'running'}",
+            values,
+        )
 
     def brake(self) -> None:
         """The node sent zero base velocity for a cycle it skipped: accelerate from rest again."""
@@ -282,7 +332,11 @@ class ControlLoop:
         # A new reference restarts the base and plan controllers; the arm controllers keep their
         # memory (touch latch, comply lines, lift start) and only track the new reference, since
         # the policy re-sends the refined box estimate every cycle.
-        key = (mode,) if mode in KEEP_ON_NEW_TARGET else (mode, self.target_serial, self.path_serial, self.plan_serial)
+        key = (
+            (mode,)
+            if mode in KEEP_ON_NEW_TARGET
+            else (mode, self.target_serial, self.path_serial, self.plan_serial)
+        )
         starting = self.active != key
         if starting:
             self.active = key
@@ -305,9 +359,17 @@ class ControlLoop:
             if starting:
                 self.follower.reset(self.path)
             cmd = self.follower.step(self.pose, dt)
-            return self.q_entry, cmd.v, cmd.w, cmd.converged, {
-                "distance_error": cmd.distance_error, "heading_error": cmd.heading_error,
-                "path_progress": self.follower.progress / max(self.follower.length, 1e-9)}
+            return (
+                self.q_entry,
+                cmd.v,
+                cmd.w,
+                cmd.converged,
+                {
+                    "distance_error": cmd.distance_error,
+                    "heading_error": cmd.heading_error,
+                    "path_progress": self.follower.progress / max(self.follower.length, 1e-9),
+                },
+            )
         if mode == "turn_drive_turn":
             if self.target is None:
                 raise Refused("turn_drive_turn without a /controller/target", "reference")
@@ -315,9 +377,17 @@ class ControlLoop:
                 p, rot = self.target
                 self.tdt.reset((p[0], p[1], float(np.arctan2(rot[1, 0], rot[0, 0]))))
             cmd = self.tdt.step(self.pose)
-            return self.q_entry, cmd.v, cmd.w, cmd.converged, {
-                "distance_error": cmd.distance_error, "heading_error": cmd.heading_error,
-                "tdt_state": self.tdt.state}
+            return (
+                self.q_entry,
+                cmd.v,
+                cmd.w,
+                cmd.converged,
+                {
+                    "distance_error": cmd.distance_error,
+                    "heading_error": cmd.heading_error,
+                    "tdt_state": self.tdt.state,
+                },
+            )
         if mode == "execute_plan":
             return self._run_plan(forces, starting, dt)
         if self.target is None:
@@ -331,7 +401,9 @@ class ControlLoop:
             goal = box_in_base(self.target[0], self.target[1], self.pose, 0.0).position
             result = controller.step(kin, goal, forces)
         else:
-            box = box_in_base(self.target[0], self.target[1], self.pose, self.settings.box_half_width)
+            box = box_in_base(
+                self.target[0], self.target[1], self.pose, self.settings.box_half_width
+            )
             result = controller.step(kin, box, forces)
         return self._integrate(result.qdot, dt), 0.0, 0.0, result.converged, dict(result.errors)
 
@@ -343,8 +415,9 @@ class ControlLoop:
         if starting:
             self.corner_guard.reset()
         p, rot = self.target
-        cmd = self.corner_guard.step(self.kin, self.pose, p[:2], math.atan2(rot[1, 0], rot[0, 0]),
-                                     forces["palm"].total, dt)
+        cmd = self.corner_guard.step(
+            self.kin, self.pose, p[:2], math.atan2(rot[1, 0], rot[0, 0]), forces["palm"].total, dt
+        )
         return self._integrate(cmd.qdot, dt), cmd.v, cmd.w, cmd.converged, cmd.errors
 
     def _run_plan(self, forces: dict[str, PalmForces], starting: bool, dt: float):
@@ -366,6 +439,16 @@ class ControlLoop:
         q = self.q_entry.copy()
         q[ia] = clamp(cmd.arm + self.plan_lead[ia], kin.lower[ia], kin.upper[ia])
         q[ip] = clamp(cmd.palm + self.plan_lead[ip], kin.lower[ip], kin.upper[ip])
-        return q, cmd.v, cmd.w, cmd.done, {
-            "plan_segment": cmd.segment, "plan_segments": len(self.plan), "plan_segment_action": cmd.action,
-            "plan_segment_progress": cmd.progress, "force_error": self.executor.gains.force_reference - forces["palm"].total}
+        return (
+            q,
+            cmd.v,
+            cmd.w,
+            cmd.done,
+            {
+                "plan_segment": cmd.segment,
+                "plan_segments": len(self.plan),
+                "plan_segment_action": cmd.action,
+                "plan_segment_progress": cmd.progress,
+                "force_error": self.executor.gains.force_reference - forces["palm"].total,
+            },
+        )

@@ -8,6 +8,7 @@ The corner guarded move puts the palm's face under the raised near bottom edge o
 rests tilted in the corner (on the simulator's chocks: docs/planner.md "Reaching the start
 physically"), and lifts it until it touches: that contact is a start the planner plans from.
 """
+
 from __future__ import annotations
 
 import math
@@ -23,8 +24,14 @@ from refining_policy.kinematics import Kinematics
 WALL_RAY_HALF_ANGLE = math.radians(5.0)
 
 
-def wall_x_in_odom(ranges: np.ndarray, angle_min: float, angle_increment: float, range_max: float,
-                   laser_x: float, robot: tuple[float, float, float]) -> float | None:
+def wall_x_in_odom(
+    ranges: np.ndarray,
+    angle_min: float,
+    angle_increment: float,
+    range_max: float,
+    laser_x: float,
+    robot: tuple[float, float, float],
+) -> float | None:
     """The wall plane's coordinate along the robot's heading in odom (x cos yaw + y sin yaw of
     its points, the robot facing it): the robot's own coordinate plus the median range of the
     valid rays ahead plus the laser's offset in base_link (None when no ray ahead returns). With
@@ -35,7 +42,12 @@ def wall_x_in_odom(ranges: np.ndarray, angle_min: float, angle_increment: float,
     if not np.any(ahead):
         return None
     x, y, yaw = robot
-    return float(x * math.cos(yaw) + y * math.sin(yaw) + np.median(r[ahead] * np.cos(angles[ahead])) + laser_x)
+    return float(
+        x * math.cos(yaw)
+        + y * math.sin(yaw)
+        + np.median(r[ahead] * np.cos(angles[ahead]))
+        + laser_x
+    )
 
 
 def near_edge_target(box_xy: tuple[float, float], yaw: float, wall: float) -> np.ndarray:
@@ -57,8 +69,14 @@ class LeaningBox:
     tilt: float
 
 
-def box_from_touch(palm_point: np.ndarray, palm_normal: np.ndarray, wall: float, yaw: float,
-                   depth: float, height: float) -> LeaningBox | None:
+def box_from_touch(
+    palm_point: np.ndarray,
+    palm_normal: np.ndarray,
+    wall: float,
+    yaw: float,
+    depth: float,
+    height: float,
+) -> LeaningBox | None:
     """The box whose near bottom edge lies on the palm's face, from the palm (a point of its face
     and its normal, odom) and the wall plane along the heading `yaw`; `depth` is the box's extent
     along the heading. Leaning in the corner (far top edge on the wall, far bottom edge on the
@@ -73,43 +91,50 @@ def box_from_touch(palm_point: np.ndarray, palm_normal: np.ndarray, wall: float,
 
     def edge_off_face(tilt: float) -> float:
         edge_along = wall - height * math.sin(tilt) - depth * math.cos(tilt)
-        return normal_along * (edge_along - point_along) + normal_z * (depth * math.sin(tilt) - point_z)
+        return normal_along * (edge_along - point_along) + normal_z * (
+            depth * math.sin(tilt) - point_z
+        )
 
     balanced = math.atan2(depth, height)
     if edge_off_face(0.0) * edge_off_face(balanced) > 0.0:
         return None
     tilt = float(brentq(edge_off_face, 0.0, balanced, xtol=1e-9))
-    return LeaningBox(wall - (height * math.sin(tilt) + depth * math.cos(tilt)) / 2,
-                      (depth * math.sin(tilt) + height * math.cos(tilt)) / 2, tilt)
+    return LeaningBox(
+        wall - (height * math.sin(tilt) + depth * math.cos(tilt)) / 2,
+        (depth * math.sin(tilt) + height * math.cos(tilt)) / 2,
+        tilt,
+    )
 
 
 def is_corner_robot(kin: Kinematics) -> bool:
     """The palm paper's robot: one palm on a parallel arm (arm_joint) with a palm_joint."""
-    return {"arm_joint", "palm_joint"} <= set(kin.joint_names) and [p.name for p in kin.palms] == ["palm"]
+    return {"arm_joint", "palm_joint"} <= set(kin.joint_names) and [p.name for p in kin.palms] == [
+        "palm"
+    ]
 
 
 @dataclass(frozen=True)
 class CornerGuardGains:
     """The corner guarded move's set-up and limits (ROS parameters of the controller)."""
 
-    palm_angle: float = math.radians(-25.0)   # rad, absolute palm pitch (tips down) for the contact
-    contact_offset: float = 0.08              # m, contact point from the palm centre towards the tips
-    approach_height: float = 0.033            # m, contact point's height under the edge before the lift
-    approach_speed: float = 0.03              # m/s, base drive until the contact point is under the edge
-    lift_rate: float = 0.03                   # rad/s, arm rise until touch
-    force_gain: float = 0.01                  # rad/s per N of force error after the touch
-    force_reference: float = 1.5              # N, kept after the touch (above contact_threshold,
-                                              # below what lifts the box off its chocks)
-    contact_threshold: float = 1.0            # N, the touch
-    max_lift: float = 0.3                     # rad of arm rise without a touch: no box there
-    gain: float = 2.0                         # 1/s, set-up and drive proportional gains
-    joint_rate: float = 0.5                   # rad/s, set-up joint rate limit
-    heading_tolerance: float = 0.01           # rad
-    height_tolerance: float = 0.003           # m
+    palm_angle: float = math.radians(-25.0)  # rad, absolute palm pitch (tips down) for the contact
+    contact_offset: float = 0.08  # m, contact point from the palm centre towards the tips
+    approach_height: float = 0.033  # m, contact point's height under the edge before the lift
+    approach_speed: float = 0.03  # m/s, base drive until the contact point is under the edge
+    lift_rate: float = 0.03  # rad/s, arm rise until touch
+    force_gain: float = 0.01  # rad/s per N of force error after the touch
+    force_reference: float = 1.5  # N, kept after the touch (above contact_threshold,
+    # below what lifts the box off its chocks)
+    contact_threshold: float = 1.0  # N, the touch
+    max_lift: float = 0.3  # rad of arm rise without a touch: no box there
+    gain: float = 2.0  # 1/s, set-up and drive proportional gains
+    joint_rate: float = 0.5  # rad/s, set-up joint rate limit
+    heading_tolerance: float = 0.01  # rad
+    height_tolerance: float = 0.003  # m
     angle_tolerance: float = math.radians(1.0)  # rad
-    position_tolerance: float = 0.003         # m
-    redrive_tolerance: float = 0.01           # m, edge error in the lift (before the touch) above
-                                              # which the arm waits while the base corrects it
+    position_tolerance: float = 0.003  # m
+    redrive_tolerance: float = 0.01  # m, edge error in the lift (before the touch) above
+    # which the arm waits while the base corrects it
 
 
 @dataclass(frozen=True)
@@ -146,8 +171,15 @@ class CornerGuardedMove:
         self.touched = False
         self.lift_from: float | None = None
 
-    def step(self, kin: Kinematics, pose: tuple[float, float, float], target_xy: np.ndarray,
-             target_yaw: float, force: float, dt: float) -> CornerCommand:
+    def step(
+        self,
+        kin: Kinematics,
+        pose: tuple[float, float, float],
+        target_xy: np.ndarray,
+        target_yaw: float,
+        force: float,
+        dt: float,
+    ) -> CornerCommand:
         g = self.gains
         ia, ip = kin.joint_names.index("arm_joint"), kin.joint_names.index("palm_joint")
         palm = kin.palms[0]
@@ -159,7 +191,9 @@ class CornerGuardedMove:
         qdot = np.zeros(kin.dof)
         v = w = 0.0
         x, y, yaw = pose
-        ahead = float((target_xy[0] - x) * math.cos(yaw) + (target_xy[1] - y) * math.sin(yaw)) - point_x
+        ahead = (
+            float((target_xy[0] - x) * math.cos(yaw) + (target_xy[1] - y) * math.sin(yaw)) - point_x
+        )
         heading_error = wrap(target_yaw - yaw)
         height_error = g.approach_height - point_z
         angle_error = g.palm_angle - float(kin.q[ip])
@@ -170,9 +204,12 @@ class CornerGuardedMove:
             jac_z, jac_wx, jac_wy = jacobians[0, 2, ia], jacobians[0, 3, ia], jacobians[0, 4, ia]
             dz = float(jac_z - (offset[0] * jac_wy - offset[1] * jac_wx))
             qdot[ia] = g.gain * height_error / dz if abs(dz) > 1e-3 else 0.0
-            qdot = np.minimum(np.maximum(qdot, -g.joint_rate), g.joint_rate)   # np.clip, cheaper
-            if (abs(heading_error) < g.heading_tolerance and abs(height_error) < g.height_tolerance
-                    and abs(angle_error) < g.angle_tolerance):
+            qdot = np.minimum(np.maximum(qdot, -g.joint_rate), g.joint_rate)  # np.clip, cheaper
+            if (
+                abs(heading_error) < g.heading_tolerance
+                and abs(height_error) < g.height_tolerance
+                and abs(angle_error) < g.angle_tolerance
+            ):
                 self.phase = "drive"
         elif self.phase == "drive":
             v = clamp(g.gain * ahead, -g.approach_speed, g.approach_speed)
@@ -182,15 +219,29 @@ class CornerGuardedMove:
         else:
             self.touched = self.touched or force > g.contact_threshold
             if self.touched:
-                qdot[ia] = clamp(g.force_gain * (g.force_reference - force), -g.lift_rate, g.lift_rate)
+                qdot[ia] = clamp(
+                    g.force_gain * (g.force_reference - force), -g.lift_rate, g.lift_rate
+                )
             elif kin.q[ia] - self.lift_from > g.max_lift:
-                raise ValueError(f"corner guarded move: no touch within {g.max_lift:.2f} rad of arm rise")
+                raise ValueError(
+                    f"corner guarded move: no touch within {g.max_lift:.2f} rad of arm rise"
+                )
             else:
                 v = clamp(g.gain * ahead, -g.approach_speed, g.approach_speed)
                 qdot[ia] = g.lift_rate if abs(ahead) < g.redrive_tolerance else 0.0
             w = g.gain * heading_error
         converged = self.touched and force > g.contact_threshold
-        return CornerCommand(qdot, v, w, converged, {
-            "guarded_phase": self.phase, "edge_ahead_error": ahead, "approach_height_error": height_error,
-            "palm_angle_error": angle_error, "heading_error": heading_error,
-            "force_error": g.force_reference - force if self.touched else 0.0})
+        return CornerCommand(
+            qdot,
+            v,
+            w,
+            converged,
+            {
+                "guarded_phase": self.phase,
+                "edge_ahead_error": ahead,
+                "approach_height_error": height_error,
+                "palm_angle_error": angle_error,
+                "heading_error": heading_error,
+                "force_error": g.force_reference - force if self.touched else 0.0,
+            },
+        )

@@ -10,6 +10,7 @@ face normal, and the face normal gives the yaw modulo 90 degrees; in the corner,
 the leaning box's edge and the wall place the centre along the heading. Each such update is
 applied once per stage, since repeating one contact would count the same information many times.
 """
+
 from __future__ import annotations
 
 import bisect
@@ -74,7 +75,11 @@ class PoseHistory:
         t0, t1 = self.times[i - 1], self.times[i]
         a, b = self.poses[i - 1], self.poses[i]
         f = 0.0 if t1 == t0 else (t - t0) / (t1 - t0)
-        return (a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]), wrap(a[2] + f * wrap(b[2] - a[2])))
+        return (
+            a[0] + f * (b[0] - a[0]),
+            a[1] + f * (b[1] - a[1]),
+            wrap(a[2] + f * wrap(b[2] - a[2])),
+        )
 
 
 class ObjectEstimator:
@@ -94,8 +99,10 @@ class ObjectEstimator:
         """Grow the covariance by the odometry drift of a motion of the base."""
         if self.cov is None:
             return
-        q = (self.params.drift_per_metre ** 2) * abs(distance)
-        self.cov = self.cov + np.diag([q, q, 0.0, (self.params.drift_per_radian ** 2) * abs(rotation)])
+        q = (self.params.drift_per_metre**2) * abs(distance)
+        self.cov = self.cov + np.diag(
+            [q, q, 0.0, (self.params.drift_per_radian**2) * abs(rotation)]
+        )
 
     def carry(self, displacement: np.ndarray) -> None:
         """The box held between the palms moved with them by `displacement` (odom, m).
@@ -106,8 +113,9 @@ class ObjectEstimator:
         if self.mean is not None:
             self.mean[:3] = self.mean[:3] + np.asarray(displacement, float)
 
-    def update_vision(self, measured: np.ndarray, measured_cov: np.ndarray,
-                      robot: tuple[float, float, float]) -> None:
+    def update_vision(
+        self, measured: np.ndarray, measured_cov: np.ndarray, robot: tuple[float, float, float]
+    ) -> None:
         """Fuse one detection (x, y, z, yaw) in base_link with its 4x4 covariance."""
         c, s = math.cos(robot[2]), math.sin(robot[2])
         rot = np.array([[c, -s, 0, 0], [s, c, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]])
@@ -132,11 +140,11 @@ class ObjectEstimator:
             measured = float(n @ np.asarray(contact.point, float)[:2]) + contact.half_extent
             rows.append([n[0], n[1], 0.0, 0.0])
             residuals.append(measured - float(n @ self.mean[:2]))
-            variances.append(self.params.touch_sigma ** 2)
+            variances.append(self.params.touch_sigma**2)
             if with_yaw:
                 rows.append([0.0, 0.0, 0.0, 1.0])
                 residuals.append(self._yaw_residual(math.atan2(n[1], n[0]) - self.mean[YAW]))
-                variances.append(self.params.touch_yaw_sigma ** 2)
+                variances.append(self.params.touch_yaw_sigma**2)
         self._update(np.array(rows), np.array(residuals), np.diag(variances))
 
     def update_along(self, direction: np.ndarray, measured: float, sigma: float) -> None:
@@ -147,8 +155,11 @@ class ObjectEstimator:
             return
         n = np.asarray(direction, float)[:2]
         n = n / np.linalg.norm(n)
-        self._update(np.array([[n[0], n[1], 0.0, 0.0]]), np.array([measured - float(n @ self.mean[:2])]),
-                     np.array([[sigma ** 2]]))
+        self._update(
+            np.array([[n[0], n[1], 0.0, 0.0]]),
+            np.array([measured - float(n @ self.mean[:2])]),
+            np.array([[sigma**2]]),
+        )
 
     def _yaw_residual(self, angle: float) -> float:
         """The residual modulo the box's symmetry period, in [-period/2, period/2)."""

@@ -5,6 +5,7 @@ controllers, so they are locked out of the model. Mimic joints (the corner robot
 linkage) follow their master, so Jacobians are taken with respect to the actuated joints only.
 Poses and Jacobians are expressed in `base_link`, where the arm tasks are written.
 """
+
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
@@ -34,8 +35,11 @@ class Kinematics:
         joints = {j.get("name"): j for j in root.iter("joint")}
         full = pin.buildModelFromXML(urdf)
         # Wheels (continuous joints) are the base's business: lock them at zero.
-        locked = [full.getJointId(n) for n, j in joints.items()
-                  if j.get("type") == "continuous" and full.existJointName(n)]
+        locked = [
+            full.getJointId(n)
+            for n, j in joints.items()
+            if j.get("type") == "continuous" and full.existJointName(n)
+        ]
         self.model = pin.buildReducedModel(full, locked, pin.neutral(full)) if locked else full
         self.data = self.model.createData()
         mimic = {n: j.find("mimic") for n, j in joints.items() if j.find("mimic") is not None}
@@ -57,8 +61,12 @@ class Kinematics:
         cols = [self.model.joints[self.model.getJointId(n)].idx_q for n in self.joint_names]
         self.lower = np.array([self.model.lowerPositionLimit[i] for i in cols])
         self.upper = np.array([self.model.upperPositionLimit[i] for i in cols])
-        vel = np.array([self.model.velocityLimit[self.model.joints[self.model.getJointId(n)].idx_v]
-                        for n in self.joint_names])
+        vel = np.array(
+            [
+                self.model.velocityLimit[self.model.joints[self.model.getJointId(n)].idx_v]
+                for n in self.joint_names
+            ]
+        )
         self.velocity_limit = np.where(vel > 0.0, vel, DEFAULT_VELOCITY_LIMIT)
         if not self.model.existFrame(base_frame):
             raise ValueError(f"URDF has no frame '{base_frame}'")
@@ -71,7 +79,9 @@ class Kinematics:
         # Shortcuts that leave the results bit for bit as the general formulas give them: no mimic
         # joint (q_model = q), and a base frame fixed to the model's root at the identity (the
         # URDF's root link), whose placement then never changes and needs no re-expression.
-        self._map_is_identity = bool(np.array_equal(self._map, np.eye(nq)) and not np.any(self._offset))
+        self._map_is_identity = bool(
+            np.array_equal(self._map, np.eye(nq)) and not np.any(self._offset)
+        )
         self._base_is_root = self.model.frames[self._base].parentJoint == 0
         self.palms = self._find_palms()
         self.q = np.clip(np.zeros(len(self.joint_names)), self.lower, self.upper)
@@ -79,7 +89,8 @@ class Kinematics:
         if self._base_is_root:
             self._read_base()
         self._base_is_identity = self._base_is_root and bool(
-            np.array_equal(self._r_base, np.eye(3)) and not np.any(self._p_base))
+            np.array_equal(self._r_base, np.eye(3)) and not np.any(self._p_base)
+        )
 
     def _find_palms(self) -> list[Palm]:
         palms = []
@@ -155,15 +166,20 @@ class Kinematics:
         cached = self._cache.get(key)
         if cached is None:
             poses = [self._pose(f) for f in frames]
-            cached = (np.array([p for p, _ in poses]).reshape(-1, 3), np.array([r for _, r in poses]).reshape(-1, 3, 3),
-                      np.array([self._cached_jacobian(f) for f in frames]).reshape(-1, 6, self.dof))
+            cached = (
+                np.array([p for p, _ in poses]).reshape(-1, 3),
+                np.array([r for _, r in poses]).reshape(-1, 3, 3),
+                np.array([self._cached_jacobian(f) for f in frames]).reshape(-1, 6, self.dof),
+            )
             for array in cached:
                 array.flags.writeable = False
             self._cache[key] = cached
         return cached
 
     def _jacobian(self, frame: str) -> np.ndarray:
-        j = pin.getFrameJacobian(self.model, self.data, self._frame_id(frame), pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        j = pin.getFrameJacobian(
+            self.model, self.data, self._frame_id(frame), pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        )
         if not self._map_is_identity:
             j = j @ self._map
         if self._base_is_identity:
@@ -178,5 +194,7 @@ class Kinematics:
         scale = float((np.abs(qdot) / self.velocity_limit).max(initial=0.0))
         if scale > 1.0:
             qdot = qdot / scale
-        nxt = np.minimum(np.maximum(q + qdot * dt, self.lower), self.upper)   # np.clip, without its overhead
+        nxt = np.minimum(
+            np.maximum(q + qdot * dt, self.lower), self.upper
+        )  # np.clip, without its overhead
         return (nxt - q) / dt

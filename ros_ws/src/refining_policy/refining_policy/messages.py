@@ -1,4 +1,5 @@
 """Small conversions from ROS messages that both nodes of this package need."""
+
 import math
 
 

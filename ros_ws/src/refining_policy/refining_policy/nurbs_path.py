@@ -14,6 +14,7 @@ The curve is evaluated with scipy's BSpline on homogeneous coordinates (w P, w),
 exact NURBS and vectorised: the whole curve and its derivatives cost one call per iteration,
 where geomdl evaluates point by point in Python. geomdl serves as the independent oracle in tests.
 """
+
 from __future__ import annotations
 
 import math
@@ -73,7 +74,10 @@ class Nurbs:
         """Points and up to two derivatives d^i C / du^i at parameters u."""
         hom = np.column_stack([self.control * self.weights[:, None], self.weights])
         spline = BSpline(self.knots(), hom, self.order)
-        a = [spline(u, nu=i) if i <= self.order else np.zeros((len(u), 3)) for i in range(derivatives + 1)]
+        a = [
+            spline(u, nu=i) if i <= self.order else np.zeros((len(u), 3))
+            for i in range(derivatives + 1)
+        ]
         w = [x[:, 2:3] for x in a]
         c = [a[0][:, :2] / w[0]]
         if derivatives >= 1:
@@ -147,12 +151,16 @@ def _first_run(mask: np.ndarray) -> tuple[int, int] | None:
     idx = np.flatnonzero(mask)
     if not len(idx):
         return None
-    after = np.flatnonzero(~mask[idx[0]:])
+    after = np.flatnonzero(~mask[idx[0] :])
     return int(idx[0]), int(idx[0] + after[0] - 1 if len(after) else len(mask) - 1)
 
 
-def plan_path(grid: OccupancyGrid, start: tuple[float, float, float], goal: tuple[float, float],
-              params: PathParams = PathParams()) -> PlannedPath:
+def plan_path(
+    grid: OccupancyGrid,
+    start: tuple[float, float, float],
+    goal: tuple[float, float],
+    params: PathParams = PathParams(),
+) -> PlannedPath:
     """Plan from start (x, y, yaw) to goal (x, y), both in the grid's frame.
 
     The paper's greedy repair of the direct curve comes first, for at most `fallback_after`
@@ -178,11 +186,16 @@ def plan_path(grid: OccupancyGrid, start: tuple[float, float, float], goal: tupl
         arcs = _arc_path(grid, route, params, path.iterations)
         if arcs is not None and arcs.ok:
             return arcs
-        guided = _repair(grid, _resample(route, params.min_turn_radius), params, params.max_iterations)
+        guided = _repair(
+            grid, _resample(route, params.min_turn_radius), params, params.max_iterations
+        )
         if guided.ok:
             return guided
         tried += [guided] + ([arcs] if arcs is not None else [])
-    return max(tried, key=lambda p: (p.collision_free, p.min_radius >= params.min_turn_radius, p.min_clearance))
+    return max(
+        tried,
+        key=lambda p: (p.collision_free, p.min_radius >= params.min_turn_radius, p.min_clearance),
+    )
 
 
 #: the arcs' radius over the minimum: sampled arcs turn a little faster between samples than
@@ -190,8 +203,9 @@ def plan_path(grid: OccupancyGrid, start: tuple[float, float, float], goal: tupl
 ARC_RADIUS_FACTOR = 1.05
 
 
-def _arc_path(grid: OccupancyGrid, corners: np.ndarray, params: PathParams,
-              iterations: int) -> PlannedPath | None:
+def _arc_path(
+    grid: OccupancyGrid, corners: np.ndarray, params: PathParams, iterations: int
+) -> PlannedPath | None:
     """The corners joined by straight lines and arcs of the turning radius, judged like any curve;
     None when two corners are too close for their arcs."""
     curve = lines_and_arcs(corners, ARC_RADIUS_FACTOR * params.min_turn_radius)
@@ -200,9 +214,14 @@ def _arc_path(grid: OccupancyGrid, corners: np.ndarray, params: PathParams,
     u = _samples(curve, 0.5 * grid.spec.resolution)
     path = _result(curve, u, grid, False, "", iterations, [])
     path.ok = path.collision_free and path.min_radius >= params.min_turn_radius
-    path.reason = "clear (lines and arcs along the route)" if path.ok else (
-        "lines and arcs along the route " + ("miss the turning radius" if path.collision_free
-                                             else "cut into a grown obstacle"))
+    path.reason = (
+        "clear (lines and arcs along the route)"
+        if path.ok
+        else (
+            "lines and arcs along the route "
+            + ("miss the turning radius" if path.collision_free else "cut into a grown obstacle")
+        )
+    )
     return path
 
 
@@ -232,14 +251,21 @@ def lines_and_arcs(corners: np.ndarray, radius: float) -> Nurbs | None:
     return Nurbs(np.array(control), np.array(weights), 2, knots)
 
 
-def _fillet_lengths(pts: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def _fillet_lengths(
+    pts: np.ndarray, radius: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Per segment its length and direction; per interior corner its turn angle; per point the
     length of line its arc takes from each side (0 at the ends)."""
     d = np.diff(pts, axis=0)
     seg = np.linalg.norm(d, axis=1)
     unit = d / seg[:, None]
     turn = np.arccos(np.clip((unit[:-1] * unit[1:]).sum(axis=1), -1.0, 1.0))
-    return seg, unit, turn, np.concatenate([[0.0], radius * np.tan(0.5 * np.minimum(turn, 3.1)), [0.0]])
+    return (
+        seg,
+        unit,
+        turn,
+        np.concatenate([[0.0], radius * np.tan(0.5 * np.minimum(turn, 3.1)), [0.0]]),
+    )
 
 
 def _room_for_arcs(pts: np.ndarray, radius: float) -> np.ndarray | None:
@@ -272,13 +298,15 @@ def _room_for_arcs(pts: np.ndarray, radius: float) -> np.ndarray | None:
             if s_a >= 0 and -s_b >= 0:
                 meet = pts[k] + s_a * a
         merged = meet if meet is not None else 0.5 * (pts[k] + pts[k + 1])
-        pts = np.concatenate([pts[:k], merged[None], pts[k + 2:]])
+        pts = np.concatenate([pts[:k], merged[None], pts[k + 2 :]])
         pts = pts[np.concatenate([[True], np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-6])]
         if len(pts) < 2:
             return None
 
 
-def _repair(grid: OccupancyGrid, control: np.ndarray, params: PathParams, budget: int | None = None) -> PlannedPath:
+def _repair(
+    grid: OccupancyGrid, control: np.ndarray, params: PathParams, budget: int | None = None
+) -> PlannedPath:
     """The greedy repair loop from a first control polygon (see the module docstring), for at
     most `budget` iterations (default `max_iterations`)."""
     curve = Nurbs(np.array(control, float), np.ones(len(control)), params.degree)
@@ -309,7 +337,7 @@ def _repair(grid: OccupancyGrid, control: np.ndarray, params: PathParams, budget
                 for i in near:
                     curve.control[i] += 2 * grid.spec.resolution * pushed[i]
                 continue
-            d1 = curve.evaluate(u[mid:mid + 1], 1)[1][0]
+            d1 = curve.evaluate(u[mid : mid + 1], 1)[1][0]
             normal = np.array([-d1[1], d1[0]]) / max(np.linalg.norm(d1), 1e-9)
             target, direction = _push_clear(grid, points[mid], normal, params.push_margin)
             if target is None:
@@ -325,11 +353,17 @@ def _repair(grid: OccupancyGrid, control: np.ndarray, params: PathParams, budget
             at = min(max(int(np.searchsorted(g, u[mid])), 2), len(curve.control) - 1)
             # Bump ends crowding the neighbouring control points would make a kink: drop them.
             gap = 0.5 * params.min_turn_radius
-            keep = [np.linalg.norm(bump[0] - curve.control[at - 1]) > gap, True,
-                    np.linalg.norm(bump[2] - curve.control[at]) > gap]
+            keep = [
+                np.linalg.norm(bump[0] - curve.control[at - 1]) > gap,
+                True,
+                np.linalg.norm(bump[2] - curve.control[at]) > gap,
+            ]
             bump = bump[keep]
-            curve = Nurbs(np.insert(curve.control, at, bump, axis=0),
-                          np.insert(curve.weights, at, np.ones(len(bump))), params.degree)
+            curve = Nurbs(
+                np.insert(curve.control, at, bump, axis=0),
+                np.insert(curve.weights, at, np.ones(len(bump))),
+                params.degree,
+            )
             pushed = {(i + len(bump) if i >= at else i): d for i, d in pushed.items()}
             pushed.update({at + j: direction for j in range(len(bump))})
         else:
@@ -346,13 +380,23 @@ def _repair(grid: OccupancyGrid, control: np.ndarray, params: PathParams, budget
                 reason = f"cannot meet the minimum turning radius {params.min_turn_radius} m"
                 break
     if clear is not None and reason != "goal is inside a grown obstacle":
-        curve, reason = clear, f"collision-free, but {reason} meeting the {params.min_turn_radius} m turning radius"
+        curve, reason = (
+            clear,
+            f"collision-free, but {reason} meeting the {params.min_turn_radius} m turning radius",
+        )
     u = _samples(curve, spacing)
     return _result(curve, u, grid, False, reason, iteration, list(pushed))
 
 
-def guide_route(grid: OccupancyGrid, start: np.ndarray, goal: np.ndarray, margin: float,
-                pad: float = 1.5, grown_cost: float = 50.0, step: int = 2) -> np.ndarray | None:
+def guide_route(
+    grid: OccupancyGrid,
+    start: np.ndarray,
+    goal: np.ndarray,
+    margin: float,
+    pad: float = 1.5,
+    grown_cost: float = 50.0,
+    step: int = 2,
+) -> np.ndarray | None:
     """Corners of the shortest 8-connected route from start to goal through the grid, or None.
 
     Obstacle cells are impassable; grown cells cost `grown_cost` times their length (a start
@@ -371,8 +415,8 @@ def guide_route(grid: OccupancyGrid, start: np.ndarray, goal: np.ndarray, margin
     if (cells < 0).any() or (cells >= n).any():
         return None
     extra = [(0, (-(hi[1] - lo[1])) % step), (0, (-(hi[0] - lo[0])) % step)]  # whole blocks
-    clearance = np.pad(grid.clearance[lo[1]:hi[1], lo[0]:hi[0]], extra, mode="edge")
-    occupied = np.pad(grid.occupied[lo[1]:hi[1], lo[0]:hi[0]], extra)
+    clearance = np.pad(grid.clearance[lo[1] : hi[1], lo[0] : hi[0]], extra, mode="edge")
+    occupied = np.pad(grid.occupied[lo[1] : hi[1], lo[0] : hi[0]], extra)
     rows, cols = clearance.shape[0] // step, clearance.shape[1] // step
     clearance = clearance.reshape(rows, step, cols, step).min(axis=(1, 3))
     passable = ~occupied.reshape(rows, step, cols, step).any(axis=(1, 3))
@@ -388,13 +432,15 @@ def guide_route(grid: OccupancyGrid, start: np.ndarray, goal: np.ndarray, margin
         b = (slice(r0 + dr, r1 + dr), slice(c0 + dc, c1 + dc))
         ok = passable[a] & passable[b]
         if dr and dc:  # no diagonal squeeze between two obstacle cells touching at a corner
-            ok &= passable[r0 + dr:r1 + dr, c0:c1] & passable[r0:r1, c0 + dc:c1 + dc]
+            ok &= passable[r0 + dr : r1 + dr, c0:c1] & passable[r0:r1, c0 + dc : c1 + dc]
         length = res * math.hypot(dr, dc)
         src.append(index[a][ok])
         dst.append(index[b][ok])
         cost.append(0.5 * length * (weight[a][ok] + weight[b][ok]))
-    graph = csr_matrix((np.concatenate(cost), (np.concatenate(src), np.concatenate(dst))),
-                       shape=(rows * cols, rows * cols))
+    graph = csr_matrix(
+        (np.concatenate(cost), (np.concatenate(src), np.concatenate(dst))),
+        shape=(rows * cols, rows * cols),
+    )
     block = (cells - lo) // step
     s_cell, g_cell = index[block[0, 1], block[0, 0]], index[block[1, 1], block[1, 0]]
     dist, pred = dijkstra(graph, directed=False, indices=s_cell, return_predecessors=True)
@@ -418,12 +464,14 @@ def _shortcut(grid: OccupancyGrid, points: np.ndarray, margin: float) -> np.ndar
     corners, i = [points[0]], 0
     while i < len(points) - 1:
         j = i + 1
-        later = points[i + 2:]
+        later = points[i + 2 :]
         if len(later):
             reach = later - points[i]
             k = max(2, int(np.linalg.norm(reach, axis=1).max() / 0.02) + 1)
             t = np.linspace(0.0, 1.0, k)[None, :, None]
-            line_clear = grid.clearance_at((points[i] + t * reach[:, None, :]).reshape(-1, 2)).reshape(len(later), k)
+            line_clear = grid.clearance_at(
+                (points[i] + t * reach[:, None, :]).reshape(-1, 2)
+            ).reshape(len(later), k)
             route_clear = np.minimum(needed, np.minimum.accumulate(clearance[i:])[2:])
             good = np.flatnonzero(line_clear.min(axis=1) >= route_clear)
             j = i + 2 + int(good[-1]) if len(good) else j
@@ -442,8 +490,9 @@ def _resample(polyline: np.ndarray, spacing: float) -> np.ndarray:
     return np.array(out)
 
 
-def _push_clear(grid: OccupancyGrid, point: np.ndarray, normal: np.ndarray,
-                margin: float) -> tuple[np.ndarray | None, np.ndarray]:
+def _push_clear(
+    grid: OccupancyGrid, point: np.ndarray, normal: np.ndarray, margin: float
+) -> tuple[np.ndarray | None, np.ndarray]:
     """The nearer of the two points, along +normal or -normal, clear of the grown obstacles."""
     needed = grid.grow_radius + margin
     step = grid.spec.resolution
@@ -457,25 +506,45 @@ def _push_clear(grid: OccupancyGrid, point: np.ndarray, normal: np.ndarray,
     return best[1], best[2]
 
 
-def _result(curve: Nurbs, u: np.ndarray, grid: OccupancyGrid, ok: bool, reason: str,
-            iterations: int, inserted: list[int]) -> PlannedPath:
+def _result(
+    curve: Nurbs,
+    u: np.ndarray,
+    grid: OccupancyGrid,
+    ok: bool,
+    reason: str,
+    iterations: int,
+    inserted: list[int],
+) -> PlannedPath:
     points = curve.evaluate(u)[0]
     kappa = _curvature(curve, u, points)
     min_radius = float(1.0 / kappa.max()) if kappa.max() > 0 else math.inf
-    return PlannedPath(curve, points, ok, reason, iterations, min_radius,
-                       float(grid.clearance_at(points).min()), not _judged_blocked(grid, points).any(),
-                       sorted(inserted))
+    return PlannedPath(
+        curve,
+        points,
+        ok,
+        reason,
+        iterations,
+        min_radius,
+        float(grid.clearance_at(points).min()),
+        not _judged_blocked(grid, points).any(),
+        sorted(inserted),
+    )
 
 
-def region_goal(grid: OccupancyGrid, robot: np.ndarray, target: np.ndarray, radius: float,
-                step: float = math.radians(10.0)) -> np.ndarray | None:
+def region_goal(
+    grid: OccupancyGrid,
+    robot: np.ndarray,
+    target: np.ndarray,
+    radius: float,
+    step: float = math.radians(10.0),
+) -> np.ndarray | None:
     """The free point on the circle of `radius` around `target` closest in angle to the robot."""
     robot, target = np.asarray(robot, float), np.asarray(target, float)
     if np.linalg.norm(robot - target) <= radius:
         return robot.copy()
     base = math.atan2(robot[1] - target[1], robot[0] - target[0])
     for k in range(int(math.pi / step) + 1):
-        for sign in ((1,) if k == 0 else (1, -1)):
+        for sign in (1,) if k == 0 else (1, -1):
             a = base + sign * k * step
             p = target + radius * np.array([math.cos(a), math.sin(a)])
             if not grid.blocked(p[None])[0]:
@@ -483,8 +552,9 @@ def region_goal(grid: OccupancyGrid, robot: np.ndarray, target: np.ndarray, radi
     return None
 
 
-def approach_path(grid: OccupancyGrid, via: np.ndarray, target: np.ndarray,
-                  params: PathParams = PathParams()) -> PlannedPath | None:
+def approach_path(
+    grid: OccupancyGrid, via: np.ndarray, target: np.ndarray, params: PathParams = PathParams()
+) -> PlannedPath | None:
     """The approach region's path in the robot frame (robot at the origin facing +x): to the via
     point; if that is inside a grown obstacle, to the nearest free point on the circle through it
     around `target`. None when nothing on that circle is free."""

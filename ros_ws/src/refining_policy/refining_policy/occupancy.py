@@ -4,6 +4,7 @@ Each cycle discards all prior obstacles and references the grid to the robot's l
 space outside the grid is assumed free. Obstacles are grown by half the robot's width so the path
 planner can treat the robot as a point.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -63,7 +64,9 @@ class OccupancyGrid:
 
     def cell_of(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(row, column, inside) for robot-frame points of shape (N, 2)."""
-        idx = np.floor((np.asarray(points, float) - self.spec.origin) / self.spec.resolution).astype(int)
+        idx = np.floor(
+            (np.asarray(points, float) - self.spec.origin) / self.spec.resolution
+        ).astype(int)
         n = self.spec.cells
         inside = (idx[:, 0] >= 0) & (idx[:, 0] < n) & (idx[:, 1] >= 0) & (idx[:, 1] < n)
         return idx[:, 1], idx[:, 0], inside

@@ -14,6 +14,7 @@ and palm, as the base's coordinate is relative to the pose at reset. Ramping fro
 instead dropped the arm 4-7.5 mrad off the box edge at the first PUSH (the palm's touch 1.2 -> 0 N,
 guarded_move re-entered: seeds 11 and 13 of runs/final/corner).
 """
+
 from __future__ import annotations
 
 import math
@@ -24,8 +25,14 @@ import numpy as np
 from refining_policy.base_control import clamp, wrap
 
 PLAN_JOINTS = ("base_wall_distance", "arm_joint", "palm_joint")
-ACTIONS = {("base_wall_distance", -1): "PUSH", ("base_wall_distance", 1): "PULL", ("arm_joint", 1): "LIFT",
-           ("arm_joint", -1): "LOWER", ("palm_joint", 1): "TILT-UP", ("palm_joint", -1): "TILT-DOWN"}
+ACTIONS = {
+    ("base_wall_distance", -1): "PUSH",
+    ("base_wall_distance", 1): "PULL",
+    ("arm_joint", 1): "LIFT",
+    ("arm_joint", -1): "LOWER",
+    ("palm_joint", 1): "TILT-UP",
+    ("palm_joint", -1): "TILT-DOWN",
+}
 #: Changes smaller than this (m or rad) are numerical noise, not a coordinate's action.
 CHANGE_EPS = 1e-6
 
@@ -33,16 +40,18 @@ CHANGE_EPS = 1e-6
 @dataclass(frozen=True)
 class Segment:
     index: int
-    coordinate: int          # index into PLAN_JOINTS
+    coordinate: int  # index into PLAN_JOINTS
     action: str
-    start: np.ndarray        # (base_wall_distance, arm, palm) at the segment's start
+    start: np.ndarray  # (base_wall_distance, arm, palm) at the segment's start
     end: np.ndarray
 
 
 def segments_from(joint_names: list[str], points: list[list[float]]) -> list[Segment]:
     """Segments of a plan; refuses plans whose joints or segments break the contract."""
     if sorted(joint_names) != sorted(PLAN_JOINTS):
-        raise ValueError(f"plan joints must be {', '.join(PLAN_JOINTS)}, got {', '.join(joint_names)}")
+        raise ValueError(
+            f"plan joints must be {', '.join(PLAN_JOINTS)}, got {', '.join(joint_names)}"
+        )
     order = [joint_names.index(n) for n in PLAN_JOINTS]
     pts = np.array([[p[i] for i in order] for p in points], float)
     if len(pts) < 2:
@@ -54,25 +63,31 @@ def segments_from(joint_names: list[str], points: list[list[float]]) -> list[Seg
         delta = pts[k + 1] - pts[k]
         moved = np.flatnonzero(np.abs(delta) > CHANGE_EPS)
         if len(moved) != 1:
-            raise ValueError(f"segment {k} changes {len(moved)} coordinates; each must change exactly one")
+            raise ValueError(
+                f"segment {k} changes {len(moved)} coordinates; each must change exactly one"
+            )
         c = int(moved[0])
-        segments.append(Segment(k, c, ACTIONS[(PLAN_JOINTS[c], int(np.sign(delta[c])))], pts[k], pts[k + 1]))
+        segments.append(
+            Segment(k, c, ACTIONS[(PLAN_JOINTS[c], int(np.sign(delta[c])))], pts[k], pts[k + 1])
+        )
     return segments
 
 
 @dataclass(frozen=True)
 class PlanGains:
-    base_speed: float = 0.03       # m/s along a PUSH/PULL
-    joint_speed: float = 0.15      # rad/s along a LIFT/LOWER/TILT
-    base_gain: float = 2.0         # 1/s on the base displacement error
-    heading_gain: float = 2.0      # 1/s holding the start heading
-    force_reference: float = 5.0   # N, palm normal force to keep
-    force_gain: float = 0.002      # m/s per N: admittance of the base offset
+    base_speed: float = 0.03  # m/s along a PUSH/PULL
+    joint_speed: float = 0.15  # rad/s along a LIFT/LOWER/TILT
+    base_gain: float = 2.0  # 1/s on the base displacement error
+    heading_gain: float = 2.0  # 1/s holding the start heading
+    force_reference: float = 5.0  # N, palm normal force to keep
+    force_gain: float = 0.002  # m/s per N: admittance of the base offset
     max_force_offset: float = 0.03  # m
     distance_tolerance: float = 0.005  # m
     joint_tolerance: float = np.deg2rad(1.0)  # rad
-    max_start_offset: float = np.deg2rad(3.0)  # rad: measured joints farther than this from the plan's
-                                              # start mean the plan is not for this configuration
+    max_start_offset: float = np.deg2rad(
+        3.0
+    )  # rad: measured joints farther than this from the plan's
+    # start mean the plan is not for this configuration
 
 
 @dataclass(frozen=True)
@@ -92,8 +107,8 @@ class PlanExecutor:
 
     def __init__(self, gains: PlanGains) -> None:
         self.gains = gains
-        self.plan: list[Segment] | None = None   # the plan as given (segments_from's list)
-        self.segments: list[Segment] = []        # ... anchored at the measured joints
+        self.plan: list[Segment] | None = None  # the plan as given (segments_from's list)
+        self.segments: list[Segment] = []  # ... anchored at the measured joints
 
     def reset(self, segments: list[Segment], start_pose: tuple[float, float, float]) -> None:
         """Start `segments` from `start_pose`; the plan already under way (the same list) resumes
@@ -117,9 +132,13 @@ class PlanExecutor:
         start = self.segments[0].start
         shift = np.array([0.0, arm - start[1], palm - start[2]])
         if np.max(np.abs(shift)) > self.gains.max_start_offset:
-            raise ValueError(f"plan starts at arm {start[1]:.3f} / palm {start[2]:.3f} rad, the robot is at "
-                             f"{arm:.3f} / {palm:.3f} rad (more than {self.gains.max_start_offset:.3f} rad apart)")
-        self.segments = [replace(s, start=s.start + shift, end=s.end + shift) for s in self.segments]
+            raise ValueError(
+                f"plan starts at arm {start[1]:.3f} / palm {start[2]:.3f} rad, the robot is at "
+                f"{arm:.3f} / {palm:.3f} rad (more than {self.gains.max_start_offset:.3f} rad apart)"
+            )
+        self.segments = [
+            replace(s, start=s.start + shift, end=s.end + shift) for s in self.segments
+        ]
         self.reference = self.segments[0].start.copy()
         self.anchored = True
 
@@ -128,8 +147,14 @@ class PlanExecutor:
         x0, y0, yaw0 = self.start_pose
         return (pose[0] - x0) * math.cos(yaw0) + (pose[1] - y0) * math.sin(yaw0)
 
-    def step(self, pose: tuple[float, float, float], arm: float, palm: float, normal_force: float,
-             dt: float) -> PlanCommand:
+    def step(
+        self,
+        pose: tuple[float, float, float],
+        arm: float,
+        palm: float,
+        normal_force: float,
+        dt: float,
+    ) -> PlanCommand:
         g = self.gains
         if not self.anchored:
             self._anchor(arm, palm)
@@ -139,8 +164,11 @@ class PlanExecutor:
         seg = self.segments[min(self.current, len(self.segments) - 1)]
         c = seg.coordinate
         tolerance = g.distance_tolerance if c == 0 else g.joint_tolerance
-        if self.current < len(self.segments) and abs(self.reference[c] - seg.end[c]) < 1e-12 \
-                and abs(actual[c] - seg.end[c]) < tolerance:
+        if (
+            self.current < len(self.segments)
+            and abs(self.reference[c] - seg.end[c]) < 1e-12
+            and abs(actual[c] - seg.end[c]) < tolerance
+        ):
             self.current += 1
             if self.current < len(self.segments):
                 seg = self.segments[self.current]
@@ -151,11 +179,22 @@ class PlanExecutor:
             step = clamp(float(seg.end[c] - self.reference[c]), -speed * dt, speed * dt)
             self.reference[c] += step
         # Force regulation: too little force -> creep toward the box (smaller wall distance).
-        self.force_offset = clamp(self.force_offset + g.force_gain * (g.force_reference - normal_force) * dt,
-                                  -g.max_force_offset, g.max_force_offset)
+        self.force_offset = clamp(
+            self.force_offset + g.force_gain * (g.force_reference - normal_force) * dt,
+            -g.max_force_offset,
+            g.max_force_offset,
+        )
         v = -g.base_gain * (self.reference[0] - actual[0])
         w = g.heading_gain * wrap(self.start_pose[2] - pose[2])
         span = seg.end[c] - seg.start[c]
         progress = 1.0 if done else clamp(float((actual[c] - seg.start[c]) / span), 0.0, 1.0)
-        return PlanCommand(v, w, float(self.reference[1]), float(self.reference[2]),
-                           min(self.current, len(self.segments) - 1), seg.action, progress, done)
+        return PlanCommand(
+            v,
+            w,
+            float(self.reference[1]),
+            float(self.reference[2]),
+            min(self.current, len(self.segments) - 1),
+            seg.action,
+            progress,
+            done,
+        )

@@ -6,6 +6,7 @@ message, which at the simulator's rates was most of this node's CPU), decodes th
 data, steps the core and publishes its commands; the /plan_pickup call and the planner's
 `wall_along_heading` are sent when the core asks and their answers go into the next cycle's inputs.
 """
+
 from __future__ import annotations
 
 import json
@@ -19,7 +20,12 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, Twist, WrenchStamped
 from nav_msgs.msg import OccupancyGrid as GridMsg
 from nav_msgs.msg import Odometry, Path
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.task import Future
@@ -32,14 +38,31 @@ from palm_common.params import ProjectNode
 from palm_common.qos import GRID_QOS, LATCHED_QOS, PUBLISH_QOS, STATE_QOS
 from palm_common.spin import spin_node
 from refining_policy.messages import yaw_of
-from refining_policy.policy import (Answer, Commands, Detection, Inputs, JointSample, OdomSample, PolicyCore,
-                                    ScanSample, WrenchSample, make_config)
-from refining_policy.policy.config import (AWAIT_ARRIVAL_TEXT, MAX_PATH_ITERATIONS, PARAMETERS, SCENARIO_TEXT,
-                                           TIMEOUT_RANGE, TIMEOUTS, defaults)
+from refining_policy.policy import (
+    Answer,
+    Commands,
+    Detection,
+    Inputs,
+    JointSample,
+    OdomSample,
+    PolicyCore,
+    ScanSample,
+    WrenchSample,
+    make_config,
+)
+from refining_policy.policy.config import (
+    AWAIT_ARRIVAL_TEXT,
+    MAX_PATH_ITERATIONS,
+    PARAMETERS,
+    SCENARIO_TEXT,
+    TIMEOUT_RANGE,
+    TIMEOUTS,
+    defaults,
+)
 from refining_policy.state_table import TABLES
 
 LEVELS = {"ok": DiagnosticStatus.OK, "warn": DiagnosticStatus.WARN, "error": DiagnosticStatus.ERROR}
-POSE_INDEX = [0, 1, 2, 5]   # x, y, z, yaw of a 6x6 pose covariance
+POSE_INDEX = [0, 1, 2, 5]  # x, y, z, yaw of a 6x6 pose covariance
 
 
 def _stamp(header) -> float:
@@ -48,17 +71,34 @@ def _stamp(header) -> float:
 
 def _odom(m: Odometry) -> OdomSample:
     p, v = m.pose.pose, m.twist.twist
-    return OdomSample(_stamp(m.header), p.position.x, p.position.y, yaw_of(p.orientation), v.linear.x, v.angular.z)
+    return OdomSample(
+        _stamp(m.header), p.position.x, p.position.y, yaw_of(p.orientation), v.linear.x, v.angular.z
+    )
 
 
 def _detection(m: PoseWithCovarianceStamped) -> Detection:
     p, cov = m.pose.pose, np.array(m.pose.covariance).reshape(6, 6)[np.ix_(POSE_INDEX, POSE_INDEX)]
-    return Detection(_stamp(m.header), np.array([p.position.x, p.position.y, p.position.z, yaw_of(p.orientation)]), cov)
+    return Detection(
+        _stamp(m.header),
+        np.array([p.position.x, p.position.y, p.position.z, yaw_of(p.orientation)]),
+        cov,
+    )
 
 
 def _scan(m: LaserScan | None) -> ScanSample | None:
-    return None if m is None else ScanSample(_stamp(m.header), m.header.frame_id, np.array(m.ranges), m.angle_min,
-                                             m.angle_increment, m.range_min, m.range_max)
+    return (
+        None
+        if m is None
+        else ScanSample(
+            _stamp(m.header),
+            m.header.frame_id,
+            np.array(m.ranges),
+            m.angle_min,
+            m.angle_increment,
+            m.range_min,
+            m.range_max,
+        )
+    )
 
 
 def _pose(position, yaw: float, stamp) -> PoseStamped:
@@ -100,33 +140,59 @@ class RefiningPolicy(ProjectNode):
         self.joints = self.inputs.subscribe(JointState, "/joint_states", 1)
         self.scan = self.inputs.subscribe(LaserScan, "/scan", 1)
         self.detections = self.inputs.subscribe(PoseWithCovarianceStamped, "/object/detection", 10)
-        self.status = self.inputs.subscribe(DiagnosticStatus, "/controller/status", 20, reliable=True)
-        self.wrenches: dict[str, Polled] = {}   # after /robot_description names the palms
+        self.status = self.inputs.subscribe(
+            DiagnosticStatus, "/controller/status", 20, reliable=True
+        )
+        self.wrenches: dict[str, Polled] = {}  # after /robot_description names the palms
         self.create_subscription(String, "/robot_description", self._on_description, LATCHED_QOS)
         self.create_service(Trigger, "/refining_policy/start", self._on_start)
         self.create_service(Trigger, "/refining_policy/cancel", self._on_cancel)
         self.plan_client = self.create_client(Trigger, "/plan_pickup")
-        self.planner_params = AsyncParameterClient(self, "palm_planner")   # corner: the measured wall
-        self.pending: list[tuple[int, Future, Callable]] = []   # requests of the core in flight
+        self.planner_params = AsyncParameterClient(
+            self, "palm_planner"
+        )  # corner: the measured wall
+        self.pending: list[tuple[int, Future, Callable]] = []  # requests of the core in flight
 
         self.state_pub.publish(String(data="idle"))
         self.timer = self.create_timer(1.0 / self.core.cfg["rate"], self._tick)
-        self.watchdog = self.create_timer(0.5, lambda: self._publish(self.core.watch_clock(
-            self.now(), time.monotonic())), clock=rclpy.clock.Clock())   # wall time: sim time may stop
+        self.watchdog = self.create_timer(
+            0.5,
+            lambda: self._publish(self.core.watch_clock(self.now(), time.monotonic())),
+            clock=rclpy.clock.Clock(),
+        )  # wall time: sim time may stop
         self.diag_timer = self.create_timer(1.0, self._publish_diagnostics)
 
     # -- parameters ---------------------------------------------------------------------------
     def _declare_parameters(self) -> None:
         self.declare_choice("scenario", "platform", sorted(TABLES), SCENARIO_TEXT)
-        floats = {**PARAMETERS, **{f"timeout_{s}": (t, *TIMEOUT_RANGE, f"time limit of state {s} (s, sim)")
-                                   for s, t in TIMEOUTS.items()}}
+        floats = {
+            **PARAMETERS,
+            **{
+                f"timeout_{s}": (t, *TIMEOUT_RANGE, f"time limit of state {s} (s, sim)")
+                for s, t in TIMEOUTS.items()
+            },
+        }
         for name, (default, low, high, text) in floats.items():
-            self.declare_parameter(name, float(default), ParameterDescriptor(
-                description=text, floating_point_range=[FloatingPointRange(from_value=low, to_value=high)]))
-        self.declare_parameter("await_arrival", False, ParameterDescriptor(description=AWAIT_ARRIVAL_TEXT))
+            self.declare_parameter(
+                name,
+                float(default),
+                ParameterDescriptor(
+                    description=text,
+                    floating_point_range=[FloatingPointRange(from_value=low, to_value=high)],
+                ),
+            )
+        self.declare_parameter(
+            "await_arrival", False, ParameterDescriptor(description=AWAIT_ARRIVAL_TEXT)
+        )
         default, low, high, text = MAX_PATH_ITERATIONS
-        self.declare_parameter("max_path_iterations", default, ParameterDescriptor(
-            description=text, integer_range=[IntegerRange(from_value=low, to_value=high, step=1)]))
+        self.declare_parameter(
+            "max_path_iterations",
+            default,
+            ParameterDescriptor(
+                description=text,
+                integer_range=[IntegerRange(from_value=low, to_value=high, step=1)],
+            ),
+        )
 
     def _values(self) -> dict:
         return {name: self.get_parameter(name).value for name in defaults()}
@@ -150,20 +216,30 @@ class RefiningPolicy(ProjectNode):
             self.get_logger().warning(refused)
         for sensor in self.core.world.sensors:
             if sensor not in self.wrenches:
-                self.wrenches[sensor] = self.inputs.subscribe(WrenchStamped, f"/{sensor}/wrench", 20)
+                self.wrenches[sensor] = self.inputs.subscribe(
+                    WrenchStamped, f"/{sensor}/wrench", 20
+                )
 
     def _tick(self) -> None:
         done = [p for p in self.pending if p[1].done()]
         self.pending = [p for p in self.pending if p not in done]
         inputs = Inputs(
-            wall_time=time.monotonic(), odom=[_odom(m) for m in self.odom.take_all()],
-            joints=None if (j := self.joints.take_latest()) is None else JointSample(tuple(j.name), tuple(j.position), _stamp(j.header)),
-            wrenches=[WrenchSample(sensor, _stamp(m.header), -m.wrench.force.z)
-                      for sensor, polled in self.wrenches.items() for m in polled.take_all()],
-            scan=_scan(self.scan.take_latest()), detections=[_detection(m) for m in self.detections.take_all()],
+            wall_time=time.monotonic(),
+            odom=[_odom(m) for m in self.odom.take_all()],
+            joints=None
+            if (j := self.joints.take_latest()) is None
+            else JointSample(tuple(j.name), tuple(j.position), _stamp(j.header)),
+            wrenches=[
+                WrenchSample(sensor, _stamp(m.header), -m.wrench.force.z)
+                for sensor, polled in self.wrenches.items()
+                for m in polled.take_all()
+            ],
+            scan=_scan(self.scan.take_latest()),
+            detections=[_detection(m) for m in self.detections.take_all()],
             status=[{kv.key: kv.value for kv in m.values} for m in self.status.take_all()],
             plan_service_ready=self.plan_client.service_is_ready(),
-            answers=[Answer(request, *decode(future.result())) for request, future, decode in done])
+            answers=[Answer(request, *decode(future.result())) for request, future, decode in done],
+        )
         self._publish(self.core.step(self.now(), inputs))
 
     def _on_start(self, _req, response):
@@ -183,7 +259,7 @@ class RefiningPolicy(ProjectNode):
 
     def _publish(self, out: Commands) -> None:
         log = self.get_logger()
-        for level, text in out.logs:   # one call per severity: rclpy refuses two at one call site
+        for level, text in out.logs:  # one call per severity: rclpy refuses two at one call site
             if level == "error":
                 log.error(text)
             elif level == "warning":
@@ -198,7 +274,10 @@ class RefiningPolicy(ProjectNode):
         if out.path is not None:
             msg = Path()
             msg.header.frame_id, msg.header.stamp = "odom", stamp
-            msg.poses = [_pose((x, y, 0.0), yaw, stamp) for (x, y), yaw in zip(out.path.points, out.path.yaws)]
+            msg.poses = [
+                _pose((x, y, 0.0), yaw, stamp)
+                for (x, y), yaw in zip(out.path.points, out.path.yaws)
+            ]
             self.path_pub.publish(msg)
             self.cpath_pub.publish(msg)
         if out.grid is not None:
@@ -207,27 +286,48 @@ class RefiningPolicy(ProjectNode):
             self.mode_pub.publish(String(data=out.mode))
         if out.estimate is not None:
             self.estimate_pub.publish(self._estimate(out, stamp))
-        for _ in range(3 if out.stop_base else 0):   # belt and braces next to mode hold
+        for _ in range(3 if out.stop_base else 0):  # belt and braces next to mode hold
             self.cmd_pub.publish(Twist())
         if out.result is not None:
             self.result_pub.publish(String(data=json.dumps(out.result)))
         if out.call_plan is not None:
-            self.pending.append((out.call_plan, self.plan_client.call_async(Trigger.Request()),
-                                 lambda r: (r.success, r.message)))
+            self.pending.append(
+                (
+                    out.call_plan,
+                    self.plan_client.call_async(Trigger.Request()),
+                    lambda r: (r.success, r.message),
+                )
+            )
         if out.set_planner_wall is not None:
             request, wall = out.set_planner_wall
-            self.pending.append((request, self.planner_params.set_parameters([Parameter("wall_along_heading", value=wall)]),
-                                 lambda r: (all(x.successful for x in r.results),
-                                            next((x.reason for x in r.results if not x.successful), ""))))
+            self.pending.append(
+                (
+                    request,
+                    self.planner_params.set_parameters(
+                        [Parameter("wall_along_heading", value=wall)]
+                    ),
+                    lambda r: (
+                        all(x.successful for x in r.results),
+                        next((x.reason for x in r.results if not x.successful), ""),
+                    ),
+                )
+            )
 
     @staticmethod
     def _grid(out: Commands, stamp) -> GridMsg:
         grid, msg = out.grid, GridMsg()
         msg.header.frame_id, msg.header.stamp = "odom", stamp
-        msg.info.resolution, msg.info.width, msg.info.height = grid.resolution, grid.cells, grid.cells
+        msg.info.resolution, msg.info.width, msg.info.height = (
+            grid.resolution,
+            grid.cells,
+            grid.cells,
+        )
         x, y, yaw = grid.origin
         msg.info.origin.position.x, msg.info.origin.position.y = x, y
-        msg.info.origin.orientation.z, msg.info.origin.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
+        msg.info.origin.orientation.z, msg.info.origin.orientation.w = (
+            math.sin(yaw / 2),
+            math.cos(yaw / 2),
+        )
         msg.data = grid.data
         return msg
 
@@ -235,19 +335,31 @@ class RefiningPolicy(ProjectNode):
     def _estimate(out: Commands, stamp) -> PoseWithCovarianceStamped:
         m, msg = out.estimate.mean, PoseWithCovarianceStamped()
         msg.header.frame_id, msg.header.stamp = "odom", stamp
-        msg.pose.pose.position.x, msg.pose.pose.position.y, msg.pose.pose.position.z = (float(v) for v in m[:3])
-        msg.pose.pose.orientation.z, msg.pose.pose.orientation.w = math.sin(m[3] / 2), math.cos(m[3] / 2)
+        msg.pose.pose.position.x, msg.pose.pose.position.y, msg.pose.pose.position.z = (
+            float(v) for v in m[:3]
+        )
+        msg.pose.pose.orientation.z, msg.pose.pose.orientation.w = (
+            math.sin(m[3] / 2),
+            math.cos(m[3] / 2),
+        )
         full = np.zeros((6, 6))
         full[np.ix_(POSE_INDEX, POSE_INDEX)] = out.estimate.cov
-        full[3, 3] = full[4, 4] = 1e6   # roll and pitch are not estimated
+        full[3, 3] = full[4, 4] = 1e6  # roll and pitch are not estimated
         msg.pose.covariance = full.ravel().tolist()
         return msg
 
     def _publish_diagnostics(self) -> None:
         level, message, values = self.core.diagnostics()
-        status = DiagnosticStatus(name="refining_policy", hardware_id="policy", level=LEVELS[level], message=message,
-                                  values=[KeyValue(key=k, value=v) for k, v in values.items()])
-        self.diag_pub.publish(DiagnosticArray(header=Header(stamp=self.get_clock().now().to_msg()), status=[status]))
+        status = DiagnosticStatus(
+            name="refining_policy",
+            hardware_id="policy",
+            level=LEVELS[level],
+            message=message,
+            values=[KeyValue(key=k, value=v) for k, v in values.items()],
+        )
+        self.diag_pub.publish(
+            DiagnosticArray(header=Header(stamp=self.get_clock().now().to_msg()), status=[status])
+        )
 
     def destroy_node(self) -> None:
         self.inputs.destroy()

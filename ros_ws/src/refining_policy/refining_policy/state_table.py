@@ -10,6 +10,7 @@ deepest state whose condition holds (the smallest domain containing the configur
 and the monitor reports every return to a state already left: the refinement property says that
 never happens, so a violation is reported, not ignored.
 """
+
 from __future__ import annotations
 
 import math
@@ -58,7 +59,9 @@ class ContactSwitch:
     on: bool = False
     below_since: float | None = None
 
-    def update(self, force: float, stamp: float, threshold: float, release: float, release_time: float) -> bool:
+    def update(
+        self, force: float, stamp: float, threshold: float, release: float, release_time: float
+    ) -> bool:
         """The contact state after a sample of `force` (N) at `stamp` (s)."""
         if not self.on:
             self.on, self.below_since = force > threshold, None
@@ -110,7 +113,9 @@ class Predicate:
         return f"{self.variable} {self.op} {self.value}"
 
 
-def _implies_all(premises: Iterable[Predicate], conclusions: Iterable[Predicate]) -> list[Predicate]:
+def _implies_all(
+    premises: Iterable[Predicate], conclusions: Iterable[Predicate]
+) -> list[Predicate]:
     """The conclusions not implied by any single premise (empty: the conjunction implies them)."""
     premises = list(premises)
     return [c for c in conclusions if not any(p.implies(c) for p in premises)]
@@ -151,18 +156,24 @@ class RefiningTable:
             out.append(f"state names are not unique: {names}")
         for a, b in zip(self.states, self.states[1:]):
             for c in _implies_all(b.condition, a.condition):
-                out.append(f"domains not nested: '{b.name}' does not imply '{a.name}' condition {c}")
+                out.append(
+                    f"domains not nested: '{b.name}' does not imply '{a.name}' condition {c}"
+                )
             for c in _implies_all(a.goal + a.condition, b.condition):
                 out.append(f"'{a.name}' does not prepare '{b.name}': its goal does not imply {c}")
         if not self.states[-1].goal:
-            out.append(f"the last state '{self.states[-1].name}' has no goal (no success condition)")
+            out.append(
+                f"the last state '{self.states[-1].name}' has no goal (no success condition)"
+            )
         return out
 
     def check(self) -> "RefiningTable":
         """Raise ValueError naming every structural problem; returns self for chaining."""
         problems = self.problems()
         if problems:
-            raise ValueError(f"table '{self.name}' is not a refining sequence: " + "; ".join(problems))
+            raise ValueError(
+                f"table '{self.name}' is not a refining sequence: " + "; ".join(problems)
+            )
         return self
 
     def classify(self, situation: Situation, current: int | None = None, slack: float = 0.0) -> int:
@@ -177,8 +188,13 @@ class RefiningTable:
         entered = set(self.states[current].condition) if current is not None else set()
         index = 0
         for i, state in enumerate(self.states):
-            if all(p.holds(situation, slack if (current is not None and i <= current) or p in entered else 0.0)
-                   for p in state.condition):
+            if all(
+                p.holds(
+                    situation,
+                    slack if (current is not None and i <= current) or p in entered else 0.0,
+                )
+                for p in state.condition
+            ):
                 index = i
         return index
 
@@ -190,7 +206,9 @@ class RefiningTable:
         return [s.name for s in self.states].index(name)
 
 
-def _cumulative(rows: list[tuple[str, str, list[Predicate], list[Predicate], str]]) -> tuple[State, ...]:
+def _cumulative(
+    rows: list[tuple[str, str, list[Predicate], list[Predicate], str]],
+) -> tuple[State, ...]:
     """Build states whose conditions add to the previous state's (Table III's column two)."""
     states, condition = [], []
     for name, controller, added, goal, description in rows:
@@ -215,8 +233,11 @@ class Thresholds:
 
 def _at_pose(t: Thresholds) -> list[Predicate]:
     """The base stopped at the approach-object goal pose (directly in front of the object)."""
-    return [Predicate("pose_error", "<", t.pose_tolerance), Predicate("heading_error", "<", t.heading_tolerance),
-            Predicate("base_speed", "<", t.stopped_speed)]
+    return [
+        Predicate("pose_error", "<", t.pose_tolerance),
+        Predicate("heading_error", "<", t.heading_tolerance),
+        Predicate("base_speed", "<", t.stopped_speed),
+    ]
 
 
 def platform_table(t: Thresholds = Thresholds()) -> RefiningTable:
@@ -228,20 +249,48 @@ def platform_table(t: Thresholds = Thresholds()) -> RefiningTable:
     """
     at_pose = _at_pose(t)
     rows = [
-        ("approach_region", "follow_path", [], [Predicate("d_base", "<", t.region_radius)],
-         "NURBS path through the grown occupancy grid to the region around the object"),
-        ("approach_object", "turn_drive_turn", [Predicate("d_base", "<", t.region_radius)],
-         [Predicate("d_base", "<", t.standoff + t.pose_tolerance)] + at_pose,
-         "Table II: three turn-drive-turns to the pose directly in front of the object"),
-        ("reach", "reach", [Predicate("d_base", "<", t.reach_radius)] + at_pose,
-         [Predicate("d_palms", "<", t.palm_radius)], "palms to poses beside the box (eq. 2)"),
-        ("guarded_move", "guarded_move", [Predicate("d_palms", "<", t.palm_radius)],
-         [Predicate("c_palms", "==", True)], "palms onto the box sides, stop at contact (eq. 3)"),
-        ("comply", "comply", [Predicate("c_palms", "==", True)],
-         [Predicate("c_heel", "==", True), Predicate("c_tips", "==", True)],
-         "press palms flat: heel and tips in contact (eq. 4)"),
-        ("lift", "lift", [Predicate("c_heel", "==", True), Predicate("c_tips", "==", True)],
-         [Predicate("lift_height", ">", t.lift_height)], "lift with an inward squeeze (eq. 5)"),
+        (
+            "approach_region",
+            "follow_path",
+            [],
+            [Predicate("d_base", "<", t.region_radius)],
+            "NURBS path through the grown occupancy grid to the region around the object",
+        ),
+        (
+            "approach_object",
+            "turn_drive_turn",
+            [Predicate("d_base", "<", t.region_radius)],
+            [Predicate("d_base", "<", t.standoff + t.pose_tolerance)] + at_pose,
+            "Table II: three turn-drive-turns to the pose directly in front of the object",
+        ),
+        (
+            "reach",
+            "reach",
+            [Predicate("d_base", "<", t.reach_radius)] + at_pose,
+            [Predicate("d_palms", "<", t.palm_radius)],
+            "palms to poses beside the box (eq. 2)",
+        ),
+        (
+            "guarded_move",
+            "guarded_move",
+            [Predicate("d_palms", "<", t.palm_radius)],
+            [Predicate("c_palms", "==", True)],
+            "palms onto the box sides, stop at contact (eq. 3)",
+        ),
+        (
+            "comply",
+            "comply",
+            [Predicate("c_palms", "==", True)],
+            [Predicate("c_heel", "==", True), Predicate("c_tips", "==", True)],
+            "press palms flat: heel and tips in contact (eq. 4)",
+        ),
+        (
+            "lift",
+            "lift",
+            [Predicate("c_heel", "==", True), Predicate("c_tips", "==", True)],
+            [Predicate("lift_height", ">", t.lift_height)],
+            "lift with an inward squeeze (eq. 5)",
+        ),
     ]
     return RefiningTable("platform", _cumulative(rows))
 
@@ -264,22 +313,47 @@ def corner_table(t: Thresholds = Thresholds()) -> RefiningTable:
     not inherit its position and stopped predicates.
     """
     at_pose = _at_pose(t)
-    facing = [Predicate("heading_error", "<", t.heading_tolerance),
-              Predicate("base_speed", "<", max(t.stopped_speed, CORNER_CREEP_SPEED))]
+    facing = [
+        Predicate("heading_error", "<", t.heading_tolerance),
+        Predicate("base_speed", "<", max(t.stopped_speed, CORNER_CREEP_SPEED)),
+    ]
     rows = [
-        ("approach_region", "follow_path", [], [Predicate("d_base", "<", t.region_radius)],
-         "NURBS path through the grown occupancy grid to the region around the box"),
-        ("approach_object", "turn_drive_turn", [Predicate("d_base", "<", t.region_radius)],
-         [Predicate("d_base", "<", t.standoff + t.pose_tolerance)] + at_pose,
-         "Table II: three turn-drive-turns to the pose directly in front of the box"),
-        ("guarded_move", "guarded_move", [Predicate("d_base", "<", t.reach_radius)] + facing,
-         [Predicate("c_palms", "==", True)], "palm face under the box's raised near edge, stop at touch"),
-        ("plan_pickup", "guarded_move", [Predicate("c_palms", "==", True)],
-         [Predicate("plan_ready", "==", True)],
-         "call /plan_pickup while the guarded move keeps the palm's touch (holding the joints where they "
-         "were measured dropped the touch: the servos sag under the load)"),
-        ("execute_plan", "execute_plan", [Predicate("plan_ready", "==", True)],
-         [Predicate("plan_progress", ">", 0.999)], "track the palm plan keeping palm contact"),
+        (
+            "approach_region",
+            "follow_path",
+            [],
+            [Predicate("d_base", "<", t.region_radius)],
+            "NURBS path through the grown occupancy grid to the region around the box",
+        ),
+        (
+            "approach_object",
+            "turn_drive_turn",
+            [Predicate("d_base", "<", t.region_radius)],
+            [Predicate("d_base", "<", t.standoff + t.pose_tolerance)] + at_pose,
+            "Table II: three turn-drive-turns to the pose directly in front of the box",
+        ),
+        (
+            "guarded_move",
+            "guarded_move",
+            [Predicate("d_base", "<", t.reach_radius)] + facing,
+            [Predicate("c_palms", "==", True)],
+            "palm face under the box's raised near edge, stop at touch",
+        ),
+        (
+            "plan_pickup",
+            "guarded_move",
+            [Predicate("c_palms", "==", True)],
+            [Predicate("plan_ready", "==", True)],
+            "call /plan_pickup while the guarded move keeps the palm's touch (holding the joints where they "
+            "were measured dropped the touch: the servos sag under the load)",
+        ),
+        (
+            "execute_plan",
+            "execute_plan",
+            [Predicate("plan_ready", "==", True)],
+            [Predicate("plan_progress", ">", 0.999)],
+            "track the palm plan keeping palm contact",
+        ),
     ]
     return RefiningTable("corner", _cumulative(rows))
 

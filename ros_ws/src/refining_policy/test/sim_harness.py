@@ -3,6 +3,7 @@
 The probe plays the policy (publishes /controller/mode, /target, /path, /palm_planner/plan) and
 the evaluator (reads /controller/status, palm wrenches and /sim/ground_truth/*).
 """
+
 from __future__ import annotations
 
 import threading
@@ -24,7 +25,9 @@ from trajectory_msgs.msg import JointTrajectory
 from palm_common.process import NodeProcess, isolated_environment, wait_until
 
 RELIABLE = QoSProfile(depth=20, reliability=ReliabilityPolicy.RELIABLE)
-LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+LATCHED = QoSProfile(
+    depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+)
 SENSORS = QoSProfile(depth=20, reliability=ReliabilityPolicy.BEST_EFFORT)
 TRUTH = ("base", "box", "left_palm", "right_palm", "palm")
 
@@ -48,13 +51,18 @@ class Probe(Node):
         self.create_subscription(DiagnosticStatus, "/controller/status", self._on_status, RELIABLE)
         self.create_subscription(Odometry, "/odom", self._on_odom, SENSORS)
         for name in TRUTH:
-            self.create_subscription(PoseStamped, f"/sim/ground_truth/{name}",
-                                     lambda m, n=name: self._on_truth(n, m), SENSORS)
+            self.create_subscription(
+                PoseStamped,
+                f"/sim/ground_truth/{name}",
+                lambda m, n=name: self._on_truth(n, m),
+                SENSORS,
+            )
         for palm in palms:
             for sensor in ("heel", "tips"):
                 key = f"{palm}/{sensor}"
-                self.create_subscription(WrenchStamped, f"/{key}/wrench",
-                                         lambda m, k=key: self._on_wrench(k, m), SENSORS)
+                self.create_subscription(
+                    WrenchStamped, f"/{key}/wrench", lambda m, k=key: self._on_wrench(k, m), SENSORS
+                )
 
     def _on_status(self, msg: DiagnosticStatus) -> None:
         with self.lock:
@@ -68,7 +76,10 @@ class Probe(Node):
 
     def _on_truth(self, name: str, msg: PoseStamped) -> None:
         p, q = msg.pose.position, msg.pose.orientation
-        self.truth[name] = (np.array([p.x, p.y, p.z]), Rotation.from_quat([q.x, q.y, q.z, q.w]).as_matrix())
+        self.truth[name] = (
+            np.array([p.x, p.y, p.z]),
+            Rotation.from_quat([q.x, q.y, q.z, q.w]).as_matrix(),
+        )
         if name == "base":
             self.base_track.append(self.truth[name][0])
 
@@ -94,7 +105,10 @@ class Probe(Node):
             pose = PoseStamped()
             pose.header.frame_id = "odom"
             pose.pose.position.x, pose.pose.position.y = float(x), float(y)
-            pose.pose.orientation.z, pose.pose.orientation.w = float(np.sin(yaw / 2)), float(np.cos(yaw / 2))
+            pose.pose.orientation.z, pose.pose.orientation.w = (
+                float(np.sin(yaw / 2)),
+                float(np.cos(yaw / 2)),
+            )
             msg.poses.append(pose)
         self.path_pub.publish(msg)
 
@@ -121,14 +135,30 @@ class Probe(Node):
 
 
 @contextmanager
-def running(scenario: str, sim_parameters: dict, controller_parameters: dict, domain_id: int, log_dir: Path,
-            palms: tuple[str, ...]):
+def running(
+    scenario: str,
+    sim_parameters: dict,
+    controller_parameters: dict,
+    domain_id: int,
+    log_dir: Path,
+    palms: tuple[str, ...],
+):
     """Start sim + controller, yield a spinning Probe, always stop everything."""
     env = isolated_environment(domain_id)
-    sim = NodeProcess("sim_bridge", "sim_bridge", env=env, log_path=log_dir / "sim.log",
-                      parameters={"scenario": scenario, **sim_parameters})
-    ctl = NodeProcess("refining_policy", "controller", env=env, log_path=log_dir / "controller.log",
-                      parameters={"use_sim_time": True, **controller_parameters})
+    sim = NodeProcess(
+        "sim_bridge",
+        "sim_bridge",
+        env=env,
+        log_path=log_dir / "sim.log",
+        parameters={"scenario": scenario, **sim_parameters},
+    )
+    ctl = NodeProcess(
+        "refining_policy",
+        "controller",
+        env=env,
+        log_path=log_dir / "controller.log",
+        parameters={"use_sim_time": True, **controller_parameters},
+    )
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain_id)
     executor = SingleThreadedExecutor(context=ctx)
@@ -140,8 +170,15 @@ def running(scenario: str, sim_parameters: dict, controller_parameters: dict, do
         executor.add_node(probe)
         thread = threading.Thread(target=executor.spin, daemon=True)
         thread.start()
-        ok = wait_until(lambda: probe.status is not None and probe.status.level == b"\x00"
-                        and "base" in probe.truth and probe.odom is not None, 60.0)
+        ok = wait_until(
+            lambda: (
+                probe.status is not None
+                and probe.status.level == b"\x00"
+                and "base" in probe.truth
+                and probe.odom is not None
+            ),
+            60.0,
+        )
         if not ok:
             raise RuntimeError(f"controller not up: status {probe.status}; see {log_dir}")
         yield probe
@@ -154,4 +191,3 @@ def running(scenario: str, sim_parameters: dict, controller_parameters: dict, do
         if probe is not None:
             probe.destroy_node()
         rclpy.try_shutdown(context=ctx)
-

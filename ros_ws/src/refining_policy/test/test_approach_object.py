@@ -1,11 +1,18 @@
 """Table II: the approach-object policy's states, their transitions and via points."""
+
 import math
 
 import numpy as np
 import pytest
 
-from refining_policy.approach_object import (ApproachParams, ArrivalWatch, approach_reference,
-                                             approach_state, front_pose, wrap)
+from refining_policy.approach_object import (
+    ApproachParams,
+    ArrivalWatch,
+    approach_reference,
+    approach_state,
+    front_pose,
+    wrap,
+)
 
 OBJ = (0.0, 0.0, 0.0)  # front face normal along +x: the robot approaches from +x
 P = ApproachParams()
@@ -78,20 +85,20 @@ def test_policy_never_returns_to_an_earlier_via_point():
 def test_arrival_is_the_controllers_report_about_the_latest_target():
     watch = ArrivalWatch()
     watch.report(10.0, "turn_drive_turn", True, 0.5)
-    assert not watch.arrived                      # no target sent yet
+    assert not watch.arrived  # no target sent yet
     watch.target_sent(10.0)
     watch.report(10.2, "turn_drive_turn", True, 0.5)
-    assert not watch.arrived                      # may be about the previous target, still in flight
+    assert not watch.arrived  # may be about the previous target, still in flight
     watch.report(12.0, "turn_drive_turn", False, 0.5)
-    assert not watch.arrived                      # seed 11: stalled 5 cm short, the base at rest
+    assert not watch.arrived  # seed 11: stalled 5 cm short, the base at rest
     watch.report(14.0, "turn_drive_turn", True, 0.5)
     assert watch.arrived
     watch.report(14.1, "reach", False, 0.5)
-    assert watch.arrived                          # the next controller's reports are about its own goal
-    watch.target_sent(15.0)                       # the estimate moved: a new goal
+    assert watch.arrived  # the next controller's reports are about its own goal
+    watch.target_sent(15.0)  # the estimate moved: a new goal
     assert not watch.arrived
     watch.report(15.6, "turn_drive_turn", False, 0.5)
     watch.report(16.0, "turn_drive_turn", True, 0.5)
     assert watch.arrived
     watch.report(16.1, "turn_drive_turn", False, 0.5)
-    assert not watch.arrived                      # driving again (it left its tolerance)
+    assert not watch.arrived  # driving again (it left its tolerance)

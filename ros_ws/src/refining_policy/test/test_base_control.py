@@ -1,9 +1,18 @@
 """Base controllers on a unicycle plant: path following and turn-drive-turn (Table I)."""
+
 import numpy as np
 import pytest
 
 from refining_policy.base_control import (
-    BaseLimits, MotionWindow, PathFollower, PathGains, TurnDriveTurn, TurnDriveTurnGains, limit, wrap)
+    BaseLimits,
+    MotionWindow,
+    PathFollower,
+    PathGains,
+    TurnDriveTurn,
+    TurnDriveTurnGains,
+    limit,
+    wrap,
+)
 
 DT = 0.01
 LIMITS = BaseLimits()
@@ -25,7 +34,7 @@ def distance_to_polyline(p, pts):
 
 def test_follows_a_curved_path_within_5cm():
     s = np.linspace(0, np.pi, 60)
-    pts = np.column_stack([1.5 * np.sin(s), 1.5 * (1 - np.cos(s))])   # half circle, r = 1.5 m
+    pts = np.column_stack([1.5 * np.sin(s), 1.5 * (1 - np.cos(s))])  # half circle, r = 1.5 m
     follower = PathFollower(PathGains())
     follower.reset(pts)
     pose, prev, worst = (0.0, 0.0, 0.0), (0.0, 0.0), 0.0
@@ -42,7 +51,9 @@ def test_follows_a_curved_path_within_5cm():
 
 
 def test_path_progress_never_goes_back_on_a_self_approaching_path():
-    pts = np.array([[0, 0], [2, 0], [2, 0.3], [0, 0.3]], float)  # hairpin: the return leg is 30 cm away
+    pts = np.array(
+        [[0, 0], [2, 0], [2, 0.3], [0, 0.3]], float
+    )  # hairpin: the return leg is 30 cm away
     follower = PathFollower(PathGains(lookahead=0.2))
     follower.reset(pts)
     pose, prev, last = (0.0, 0.0, 0.0), (0.0, 0.0), 0.0
@@ -57,7 +68,9 @@ def test_path_progress_never_goes_back_on_a_self_approaching_path():
     assert cmd.converged and np.linalg.norm(np.array(pose[:2]) - pts[-1]) < 0.1
 
 
-@pytest.mark.parametrize("goal", [(1.0, 0.5, np.pi / 2), (-0.8, 0.3, -2.5), (0.0, 0.0, 1.0), (0.05, -1.2, 0.0)])
+@pytest.mark.parametrize(
+    "goal", [(1.0, 0.5, np.pi / 2), (-0.8, 0.3, -2.5), (0.0, 0.0, 1.0), (0.05, -1.2, 0.0)]
+)
 def test_turn_drive_turn_ends_within_2cm_2deg(goal):
     tdt = TurnDriveTurn(TurnDriveTurnGains())
     tdt.reset(goal)
@@ -72,7 +85,7 @@ def test_turn_drive_turn_ends_within_2cm_2deg(goal):
     assert cmd.converged
     assert np.hypot(pose[0] - goal[0], pose[1] - goal[1]) < 0.02
     assert abs(np.degrees(wrap(pose[2] - goal[2]))) < 2.0
-    if np.hypot(*goal[:2]) > 0.5:   # a real trip: turn, then drive, then the final turn
+    if np.hypot(*goal[:2]) > 0.5:  # a real trip: turn, then drive, then the final turn
         first = [states.index(k) for k in (1, 2, 3)]
         assert first == sorted(first)
 
@@ -96,7 +109,9 @@ def test_turn_drive_turn_restarted_inside_the_tolerance_only_turns():
 
 def test_limit_clamps_speed_and_acceleration():
     v, w = limit(5.0, -5.0, (0.0, 0.0), LIMITS, DT)
-    assert v == pytest.approx(LIMITS.max_linear_acc * DT) and w == pytest.approx(-LIMITS.max_angular_acc * DT)
+    assert v == pytest.approx(LIMITS.max_linear_acc * DT) and w == pytest.approx(
+        -LIMITS.max_angular_acc * DT
+    )
     v, w = limit(5.0, 0.0, (0.5, 0.0), LIMITS, DT)
     assert v == LIMITS.max_linear
 
@@ -133,7 +148,7 @@ def test_turn_drive_turn_near_the_goal_drives_on_instead_of_turning_on_the_spot(
     poses, _, states, converged = run_tdt(goal, pose=(0.0, 0.0, np.radians(4.0)))
     assert converged
     near = [s for p, s in zip(poses, states) if np.hypot(p[0] - goal[0], p[1] - goal[1]) < 0.1]
-    assert 2 in near and 1 not in near[near.index(2):]
+    assert 2 in near and 1 not in near[near.index(2) :]
     assert np.hypot(poses[-1][0] - 1.0, poses[-1][1]) < 0.02
 
 
@@ -163,9 +178,9 @@ def window_with(samples):
 
 
 def test_motion_window_sees_a_stop_only_when_it_observed_the_whole_window():
-    still = [(70.0 + i * ODOM_PERIOD, 0.001) for i in range(30)]          # 0.58 s at rest
+    still = [(70.0 + i * ODOM_PERIOD, 0.001) for i in range(30)]  # 0.58 s at rest
     assert window_with(still).speed(0.5, 0.25) == pytest.approx(0.001)
-    assert window_with(still[-20:]).speed(0.5, 0.25) == np.inf           # only 0.38 s seen yet
+    assert window_with(still[-20:]).speed(0.5, 0.25) == np.inf  # only 0.38 s seen yet
     assert window_with([]).speed(0.5, 0.25, entered=True) == np.inf
 
 
@@ -173,17 +188,17 @@ def test_motion_window_counts_motion_inside_the_window_but_not_before_it():
     turning = [(70.0 + i * ODOM_PERIOD, 0.04) for i in range(10)]
     still = [(70.2 + i * ODOM_PERIOD, 0.001) for i in range(40)]
     motion = window_with(turning + still[:20])
-    assert motion.speed(0.5, 0.25) == pytest.approx(0.04)                # turned 0.4 s ago
+    assert motion.speed(0.5, 0.25) == pytest.approx(0.04)  # turned 0.4 s ago
     motion = window_with(turning + still)
-    assert motion.speed(0.5, 0.25) == pytest.approx(0.001)               # still for 0.78 s
+    assert motion.speed(0.5, 0.25) == pytest.approx(0.001)  # still for 0.78 s
 
 
 def test_motion_window_does_not_read_a_stalled_policy_as_a_stop():
     """Platform seed 1 (runs/final): the policy's last sample before a 0.9 s stall showed the base
     at rest (a controller stall had stopped it), the base then turned unseen, and after the stall
     the 5-deep queue held 0.08 s of a base at rest again."""
-    before = [(74.0 + i * ODOM_PERIOD, 0.0005) for i in range(29)]         # to 74.56
-    after = [(75.42 + i * ODOM_PERIOD, 0.0005) for i in range(5)]          # 75.42 .. 75.50
+    before = [(74.0 + i * ODOM_PERIOD, 0.0005) for i in range(29)]  # to 74.56
+    after = [(75.42 + i * ODOM_PERIOD, 0.0005) for i in range(5)]  # 75.42 .. 75.50
     motion = window_with(before + after)
     assert motion.speed(0.5, 0.25) == np.inf
     # A state that already needs the base stopped is not left for the gap: it saw no motion.
@@ -198,5 +213,5 @@ def test_motion_window_tolerates_gaps_up_to_max_gap_and_starts_over_when_time_go
     assert window_with(sparse).speed(0.5, 0.25) == pytest.approx(0.001)
     assert window_with(sparse).speed(0.5, 0.15) == np.inf
     motion = window_with(sparse)
-    motion.add(1.0, 0.3)                                                   # a new trial's clock
+    motion.add(1.0, 0.3)  # a new trial's clock
     assert list(motion.samples) == [(1.0, 0.3)]

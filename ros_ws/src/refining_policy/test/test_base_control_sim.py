@@ -8,6 +8,7 @@ controller, not the drift (the policy's estimator is what copes with drift); so 
 The simulated wheels roll what their rotation says (docs/simulator.md "Wheels"), so the
 controller's tolerances hold in ground truth, not only in its own odometry frame.
 """
+
 import math
 import os
 import sys
@@ -23,9 +24,16 @@ sys.path.insert(0, str(Path(__file__).parent))  # the shared harness beside this
 from sim_harness import running  # noqa: E402
 
 pytestmark = pytest.mark.ros
-SIM = {"start_distance": 3.6, "start_distance_spread": 0.0, "start_bearing_spread": 0.0,
-       "start_heading_spread": 0.0, "real_time_factor": 2.0,
-       "odom_scale_error_left": 0.0, "odom_scale_error_right": 0.0, "odom_noise": 0.0}
+SIM = {
+    "start_distance": 3.6,
+    "start_distance_spread": 0.0,
+    "start_bearing_spread": 0.0,
+    "start_heading_spread": 0.0,
+    "real_time_factor": 2.0,
+    "odom_scale_error_left": 0.0,
+    "odom_scale_error_right": 0.0,
+    "odom_noise": 0.0,
+}
 PALMS = ("left_palm", "right_palm")
 CROSS_TRACK_TOLERANCE = 0.05  # m, docs/controller.md
 
@@ -52,6 +60,7 @@ def odom_to_world(probe):
     def apply(x: float, y: float, yaw: float = 0.0) -> tuple[float, float, float]:
         dx, dy = x - ox, y - oy
         return tx + c * dx - s * dy, ty + s * dx + c * dy, wrap(yaw + d)
+
     return apply
 
 
@@ -64,6 +73,7 @@ def settle(probe) -> None:
     def resting() -> bool:
         recent = np.array(probe.base_track[-10:])
         return bool(np.ptp(recent[:, 0]) + np.ptp(recent[:, 1]) < 1e-3)
+
     assert wait_until(resting, 20.0)
 
 
@@ -82,7 +92,9 @@ def test_follow_path_tracks_an_arc_within_the_documented_tolerance(probe):
     s = np.linspace(0.0, math.radians(120.0), 80)
     local = np.column_stack([np.sin(s), 1.0 - np.cos(s)])
     c, sn = math.cos(yaw), math.sin(yaw)
-    path = np.column_stack([x + c * local[:, 0] - sn * local[:, 1], y + sn * local[:, 0] + c * local[:, 1]])
+    path = np.column_stack(
+        [x + c * local[:, 0] - sn * local[:, 1], y + sn * local[:, 0] + c * local[:, 1]]
+    )
     world = np.array([to_world(px, py)[:2] for px, py in path])
     start, odom_start = len(probe.base_track), len(probe.odom_track)
     probe.send_path(path)
@@ -91,15 +103,17 @@ def test_follow_path_tracks_an_arc_within_the_documented_tolerance(probe):
     settle(probe)
     track = np.array(probe.base_track[start:])[:, :2]
     odom = np.array(probe.odom_track[odom_start:])[:, :2]
-    assert len(track) > 50 and len(odom) > 50   # both streams arrived all the way (50 Hz sim)
+    assert len(track) > 50 and len(odom) > 50  # both streams arrived all the way (50 Hz sim)
     truth_error = max(distance_to_polyline(p, world) for p in track)
     odom_error = max(distance_to_polyline(p, path) for p in odom)
-    print(f"follow_path arc R 1.0 m, 1.9 m long: max cross-track {odom_error * 100:.1f} cm in odometry, "
-          f"{truth_error * 100:.1f} cm in ground truth; end {np.linalg.norm(track[-1] - world[-1]) * 100:.1f} cm "
-          f"from the last pose")
+    print(
+        f"follow_path arc R 1.0 m, 1.9 m long: max cross-track {odom_error * 100:.1f} cm in odometry, "
+        f"{truth_error * 100:.1f} cm in ground truth; end {np.linalg.norm(track[-1] - world[-1]) * 100:.1f} cm "
+        f"from the last pose"
+    )
     assert odom_error < CROSS_TRACK_TOLERANCE
     assert truth_error < CROSS_TRACK_TOLERANCE
-    assert np.linalg.norm(odom[-1] - path[-1]) < 0.10 + 0.01   # path_goal_tolerance (+ noise)
+    assert np.linalg.norm(odom[-1] - path[-1]) < 0.10 + 0.01  # path_goal_tolerance (+ noise)
 
 
 def test_turn_drive_turn_ends_within_2cm_2deg(probe):
@@ -108,11 +122,23 @@ def test_turn_drive_turn_ends_within_2cm_2deg(probe):
     x, y, yaw = probe.odom
     # 1.5 m away, 70 deg to the left of the heading, final yaw turned 100 deg further left.
     bearing = yaw + math.radians(70.0)
-    goal = (x + 1.5 * math.cos(bearing), y + 1.5 * math.sin(bearing), wrap(yaw + math.radians(170.0)))
+    goal = (
+        x + 1.5 * math.cos(bearing),
+        y + 1.5 * math.sin(bearing),
+        wrap(yaw + math.radians(170.0)),
+    )
     gx, gy, gyaw = to_world(*goal)
-    probe.send_target("odom", (goal[0], goal[1], 0.0),
-                      np.array([[math.cos(goal[2]), -math.sin(goal[2]), 0], [math.sin(goal[2]), math.cos(goal[2]), 0],
-                                [0, 0, 1]]))
+    probe.send_target(
+        "odom",
+        (goal[0], goal[1], 0.0),
+        np.array(
+            [
+                [math.cos(goal[2]), -math.sin(goal[2]), 0],
+                [math.sin(goal[2]), math.cos(goal[2]), 0],
+                [0, 0, 1],
+            ]
+        ),
+    )
     probe.send_mode("turn_drive_turn")
     assert wait_until(lambda: probe.mode_status("turn_drive_turn", True), 90.0), probe.values()
     settle(probe)
@@ -120,7 +146,9 @@ def test_turn_drive_turn_ends_within_2cm_2deg(probe):
     (tx, ty, _), tyaw = probe.truth["base"][0], truth_yaw(probe)
     odom_errors = math.hypot(ox - goal[0], oy - goal[1]), abs(math.degrees(wrap(oyaw - goal[2])))
     truth_errors = math.hypot(tx - gx, ty - gy), abs(math.degrees(wrap(tyaw - gyaw)))
-    print(f"turn_drive_turn 1.5 m: odometry {odom_errors[0] * 100:.2f} cm, {odom_errors[1]:.2f} deg; "
-          f"ground truth {truth_errors[0] * 100:.2f} cm, {truth_errors[1]:.2f} deg from the goal")
+    print(
+        f"turn_drive_turn 1.5 m: odometry {odom_errors[0] * 100:.2f} cm, {odom_errors[1]:.2f} deg; "
+        f"ground truth {truth_errors[0] * 100:.2f} cm, {truth_errors[1]:.2f} deg from the goal"
+    )
     assert odom_errors[0] < 0.02 and odom_errors[1] < 2.0
     assert truth_errors[0] < 0.02 and truth_errors[1] < 2.0

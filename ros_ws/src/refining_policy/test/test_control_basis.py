@@ -1,11 +1,20 @@
 """Null-space composition: the subordinate never changes a superior's task velocity."""
+
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
 from refining_policy.control_basis import (
-    Task, damped_pinv, force_task, null_space_projector, orientation_task, position_task,
-    rotation_error, stack, subject_to)
+    Task,
+    damped_pinv,
+    force_task,
+    null_space_projector,
+    orientation_task,
+    position_task,
+    rotation_error,
+    stack,
+    subject_to,
+)
 
 
 def random_task(rng, name, rows, n):
@@ -13,8 +22,12 @@ def random_task(rng, name, rows, n):
 
 
 @settings(max_examples=60, deadline=None)
-@given(seed=st.integers(0, 10_000), n=st.integers(4, 12), rows1=st.integers(1, 3),
-       rows2=st.integers(1, 6))
+@given(
+    seed=st.integers(0, 10_000),
+    n=st.integers(4, 12),
+    rows1=st.integers(1, 3),
+    rows2=st.integers(1, 6),
+)
 def test_subordinate_does_not_change_superior_velocity(seed, n, rows1, rows2):
     rng = np.random.default_rng(seed)
     sup = random_task(rng, "sup", rows1, n)
@@ -65,7 +78,9 @@ def test_projector_is_exact_and_damped_pinv_bounded_at_singularity():
     assert np.allclose(n @ n, n)
     singular = np.array([[1.0, 0.0], [1.0, 1e-9]])
     assert np.linalg.norm(damped_pinv(singular, 1e-2)) < 1e3
-    assert np.allclose(damped_pinv(j, 1e-9) @ j @ damped_pinv(j, 1e-9), damped_pinv(j, 1e-9), atol=1e-6)
+    assert np.allclose(
+        damped_pinv(j, 1e-9) @ j @ damped_pinv(j, 1e-9), damped_pinv(j, 1e-9), atol=1e-6
+    )
 
 
 def test_position_task_restricted_to_axes_and_speed_limited():
@@ -74,8 +89,12 @@ def test_position_task_restricted_to_axes_and_speed_limited():
     jac = np.eye(3)[None]
     full = position_task("p", p, jac, ref, gain=10.0, max_speed=0.1)
     assert np.isclose(np.linalg.norm(full.velocity), 0.1)
-    assert np.allclose(full.velocity / np.linalg.norm(full.velocity), ref[0] / np.linalg.norm(ref[0]))
-    line = position_task("p", p, jac, ref, gain=1.0, max_speed=10.0, axes=np.array([[[1, 0, 0], [0, 1, 0]]]))
+    assert np.allclose(
+        full.velocity / np.linalg.norm(full.velocity), ref[0] / np.linalg.norm(ref[0])
+    )
+    line = position_task(
+        "p", p, jac, ref, gain=1.0, max_speed=10.0, axes=np.array([[[1, 0, 0], [0, 1, 0]]])
+    )
     assert np.allclose(line.error, [1.0, 2.0])
 
 
@@ -83,6 +102,7 @@ def test_position_task_restricted_to_axes_and_speed_limited():
 @pytest.mark.parametrize("angle", [0.3, -1.2, np.pi - 1e-3])
 def test_rotation_error_recovers_axis_angle(axis, angle):
     from scipy.spatial.transform import Rotation
+
     r0 = Rotation.from_euler("xyz", [0.2, -0.4, 0.9]).as_matrix()
     ref = Rotation.from_rotvec(axis * angle).as_matrix() @ r0
     assert np.allclose(rotation_error(r0, ref), axis * angle, atol=1e-6)
@@ -91,7 +111,9 @@ def test_rotation_error_recovers_axis_angle(axis, angle):
 
 
 def test_force_task_moves_away_from_excess_force_and_toward_missing_force():
-    t = force_task("f", forces=[5.0, 0.0], references=[2.0, 2.0], jacobians=np.eye(2), gain=0.01, max_speed=1.0)
+    t = force_task(
+        "f", forces=[5.0, 0.0], references=[2.0, 2.0], jacobians=np.eye(2), gain=0.01, max_speed=1.0
+    )
     assert t.velocity[0] < 0 < t.velocity[1]
     assert np.allclose(t.error, [-3.0, 2.0])
 

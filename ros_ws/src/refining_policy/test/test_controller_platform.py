@@ -3,6 +3,7 @@
 The robot starts 0.75 m from the box, facing it; targets come from ground truth (the test plays
 the policy), and ground truth judges the outcome.
 """
+
 import os
 import sys
 from pathlib import Path
@@ -17,8 +18,13 @@ sys.path.insert(0, str(Path(__file__).parent))  # the shared harness beside this
 from sim_harness import running  # noqa: E402
 
 pytestmark = pytest.mark.ros
-SIM = {"start_distance": 0.75, "start_distance_spread": 0.0, "start_bearing_spread": 0.0,
-       "start_heading_spread": 0.0, "real_time_factor": 2.0}
+SIM = {
+    "start_distance": 0.75,
+    "start_distance_spread": 0.0,
+    "start_bearing_spread": 0.0,
+    "start_heading_spread": 0.0,
+    "real_time_factor": 2.0,
+}
 PALMS = ("left_palm", "right_palm")
 ARM = LoopSettings().arm
 GUARDED_FORCE = ARM.guarded_force
@@ -47,7 +53,7 @@ def test_reach_within_1cm_3deg(probe):
     probe.send_target("base_link", pos, rot)
     probe.send_mode("reach")
     assert wait_until(lambda: probe.mode_status("reach", True), 60.0), probe.values()
-    wait_until(lambda: False, 1.0)   # let ground truth (50 Hz) catch up with the converged arms
+    wait_until(lambda: False, 1.0)  # let ground truth (50 Hz) catch up with the converged arms
     pb, _ = probe.in_base("box")
     for name, side in (("left_palm", 1.0), ("right_palm", -1.0)):
         p, r = probe.in_base(name)
@@ -61,19 +67,24 @@ def test_reach_within_1cm_3deg(probe):
 def test_guarded_move_stops_at_contact_with_bounded_force(probe):
     latest, peak = {}, dict.fromkeys(PALMS, 0.0)
 
-    def record(key: str, force: float) -> None:   # the palm's normal force = heel + tips
+    def record(key: str, force: float) -> None:  # the palm's normal force = heel + tips
         latest[key] = force
         palm = key.split("/")[0]
-        peak[palm] = max(peak[palm], latest.get(f"{palm}/heel", 0.0) + latest.get(f"{palm}/tips", 0.0))
+        peak[palm] = max(
+            peak[palm], latest.get(f"{palm}/heel", 0.0) + latest.get(f"{palm}/tips", 0.0)
+        )
 
     probe.on_wrench = record
     probe.send_mode("guarded_move")
     assert wait_until(lambda: probe.mode_status("guarded_move", True), 60.0), probe.values()
-    wait_until(lambda: False, 2.0)   # it must stay put, not push in
+    wait_until(lambda: False, 2.0)  # it must stay put, not push in
     probe.on_wrench = None
     assert max(peak.values()) <= 2 * GUARDED_FORCE, peak
     for palm in PALMS:
-        assert probe.forces[f"{palm}/heel"] + probe.forces[f"{palm}/tips"] > THRESHOLD, (palm, probe.forces)
+        assert probe.forces[f"{palm}/heel"] + probe.forces[f"{palm}/tips"] > THRESHOLD, (
+            palm,
+            probe.forces,
+        )
 
 
 @pytest.mark.slow
@@ -94,7 +105,7 @@ def test_lift_10cm_without_slip_and_hold_5s(probe):
     probe.send_mode("lift")
     assert wait_until(lambda: probe.mode_status("lift", True), 60.0), probe.values()
     start = probe.truth["box"][0][2]
-    hold_ok = wait_until(lambda: False, 5.0 / SIM["real_time_factor"] * 1.2)   # >= 5 s of sim time
+    hold_ok = wait_until(lambda: False, 5.0 / SIM["real_time_factor"] * 1.2)  # >= 5 s of sim time
     assert not hold_ok
     box1, _ = probe.in_base("box")
     assert box1[2] - box0[2] >= 0.10, (box0, box1)

@@ -4,6 +4,7 @@ The plant: joints follow their commanded positions, and the box's two side faces
 springs (stiffness K) acting on the heel and tips control points, which is how the sensors see
 a stiff contact. The box translates vertically with the palms' midpoint while squeezed.
 """
+
 from pathlib import Path
 
 import numpy as np
@@ -11,12 +12,21 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from refining_policy.controllers import (
-    ArmGains, BoxPose, Comply, GuardedMove, Lift, PalmForces, Reach, palm_references, squeeze_frame)
+    ArmGains,
+    BoxPose,
+    Comply,
+    GuardedMove,
+    Lift,
+    PalmForces,
+    Reach,
+    palm_references,
+    squeeze_frame,
+)
 from refining_policy.kinematics import Kinematics
 
 URDF = Path(__file__).resolve().parents[2] / "sim_bridge" / "urdf" / "platform_robot.urdf"
-K = 3000.0   # N/m
-SOFT = ArmGains(force_gain=0.002)   # admittance scaled to this softer plant
+K = 3000.0  # N/m
+SOFT = ArmGains(force_gain=0.002)  # admittance scaled to this softer plant
 DT = 0.01
 HALF = 0.1016
 BOX = np.array([0.75, 0.0, 0.9])
@@ -77,9 +87,9 @@ def test_squeeze_frame_is_yaw_modulo_90_and_references_face_the_box():
         assert a[1] > 0.5 and f[0] > 0.5 and abs(a @ f) < 1e-9
     refs = palm_references(box(), 0.1)
     assert np.allclose(refs["left_palm"][0], BOX + [0, HALF + 0.1, 0])
-    assert np.allclose(refs["left_palm"][1][:, 2], [0, -1, 0])    # pushes toward the box
+    assert np.allclose(refs["left_palm"][1][:, 2], [0, -1, 0])  # pushes toward the box
     assert np.allclose(refs["right_palm"][1][:, 2], [0, 1, 0])
-    assert np.allclose(refs["right_palm"][1][:, 0], [1, 0, 0])    # heel to tips away from robot
+    assert np.allclose(refs["right_palm"][1][:, 0], [1, 0, 0])  # heel to tips away from robot
 
 
 def test_reach_gets_both_palms_within_1cm_3deg(kin_template):
@@ -96,14 +106,22 @@ def test_guarded_move_stops_on_contact_without_pushing_in(kin_template):
     kin, q, _ = reached(kin_template)
     gains = SOFT
     peak = [0.0]
-    q, res, forces = run(kin, q, GuardedMove(gains), box(), 2000,
-                         on_step=lambda k, f, c: peak.__setitem__(0, max(peak[0], *(x.total for x in f.values()))))
+    q, res, forces = run(
+        kin,
+        q,
+        GuardedMove(gains),
+        box(),
+        2000,
+        on_step=lambda k, f, c: peak.__setitem__(0, max(peak[0], *(x.total for x in f.values()))),
+    )
     assert res.converged
     assert all(f.total > gains.contact_threshold for f in forces.values())
     assert peak[0] <= 2.0 * gains.guarded_force
     # Still there and still gentle a while later: it stopped rather than pushing in.
     q, res, forces = run(kin, q, GuardedMove(gains), box(), 300)
-    assert all(gains.contact_threshold < f.total <= 2 * gains.guarded_force for f in forces.values())
+    assert all(
+        gains.contact_threshold < f.total <= 2 * gains.guarded_force for f in forces.values()
+    )
 
 
 def test_comply_brings_heel_and_tips_into_contact_on_both_palms(kin_template):
@@ -137,27 +155,34 @@ def test_lift_moves_midpoint_up_keeping_the_squeeze(kin_template):
     gains = SOFT
     goal = mid0 + [0.0, 0.0, 0.15]
     low = [np.inf]
-    q, res, forces = run(kin, q, lift, goal, 1500, track_box=True,
-                         on_step=lambda k, f, c: low.__setitem__(0, min(low[0], *(x.total for x in f.values()))))
+    q, res, forces = run(
+        kin,
+        q,
+        lift,
+        goal,
+        1500,
+        track_box=True,
+        on_step=lambda k, f, c: low.__setitem__(0, min(low[0], *(x.total for x in f.values()))),
+    )
     assert res.converged
     mid = np.mean([kin.pose(p.centre)[0] for p in kin.palms], axis=0)
     assert mid[2] - mid0[2] > 0.14
     for f in forces.values():
         assert abs(f.total - gains.lift_force) < 0.1 * gains.lift_force
-    assert low[0] > gains.contact_threshold   # never let go on the way up
+    assert low[0] > gains.contact_threshold  # never let go on the way up
 
 
 def test_lift_squeezes_before_it_rises(kin_template):
     kin, q, lift, mid0 = touching_box_ready_to_lift(kin_template)
     gains = SOFT
-    before_grip = []   # rise of the midpoint while some palm squeezes less than the grip force
+    before_grip = []  # rise of the midpoint while some palm squeezes less than the grip force
 
     def watch(k, forces, centre):
         if min(f.total for f in forces.values()) < gains.lift_grip * gains.lift_force:
             before_grip.append(np.mean([k.pose(p.centre)[0][2] for p in k.palms]) - mid0[2])
 
     q, res, _ = run(kin, q, lift, mid0 + [0.0, 0.0, 0.15], 1500, track_box=True, on_step=watch)
-    assert before_grip and max(abs(z) for z in before_grip) < 1e-3   # it waited, squeezing
+    assert before_grip and max(abs(z) for z in before_grip) < 1e-3  # it waited, squeezing
     assert res.converged and lift.gripped
 
 

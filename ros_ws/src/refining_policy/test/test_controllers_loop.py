@@ -1,4 +1,5 @@
 """The controller's cycle (no DDS): mode dispatch and the safety rules of docs/controller.md."""
+
 import json
 from pathlib import Path
 
@@ -51,11 +52,14 @@ def test_unknown_mode_stops_and_says_why_until_a_known_mode(loop):
     assert loop.step(0.03, DT).level == OK
 
 
-@pytest.mark.parametrize("frame,position,quat,reason", [
-    ("map", (1, 0, 1), (0, 0, 0, 1), "frame 'map'"),
-    ("odom", (float("nan"), 0, 1), (0, 0, 0, 1), "NaN"),
-    ("base_link", (1, 0, 1), (0, 0, 0, 0), "zero quaternion"),
-])
+@pytest.mark.parametrize(
+    "frame,position,quat,reason",
+    [
+        ("map", (1, 0, 1), (0, 0, 0, 1), "frame 'map'"),
+        ("odom", (float("nan"), 0, 1), (0, 0, 0, 1), "NaN"),
+        ("base_link", (1, 0, 1), (0, 0, 0, 0), "zero quaternion"),
+    ],
+)
 def test_bad_target_refused(loop, frame, position, quat, reason):
     feed(loop, 0.0)
     loop.set_mode("reach")
@@ -71,8 +75,8 @@ def test_stale_joint_states_and_wrench_hold(loop):
     loop.set_target("base_link", (0.75, 0.0, 0.9), (0, 0, 0, 1))
     commanded = loop.step(0.1, DT)
     assert commanded.level == OK
-    out = loop.step(0.7, DT)                         # nothing for 0.7 s > input_timeout
-    assert_holding(out, commanded.joint_positions)   # the last command, not the measured joints
+    out = loop.step(0.7, DT)  # nothing for 0.7 s > input_timeout
+    assert_holding(out, commanded.joint_positions)  # the last command, not the measured joints
     assert "stale /joint_states" in out.message
     loop.on_joint_state(loop.kin.joint_names, [0.1] * loop.kin.dof, 0.8)
     loop.on_odom(0.0, 0.0, 0.0, 0.8)
@@ -80,7 +84,7 @@ def test_stale_joint_states_and_wrench_hold(loop):
     assert out.level == ERROR and "wrench" in out.message
     assert_holding(out, commanded.joint_positions)
     feed(loop, 0.9)
-    assert loop.step(0.9, DT).level == OK            # recovers by itself
+    assert loop.step(0.9, DT).level == OK  # recovers by itself
 
 
 def test_a_refused_cycle_does_not_restart_the_running_controller(loop):
@@ -91,11 +95,14 @@ def test_a_refused_cycle_does_not_restart_the_running_controller(loop):
     loop.set_target("base_link", (0.75, 0.0, 0.9), (0, 0, 0, 1))
     before = loop.step(0.0, DT).joint_positions
     assert loop.controllers["guarded_move"].touched == {"left_palm", "right_palm"}
-    assert loop.step(0.7, DT).level == ERROR         # stale: held
-    feed(loop, 0.8, wrench=0.0)                      # back, with the touch dipping this sample
+    assert loop.step(0.7, DT).level == ERROR  # stale: held
+    feed(loop, 0.8, wrench=0.0)  # back, with the touch dipping this sample
     after = loop.step(0.8, DT)
     # The touch latch survives the hold (restarted, the move would push on toward the box).
-    assert after.level == OK and loop.controllers["guarded_move"].touched == {"left_palm", "right_palm"}
+    assert after.level == OK and loop.controllers["guarded_move"].touched == {
+        "left_palm",
+        "right_palm",
+    }
     assert np.abs(after.joint_positions - before).max() < loop.settings.max_joint_lead
 
 
@@ -113,8 +120,8 @@ def test_a_refused_cycle_leaves_the_corner_guarded_move_in_its_lift_phase():
             lp.on_wrench("palm", sensor, -0.5 * force, t)
 
     lp.set_mode("guarded_move")
-    lp.set_target("odom", (0.5, 0.0, 0.05), (0, 0, 0, 1))   # the box's edge ahead
-    for _ in range(5000):   # a perfect robot: joints and base do what they are told
+    lp.set_target("odom", (0.5, 0.0, 0.05), (0, 0, 0, 1))  # the box's edge ahead
+    for _ in range(5000):  # a perfect robot: joints and base do what they are told
         feed_corner(0.0)
         out = lp.step(t, DT)
         q = np.array(out.joint_positions)
@@ -124,12 +131,12 @@ def test_a_refused_cycle_leaves_the_corner_guarded_move_in_its_lift_phase():
             break
     assert lp.corner_guard.phase == "lift"
     arm = q[lp.kin.joint_names.index("arm_joint")]
-    assert lp.step(t + 1.0, DT).level == ERROR        # stale inputs: held
+    assert lp.step(t + 1.0, DT).level == ERROR  # stale inputs: held
     t += 1.1
-    feed_corner(2.0)                                  # then back, touching
+    feed_corner(2.0)  # then back, touching
     out = lp.step(t, DT)
     assert out.level == OK and lp.corner_guard.phase == "lift"
-    assert out.joint_positions[lp.kin.joint_names.index("arm_joint")] >= arm - 1e-3   # not lowered
+    assert out.joint_positions[lp.kin.joint_names.index("arm_joint")] >= arm - 1e-3  # not lowered
 
 
 def test_nan_joint_state_refused(loop):
@@ -145,7 +152,7 @@ def test_commands_stay_within_urdf_limits(loop):
     q = np.clip(np.full(loop.kin.dof, 0.1), loop.kin.lower, loop.kin.upper)
     feed(loop, 0.0, q)
     loop.set_mode("reach")
-    loop.set_target("base_link", (3.0, 0.0, 3.0), (0, 0, 0, 1))   # far out of reach
+    loop.set_target("base_link", (3.0, 0.0, 3.0), (0, 0, 0, 1))  # far out of reach
     for i in range(200):
         out = loop.step(i * DT, DT)
         assert out.level == OK
@@ -165,20 +172,20 @@ def test_arm_controllers_hand_over_the_commanded_joints_and_keep_their_memory(lo
     loop.set_mode("guarded_move")
     loop.set_target("base_link", (0.75, 0.0, 0.9), (0, 0, 0, 1))
     first = loop.step(0.0, DT).joint_positions
-    loop.set_target("base_link", (0.751, 0.0, 0.9), (0, 0, 0, 1))   # the policy's refined estimate
+    loop.set_target("base_link", (0.751, 0.0, 0.9), (0, 0, 0, 1))  # the policy's refined estimate
     second = loop.step(0.01, DT).joint_positions
     lead = np.abs(second - q_measured).max()
-    assert lead > np.abs(first - q_measured).max() > 0.0   # kept integrating: not restarted
+    assert lead > np.abs(first - q_measured).max() > 0.0  # kept integrating: not restarted
     assert loop.controllers["guarded_move"].touched == {"left_palm", "right_palm"}  # latch kept
     loop.set_mode("lift")
     loop.set_target("base_link", (0.75, 0.0, 1.02), (0, 0, 0, 1))
     handed = loop.step(0.02, DT).joint_positions
-    assert np.abs(handed - second).max() < lead   # continues from the command, not from q_measured
+    assert np.abs(handed - second).max() < lead  # continues from the command, not from q_measured
 
 
 # --- recorded cycles: the cycle's arithmetic may be rewritten for speed, never its results -------
 RECORDED = Path(__file__).resolve().parent / "data" / "controller_cycles.json"
-RECORD_EVERY = 5   # cycles; every cycle feeds the next, so a difference shows in later records too
+RECORD_EVERY = 5  # cycles; every cycle feeds the next, so a difference shows in later records too
 
 
 def _quaternion_z(yaw: float, roll: float = 0.0) -> tuple[float, float, float, float]:
@@ -208,26 +215,50 @@ def _scenarios():
     platform, corner = URDF.read_text(), CORNER_URDF.read_text()
 
     def box(loop, i=0):
-        loop.set_target("base_link", (0.72 + 0.0005 * np.sin(0.3 * i), 0.03, 0.88),
-                        _quaternion_z(0.3 + 0.002 * i, 0.04))
+        loop.set_target(
+            "base_link",
+            (0.72 + 0.0005 * np.sin(0.3 * i), 0.03, 0.88),
+            _quaternion_z(0.3 + 0.002 * i, 0.04),
+        )
 
     def goal(loop, i=0):
         loop.set_target("base_link", (0.72, 0.03, 1.0), (0, 0, 0, 1))
 
     arc = np.column_stack([np.linspace(0, 2, 40), 0.3 * np.sin(np.linspace(0, 3, 40))])
-    plan = (["palm_joint", "base_wall_distance", "arm_joint"],
-            [[-0.43, 0.3, -0.32], [-0.43, 0.28, -0.32], [-0.43, 0.28, -0.28], [-0.35, 0.28, -0.28]])
+    plan = (
+        ["palm_joint", "base_wall_distance", "arm_joint"],
+        [[-0.43, 0.3, -0.32], [-0.43, 0.28, -0.32], [-0.43, 0.28, -0.28], [-0.35, 0.28, -0.28]],
+    )
     return [
         ("hold", platform, "hold", box, 5, None),
         ("reach", platform, "reach", box, 120, box),
         ("guarded_move", platform, "guarded_move", box, 140, box),
         ("comply", platform, "comply", box, 100, box),
         ("lift", platform, "lift", goal, 150, None),
-        ("follow_path", platform, "follow_path", lambda lp, i=0: lp.set_path(arc, "odom"), 250, None),
-        ("turn_drive_turn", platform, "turn_drive_turn",
-         lambda lp, i=0: lp.set_target("odom", (1.0, 0.6, 0.0), _quaternion_z(-0.5)), 400, None),
-        ("corner_guarded_move", corner, "guarded_move",
-         lambda lp, i=0: lp.set_target("odom", (0.57, 0.02, 0.05), _quaternion_z(0.05)), 600, None),
+        (
+            "follow_path",
+            platform,
+            "follow_path",
+            lambda lp, i=0: lp.set_path(arc, "odom"),
+            250,
+            None,
+        ),
+        (
+            "turn_drive_turn",
+            platform,
+            "turn_drive_turn",
+            lambda lp, i=0: lp.set_target("odom", (1.0, 0.6, 0.0), _quaternion_z(-0.5)),
+            400,
+            None,
+        ),
+        (
+            "corner_guarded_move",
+            corner,
+            "guarded_move",
+            lambda lp, i=0: lp.set_target("odom", (0.57, 0.02, 0.05), _quaternion_z(0.05)),
+            600,
+            None,
+        ),
         ("execute_plan", corner, "execute_plan", lambda lp, i=0: lp.set_plan(*plan), 300, None),
     ]
 
@@ -264,7 +295,7 @@ def run_recorded_scenarios() -> dict:
             if retarget is not None:
                 retarget(lp, i)
             if i == cycles // 2:
-                records.append(_record(lp.step(t + 0.6, DT)))   # stale inputs: held
+                records.append(_record(lp.step(t + 0.6, DT)))  # stale inputs: held
             res = lp.step(t, DT)
             if i % RECORD_EVERY == 0 or i == cycles - 1:
                 records.append(_record(res))
@@ -277,12 +308,18 @@ def run_recorded_scenarios() -> dict:
 
 
 def _record(res) -> dict:
-    return {"q": [_jsonable(x) for x in res.joint_positions], "v": _jsonable(res.v), "w": _jsonable(res.w),
-            "level": res.level, "message": res.message, "values": {k: _jsonable(v) for k, v in res.values.items()}}
+    return {
+        "q": [_jsonable(x) for x in res.joint_positions],
+        "v": _jsonable(res.v),
+        "w": _jsonable(res.w),
+        "level": res.level,
+        "message": res.message,
+        "values": {k: _jsonable(v) for k, v in res.values.items()},
+    }
 
 
 def _assert_same(got, want, where: str) -> None:
-    if isinstance(want, bool):   # a numpy bool would print differently in the node's status
+    if isinstance(want, bool):  # a numpy bool would print differently in the node's status
         assert isinstance(got, bool) and got == want, f"{where}: {got!r} != {want!r}"
     elif isinstance(want, float) and isinstance(got, (float, int)) and not isinstance(got, bool):
         assert abs(got - want) <= 1e-9 * max(1.0, abs(want)), f"{where}: {got!r} != {want!r}"

@@ -5,19 +5,25 @@ The guarded move's plant: joints and base follow their commands exactly; the box
 edge is a horizontal line at EDGE (odom x, height) and pushes back on the palm's contact point as
 a linear spring (stiffness K) once that point is under the box and above the edge's height.
 """
+
 import math
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from refining_policy.corner_stages import (CornerGuardedMove, CornerGuardGains, box_from_touch, near_edge_target,
-                                          wall_x_in_odom)
+from refining_policy.corner_stages import (
+    CornerGuardedMove,
+    CornerGuardGains,
+    box_from_touch,
+    near_edge_target,
+    wall_x_in_odom,
+)
 from refining_policy.kinematics import Kinematics
 from refining_policy.state_table import Situation, Thresholds, corner_table
 
 URDF = Path(__file__).resolve().parents[2] / "sim_bridge" / "urdf" / "corner_robot.urdf"
-K = 2000.0   # N/m
+K = 2000.0  # N/m
 DT = 0.01
 
 
@@ -40,9 +46,12 @@ def test_wall_plane_in_odom_from_the_rays_ahead(robot):
 
 
 def test_noise_is_averaged_over_the_rays_ahead():
-    errors = [wall_x_in_odom(*scan_of_wall(0.772, 0.05, noise=0.005, seed=s), 10.0, 0.05, (0.0, 0.0, 0.0)) - 0.772
-              for s in range(50)]
-    assert np.std(errors) < 0.004   # one ray alone has 5 mm
+    errors = [
+        wall_x_in_odom(*scan_of_wall(0.772, 0.05, noise=0.005, seed=s), 10.0, 0.05, (0.0, 0.0, 0.0))
+        - 0.772
+        for s in range(50)
+    ]
+    assert np.std(errors) < 0.004  # one ray alone has 5 mm
 
 
 def test_no_return_ahead_gives_none():
@@ -55,7 +64,7 @@ def test_no_return_ahead_gives_none():
 @pytest.mark.parametrize("yaw", [0.0, 0.7])
 def test_near_edge_target_is_the_leaning_boxs_near_bottom_edge(tilt_deg, yaw):
     w, h, tilt = 0.16, 0.12, math.radians(tilt_deg)
-    centre = 0.5 * h * math.sin(tilt) + 0.5 * w * math.cos(tilt)   # from the wall, box in the corner
+    centre = 0.5 * h * math.sin(tilt) + 0.5 * w * math.cos(tilt)  # from the wall, box in the corner
     edge = h * math.sin(tilt) + w * math.cos(tilt)
     heading = np.array([math.cos(yaw), math.sin(yaw)])
     side = np.array([-heading[1], heading[0]])
@@ -65,7 +74,9 @@ def test_near_edge_target_is_the_leaning_boxs_near_bottom_edge(tilt_deg, yaw):
     np.testing.assert_allclose(target, heading * (wall - edge) + 0.05 * side, atol=1e-12)
 
 
-def leaning_edge(wall: float, tilt: float, depth: float = 0.16, height: float = 0.12) -> tuple[float, float]:
+def leaning_edge(
+    wall: float, tilt: float, depth: float = 0.16, height: float = 0.12
+) -> tuple[float, float]:
     """The near bottom edge (along the heading, height) of a box leaning in the corner."""
     return wall - height * math.sin(tilt) - depth * math.cos(tilt), depth * math.sin(tilt)
 
@@ -73,7 +84,9 @@ def leaning_edge(wall: float, tilt: float, depth: float = 0.16, height: float = 
 @pytest.mark.parametrize("tilt_deg", [5.0, 14.4, 30.0])
 @pytest.mark.parametrize("palm_deg", [-10.0, -25.0, -45.0])
 @pytest.mark.parametrize("yaw", [0.0, 2.2])
-def test_the_touch_under_the_edge_and_the_wall_give_the_leaning_boxs_centre(tilt_deg, palm_deg, yaw):
+def test_the_touch_under_the_edge_and_the_wall_give_the_leaning_boxs_centre(
+    tilt_deg, palm_deg, yaw
+):
     tilt, palm = math.radians(tilt_deg), math.radians(palm_deg)
     heading = np.array([math.cos(yaw), math.sin(yaw)])
     wall = 1.7
@@ -81,12 +94,18 @@ def test_the_touch_under_the_edge_and_the_wall_give_the_leaning_boxs_centre(tilt
     # the palm's face through the edge, its centre 5 cm behind the edge along the face
     tips = math.cos(palm) * np.append(heading, 0.0) + np.array([0.0, 0.0, math.sin(palm)])
     normal = -math.sin(palm) * np.append(heading, 0.0) + np.array([0.0, 0.0, math.cos(palm)])
-    point = np.append(edge_along * heading, edge_z) - 0.05 * tips + 0.3 * np.array([-heading[1], heading[0], 0.0])
+    point = (
+        np.append(edge_along * heading, edge_z)
+        - 0.05 * tips
+        + 0.3 * np.array([-heading[1], heading[0], 0.0])
+    )
     box = box_from_touch(point, normal, wall, yaw, 0.16, 0.12)
     assert box.tilt == pytest.approx(tilt, abs=1e-6)
     centre_from_wall = 0.06 * math.sin(tilt) + 0.08 * math.cos(tilt)
     assert box.centre_along == pytest.approx(wall - centre_from_wall, abs=1e-9)
-    assert box.centre_height == pytest.approx(0.08 * math.sin(tilt) + 0.06 * math.cos(tilt), abs=1e-9)
+    assert box.centre_height == pytest.approx(
+        0.08 * math.sin(tilt) + 0.06 * math.cos(tilt), abs=1e-9
+    )
     # the same box near_edge_target aims the guarded move at
     target = near_edge_target(tuple(box.centre_along * heading), yaw, wall)
     np.testing.assert_allclose(target, edge_along * heading, atol=1e-9)
@@ -134,16 +153,21 @@ def test_corner_guarded_move_sets_up_drives_under_the_edge_and_stops_at_touch():
     move, trace, kin, pose = run_guarded(edge)
     phases = [p for p, _, _, _ in trace]
     firsts = [phases.index(p) for p in CornerGuardedMove.PHASES]
-    assert firsts == sorted(firsts)                      # set, drive, lift, each entered once
-    assert all(a <= b for a, b in zip(map(CornerGuardedMove.PHASES.index, phases),
-                                      map(CornerGuardedMove.PHASES.index, phases[1:])))
+    assert firsts == sorted(firsts)  # set, drive, lift, each entered once
+    assert all(
+        a <= b
+        for a, b in zip(
+            map(CornerGuardedMove.PHASES.index, phases),
+            map(CornerGuardedMove.PHASES.index, phases[1:]),
+        )
+    )
     assert trace[-1][2], "not converged"
     point = contact_point(kin, gains)
-    assert abs(pose[0] + point[0] - edge[0]) < 0.004     # the contact point under the edge
+    assert abs(pose[0] + point[0] - edge[0]) < 0.004  # the contact point under the edge
     assert abs(kin.q[kin.joint_names.index("palm_joint")] - gains.palm_angle) < math.radians(1.5)
-    assert abs(pose[2]) < 0.02                           # turned to the target heading
+    assert abs(pose[2]) < 0.02  # turned to the target heading
     forces = [f for _, f, _, _ in trace]
-    assert max(forces) < gains.force_reference + 1.0     # never pushed on
+    assert max(forces) < gains.force_reference + 1.0  # never pushed on
     assert trace[-1][1] == pytest.approx(gains.force_reference, abs=0.3)
     assert all(f == 0.0 for p, f, _, _ in trace if p != "lift")
 
@@ -157,13 +181,18 @@ def test_corner_guarded_move_lifts_under_the_refined_edge_not_the_latched_one(er
     edge = (0.65, 0.041)
     move, trace, kin, pose = run_guarded(edge, drive_target=edge[0] + error)
     phases = [p for p, _, _, _ in trace]
-    assert all(a <= b for a, b in zip(map(CornerGuardedMove.PHASES.index, phases),
-                                      map(CornerGuardedMove.PHASES.index, phases[1:])))
+    assert all(
+        a <= b
+        for a, b in zip(
+            map(CornerGuardedMove.PHASES.index, phases),
+            map(CornerGuardedMove.PHASES.index, phases[1:]),
+        )
+    )
     assert trace[-1][2], "not converged"
     point = contact_point(kin, gains)
-    assert abs(pose[0] + point[0] - edge[0]) < 0.004     # under the refined edge
+    assert abs(pose[0] + point[0] - edge[0]) < 0.004  # under the refined edge
     touch = next(i for i, (_, f, _, _) in enumerate(trace) if f > gains.contact_threshold)
-    assert all(v == 0.0 for _, _, _, v in trace[touch + 1:])   # the base stays still once touched
+    assert all(v == 0.0 for _, _, _, v in trace[touch + 1 :])  # the base stays still once touched
     assert max(f for _, f, _, _ in trace) < gains.force_reference + 1.0
 
 
@@ -181,7 +210,9 @@ def test_the_touch_of_the_guarded_move_places_the_box_it_touched():
     # 1 deg: the plant presses at the contact point, up to 4 mm along the face from the edge, and
     # gives 0.75 mm; the centre hardly depends on the tilt (3.8 mm per 10 deg)
     assert box.tilt == pytest.approx(tilt, abs=math.radians(1.0))
-    assert box.centre_along == pytest.approx(wall - 0.06 * math.sin(tilt) - 0.08 * math.cos(tilt), abs=0.001)
+    assert box.centre_along == pytest.approx(
+        wall - 0.06 * math.sin(tilt) - 0.08 * math.cos(tilt), abs=0.001
+    )
 
 
 def test_corner_guarded_move_without_a_box_fails_instead_of_lifting_on():
@@ -194,12 +225,20 @@ def test_corner_plan_states_hold_while_the_base_drives_off_the_approach_pose():
     of the approach pose, not its position or the stopped base (which the platform table keeps)."""
     t = Thresholds(reach_radius=0.9, standoff=0.75)
     table = corner_table(t).check()
-    pushing = Situation(d_base=0.62, pose_error=0.14, heading_error=0.01, base_speed=0.04, c_palms=True,
-                        plan_ready=True)
+    pushing = Situation(
+        d_base=0.62,
+        pose_error=0.14,
+        heading_error=0.01,
+        base_speed=0.04,
+        c_palms=True,
+        plan_ready=True,
+    )
     assert table.states[table.classify(pushing)].name == "execute_plan"
     turned = Situation(**{**pushing.__dict__, "heading_error": 2 * t.heading_tolerance})
     assert table.states[table.classify(turned)].name == "approach_object"
     creeping = Situation(d_base=0.85, pose_error=0.1, heading_error=0.01, base_speed=0.03)
     assert table.states[table.classify(creeping)].name == "guarded_move"
-    turning = Situation(**{**creeping.__dict__, "base_speed": 0.3})   # still in the approach's final turn
+    turning = Situation(
+        **{**creeping.__dict__, "base_speed": 0.3}
+    )  # still in the approach's final turn
     assert table.states[table.classify(turning)].name == "approach_object"

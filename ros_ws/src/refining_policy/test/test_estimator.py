@@ -1,4 +1,5 @@
 """Object estimator: honest covariance (Monte Carlo), drift, touch refinement shrinks variance."""
+
 import math
 
 import numpy as np
@@ -83,7 +84,9 @@ def test_yaw_symmetry_of_the_box_face():
     est = ObjectEstimator()
     est.update_vision(np.array([1.0, 0.0, 0.0, 0.02]), np.diag([1e-4, 1e-4, 1e-4, 0.01]), (0, 0, 0))
     # A palm normal along +y is a face normal of a box with yaw 0 (modulo 90 degrees).
-    est.update_touch([TouchContact(np.array([1.0, -0.1]), np.array([0.0, 1.0]), 0.1)], with_yaw=True)
+    est.update_touch(
+        [TouchContact(np.array([1.0, -0.1]), np.array([0.0, 1.0]), 0.1)], with_yaw=True
+    )
     assert abs(est.mean[3]) < 0.005
 
 
@@ -95,7 +98,9 @@ def test_touch_before_any_detection_is_ignored():
 
 def test_carried_box_follows_the_palms_and_keeps_its_covariance():
     est = ObjectEstimator()
-    est.update_vision(np.array([1.0, 0.2, 0.9, 0.1]), np.diag([1e-4, 1e-4, 1e-4, 1e-3]), (0.5, -0.1, 0.3))
+    est.update_vision(
+        np.array([1.0, 0.2, 0.9, 0.1]), np.diag([1e-4, 1e-4, 1e-4, 1e-3]), (0.5, -0.1, 0.3)
+    )
     mean, cov = est.mean.copy(), est.cov.copy()
     est.carry(np.array([0.0, 0.01, 0.12]))
     assert np.allclose(est.mean[:3], mean[:3] + [0.0, 0.01, 0.12]) and est.mean[3] == mean[3]
@@ -105,21 +110,25 @@ def test_carried_box_follows_the_palms_and_keeps_its_covariance():
 def test_pose_history_interpolates_by_stamp_and_forgets_old_poses():
     history = PoseHistory(keep=1.0)
     assert history.at(0.0) is None
-    for k in range(30):   # turning on the spot at 1 rad/s through +-pi, 10 Hz
-        history.add(0.1 * k, (0.01 * k, 0.0, math.atan2(math.sin(0.1 * k + 3.0), math.cos(0.1 * k + 3.0))))
+    for k in range(30):  # turning on the spot at 1 rad/s through +-pi, 10 Hz
+        history.add(
+            0.1 * k, (0.01 * k, 0.0, math.atan2(math.sin(0.1 * k + 3.0), math.cos(0.1 * k + 3.0)))
+        )
     x, _, yaw = history.at(2.55)
     assert x == pytest.approx(0.255)
-    assert math.cos(yaw - (2.55 + 3.0)) == pytest.approx(1.0)   # interpolated across the wrap
+    assert math.cos(yaw - (2.55 + 3.0)) == pytest.approx(1.0)  # interpolated across the wrap
     assert history.at(0.5) == history.poses[0] and history.times[0] >= 2.9 - 1.0 - 1e-9
     assert history.at(99.0) == history.poses[-1]
-    history.add(0.0, (5.0, 5.0, 0.0))   # time went back: a reset
+    history.add(0.0, (5.0, 5.0, 0.0))  # time went back: a reset
     assert history.at(2.0) == (5.0, 5.0, 0.0)
 
 
 def test_a_position_measured_along_one_direction_refines_only_that_direction():
     """The corner's touch: the centre along the heading known to 5 mm, nothing across it."""
     est = ObjectEstimator()
-    est.update_vision(TRUE + np.array([0.03, 0.02, 0.0, 0.0]), np.diag([0.02 ** 2] * 2 + [1e-4, 0.01]), (0, 0, 0))
+    est.update_vision(
+        TRUE + np.array([0.03, 0.02, 0.0, 0.0]), np.diag([0.02**2] * 2 + [1e-4, 0.01]), (0, 0, 0)
+    )
     heading = np.array([math.cos(0.5), math.sin(0.5)])
     across = np.array([-heading[1], heading[0]])
     across_before = across @ est.cov[:2, :2] @ across

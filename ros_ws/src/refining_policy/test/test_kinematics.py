@@ -1,4 +1,5 @@
 """Kinematics from a URDF: pinocchio poses checked against hand geometry and finite differences."""
+
 import numpy as np
 import pytest
 
@@ -56,7 +57,8 @@ def test_jacobian_matches_finite_differences(kin):
         p0, r0 = kin.pose("palm_tips_link")
         eps = 1e-6
         for i in range(kin.dof):
-            dq = q.copy(); dq[i] += eps
+            dq = q.copy()
+            dq[i] += eps
             kin.update(dq)
             p1, r1 = kin.pose("palm_tips_link")
             assert np.allclose((p1 - p0) / eps, jac[:3, i], atol=1e-4)
@@ -75,7 +77,9 @@ def test_clamp_respects_velocity_and_position_limits(kin):
 
 
 def test_positions_from_joint_state_by_name(kin):
-    q = kin.positions_from(["palm_joint", "left_wheel_joint", "arm_joint", "yaw_joint"], [0.3, 9.0, 0.2, 0.1])
+    q = kin.positions_from(
+        ["palm_joint", "left_wheel_joint", "arm_joint", "yaw_joint"], [0.3, 9.0, 0.2, 0.1]
+    )
     assert np.allclose(q, [0.1, 0.2, 0.3])
     with pytest.raises(KeyError):
         kin.positions_from(["arm_joint"], [0.0])

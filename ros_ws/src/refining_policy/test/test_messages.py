@@ -1,4 +1,5 @@
 """The one quaternion-to-heading conversion the nodes share."""
+
 import math
 
 import pytest

@@ -1,13 +1,22 @@
 """NURBS path: exact NURBS against geomdl, collision repair, minimum turning radius, failures, and the
 lines-and-arcs fallback on the benchmark layouts where the greedy repair failed."""
+
 import math
 
 import numpy as np
 import pytest
 from geomdl import NURBS
 
-from refining_policy.nurbs_path import (Nurbs, PathParams, _repair, approach_path, guide_route, lines_and_arcs,
-                                        plan_path, region_goal)
+from refining_policy.nurbs_path import (
+    Nurbs,
+    PathParams,
+    _repair,
+    approach_path,
+    guide_route,
+    lines_and_arcs,
+    plan_path,
+    region_goal,
+)
 from refining_policy.occupancy import GridSpec, OccupancyGrid, Scan, build_grid
 
 SPEC = GridSpec(10.0, 0.05)
@@ -78,7 +87,9 @@ def test_minimum_turning_radius_is_met_on_random_fields():
     params = PathParams(min_turn_radius=0.4)
     solved = 0
     for _ in range(40):
-        pts = np.vstack([disc(rng.uniform([1.0, -1.2], [3.5, 1.2])) for _ in range(rng.integers(1, 3))])
+        pts = np.vstack(
+            [disc(rng.uniform([1.0, -1.2], [3.5, 1.2])) for _ in range(rng.integers(1, 3))]
+        )
         grid = grid_with(pts)
         path = plan_path(grid, (0, 0, rng.uniform(-0.5, 0.5)), (4.5, rng.uniform(-1, 1)), params)
         if path.ok:
@@ -93,7 +104,9 @@ def test_tight_radius_is_enforced_by_fairing():
     # more sharply than a 0.6 m radius allows; the planner flattens it until it does not.
     first = Nurbs(np.array([[0.0, 0.0], [0.0, 0.6], [3.0, 0.0]]), np.ones(3), 3)
     assert 1.0 / first.curvature(np.linspace(0, 1, 200)).max() < 0.6
-    tight = plan_path(grid_with([]), (0, 0, math.pi / 2), (3.0, 0.0), PathParams(min_turn_radius=0.6))
+    tight = plan_path(
+        grid_with([]), (0, 0, math.pi / 2), (3.0, 0.0), PathParams(min_turn_radius=0.6)
+    )
     assert tight.ok and tight.iterations > 1
     assert tight.min_radius >= 0.6
 
@@ -101,7 +114,9 @@ def test_tight_radius_is_enforced_by_fairing():
 def test_start_heading_is_a_preference_not_a_constraint():
     # Facing away from a goal 0.3 m behind: the robot turns on the spot, the path goes straight.
     path = plan_path(grid_with([]), (0, 0, math.pi), (0.3, 0.0), PathParams(min_turn_radius=5.0))
-    assert path.ok and np.allclose(path.points[:, 1], 0.0) and np.all(np.diff(path.points[:, 0]) > 0)
+    assert (
+        path.ok and np.allclose(path.points[:, 1], 0.0) and np.all(np.diff(path.points[:, 0]) > 0)
+    )
 
 
 def test_detour_tighter_than_the_radius_is_reported_not_hidden():
@@ -143,12 +158,15 @@ def test_obstacle_just_ahead_of_the_start_is_passed_by_the_guided_repair(centre,
     path = plan_path(grid, (0.0, 0.0, 0.0), goal)
     assert path.collision_free, path.reason
     leaving = grid.clearance_at(path.points) > grid.grow_radius
-    assert leaving.any() and grid.clearance_at(path.points[np.argmax(leaving):]).min() > grid.grow_radius
+    assert (
+        leaving.any()
+        and grid.clearance_at(path.points[np.argmax(leaving) :]).min() > grid.grow_radius
+    )
     assert np.allclose(path.points[-1], goal)
 
 
 def test_a_start_inside_a_margin_excuses_leaving_it_not_crossing_the_obstacle():
-    grid = grid_with(face((0.55, 0.0), 0.15), 0.42)   # the start is 0.4 m from the face: inside
+    grid = grid_with(face((0.55, 0.0), 0.15), 0.42)  # the start is 0.4 m from the face: inside
     assert grid.blocked(np.zeros((1, 2)))[0]
     path = plan_path(grid, (0.0, 0.0, 0.0), (1.4, 0.0))
     assert path.collision_free
@@ -163,7 +181,7 @@ def test_guide_route_keeps_clear_and_reports_an_enclosed_goal():
     seg = np.vstack([np.linspace(a, b, 50) for a, b in zip(route[:-1], route[1:])])
     assert not grid.blocked(seg).any() and len(route) >= 3
     a = np.linspace(0, 2 * math.pi, 400)
-    ring = np.column_stack([3.0 + 0.6 * np.cos(a), 0.6 * np.sin(a)])   # a closed wall round the goal
+    ring = np.column_stack([3.0 + 0.6 * np.cos(a), 0.6 * np.sin(a)])  # a closed wall round the goal
     walled = grid_with(ring, 0.1)
     assert not walled.blocked(np.array([[3.0, 0.0]]))[0]
     assert guide_route(walled, np.zeros(2), np.array([3.0, 0.0]), 0.1) is None
@@ -180,6 +198,7 @@ def test_approach_path_goes_to_the_via_point_or_the_free_point_beside_it():
 
 
 # --- the benchmark's layouts where the greedy repair alone failed, and the fallback ------------
+
 
 def ray_cast(obstacles, angles, room):
     """Ranges from the origin to circles and to a square room (benchmarks/approach_region_cycle.py)."""
@@ -201,8 +220,10 @@ def benchmark_layouts(wanted):
     angles = np.linspace(-0.75 * math.pi, 0.75 * math.pi, 1081)
     out = {}
     for k in range(max(wanted) + 1):
-        obstacles = [(rng.uniform([1.0, -1.5], [3.0, 1.5]), float(rng.uniform(0.1, 0.18)))
-                     for _ in range(rng.integers(2, 5))]
+        obstacles = [
+            (rng.uniform([1.0, -1.5], [3.0, 1.5]), float(rng.uniform(0.1, 0.18)))
+            for _ in range(rng.integers(2, 5))
+        ]
         ranges = ray_cast(obstacles, angles, 4.5) + rng.normal(0, 0.005, len(angles))
         goal = (float(rng.uniform(3.5, 4.2)), float(rng.uniform(-1.0, 1.0)))
         yaw = float(rng.uniform(-0.5, 0.5))
@@ -223,7 +244,9 @@ def failed_layouts():
 
 
 @pytest.mark.parametrize("index", FAILED)
-def test_benchmark_layouts_the_greedy_repair_failed_get_a_clear_path_with_the_radius(index, failed_layouts):
+def test_benchmark_layouts_the_greedy_repair_failed_get_a_clear_path_with_the_radius(
+    index, failed_layouts
+):
     grid, yaw, goal = failed_layouts[index]
     params = PathParams()
     lead = 0.4 * np.array([math.cos(yaw), math.sin(yaw)])
@@ -271,9 +294,13 @@ def test_lines_and_arcs_is_an_exact_nurbs_of_lines_and_arcs():
 def test_lines_and_arcs_merges_corners_too_close_for_their_arcs():
     # two 45 deg corners 0.1 m apart cannot both take an arc of 0.5 m: they become one corner
     # where the outer lines meet, and the path turns 90 deg on one arc
-    corners = np.array([[0.0, 0.0], [2.0, 0.0], [2.0 + 0.1 / math.sqrt(2), 0.1 / math.sqrt(2)], [2.1, 2.0]])
+    corners = np.array(
+        [[0.0, 0.0], [2.0, 0.0], [2.0 + 0.1 / math.sqrt(2), 0.1 / math.sqrt(2)], [2.1, 2.0]]
+    )
     curve = lines_and_arcs(corners, 0.5)
     assert curve is not None
     kappa = curve.curvature(np.linspace(0, 1, 400))
     assert kappa.max() == pytest.approx(2.0, abs=1e-6)
-    assert lines_and_arcs(np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 0.0001]]), 0.5) is None  # a reversal
+    assert (
+        lines_and_arcs(np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 0.0001]]), 0.5) is None
+    )  # a reversal

@@ -1,4 +1,5 @@
 """Occupancy grid from a scan: hits land in the right cells, growing, no memory, outside free."""
+
 import math
 
 import numpy as np
@@ -42,7 +43,7 @@ def test_growing_by_radius_uses_euclidean_distance():
         assert grid.blocked((hit + 0.22 * d)[None])[0]
         assert not grid.blocked((hit + 0.40 * d)[None])[0]
     # The grown disc has about pi r^2 / cell^2 cells.
-    assert grid.grown.sum() == pytest.approx(math.pi * 0.3 ** 2 / 0.05 ** 2, rel=0.15)
+    assert grid.grown.sum() == pytest.approx(math.pi * 0.3**2 / 0.05**2, rel=0.15)
 
 
 def test_invalid_and_out_of_range_returns_are_free():
@@ -53,8 +54,18 @@ def test_invalid_and_out_of_range_returns_are_free():
 
 
 def test_sensor_offset_and_yaw_are_applied():
-    pts = scan_points(Scan(np.array([1.0]), 0.0, 0.1, 0.05, 30.0, sensor_x=0.2, sensor_y=0.1,
-                           sensor_yaw=math.pi / 2))
+    pts = scan_points(
+        Scan(
+            np.array([1.0]),
+            0.0,
+            0.1,
+            0.05,
+            30.0,
+            sensor_x=0.2,
+            sensor_y=0.1,
+            sensor_yaw=math.pi / 2,
+        )
+    )
     assert np.allclose(pts[0], [0.2, 1.1])
 
 

@@ -5,6 +5,7 @@ The simulator starts at the reference plan's start (sim parameters `start_wall_d
 measured odometry and joints; the test plays the policy (mode `execute_plan`) and judges by the
 palm wrenches (every segment) and the ground-truth box (on the palm alone at the end).
 """
+
 import os
 import sys
 import threading
@@ -40,7 +41,11 @@ def box_clearances(probe, wall_x: float = 2.5) -> tuple[float, float]:
     """Ground truth: lowest box corner above the floor, nearest corner's distance from the wall."""
     pos, rot = probe.truth["box"]
     half = 0.5 * np.array([TASK.width, BOX_DEPTH, TASK.height])
-    corners = pos + (np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * half) @ rot.T
+    corners = (
+        pos
+        + (np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * half)
+        @ rot.T
+    )
     return float(corners[:, 2].min()), float(wall_x - corners[:, 0].max())
 
 
@@ -68,9 +73,13 @@ def plan_pickup(node, timeout: float = 90.0) -> Trigger.Response:
 def probe(tmp_path_factory):
     log_dir = tmp_path_factory.mktemp("corner_plan")
     domain = int(os.environ["ROS_DOMAIN_ID"])
-    planner = NodeProcess("palm_planner", "palm_planner", env=isolated_environment(domain),
-                          log_path=log_dir / "planner.log",
-                          parameters={"use_sim_time": True, "wall_along_heading": REFERENCE_START.distance})
+    planner = NodeProcess(
+        "palm_planner",
+        "palm_planner",
+        env=isolated_environment(domain),
+        log_path=log_dir / "planner.log",
+        parameters={"use_sim_time": True, "wall_along_heading": REFERENCE_START.distance},
+    )
     with running("corner", planned_start_parameters(), {}, domain, log_dir, ("palm",)) as p:
         try:
             planner.start()
@@ -90,14 +99,20 @@ def test_executing_the_plan_keeps_palm_contact_and_leaves_the_box_on_the_palm(pr
     plans: list = []
     probe.create_subscription(JointTrajectory, "/palm_planner/plan", plans.append, LATCHED)
     assert wait_until(lambda: plans, 10.0), "no /palm_planner/plan"
-    plan = segments_from(list(plans[-1].joint_names), [list(pt.positions) for pt in plans[-1].points])
+    plan = segments_from(
+        list(plans[-1].joint_names), [list(pt.positions) for pt in plans[-1].points]
+    )
 
-    samples: list[tuple[int, float, float]] = []   # (segment, progress, palm normal force)
+    samples: list[tuple[int, float, float]] = []  # (segment, progress, palm normal force)
     lock = threading.Lock()
 
     def record(_key: str, _force: float) -> None:
         v = probe.values()
-        if v.get("mode") == "execute_plan" and v.get("converged") == "false" and "plan_segment" in v:
+        if (
+            v.get("mode") == "execute_plan"
+            and v.get("converged") == "false"
+            and "plan_segment" in v
+        ):
             with lock:
                 samples.append((int(v["plan_segment"]), float(v["plan_segment_progress"]), total()))
 
@@ -124,5 +139,7 @@ def test_executing_the_plan_keeps_palm_contact_and_leaves_the_box_on_the_palm(pr
     on_palm = lambda: min(box_clearances(probe)) > 0.005 and total() > 0.8 * TASK.weight  # noqa: E731
     wait_until(on_palm, 20.0)
     floor, wall = box_clearances(probe)
-    assert floor > 0.005 and wall > 0.005, f"box {floor * 1000:.0f} mm above floor, {wall * 1000:.0f} mm off wall"
+    assert floor > 0.005 and wall > 0.005, (
+        f"box {floor * 1000:.0f} mm above floor, {wall * 1000:.0f} mm off wall"
+    )
     assert total() > 0.8 * TASK.weight, f"palm carries {total():.2f} N of {TASK.weight:.2f} N"

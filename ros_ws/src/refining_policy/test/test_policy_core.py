@@ -1,6 +1,7 @@
 """The refining policy's cycle without DDS (refining_policy.policy): each state's behaviour, the
 timeouts, refusals, refinement violations, cancel and restart, on the real URDFs and the real
 tables, with a scripted robot whose inputs the test writes."""
+
 from __future__ import annotations
 
 import math
@@ -10,22 +11,47 @@ import numpy as np
 import pytest
 
 from refining_policy.approach_object import approach_reference
-from refining_policy.policy import (Answer, Detection, Inputs, JointSample, OdomSample, PolicyCore, ScanSample,
-                                    WrenchSample, make_config)
+from refining_policy.policy import (
+    Answer,
+    Detection,
+    Inputs,
+    JointSample,
+    OdomSample,
+    PolicyCore,
+    ScanSample,
+    WrenchSample,
+    make_config,
+)
 from refining_policy.policy.config import defaults
 from refining_policy.policy.corner import wall_ahead
 
 URDF = Path(__file__).resolve().parents[2] / "sim_bridge" / "urdf"
-DT = 0.1        # the policy's cycle (s, sim)
-SAMPLES = 5     # odometry and wrench samples per cycle (50 Hz)
+DT = 0.1  # the policy's cycle (s, sim)
+SAMPLES = 5  # odometry and wrench samples per cycle (50 Hz)
 # The platform robot's palms at zero joints are 1.06 m ahead, 0.22 m either side, 1.05 m up: a box
 # 0.44 m across centred there has its side faces on the palms; standing 1.06 m in front of it is
 # the approach pose.
-PLATFORM = dict(standoff=1.06, reach_radius=1.2, pose_tolerance=0.05, heading_tolerance=0.05,
-                box_size_y=0.44, region_radius=2.5, via_distance=1.5, far_radius=1.8)
+PLATFORM = dict(
+    standoff=1.06,
+    reach_radius=1.2,
+    pose_tolerance=0.05,
+    heading_tolerance=0.05,
+    box_size_y=0.44,
+    region_radius=2.5,
+    via_distance=1.5,
+    far_radius=1.8,
+)
 BOX_AT_PALMS = (1.06, 0.0, 1.05, 0.0)
-CORNER = dict(region_radius=1.7, standoff=0.75, reach_radius=0.9, robot_half_width=0.25,
-              box_size_x=0.16, box_size_y=0.34, box_size_z=0.12, contact_release=0.2)
+CORNER = dict(
+    region_radius=1.7,
+    standoff=0.75,
+    reach_radius=0.9,
+    robot_half_width=0.25,
+    box_size_x=0.16,
+    box_size_y=0.34,
+    box_size_z=0.12,
+    contact_release=0.2,
+)
 
 
 class Scene:
@@ -43,7 +69,7 @@ class Scene:
         self.q = np.zeros(kin.dof)
         self.forces = {s: 0.0 for s in self.core.world.sensors}
         self.box = box
-        self.wall: float | None = None     # distance of a wall straight ahead of the laser (m)
+        self.wall: float | None = None  # distance of a wall straight ahead of the laser (m)
         self.status = {"mode": "hold", "converged": "false"}
         self.plan_service = True
         self.answers: list[Answer] = []
@@ -57,21 +83,29 @@ class Scene:
         c, s = math.cos(yaw), math.sin(yaw)
         seen = np.array([c * bx + s * by, -s * bx + c * by, self.box[2], self.box[3] - yaw])
         ranges = np.full(361, 30.0)
-        if self.wall is not None:   # a plane `wall` ahead of the laser, seen by the rays within 10 deg
+        if (
+            self.wall is not None
+        ):  # a plane `wall` ahead of the laser, seen by the rays within 10 deg
             ranges[170:191] = self.wall / np.cos(np.radians(np.arange(-10, 11)))
         kin, skip = self.core.world.kin, self.silent
         answers, self.answers = self.answers, []
         return Inputs(
             wall_time=self.wall_time,
             odom=[] if "odom" in skip else [OdomSample(st, x, y, yaw, 0.0, 0.0) for st in stamps],
-            joints=None if "joints" in skip else JointSample(tuple(kin.joint_names), tuple(self.q), self.t),
-            wrenches=[] if "wrench" in skip else [WrenchSample(k, st, f) for k, f in self.forces.items()
-                                                  for st in stamps],
-            scan=None if "scan" in skip else ScanSample(self.t, "laser_link", ranges, -math.pi, math.pi / 180,
-                                                        0.1, 30.0),
+            joints=None
+            if "joints" in skip
+            else JointSample(tuple(kin.joint_names), tuple(self.q), self.t),
+            wrenches=[]
+            if "wrench" in skip
+            else [WrenchSample(k, st, f) for k, f in self.forces.items() for st in stamps],
+            scan=None
+            if "scan" in skip
+            else ScanSample(self.t, "laser_link", ranges, -math.pi, math.pi / 180, 0.1, 30.0),
             detections=[] if "detection" in skip else [Detection(self.t, seen, np.eye(4) * 1e-6)],
             status=[] if "status" in skip else [dict(self.status)],
-            plan_service_ready=self.plan_service, answers=answers)
+            plan_service_ready=self.plan_service,
+            answers=answers,
+        )
 
     def cycle(self):
         self.t += DT
@@ -141,30 +175,38 @@ def test_a_robot_of_the_other_scenario_is_refused_with_the_reason_until_the_righ
     platform table on it."""
     core = PolicyCore(make_config(defaults("platform")))
     reason = core.set_robot((URDF / "corner_robot.urdf").read_text())
-    assert reason.startswith("/robot_description has palms palm (the corner robot), but scenario 'platform' "
-                             "needs left_palm, right_palm")
+    assert reason.startswith(
+        "/robot_description has palms palm (the corner robot), but scenario 'platform' "
+        "needs left_palm, right_palm"
+    )
     assert core.world.kin is None and core.start(0.0) == (False, reason)
-    assert core.set_robot((URDF / "platform_robot.urdf").read_text()) == "" and core.robot_problem == ""
+    assert (
+        core.set_robot((URDF / "platform_robot.urdf").read_text()) == ""
+        and core.robot_problem == ""
+    )
     corner = PolicyCore(make_config(defaults("corner")))
     assert "(the platform robot), but scenario 'corner' needs palm" in corner.set_robot(
-        (URDF / "platform_robot.urdf").read_text())
+        (URDF / "platform_robot.urdf").read_text()
+    )
 
 
 def test_cancel_stops_the_robot_and_a_restart_begins_afresh():
     scene = platform()
     assert scene.core.cancel(0.0)[:2] == (False, "no trial is running")
-    scene.pose = (-0.5, 0.0, 0.0)   # 1.56 m from the box: approach_object
+    scene.pose = (-0.5, 0.0, 0.0)  # 1.56 m from the box: approach_object
     scene.start()
     scene.into("approach_object")
     ok, message, out = scene.core.cancel(scene.t)
     assert ok and message == "trial cancelled; robot stopped"
     assert out.mode == "hold" and out.stop_base and out.states == ["cancelled"]
     assert out.result["outcome"] == "cancelled" and out.result["failure_state"] == "approach_object"
-    assert [level for level, text in out.logs if text.startswith("trial cancelled")] == ["info"]  # no failure
-    assert scene.cycle().mode is None                    # no trial: nothing commanded
+    assert [level for level, text in out.logs if text.startswith("trial cancelled")] == [
+        "info"
+    ]  # no failure
+    assert scene.cycle().mode is None  # no trial: nothing commanded
     assert scene.core.start(scene.t)[0]
     out = scene.cycle()
-    assert out.states == ["approach_object"] and out.target is not None   # its via pose re-sent
+    assert out.states == ["approach_object"] and out.target is not None  # its via pose re-sent
     assert scene.core.trial.monitor.visited == ["approach_object"]
 
 
@@ -181,15 +223,20 @@ def test_a_frozen_clock_ends_the_trial_after_clock_timeout_wall_seconds():
 # -- the navigation states --------------------------------------------------------------------
 def test_approach_region_follows_a_nurbs_path_over_this_cycles_grid():
     scene = platform()
-    scene.pose = (-2.0, 0.3, 0.4)       # 3.07 m from the box
+    scene.pose = (-2.0, 0.3, 0.4)  # 3.07 m from the box
     scene.start()
     out = scene.cycle()
     assert out.states == ["approach_region"] and out.mode == "follow_path"
-    assert out.grid is not None and out.grid.cells == 200 and out.grid.origin[2] == pytest.approx(0.4)
-    c, s = math.cos(0.4), math.sin(0.4)      # the grid's corner: 5 m back and right in the robot's frame
+    assert (
+        out.grid is not None and out.grid.cells == 200 and out.grid.origin[2] == pytest.approx(0.4)
+    )
+    c, s = (
+        math.cos(0.4),
+        math.sin(0.4),
+    )  # the grid's corner: 5 m back and right in the robot's frame
     assert out.grid.origin[:2] == pytest.approx((-2.0 - 5 * c + 5 * s, 0.3 - 5 * s - 5 * c))
-    assert all(v == 0 for v in out.grid.data)   # free: the scan returned nothing
-    via = np.array([1.06 - 1.5, 0.0])    # 1.5 m in front of the box (its front faces -x)
+    assert all(v == 0 for v in out.grid.data)  # free: the scan returned nothing
+    via = np.array([1.06 - 1.5, 0.0])  # 1.5 m in front of the box (its front faces -x)
     assert np.linalg.norm(out.path.points[0] - [-2.0, 0.3]) < 0.05
     assert np.linalg.norm(out.path.points[-1] - via) < 0.1
     assert out.estimate is not None and np.allclose(out.estimate.mean[:2], [1.06, 0.0], atol=1e-3)
@@ -204,12 +251,12 @@ def test_approach_object_sends_each_via_pose_once_and_again_after_leaving_the_st
     expected = approach_reference(scene.pose, (1.06, 0.0, 0.0), scene.core.cfg.approach)[1]
     assert out.mode == "turn_drive_turn"
     assert np.allclose([*out.target.position[:2], out.target.yaw], expected, atol=1e-3)
-    assert scene.cycle().target is None                     # unchanged: not re-sent
-    scene.pose = (0.0, 0.0, 0.0)                            # at the approach pose, stopped
+    assert scene.cycle().target is None  # unchanged: not re-sent
+    scene.pose = (0.0, 0.0, 0.0)  # at the approach pose, stopped
     scene.into("reach")
-    scene.pose = (-0.3, 0.0, 0.0)                           # pushed off it: back to approach_object
+    scene.pose = (-0.3, 0.0, 0.0)  # pushed off it: back to approach_object
     out = scene.into("approach_object")
-    assert out.target is not None                           # reach's box pose had replaced it
+    assert out.target is not None  # reach's box pose had replaced it
 
 
 def test_a_stop_must_be_seen_before_reach():
@@ -217,14 +264,14 @@ def test_a_stop_must_be_seen_before_reach():
     scene.pose = (-0.3, 0.0, 0.0)
     scene.start()
     scene.into("approach_object")
-    scene.silent = {"odom"}                 # the policy saw no odometry for 0.3 s ...
+    scene.silent = {"odom"}  # the policy saw no odometry for 0.3 s ...
     for _ in range(3):
         scene.cycle()
     scene.silent, scene.pose = set(), (0.0, 0.0, 0.0)
-    for _ in range(5):                      # ... so until the stopped_time window is past the gap
+    for _ in range(5):  # ... so until the stopped_time window is past the gap
         assert "reach" not in scene.cycle().states
     scene.into("reach", cycles=2)
-    scene.silent = {"odom"}                 # once in reach, a gap is no evidence of motion either
+    scene.silent = {"odom"}  # once in reach, a gap is no evidence of motion either
     scene.cycle()
     scene.silent = set()
     scene.cycle()
@@ -235,23 +282,25 @@ def test_with_await_arrival_reach_waits_for_the_controllers_report_about_the_lat
     scene = platform(await_arrival=True, box_size_y=0.2)
     scene.start()
     out = scene.cycle()
-    assert out.states == ["approach_object"] and out.target is not None   # at the pose, not reported
+    assert out.states == ["approach_object"] and out.target is not None  # at the pose, not reported
     scene.status = {"mode": "turn_drive_turn", "converged": "true"}
-    for _ in range(4):                      # reports within stopped_time of the target may be about the last one
+    for _ in range(4):  # reports within stopped_time of the target may be about the last one
         assert "reach" not in scene.cycle().states
     scene.into("reach", cycles=2)
 
 
 # -- the platform's arm states ----------------------------------------------------------------
 def test_reach_sends_the_box_pose_only_once_the_controller_left_the_base_modes():
-    scene = platform(box_size_y=0.2)            # faces 0.12 m inside the palms: not yet near
+    scene = platform(box_size_y=0.2)  # faces 0.12 m inside the palms: not yet near
     scene.status = {"mode": "turn_drive_turn", "converged": "true"}
     scene.start()
     out = scene.into("reach")
     assert out.mode == "reach" and out.target is None
     scene.status = {"mode": "reach", "converged": "false"}
     out = scene.cycle()
-    assert np.allclose(out.target.position, [1.06, 0.0, 1.05], atol=1e-3) and out.target.yaw == pytest.approx(0.0)
+    assert np.allclose(
+        out.target.position, [1.06, 0.0, 1.05], atol=1e-3
+    ) and out.target.yaw == pytest.approx(0.0)
 
 
 def test_guarded_move_comply_and_lift_refine_the_estimate_and_lift_to_success():
@@ -261,7 +310,7 @@ def test_guarded_move_comply_and_lift_refine_the_estimate_and_lift_to_success():
     out = scene.into("guarded_move")
     assert out.mode == "guarded_move" and out.target is not None
     before = scene.core.world.estimator.position_sigma
-    scene.box = (1.06, 0.01, 1.05, 0.0)       # vision now 1 cm off: the touch pulls the estimate back
+    scene.box = (1.06, 0.01, 1.05, 0.0)  # vision now 1 cm off: the touch pulls the estimate back
     scene.press("heel")
     out = scene.into("comply")
     assert out.mode == "comply" and scene.core.world.estimator.position_sigma < before
@@ -269,8 +318,10 @@ def test_guarded_move_comply_and_lift_refine_the_estimate_and_lift_to_success():
     out = scene.into("lift")
     assert out.mode == "lift"
     palms_z = 1.05
-    assert out.target.position[2] == pytest.approx(palms_z + 0.10 + 0.02, abs=0.01)   # lift_height + margin
-    for _ in range(30):                        # the shoulders pitch the palms up, the box with them
+    assert out.target.position[2] == pytest.approx(
+        palms_z + 0.10 + 0.02, abs=0.01
+    )  # lift_height + margin
+    for _ in range(30):  # the shoulders pitch the palms up, the box with them
         scene.q[[0, 6]] += 0.01
         mid = np.mean([p for _, p, _ in scene.core.world.palms_odom()], axis=0)
         scene.box = (mid[0], mid[1], mid[2], 0.0)
@@ -278,8 +329,8 @@ def test_guarded_move_comply_and_lift_refine_the_estimate_and_lift_to_success():
         if out.result is not None:
             break
     assert out.result["success"] and out.states[-1] == "succeeded"
-    assert out.mode != "hold" and not out.stop_base          # the platform robot keeps holding the box
-    assert out.result["visited"] == ["guarded_move", "comply", "lift"]   # the deepest domain first
+    assert out.mode != "hold" and not out.stop_base  # the platform robot keeps holding the box
+    assert out.result["visited"] == ["guarded_move", "comply", "lift"]  # the deepest domain first
     assert out.result["in_table_order"] and out.result["violations"] == []
     assert set(out.result["sigma_at_exit"]) == {"guarded_move", "comply", "lift"}
 
@@ -291,17 +342,23 @@ def test_lift_carries_the_estimate_with_the_palms():
     scene.into("lift")
     z0 = scene.core.world.estimator.mean[2]
     scene.q[[0, 6]] = 0.05
-    scene.silent = {"detection"}              # vision would pull the estimate to where it sees the box
+    scene.silent = {"detection"}  # vision would pull the estimate to where it sees the box
     scene.cycle()
     palms = scene.core.world.palms_odom()
-    assert scene.core.world.estimator.mean[2] - z0 == pytest.approx(np.mean([p[2] for _, p, _ in palms]) - 1.05,
-                                                                     abs=1e-3)
+    assert scene.core.world.estimator.mean[2] - z0 == pytest.approx(
+        np.mean([p[2] for _, p, _ in palms]) - 1.05, abs=1e-3
+    )
 
 
 # -- failures -----------------------------------------------------------------------------------
-@pytest.mark.parametrize("state,pose,box_y", [("approach_region", (-2.0, 0.0, 0.0), 0.44),
-                                               ("approach_object", (-0.6, 0.3, 0.0), 0.44),
-                                               ("reach", (0.0, 0.0, 0.0), 0.2)])
+@pytest.mark.parametrize(
+    "state,pose,box_y",
+    [
+        ("approach_region", (-2.0, 0.0, 0.0), 0.44),
+        ("approach_object", (-0.6, 0.3, 0.0), 0.44),
+        ("reach", (0.0, 0.0, 0.0), 0.2),
+    ],
+)
 def test_each_state_ends_the_trial_after_its_own_timeout(state, pose, box_y):
     scene = platform(box_size_y=box_y, **{f"timeout_{state}": 1.0})
     scene.status = {"mode": "reach", "converged": "false"}
@@ -315,22 +372,31 @@ def test_each_state_ends_the_trial_after_its_own_timeout(state, pose, box_y):
     assert scene.core.diagnostics()[0] == "error"
 
 
-@pytest.mark.parametrize("stream,state,outcome,reason", [
-    ("status", "approach_object", "controller_lost", "no /controller/status for"),
-    ("odom", "approach_object", "sensor_lost", "no odom data for"),
-    ("detection", "approach_region", "sensor_lost", "no detection data for"),
-    ("scan", "approach_region", "sensor_lost", "no scan data for"),
-    ("wrench", "reach", "sensor_lost", "no wrench data for"),
-])
-def test_a_silent_stream_the_state_needs_ends_the_trial_on_the_second_cycle(stream, state, outcome, reason):
-    scene = platform(box_size_y=0.2, sensor_timeout=0.5, detection_timeout=0.5, controller_timeout=0.5)
-    scene.pose = {"approach_region": (-2.0, 0.0, 0.0), "approach_object": (-0.6, 0.3, 0.0)}.get(state, (0, 0, 0))
+@pytest.mark.parametrize(
+    "stream,state,outcome,reason",
+    [
+        ("status", "approach_object", "controller_lost", "no /controller/status for"),
+        ("odom", "approach_object", "sensor_lost", "no odom data for"),
+        ("detection", "approach_region", "sensor_lost", "no detection data for"),
+        ("scan", "approach_region", "sensor_lost", "no scan data for"),
+        ("wrench", "reach", "sensor_lost", "no wrench data for"),
+    ],
+)
+def test_a_silent_stream_the_state_needs_ends_the_trial_on_the_second_cycle(
+    stream, state, outcome, reason
+):
+    scene = platform(
+        box_size_y=0.2, sensor_timeout=0.5, detection_timeout=0.5, controller_timeout=0.5
+    )
+    scene.pose = {"approach_region": (-2.0, 0.0, 0.0), "approach_object": (-0.6, 0.3, 0.0)}.get(
+        state, (0, 0, 0)
+    )
     scene.start()
     scene.into(state)
     scene.silent = {stream}
     for _ in range(5):
-        assert scene.cycle().result is None                 # 0.5 s of silence is still in time
-    assert scene.cycle().result is None                     # the first cycle past it: not yet
+        assert scene.cycle().result is None  # 0.5 s of silence is still in time
+    assert scene.cycle().result is None  # the first cycle past it: not yet
     out = scene.cycle()
     assert out.result["outcome"] == outcome and reason in out.result["reason"], out.result
     assert out.result["failure_state"] == state and out.stop_base
@@ -366,10 +432,13 @@ def test_a_return_to_a_state_already_left_is_a_reported_violation():
     scene.into("approach_object")
     scene.pose = (0.0, 0.0, 0.0)
     scene.into("reach")
-    scene.pose = (-0.3, 0.0, 0.0)               # the base leaves the approach pose
+    scene.pose = (-0.3, 0.0, 0.0)  # the base leaves the approach pose
     out = scene.into("approach_object")
-    assert any(level == "warning" and text.startswith("refinement violated: re-entered 'approach_object' from "
-                                                      "'reach'") for level, text in out.logs)
+    assert any(
+        level == "warning"
+        and text.startswith("refinement violated: re-entered 'approach_object' from 'reach'")
+        for level, text in out.logs
+    )
     assert scene.core.diagnostics()[0] == "warn"
     _, _, out = scene.core.cancel(scene.t)
     assert out.result["violations"] and not out.result["in_table_order"]
@@ -411,11 +480,13 @@ def test_corner_guarded_move_targets_the_boxs_near_edge_by_the_measured_wall():
     scene.status = {"mode": "turn_drive_turn", "converged": "true"}
     scene.start()
     out = scene.into("guarded_move")
-    assert out.mode == "guarded_move" and out.target is None     # the controller still drives the base
+    assert out.mode == "guarded_move" and out.target is None  # the controller still drives the base
     scene.status = {"mode": "guarded_move", "converged": "false"}
     out = scene.cycle()
     wall = wall_ahead(scene.core.world)
-    assert wall == pytest.approx(0.9 + scene.core.world.kin.pose("laser_link")[0][0])   # robot at odom 0
+    assert wall == pytest.approx(
+        0.9 + scene.core.world.kin.pose("laser_link")[0][0]
+    )  # robot at odom 0
     # the near bottom edge is twice as far from the wall as the box's centre
     assert out.target.position[0] == pytest.approx(0.75 - (wall - 0.75), abs=1e-3)
     assert out.target.yaw == pytest.approx(0.0, abs=1e-9)
@@ -426,7 +497,10 @@ def test_corner_guarded_move_without_a_wall_ahead_fails_with_the_reason():
     scene.status = {"mode": "guarded_move", "converged": "false"}
     scene.start()
     out = scene.run_until(lambda o: o.result is not None)
-    assert out.result["outcome"] == "plan_failed" and out.result["reason"] == "no laser return from the wall ahead"
+    assert (
+        out.result["outcome"] == "plan_failed"
+        and out.result["reason"] == "no laser return from the wall ahead"
+    )
     assert out.result["failure_state"] == "guarded_move"
 
 
@@ -434,22 +508,27 @@ def test_plan_pickup_sets_the_wall_then_calls_the_planner_and_executes_the_plan(
     scene, out = corner_in_plan_pickup()
     request, wall = out.set_planner_wall
     assert wall == pytest.approx(wall_ahead(scene.core.world)) and out.call_plan is None
-    assert out.mode == "guarded_move"                  # the guarded move keeps the touch meanwhile
-    assert scene.cycle().call_plan is None             # waiting for the parameter's answer
+    assert out.mode == "guarded_move"  # the guarded move keeps the touch meanwhile
+    assert scene.cycle().call_plan is None  # waiting for the parameter's answer
     scene.answers = [Answer(request, True, "")]
     out = scene.cycle()
     assert out.call_plan is not None and out.set_planner_wall is None
     scene.answers = [Answer(out.call_plan, True, "PUSH 1.0 cm, LIFT 2 deg")]
     out = scene.cycle()
     assert ("info", "plan: PUSH 1.0 cm, LIFT 2 deg") in out.logs and out.mode == "guarded_move"
-    out = scene.cycle()                                # plan_ready: the next cycle executes it
+    out = scene.cycle()  # plan_ready: the next cycle executes it
     assert out.states == ["execute_plan"] and out.mode == "execute_plan"
-    scene.status = {"mode": "execute_plan", "converged": "false", "plan_segment": "1", "plan_segments": "2",
-                    "plan_segment_progress": "0.5"}
+    scene.status = {
+        "mode": "execute_plan",
+        "converged": "false",
+        "plan_segment": "1",
+        "plan_segments": "2",
+        "plan_segment_progress": "0.5",
+    }
     assert scene.cycle().result is None
     scene.status = {"mode": "execute_plan", "converged": "true"}
     out = scene.cycle()
-    assert out.result["success"] and out.mode == "hold" and out.stop_base   # the corner robot holds
+    assert out.result["success"] and out.mode == "hold" and out.stop_base  # the corner robot holds
     assert out.result["visited"] == ["plan_pickup", "execute_plan"]
 
 
@@ -462,12 +541,20 @@ def test_the_corner_touch_under_no_edge_leaves_the_estimate_and_says_so():
     mean = scene.core.world.estimator.mean.copy()
     scene.press("tips", force=2.0)
     out = scene.into("plan_pickup", cycles=2)
-    assert ("warning", "touch: the palm's face is not under a leaning box's edge; estimate unchanged") in out.logs
+    assert (
+        "warning",
+        "touch: the palm's face is not under a leaning box's edge; estimate unchanged",
+    ) in out.logs
     assert np.allclose(scene.core.world.estimator.mean, mean, atol=1e-3)
 
 
-@pytest.mark.parametrize("answer,reason", [("wall", "palm_planner refused wall_along_heading: read-only"),
-                                           ("plan", "/plan_pickup failed: no plan from the start")])
+@pytest.mark.parametrize(
+    "answer,reason",
+    [
+        ("wall", "palm_planner refused wall_along_heading: read-only"),
+        ("plan", "/plan_pickup failed: no plan from the start"),
+    ],
+)
 def test_a_refused_wall_or_plan_fails_the_trial_with_the_reason(answer, reason):
     scene, out = corner_in_plan_pickup()
     request = out.set_planner_wall[0]
@@ -497,10 +584,12 @@ def test_the_plan_answer_waits_while_the_touch_is_lost_and_counts_on_return():
     scene, out = corner_in_plan_pickup()
     scene.answers = [Answer(out.set_planner_wall[0], True, "")]
     plan = scene.cycle().call_plan
-    scene.press("heel", "tips", force=0.0)       # the touch released: back to guarded_move
+    scene.press("heel", "tips", force=0.0)  # the touch released: back to guarded_move
     scene.into("guarded_move", cycles=6)
-    scene.answers = [Answer(plan, True, "PUSH 1.0 cm")]   # answered meanwhile
+    scene.answers = [Answer(plan, True, "PUSH 1.0 cm")]  # answered meanwhile
     scene.cycle()
     scene.press("heel", "tips", force=2.0)
-    out = scene.into("execute_plan", cycles=4)   # through plan_pickup: the answer was kept, no new call
+    out = scene.into(
+        "execute_plan", cycles=4
+    )  # through plan_pickup: the answer was kept, no new call
     assert out.call_plan is None and scene.core.trial.plan_ready

@@ -1,4 +1,5 @@
 """The policy node alone over DDS: idle state latched, parameter refusals, start refused without data."""
+
 from __future__ import annotations
 
 import os
@@ -15,15 +16,21 @@ from std_srvs.srv import Trigger
 from palm_common.process import NodeProcess, isolated_environment, wait_until
 
 pytestmark = pytest.mark.ros
-LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+LATCHED = QoSProfile(
+    depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+)
 
 
 @pytest.fixture(scope="module")
 def policy(tmp_path_factory):
     rclpy.init()  # first: if it fails, nothing has been started that would outlive the test
-    proc = NodeProcess("refining_policy", "refining_policy", name="refining_policy",
-                       env=isolated_environment(int(os.environ["ROS_DOMAIN_ID"])),
-                       log_path=tmp_path_factory.mktemp("policy") / "policy.log")
+    proc = NodeProcess(
+        "refining_policy",
+        "refining_policy",
+        name="refining_policy",
+        env=isolated_environment(int(os.environ["ROS_DOMAIN_ID"])),
+        log_path=tmp_path_factory.mktemp("policy") / "policy.log",
+    )
     node = rclpy.create_node("policy_node_test")
     try:
         proc.start()
@@ -53,13 +60,22 @@ def call(node, srv_type, name, request, timeout=15.0):
 
 
 def set_param(node, name, value: float):
-    p = Parameter(name=name, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value))
-    return call(node, SetParameters, "/refining_policy/set_parameters", SetParameters.Request(parameters=[p])).results[0]
+    p = Parameter(
+        name=name, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value)
+    )
+    return call(
+        node,
+        SetParameters,
+        "/refining_policy/set_parameters",
+        SetParameters.Request(parameters=[p]),
+    ).results[0]
 
 
 def test_idle_state_is_latched(policy):
     states = []
-    policy.create_subscription(String, "/refining_policy/state", lambda m: states.append(m.data), LATCHED)
+    policy.create_subscription(
+        String, "/refining_policy/state", lambda m: states.append(m.data), LATCHED
+    )
     assert spin_until(policy, lambda: states, 20.0)
     assert states[-1] == "idle"
 
@@ -86,9 +102,17 @@ def test_inconsistent_table_is_refused_with_reason(policy):
 
 def test_scenario_is_read_only_and_names_its_choices(policy):
     value = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value="corner")
-    result = call(policy, SetParameters, "/refining_policy/set_parameters",
-                  SetParameters.Request(parameters=[Parameter(name="scenario", value=value)])).results[0]
+    result = call(
+        policy,
+        SetParameters,
+        "/refining_policy/set_parameters",
+        SetParameters.Request(parameters=[Parameter(name="scenario", value=value)]),
+    ).results[0]
     assert not result.successful and "read-only" in result.reason
-    descriptor = call(policy, DescribeParameters, "/refining_policy/describe_parameters",
-                      DescribeParameters.Request(names=["scenario"])).descriptors[0]
+    descriptor = call(
+        policy,
+        DescribeParameters,
+        "/refining_policy/describe_parameters",
+        DescribeParameters.Request(names=["scenario"]),
+    ).descriptors[0]
     assert descriptor.read_only and descriptor.additional_constraints == "one of: corner, platform"

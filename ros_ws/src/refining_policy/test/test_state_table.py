@@ -1,10 +1,20 @@
 """The refining state table: structure checks on the data, classification, run-time monitor."""
+
 import dataclasses
 
 import pytest
 
-from refining_policy.state_table import (ContactSwitch, Predicate, RefinementMonitor, RefiningTable, Situation, State,
-                                         Thresholds, corner_table, platform_table)
+from refining_policy.state_table import (
+    ContactSwitch,
+    Predicate,
+    RefinementMonitor,
+    RefiningTable,
+    Situation,
+    State,
+    Thresholds,
+    corner_table,
+    platform_table,
+)
 
 
 @pytest.mark.parametrize("build", [platform_table, corner_table])
@@ -17,9 +27,21 @@ def test_shipped_tables_are_refining_sequences(build):
 def test_platform_table_is_table_three():
     table = platform_table()
     assert [s.name for s in table.states] == [
-        "approach_region", "approach_object", "reach", "guarded_move", "comply", "lift"]
+        "approach_region",
+        "approach_object",
+        "reach",
+        "guarded_move",
+        "comply",
+        "lift",
+    ]
     assert [s.controller for s in table.states] == [
-        "follow_path", "turn_drive_turn", "reach", "guarded_move", "comply", "lift"]
+        "follow_path",
+        "turn_drive_turn",
+        "reach",
+        "guarded_move",
+        "comply",
+        "lift",
+    ]
 
 
 def test_corner_table_fine_stages_are_the_palm_plan():
@@ -37,8 +59,9 @@ def test_nesting_violation_is_reported():
     good = platform_table()
     states = list(good.states)
     # 'comply' that forgets the guarded move's palm distance: its domain is no longer nested.
-    states[4] = dataclasses.replace(states[4], condition=tuple(
-        p for p in states[4].condition if p.variable != "d_palms"))
+    states[4] = dataclasses.replace(
+        states[4], condition=tuple(p for p in states[4].condition if p.variable != "d_palms")
+    )
     problems = RefiningTable("broken", tuple(states)).problems()
     assert any("not nested" in p and "d_palms" in p for p in problems)
     with pytest.raises(ValueError, match="not a refining sequence"):
@@ -66,7 +89,9 @@ def test_classify_picks_smallest_domain():
     assert table.states[table.classify(mid)].name == "approach_object"
     # Near but not at the approach pose: still approach_object (the base is still driving).
     assert table.states[table.classify(Situation(d_base=0.65))].name == "approach_object"
-    at_pose = Situation(d_base=0.62, pose_error=0.02, heading_error=0.02, base_speed=0.0, d_palms=0.5)
+    at_pose = Situation(
+        d_base=0.62, pose_error=0.02, heading_error=0.02, base_speed=0.0, d_palms=0.5
+    )
     assert table.states[table.classify(at_pose)].name == "reach"
     # At the pose but still turning: not yet reach.
     turning = dataclasses.replace(at_pose, base_speed=0.1)
@@ -99,7 +124,9 @@ def test_monitor_records_order_durations_and_reentry():
     assert violation is not None and violation.state == "reach" and violation.left == "guarded_move"
     monitor.close(9.0)
     assert monitor.visited == ["approach_object", "reach", "guarded_move", "reach"]
-    assert monitor.durations == pytest.approx({"approach_object": 5.0, "reach": 2.5, "guarded_move": 1.5})
+    assert monitor.durations == pytest.approx(
+        {"approach_object": 5.0, "reach": 2.5, "guarded_move": 1.5}
+    )
     assert not monitor.in_table_order()
     assert "re-entered 'reach'" in str(monitor.violations[0])
 
@@ -126,14 +153,19 @@ def test_hysteresis_keeps_an_entered_state_on_boundary_noise():
     # Already in reach: 6 cm is inside the loosened 7.5 cm, so no fall back (no re-entry).
     assert table.classify(noisy, current=reach, slack=0.5) == reach
     # A real departure still counts.
-    assert table.classify(dataclasses.replace(noisy, pose_error=0.2), current=reach, slack=0.5) == reach - 1
+    assert (
+        table.classify(dataclasses.replace(noisy, pose_error=0.2), current=reach, slack=0.5)
+        == reach - 1
+    )
 
 
 def test_inherited_conditions_keep_their_hysteresis_into_the_next_state():
     table = platform_table(Thresholds(pose_tolerance=0.05))
     reach = table.index("reach")
     # In reach, the base has drifted to 6 cm (inside the loosened 7.5 cm) and the palms arrived.
-    drifted = Situation(d_base=0.62, pose_error=0.06, heading_error=0.02, base_speed=0.0, d_palms=0.05)
+    drifted = Situation(
+        d_base=0.62, pose_error=0.06, heading_error=0.02, base_speed=0.0, d_palms=0.05
+    )
     assert table.classify(drifted, current=reach, slack=0.5) == table.index("guarded_move")
     # The predicate the next state adds is still entered on its exact threshold.
     far_palms = dataclasses.replace(drifted, d_palms=0.25)
@@ -147,7 +179,11 @@ SEED_13_TIPS = [1.21, 1.17, 0.20, 0.06, 0.34, 0.45, 0.54, 0.34, 0.9, 1.6, 2.5]
 def _switch(forces, release_time, start=0.0, period=0.02):
     switch, states = ContactSwitch(), []
     for k, f in enumerate(forces):
-        states.append(switch.update(f, start + k * period, threshold=1.0, release=0.2, release_time=release_time))
+        states.append(
+            switch.update(
+                f, start + k * period, threshold=1.0, release=0.2, release_time=release_time
+            )
+        )
     return states
 
 
@@ -162,9 +198,10 @@ def test_a_dip_of_a_few_samples_does_not_release_the_contact():
 
 
 def test_a_real_loss_of_contact_is_released_after_the_release_time():
-    states = _switch([1.5] + [0.0] * 30, release_time=0.3)   # 20 ms samples
+    states = _switch([1.5] + [0.0] * 30, release_time=0.3)  # 20 ms samples
     assert states[:15] == [True] * 15 and not any(states[16:])
     # Released, it is made again only above the threshold, not at the release.
     switch = ContactSwitch()
-    assert [switch.update(f, 0.02 * k, 1.0, 0.2, 0.0) for k, f in enumerate([1.5, 0.1, 0.5, 1.2])] == \
-        [True, False, False, True]
+    assert [
+        switch.update(f, 0.02 * k, 1.0, 0.2, 0.0) for k, f in enumerate([1.5, 0.1, 0.5, 1.2])
+    ] == [True, False, False, True]

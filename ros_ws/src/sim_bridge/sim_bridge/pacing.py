@@ -1,4 +1,5 @@
 """Pacing sim time to a real-time factor, and noticing when the machine cannot keep up (no ROS)."""
+
 from __future__ import annotations
 
 from collections.abc import Callable
@@ -59,6 +60,8 @@ class Pacer:
         if self._warned:
             return None
         self._warned = True
-        return (f"falling behind: {achieved:.1f}x real time over the last {wall - window_wall:.1f} s "
-                f"against real_time_factor {factor:g} (the machine is short of CPU; sim time stays "
-                "exact, the trial just takes longer)")
+        return (
+            f"falling behind: {achieved:.1f}x real time over the last {wall - window_wall:.1f} s "
+            f"against real_time_factor {factor:g} (the machine is short of CPU; sim time stays "
+            "exact, the trial just takes longer)"
+        )

@@ -2,6 +2,7 @@
 
 Every call passes the instance's physicsClientId, so several simulators can live in one process.
 """
+
 from __future__ import annotations
 
 import math
@@ -33,8 +34,11 @@ def configure(client: int, solver_iterations: int) -> None:
     resetSimulation."""
     p.setGravity(0.0, 0.0, -9.81, physicsClientId=client)
     p.setTimeStep(DT, physicsClientId=client)
-    p.setPhysicsEngineParameter(deterministicOverlappingPairs=1, numSolverIterations=solver_iterations,
-                                physicsClientId=client)
+    p.setPhysicsEngineParameter(
+        deterministicOverlappingPairs=1,
+        numSolverIterations=solver_iterations,
+        physicsClientId=client,
+    )
 
 
 def yaw_quaternion(yaw: float) -> tuple[float, float, float, float]:
@@ -95,9 +99,13 @@ class WheelOdometry:
     @property
     def covariance(self) -> np.ndarray:
         """The (x, y, yaw) pose covariance, 3 x 3."""
-        return np.array([[self._pxx, self._pxy, self._pxt],
-                         [self._pxy, self._pyy, self._pyt],
-                         [self._pxt, self._pyt, self._ptt]])
+        return np.array(
+            [
+                [self._pxx, self._pxy, self._pxt],
+                [self._pxy, self._pyy, self._pyt],
+                [self._pxt, self._pyt, self._ptt],
+            ]
+        )
 
     def _normal(self) -> float:
         if not self._normals:
@@ -121,8 +129,10 @@ class WheelOdometry:
         c, s = math.cos(mid), math.sin(mid)
         if var_left or var_right:
             self._propagate(ds, c, s, var_left, var_right)
-        self.twist_variance = (0.25 * (var_left + var_right) / dt ** 2,
-                               (var_left + var_right) / (self.separation * dt) ** 2)
+        self.twist_variance = (
+            0.25 * (var_left + var_right) / dt**2,
+            (var_left + var_right) / (self.separation * dt) ** 2,
+        )
         self.x += ds * c
         self.y += ds * s
         self.yaw = math.atan2(math.sin(self.yaw + dyaw), math.cos(self.yaw + dyaw))
@@ -139,7 +149,14 @@ class WheelOdometry:
         gxl, gxr = 0.5 * c + k * s, 0.5 * c - k * s
         gyl, gyr = 0.5 * s - k * c, 0.5 * s + k * c
         gt = 1.0 / self.separation  # yaw row: (-gt, gt)
-        pxx, pxy, pxt, pyy, pyt, ptt = self._pxx, self._pxy, self._pxt, self._pyy, self._pyt, self._ptt
+        pxx, pxy, pxt, pyy, pyt, ptt = (
+            self._pxx,
+            self._pxy,
+            self._pxt,
+            self._pyy,
+            self._pyt,
+            self._ptt,
+        )
         # F P: rows x and y gain a (resp. b) times the yaw row
         xt = pxt + a * ptt
         yt = pyt + b * ptt
@@ -166,21 +183,35 @@ class Robot:
 
     WHEELS = ("left_wheel_joint", "right_wheel_joint")
 
-    def __init__(self, client: int, urdf_path: str, pose: tuple[float, float, float],
-                 home: dict[str, float], mimic: dict[str, tuple[str, float]],
-                 wheel_radius: float, wheel_separation: float, rng: np.random.Generator):
+    def __init__(
+        self,
+        client: int,
+        urdf_path: str,
+        pose: tuple[float, float, float],
+        home: dict[str, float],
+        mimic: dict[str, tuple[str, float]],
+        wheel_radius: float,
+        wheel_separation: float,
+        rng: np.random.Generator,
+    ):
         self.client = client
         x, y, yaw = pose
-        self.body = p.loadURDF(urdf_path, [x, y, 0.0], yaw_quaternion(yaw),
-                               flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=client)
+        self.body = p.loadURDF(
+            urdf_path,
+            [x, y, 0.0],
+            yaw_quaternion(yaw),
+            flags=p.URDF_USE_INERTIA_FROM_FILE,
+            physicsClientId=client,
+        )
         self.links: dict[str, int] = {}
         self.joints: dict[str, Joint] = {}
         for index in range(p.getNumJoints(self.body, physicsClientId=client)):
             info = p.getJointInfo(self.body, index, physicsClientId=client)
             self.links[info[12].decode()] = index
             if info[2] in (p.JOINT_REVOLUTE, p.JOINT_PRISMATIC):
-                self.joints[info[1].decode()] = Joint(index, info[1].decode(), info[8], info[9],
-                                                      info[10], info[11])
+                self.joints[info[1].decode()] = Joint(
+                    index, info[1].decode(), info[8], info[9], info[10], info[11]
+                )
         self.links[p.getBodyInfo(self.body, physicsClientId=client)[0].decode()] = -1
         for link in self.links.values():
             p.setCollisionFilterGroupMask(self.body, link, ROBOT_GROUP, -1, physicsClientId=client)
@@ -191,8 +222,12 @@ class Robot:
         for name, value in home.items():
             p.resetJointState(self.body, self.joints[name].index, value, physicsClientId=client)
         for follower, (leader, multiplier) in mimic.items():
-            p.resetJointState(self.body, self.joints[follower].index,
-                              multiplier * home.get(leader, 0.0), physicsClientId=client)
+            p.resetJointState(
+                self.body,
+                self.joints[follower].index,
+                multiplier * home.get(leader, 0.0),
+                physicsClientId=client,
+            )
         self.modes: dict[str, tuple[str, float]] = {}
         self._torques: dict[int, float] = {}  # joint index -> torque of the joints in effort mode
         self.hold({n: home.get(n, 0.0) for n in self.commandable})
@@ -201,8 +236,10 @@ class Robot:
         self.target_twist = (0.0, 0.0)
         self.twist = (0.0, 0.0)
         # Parking brake (_set_brake), capped at what the wheels' traction (friction 1.0) could hold
-        self._brake_force = 9.81 * sum(p.getDynamicsInfo(self.body, link, physicsClientId=client)[0]
-                                       for link in self.links.values())
+        self._brake_force = 9.81 * sum(
+            p.getDynamicsInfo(self.body, link, physicsClientId=client)[0]
+            for link in self.links.values()
+        )
         self._brake: int | None = None
         self.odometry = WheelOdometry(wheel_radius, wheel_separation, rng)
         wheels = [self.joints[n] for n in self.WHEELS]
@@ -210,9 +247,12 @@ class Robot:
         self._wheel_forces = [j.effort for j in wheels]
         self._wheel_targets: tuple[float, float] | None = None  # last sent: motor targets persist
         # (follower index, multiplier, force) per mimic joint, in the order of their leaders below
-        self._mimic_motors = [(self.joints[f].index, m, 10.0 * self.joints[f].effort)
-                              for f, (_, m) in mimic.items()]
-        self._read_indices = self._wheel_indices + [self.joints[leader].index for leader, _ in mimic.values()]
+        self._mimic_motors = [
+            (self.joints[f].index, m, 10.0 * self.joints[f].effort) for f, (_, m) in mimic.items()
+        ]
+        self._read_indices = self._wheel_indices + [
+            self.joints[leader].index for leader, _ in mimic.values()
+        ]
         self._wheel_angles, self._leaders = self._read()
 
     # -- commands ---------------------------------------------------------------------------
@@ -234,7 +274,11 @@ class Robot:
             return "no joint names"
         if len(set(names)) != len(names):
             return "duplicate joint names"
-        for label, values in (("position", positions), ("velocity", velocities), ("effort", efforts)):
+        for label, values in (
+            ("position", positions),
+            ("velocity", velocities),
+            ("effort", efforts),
+        ):
             if len(values) and len(values) != len(names):
                 return f"{len(names)} names but {len(values)} {label} values"
         if len(positions):
@@ -249,7 +293,9 @@ class Robot:
             if name not in self.joints:
                 return f"unknown joint '{name}'"
             if name not in self.commandable:
-                why = "driven by /cmd_vel" if name in self.WHEELS else f"mimics {self.mimic[name][0]}"
+                why = (
+                    "driven by /cmd_vel" if name in self.WHEELS else f"mimics {self.mimic[name][0]}"
+                )
                 return f"joint '{name}' is not commandable ({why})"
             if not math.isfinite(value):
                 return f"{mode} of '{name}' is not finite ({value})"
@@ -268,12 +314,26 @@ class Robot:
         joint = self.joints[name]
         kw = dict(physicsClientId=self.client)
         if mode == "position":
-            p.setJointMotorControl2(self.body, joint.index, p.POSITION_CONTROL, targetPosition=value,
-                                    force=joint.effort, maxVelocity=joint.velocity,
-                                    positionGain=SERVO_POSITION_GAIN, velocityGain=1.0, **kw)
+            p.setJointMotorControl2(
+                self.body,
+                joint.index,
+                p.POSITION_CONTROL,
+                targetPosition=value,
+                force=joint.effort,
+                maxVelocity=joint.velocity,
+                positionGain=SERVO_POSITION_GAIN,
+                velocityGain=1.0,
+                **kw,
+            )
         elif mode == "velocity":
-            p.setJointMotorControl2(self.body, joint.index, p.VELOCITY_CONTROL, targetVelocity=value,
-                                    force=joint.effort, **kw)
+            p.setJointMotorControl2(
+                self.body,
+                joint.index,
+                p.VELOCITY_CONTROL,
+                targetVelocity=value,
+                force=joint.effort,
+                **kw,
+            )
         else:  # torque control needs the default velocity motor off
             p.setJointMotorControl2(self.body, joint.index, p.VELOCITY_CONTROL, force=0.0, **kw)
         self.modes[name] = (mode, value)
@@ -285,14 +345,20 @@ class Robot:
     def reset_joints(self, positions: dict[str, float]) -> None:
         """Teleport joints to positions at rest (motor targets unchanged)."""
         for name, value in positions.items():
-            p.resetJointState(self.body, self.joints[name].index, value, 0.0, physicsClientId=self.client)
+            p.resetJointState(
+                self.body, self.joints[name].index, value, 0.0, physicsClientId=self.client
+            )
         self._wheel_angles, self._leaders = self._read()
 
     # -- stepping ---------------------------------------------------------------------------
     def before_step(self, params: dict) -> None:
         """Wheel speeds from the (limited) twist, torque targets, mimic joints."""
-        v_target = max(-params["max_linear_speed"], min(params["max_linear_speed"], self.target_twist[0]))
-        w_target = max(-params["max_angular_speed"], min(params["max_angular_speed"], self.target_twist[1]))
+        v_target = max(
+            -params["max_linear_speed"], min(params["max_linear_speed"], self.target_twist[0])
+        )
+        w_target = max(
+            -params["max_angular_speed"], min(params["max_angular_speed"], self.target_twist[1])
+        )
         v = ramp(self.twist[0], v_target, params["max_linear_accel"] * DT)
         w = ramp(self.twist[1], w_target, params["max_angular_accel"] * DT)
         self.twist = (v, w)
@@ -300,17 +366,31 @@ class Robot:
         half = 0.5 * self.wheel_separation * w
         targets = ((v - half) / self.wheel_radius, (v + half) / self.wheel_radius)
         if targets != self._wheel_targets:  # at a steady twist (or at rest) nothing to send
-            p.setJointMotorControlArray(self.body, self._wheel_indices, p.VELOCITY_CONTROL,
-                                        targetVelocities=targets, forces=self._wheel_forces,
-                                        physicsClientId=self.client)
+            p.setJointMotorControlArray(
+                self.body,
+                self._wheel_indices,
+                p.VELOCITY_CONTROL,
+                targetVelocities=targets,
+                forces=self._wheel_forces,
+                physicsClientId=self.client,
+            )
             self._wheel_targets = targets
         for index, torque in self._torques.items():  # applied torques last one step
-            p.setJointMotorControl2(self.body, index, p.TORQUE_CONTROL, force=torque, physicsClientId=self.client)
+            p.setJointMotorControl2(
+                self.body, index, p.TORQUE_CONTROL, force=torque, physicsClientId=self.client
+            )
         for (index, multiplier, force), (q, qd) in zip(self._mimic_motors, self._leaders):
-            p.setJointMotorControl2(self.body, index, p.POSITION_CONTROL,
-                                    targetPosition=multiplier * q, targetVelocity=multiplier * qd,
-                                    positionGain=1.0, velocityGain=1.0, force=force,
-                                    physicsClientId=self.client)
+            p.setJointMotorControl2(
+                self.body,
+                index,
+                p.POSITION_CONTROL,
+                targetPosition=multiplier * q,
+                targetVelocity=multiplier * qd,
+                positionGain=1.0,
+                velocityGain=1.0,
+                force=force,
+                physicsClientId=self.client,
+            )
 
     def _set_brake(self, on: bool) -> None:
         """Holds the base where it came to rest while the command is zero, released by any other.
@@ -325,8 +405,19 @@ class Robot:
         let 6 mm through. A fixed constraint to the world capped at the wheels' traction holds it."""
         if on and self._brake is None:
             pos, orn = p.getBasePositionAndOrientation(self.body, physicsClientId=self.client)
-            self._brake = p.createConstraint(self.body, -1, -1, -1, p.JOINT_FIXED, [0, 0, 0], [0, 0, 0], pos,
-                                             [0, 0, 0, 1], orn, physicsClientId=self.client)
+            self._brake = p.createConstraint(
+                self.body,
+                -1,
+                -1,
+                -1,
+                p.JOINT_FIXED,
+                [0, 0, 0],
+                [0, 0, 0],
+                pos,
+                [0, 0, 0, 1],
+                orn,
+                physicsClientId=self.client,
+            )
             p.changeConstraint(self._brake, maxForce=self._brake_force, physicsClientId=self.client)
         elif not on and self._brake is not None:
             p.removeConstraint(self._brake, physicsClientId=self.client)
@@ -335,7 +426,9 @@ class Robot:
     def after_step(self, params: dict) -> None:
         """Odometry from the measured wheel rotation of this step; the mimic leaders' state."""
         (left, right), self._leaders = self._read()
-        self.odometry.update(left - self._wheel_angles[0], right - self._wheel_angles[1], DT, params)
+        self.odometry.update(
+            left - self._wheel_angles[0], right - self._wheel_angles[1], DT, params
+        )
         self._wheel_angles = (left, right)
 
     def _read(self) -> tuple[tuple[float, float], list[tuple[float, float]]]:
@@ -354,7 +447,7 @@ class Robot:
 
     def set_base_pose(self, x: float, y: float, yaw: float) -> None:
         """Teleport the base (base_link frame on the ground) and zero its velocity."""
-        self._set_brake(False)   # it holds the old pose; the next step at rest sets it again
+        self._set_brake(False)  # it holds the old pose; the next step at rest sets it again
         local_pos, local_orn = p.getDynamicsInfo(self.body, -1, physicsClientId=self.client)[3:5]
         pos, orn = p.multiplyTransforms([x, y, 0.0], yaw_quaternion(yaw), local_pos, local_orn)
         p.resetBasePositionAndOrientation(self.body, pos, orn, physicsClientId=self.client)

@@ -3,6 +3,7 @@
 Bag tools (palm_bags.bag_loss.parse_published) read it back to account for messages that never
 reached the bag after its last recorded one.
 """
+
 from collections.abc import Mapping
 
 

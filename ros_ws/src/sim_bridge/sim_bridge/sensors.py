@@ -1,4 +1,5 @@
 """Emulated sensors: planar laser, camera-like box detection, palm contact wrenches (no rclpy)."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -16,7 +17,9 @@ def scan_angles(params: dict) -> np.ndarray:
     return np.linspace(-half, half, params["scan_rays"])
 
 
-def laser_scan(client: int, body: int, link: int, params: dict, rng: np.random.Generator) -> np.ndarray:
+def laser_scan(
+    client: int, body: int, link: int, params: dict, rng: np.random.Generator
+) -> np.ndarray:
     """Ranges of a planar scan by ray casting, the robot's own links excluded.
 
     No return within range_max gives +inf (REP 117); hits get Gaussian range noise.
@@ -24,13 +27,16 @@ def laser_scan(client: int, body: int, link: int, params: dict, rng: np.random.G
     pos, orn = link_frame(client, body, link)
     yaw_dirs = scan_angles(params)
     rotation = Rotation.from_quat(orn)
-    directions = rotation.apply(np.column_stack([np.cos(yaw_dirs), np.sin(yaw_dirs), np.zeros_like(yaw_dirs)]))
+    directions = rotation.apply(
+        np.column_stack([np.cos(yaw_dirs), np.sin(yaw_dirs), np.zeros_like(yaw_dirs)])
+    )
     origin = np.asarray(pos)
     r_min, r_max = params["scan_range_min"], params["scan_range_max"]
     starts = origin + r_min * directions
     ends = origin + r_max * directions
-    hits = p.rayTestBatch(starts.tolist(), ends.tolist(), collisionFilterMask=WORLD_MASK,
-                          physicsClientId=client)
+    hits = p.rayTestBatch(
+        starts.tolist(), ends.tolist(), collisionFilterMask=WORLD_MASK, physicsClientId=client
+    )
     fraction = np.array([h[2] if h[0] >= 0 else np.inf for h in hits])
     ranges = r_min + fraction * (r_max - r_min)
     hit = np.isfinite(ranges)
@@ -52,18 +58,23 @@ class Detection:
 
 def detection_std(distance: float, params: dict) -> tuple[float, float]:
     """Position and orientation noise std, each growing linearly with distance."""
-    return (params["detection_noise_base"] + params["detection_noise_per_metre"] * distance,
-            params["detection_angle_noise_base"] + params["detection_angle_noise_per_metre"] * distance)
+    return (
+        params["detection_noise_base"] + params["detection_noise_per_metre"] * distance,
+        params["detection_angle_noise_base"] + params["detection_angle_noise_per_metre"] * distance,
+    )
 
 
-def noisy_detection(position, orientation, camera_offset, params: dict,
-                    rng: np.random.Generator) -> Detection:
+def noisy_detection(
+    position, orientation, camera_offset, params: dict, rng: np.random.Generator
+) -> Detection:
     """The true relative pose plus the noise model's sample; the covariance is the model's."""
     position = np.asarray(position, dtype=float)
     distance = float(np.linalg.norm(position - np.asarray(camera_offset)))
     sigma_p, sigma_r = detection_std(distance, params)
     noisy_position = position + sigma_p * rng.standard_normal(3)
-    noisy_rotation = Rotation.from_rotvec(sigma_r * rng.standard_normal(3)) * Rotation.from_quat(orientation)
+    noisy_rotation = Rotation.from_rotvec(sigma_r * rng.standard_normal(3)) * Rotation.from_quat(
+        orientation
+    )
     covariance = np.diag([sigma_p**2] * 3 + [sigma_r**2] * 3)
     return Detection(noisy_position, noisy_rotation.as_quat(), covariance, distance)
 
@@ -72,13 +83,18 @@ def visible(relative_position, camera_offset, params: dict) -> bool:
     """Inside the camera's range and horizontal field of view (camera looks along base x)."""
     d = np.asarray(relative_position) - np.asarray(camera_offset)
     bearing = np.arctan2(d[1], d[0])
-    return bool(np.linalg.norm(d) <= params["detection_range"] and abs(bearing) <= 0.5 * params["detection_fov"])
+    return bool(
+        np.linalg.norm(d) <= params["detection_range"]
+        and abs(bearing) <= 0.5 * params["detection_fov"]
+    )
 
 
 def line_of_sight(client: int, start, target_body: int) -> bool:
     """True when the first world body on the ray from the camera to the target is the target."""
     end = p.getBasePositionAndOrientation(target_body, physicsClientId=client)[0]
-    hit = p.rayTestBatch([list(start)], [list(end)], collisionFilterMask=WORLD_MASK, physicsClientId=client)[0]
+    hit = p.rayTestBatch(
+        [list(start)], [list(end)], collisionFilterMask=WORLD_MASK, physicsClientId=client
+    )[0]
     return hit[0] in (-1, target_body)
 
 
@@ -92,7 +108,15 @@ def contact_wrench(contacts, frame: tuple[tuple, tuple]) -> list[float]:
     (ox, oy, oz), orn = frame
     fx = fy = fz = tx = ty = tz = 0.0
     for c in contacts:
-        (px, py, pz), n, normal, d1, lateral1, d2, lateral2 = c[5], c[7], c[9], c[11], c[10], c[13], c[12]
+        (px, py, pz), n, normal, d1, lateral1, d2, lateral2 = (
+            c[5],
+            c[7],
+            c[9],
+            c[11],
+            c[10],
+            c[13],
+            c[12],
+        )
         gx = normal * n[0] + lateral1 * d1[0] + lateral2 * d2[0]
         gy = normal * n[1] + lateral1 * d1[1] + lateral2 * d2[1]
         gz = normal * n[2] + lateral1 * d1[2] + lateral2 * d2[2]
@@ -104,8 +128,14 @@ def contact_wrench(contacts, frame: tuple[tuple, tuple]) -> list[float]:
         ty += rz * gx - rx * gz
         tz += rx * gy - ry * gx
     m = p.getMatrixFromQuaternion(orn)  # row-major world <- frame; the wrench goes by its transpose
-    return [m[0] * fx + m[3] * fy + m[6] * fz, m[1] * fx + m[4] * fy + m[7] * fz, m[2] * fx + m[5] * fy + m[8] * fz,
-            m[0] * tx + m[3] * ty + m[6] * tz, m[1] * tx + m[4] * ty + m[7] * tz, m[2] * tx + m[5] * ty + m[8] * tz]
+    return [
+        m[0] * fx + m[3] * fy + m[6] * fz,
+        m[1] * fx + m[4] * fy + m[7] * fz,
+        m[2] * fx + m[5] * fy + m[8] * fz,
+        m[0] * tx + m[3] * ty + m[6] * tz,
+        m[1] * tx + m[4] * ty + m[7] * tz,
+        m[2] * tx + m[5] * ty + m[8] * tz,
+    ]
 
 
 class WrenchSensor:

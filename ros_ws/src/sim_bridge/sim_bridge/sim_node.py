@@ -4,6 +4,7 @@ A thin wrapper: the main thread steps physics at the fixed 240 Hz step, paced in
 `real_time_factor`, and publishes each stream at its own sim-time rate; an executor thread serves
 commands, services and parameter updates. Every stamp is sim time.
 """
+
 from __future__ import annotations
 
 import math
@@ -17,7 +18,12 @@ import rclpy
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, Twist, WrenchStamped
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 from rclpy.parameter import Parameter
@@ -43,30 +49,71 @@ from sim_bridge.world_params import ParamSpec, float_param
 from sim_bridge.worlds import make_world, urdf_path
 
 NODE_PARAMETERS: tuple[ParamSpec, ...] = (
-    ParamSpec("scenario", "corner", "World and robot: corner (palm paper) or platform (refinement paper)",
-              choices=world_params.SCENARIOS, read_only=True),
-    ParamSpec("gui", False, "Open the PyBullet GUI instead of running headless (DIRECT)", read_only=True),
-    ParamSpec("start_paused", False, "Start paused: sim time begins at /sim/resume (the bringup does so "
-              "once the recorder is subscribed to every stream, so the bag holds the trial from its start)",
-              read_only=True),
-    float_param("real_time_factor", 8.0, 0.0, 100.0, "Sim seconds per wall second; 0 runs as fast as possible "
-                "(the one default of the project: bringup, trials and tests leave it alone)"),
-    float_param("clock_rate", 100.0, 1.0, 240.0, "/clock rate [Hz sim time]: as high as the fastest "
-                "stream, so a sim-time node's clock (the recorder's log_time) is right to the step of every message"),
+    ParamSpec(
+        "scenario",
+        "corner",
+        "World and robot: corner (palm paper) or platform (refinement paper)",
+        choices=world_params.SCENARIOS,
+        read_only=True,
+    ),
+    ParamSpec(
+        "gui", False, "Open the PyBullet GUI instead of running headless (DIRECT)", read_only=True
+    ),
+    ParamSpec(
+        "start_paused",
+        False,
+        "Start paused: sim time begins at /sim/resume (the bringup does so "
+        "once the recorder is subscribed to every stream, so the bag holds the trial from its start)",
+        read_only=True,
+    ),
+    float_param(
+        "real_time_factor",
+        8.0,
+        0.0,
+        100.0,
+        "Sim seconds per wall second; 0 runs as fast as possible "
+        "(the one default of the project: bringup, trials and tests leave it alone)",
+    ),
+    float_param(
+        "clock_rate",
+        100.0,
+        1.0,
+        240.0,
+        "/clock rate [Hz sim time]: as high as the fastest "
+        "stream, so a sim-time node's clock (the recorder's log_time) is right to the step of every message",
+    ),
     float_param("joint_state_rate", 100.0, 1.0, 240.0, "/joint_states rate [Hz sim time]"),
     float_param("odom_rate", 50.0, 1.0, 240.0, "/odom rate [Hz sim time]"),
     float_param("scan_rate", 10.0, 0.5, 60.0, "/scan rate [Hz sim time]"),
     float_param("detection_rate", 5.0, 0.5, 60.0, "/object/detection rate [Hz sim time]"),
     float_param("wrench_rate", 50.0, 1.0, 240.0, "Palm wrench rate, each sensor [Hz sim time]"),
-    float_param("tf_rate", 20.0, 0.0, 240.0, "/tf rate [Hz sim time]: one TFMessage of world -> odom -> "
-                "base_link, every moving joint and world -> box (viewers and bags only; 0 publishes none)"),
-    float_param("ground_truth_rate", 20.0, 1.0, 240.0, "/sim/ground_truth/* rate [Hz sim time] "
-                "(evaluation only: paths and stage-end poses)"),
-    float_param("cmd_vel_timeout", 0.5, 0.05, 10.0, "The base stops when /cmd_vel is older than this [s sim time]"),
+    float_param(
+        "tf_rate",
+        20.0,
+        0.0,
+        240.0,
+        "/tf rate [Hz sim time]: one TFMessage of world -> odom -> "
+        "base_link, every moving joint and world -> box (viewers and bags only; 0 publishes none)",
+    ),
+    float_param(
+        "ground_truth_rate",
+        20.0,
+        1.0,
+        240.0,
+        "/sim/ground_truth/* rate [Hz sim time] (evaluation only: paths and stage-end poses)",
+    ),
+    float_param(
+        "cmd_vel_timeout",
+        0.5,
+        0.05,
+        10.0,
+        "The base stops when /cmd_vel is older than this [s sim time]",
+    ),
 )
 NODE_SPECS = {spec.name: spec for spec in NODE_PARAMETERS}
 PLANAR = (0, 1, 5)  # x, y, yaw in a 6x6 pose covariance
 STREAMS = ("clock", "joint_state", "odom", "scan", "detection", "wrench", "ground_truth", "tf")
+
 
 def descriptor(spec: ParamSpec) -> ParameterDescriptor:
     """ROS descriptor (description, range, read-only) of a parameter spec."""
@@ -74,9 +121,17 @@ def descriptor(spec: ParamSpec) -> ParameterDescriptor:
     if spec.choices:
         desc.additional_constraints = "one of: " + ", ".join(spec.choices)
     if isinstance(spec.default, float) and spec.low is not None:
-        desc.floating_point_range = [FloatingPointRange(from_value=spec.low, to_value=spec.high, step=0.0)]
-    elif isinstance(spec.default, int) and not isinstance(spec.default, bool) and spec.low is not None:
-        desc.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=1)]
+        desc.floating_point_range = [
+            FloatingPointRange(from_value=spec.low, to_value=spec.high, step=0.0)
+        ]
+    elif (
+        isinstance(spec.default, int)
+        and not isinstance(spec.default, bool)
+        and spec.low is not None
+    ):
+        desc.integer_range = [
+            IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=1)
+        ]
     if not spec.live:
         desc.description += " (applied at the next /sim/reset)"
     return desc
@@ -102,11 +157,15 @@ class SimBridge(ProjectNode):
     def __init__(self) -> None:
         # The simulator is the clock: it stamps with its world's time and never follows /clock
         # (a node on sim time would subscribe to its own /clock at its full rate).
-        super().__init__("sim_bridge", sim_time_default=False,
-                         parameter_overrides=[Parameter("use_sim_time", value=False)])
+        super().__init__(
+            "sim_bridge",
+            sim_time_default=False,
+            parameter_overrides=[Parameter("use_sim_time", value=False)],
+        )
         scenario_spec = NODE_SPECS["scenario"]
-        scenario = self.declare_choice("scenario", scenario_spec.default, scenario_spec.choices,
-                                       scenario_spec.description)
+        scenario = self.declare_choice(
+            "scenario", scenario_spec.default, scenario_spec.choices, scenario_spec.description
+        )
         for spec in NODE_PARAMETERS[1:] + world_params.WORLD_PARAMETERS:
             self.declare_parameter(spec.name, spec.default_for(scenario), descriptor(spec))
         self.settings = {s.name: self.get_parameter(s.name).value for s in NODE_PARAMETERS}
@@ -114,7 +173,9 @@ class SimBridge(ProjectNode):
             reason = NODE_SPECS[name].check(value)
             if reason:
                 raise self.refuse_start(reason)
-        world_values = {s.name: self.get_parameter(s.name).value for s in world_params.WORLD_PARAMETERS}
+        world_values = {
+            s.name: self.get_parameter(s.name).value for s in world_params.WORLD_PARAMETERS
+        }
         reason = world_params.validate(world_values, scenario)
         if reason:
             raise self.refuse_start(reason)
@@ -137,12 +198,23 @@ class SimBridge(ProjectNode):
         self.odom_pub = pub(Odometry, "/odom", STREAM_QOS)
         self.scan_pub = pub(LaserScan, "/scan", STREAM_QOS)
         self.detection_pub = pub(PoseWithCovarianceStamped, "/object/detection", STREAM_QOS)
-        self.wrench_pubs = {name: pub(WrenchStamped, f"/{name}/wrench", STREAM_QOS)
-                            for name in self.world.wrench_sensors}
-        self.truth_pubs = {name: pub(PoseStamped, f"/sim/ground_truth/{name}", STREAM_QOS)
-                           for name in self.world.ground_truth()}
-        self.stream_pubs = [self.clock_pub, self.joint_pub, self.odom_pub, self.scan_pub,
-                            self.detection_pub, *self.wrench_pubs.values(), *self.truth_pubs.values()]
+        self.wrench_pubs = {
+            name: pub(WrenchStamped, f"/{name}/wrench", STREAM_QOS)
+            for name in self.world.wrench_sensors
+        }
+        self.truth_pubs = {
+            name: pub(PoseStamped, f"/sim/ground_truth/{name}", STREAM_QOS)
+            for name in self.world.ground_truth()
+        }
+        self.stream_pubs = [
+            self.clock_pub,
+            self.joint_pub,
+            self.odom_pub,
+            self.scan_pub,
+            self.detection_pub,
+            *self.wrench_pubs.values(),
+            *self.truth_pubs.values(),
+        ]
         urdf_xml = urdf_path(self.world.urdf).read_text()
         description = pub(String, "/robot_description", LATCHED_QOS)
         description.publish(String(data=urdf_xml))
@@ -153,14 +225,16 @@ class SimBridge(ProjectNode):
         self.tf_static_pub = pub(TFMessage, "/tf_static", LATCHED_QOS)
         start = stamp(self.world.time)
         self.tf_static_pub.publish(self.robot_tf.static_message(start.sec, start.nanosec))
-        self.refusals = ReasonThrottle(self.get_logger())   # per reason: none hides another
+        self.refusals = ReasonThrottle(self.get_logger())  # per reason: none hides another
         self.create_subscription(Twist, "/cmd_vel", self._on_cmd_vel, COMMAND_QOS)
         self.create_subscription(JointState, "/joint_command", self._on_joint_command, COMMAND_QOS)
         self.create_service(Trigger, "/sim/reset", self._on_reset)
         self.create_service(Trigger, "/sim/pause", self._on_pause)
         self.create_service(Trigger, "/sim/resume", self._on_resume)
-        self.get_logger().info(f"scenario '{scenario}', seed {world_values['seed']}, "
-                               f"real_time_factor {self.settings['real_time_factor']}")
+        self.get_logger().info(
+            f"scenario '{scenario}', seed {world_values['seed']}, "
+            f"real_time_factor {self.settings['real_time_factor']}"
+        )
 
     # -- inputs -----------------------------------------------------------------------------
     def _on_set_parameters(self, params) -> SetParametersResult:
@@ -207,8 +281,12 @@ class SimBridge(ProjectNode):
                 self.get_logger().warning(f"/sim/reset refused: {error}")
                 return response
             problem = self.world.start_problem()
-            refused = {n: v for n, v in self._start_values().items() if v != self.accepted[n]} if problem else {}
-            if problem:   # never leave the robot inside a wall: back to the last accepted start
+            refused = (
+                {n: v for n, v in self._start_values().items() if v != self.accepted[n]}
+                if problem
+                else {}
+            )
+            if problem:  # never leave the robot inside a wall: back to the last accepted start
                 self.world.update_params({n: self.accepted[n] for n in refused})
                 self.world.reset()
             self.accepted = self._start_values()
@@ -220,13 +298,17 @@ class SimBridge(ProjectNode):
             # the parameters say what runs: the refused start values are set back too
             self.set_parameters([Parameter(n, value=self.accepted[n]) for n in refused])
             response.success = False
-            response.message = (f"refused: {problem}; restarted from the last accepted start instead"
-                                + (f" ({', '.join(sorted(refused))} set back)" if refused else ""))
+            response.message = (
+                f"refused: {problem}; restarted from the last accepted start instead"
+                + (f" ({', '.join(sorted(refused))} set back)" if refused else "")
+            )
             self.get_logger().warning(f"/sim/reset {response.message}")
             return response
         response.success = True
-        response.message = (f"trial seed {self.world.params['seed']} from t {self.world.time:.4f} s: "
-                            f"robot at x {x:.3f} y {y:.3f} yaw {yaw:.3f}")
+        response.message = (
+            f"trial seed {self.world.params['seed']} from t {self.world.time:.4f} s: "
+            f"robot at x {x:.3f} y {y:.3f} yaw {yaw:.3f}"
+        )
         self.get_logger().info(response.message)
         return response
 
@@ -289,7 +371,9 @@ class SimBridge(ProjectNode):
             if detection is not None:
                 msg = PoseWithCovarianceStamped()
                 msg.header.stamp, msg.header.frame_id = stamp(t), "base_link"
-                msg.pose.pose = pose_stamped(t, "", (detection.position, detection.orientation)).pose
+                msg.pose.pose = pose_stamped(
+                    t, "", (detection.position, detection.orientation)
+                ).pose
                 msg.pose.covariance = detection.covariance.flatten().tolist()
                 self._send(self.detection_pub, msg)
         if self._due("wrench", s["wrench_rate"]):
@@ -313,11 +397,21 @@ class SimBridge(ProjectNode):
         """Waits (bounded) until reliable subscribers (a recorder) acknowledged every stream
         message, then logs the counts published, so a bag can be checked against them."""
         start = time.monotonic()
-        pending = [p.topic_name for p in self.stream_pubs if not p.wait_for_all_acked(
-            Duration(seconds=max(0.0, start + timeout - time.monotonic())))]
-        self.get_logger().info(published_line(self.published) + (
-            f"; not acknowledged within {timeout} s: {' '.join(pending)}" if pending else
-            f"; all acknowledged in {time.monotonic() - start:.2f} s"))
+        pending = [
+            p.topic_name
+            for p in self.stream_pubs
+            if not p.wait_for_all_acked(
+                Duration(seconds=max(0.0, start + timeout - time.monotonic()))
+            )
+        ]
+        self.get_logger().info(
+            published_line(self.published)
+            + (
+                f"; not acknowledged within {timeout} s: {' '.join(pending)}"
+                if pending
+                else f"; all acknowledged in {time.monotonic() - start:.2f} s"
+            )
+        )
 
     def _odometry(self, t: float) -> Odometry:
         odo = self.world.robot.odometry
@@ -338,8 +432,15 @@ class SimBridge(ProjectNode):
         """The /tf message (CDR bytes) of this instant."""
         ts, odo = stamp(t), self.world.robot.odometry
         names, q, _, _ = self.world.joint_states()
-        return self.robot_tf.message(ts.sec, ts.nanosec, self.world.robot.base_pose(), (odo.x, odo.y, odo.yaw),
-                                     names, q, [self.world.box_pose()])
+        return self.robot_tf.message(
+            ts.sec,
+            ts.nanosec,
+            self.world.robot.base_pose(),
+            (odo.x, odo.y, odo.yaw),
+            names,
+            q,
+            [self.world.box_pose()],
+        )
 
     def _scan(self, t: float, rate: float) -> LaserScan:
         prm = self.world.params
@@ -373,7 +474,7 @@ def main(args=None) -> None:
     executor = make_executor()
     spinner = threading.Thread(target=spin_until_shutdown, args=(executor,), daemon=True)
     try:
-        with exit_on_bad_parameter():   # the finally below shuts rclpy down
+        with exit_on_bad_parameter():  # the finally below shuts rclpy down
             node = SimBridge()
         executor.add_node(node)
         spinner.start()

@@ -13,6 +13,7 @@ vectorised quaternion products for all joints. The message is packed as CDR byte
 fixed at start (frame names never change), which rclpy publishes as is: building ~20 nested
 TransformStamped objects per publish cost ten times more.
 """
+
 from __future__ import annotations
 
 import math
@@ -30,6 +31,7 @@ Pose = tuple[Sequence[float], Sequence[float]]  # (x, y, z), quaternion (x, y, z
 @dataclass(frozen=True)
 class Transform:
     """Pose of `child` in `parent`: translation and unit quaternion (x, y, z, w)."""
+
     parent: str
     child: str
     translation: tuple[float, float, float]
@@ -41,17 +43,26 @@ def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     ax, ay, az, aw = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
     bx, by, bz, bw = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
-    return np.stack([aw * bx + ax * bw + ay * bz - az * by,
-                     aw * by - ax * bz + ay * bw + az * bx,
-                     aw * bz + ax * by - ay * bx + az * bw,
-                     aw * bw - ax * bx - ay * by - az * bz], axis=-1)
+    return np.stack(
+        [
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+            aw * bw - ax * bx - ay * by - az * bz,
+        ],
+        axis=-1,
+    )
 
 
 def _mul(a: Sequence[float], b: Sequence[float]) -> tuple[float, float, float, float]:
     ax, ay, az, aw = a
     bx, by, bz, bw = b
-    return (aw * bx + ax * bw + ay * bz - az * by, aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw, aw * bw - ax * bx - ay * by - az * bz)
+    return (
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+        aw * bw - ax * bx - ay * by - az * bz,
+    )
 
 
 def _rotate(q: Sequence[float], v: Sequence[float]) -> tuple[float, float, float]:
@@ -73,7 +84,9 @@ def invert(pose: Pose) -> Pose:
 
 
 def _transform(parent: str, child: str, translation, rotation) -> Transform:
-    return Transform(parent, child, tuple(float(v) for v in translation), tuple(float(v) for v in rotation))
+    return Transform(
+        parent, child, tuple(float(v) for v in translation), tuple(float(v) for v in rotation)
+    )
 
 
 class LinkTree:
@@ -99,15 +112,22 @@ class LinkTree:
                 self.static.append(_transform(parent, child, xyzquat[:3], xyzquat[3:]))
                 continue
             if joint.get("type") not in ("revolute", "continuous"):
-                raise ValueError(f"joint '{joint.get('name')}': only fixed, revolute and continuous joints are supported")
+                raise ValueError(
+                    f"joint '{joint.get('name')}': only fixed, revolute and continuous joints are supported"
+                )
             axis = joint.find("axis")
-            axes.append([float(v) for v in (axis.get("xyz") if axis is not None else "1 0 0").split()])
+            axes.append(
+                [float(v) for v in (axis.get("xyz") if axis is not None else "1 0 0").split()]
+            )
             moving.append((joint.get("name"), parent, child))
             origins.append(xyzquat)
             mimic = joint.find("mimic")
             if mimic is not None:
-                self.mimic[joint.get("name")] = (mimic.get("joint"), float(mimic.get("multiplier", 1.0)),
-                                                 float(mimic.get("offset", 0.0)))
+                self.mimic[joint.get("name")] = (
+                    mimic.get("joint"),
+                    float(mimic.get("multiplier", 1.0)),
+                    float(mimic.get("offset", 0.0)),
+                )
         self.joints = tuple(name for name, _, _ in moving)
         self.moving_pairs = tuple((parent, child) for _, parent, child in moving)
         origins_array = np.array(origins, dtype=float).reshape(-1, 7)
@@ -119,7 +139,11 @@ class LinkTree:
     @property
     def frames(self) -> set[str]:
         """Every link frame of the tree."""
-        return {self.root_link} | {t.child for t in self.static} | {child for _, child in self.moving_pairs}
+        return (
+            {self.root_link}
+            | {t.child for t in self.static}
+            | {child for _, child in self.moving_pairs}
+        )
 
     def positions(self, names: Sequence[str], values: Sequence[float]) -> np.ndarray:
         """Joint positions in this tree's order; unnamed joints 0, unnamed mimic joints follow."""
@@ -134,16 +158,25 @@ class LinkTree:
                 q[self._index[follower]] = multiplier * q[self._index[leader]] + offset
         return q
 
-    def moving(self, names: Sequence[str], values: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+    def moving(
+        self, names: Sequence[str], values: Sequence[float]
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Translations (n, 3) and quaternions (n, 4) of every moving joint's parent -> child,
         in `moving_pairs` order: its origin times the rotation about its axis."""
         half = self.positions(names, values)[:, None] / 2.0
-        return self._origin_xyz, quat_multiply(self._origin_quat, np.hstack([self._axes * np.sin(half), np.cos(half)]))
+        return self._origin_xyz, quat_multiply(
+            self._origin_quat, np.hstack([self._axes * np.sin(half), np.cos(half)])
+        )
 
 
-def base_transforms(base_truth: Pose, odom_x: float, odom_y: float, odom_yaw: float) -> tuple[Pose, Pose]:
+def base_transforms(
+    base_truth: Pose, odom_x: float, odom_y: float, odom_yaw: float
+) -> tuple[Pose, Pose]:
     """world -> odom and odom -> base_link such that their product is the true base pose."""
-    odom_base = ((odom_x, odom_y, 0.0), (0.0, 0.0, math.sin(odom_yaw / 2.0), math.cos(odom_yaw / 2.0)))
+    odom_base = (
+        (odom_x, odom_y, 0.0),
+        (0.0, 0.0, math.sin(odom_yaw / 2.0), math.cos(odom_yaw / 2.0)),
+    )
     return compose(base_truth, invert(odom_base)), odom_base
 
 
@@ -153,7 +186,7 @@ class TfPacker:
 
     def __init__(self, pairs: Sequence[tuple[str, str]]) -> None:
         self.pairs = tuple(pairs)
-        parts, offset = ["<4sI"], 4            # encapsulation (not aligned against), count
+        parts, offset = ["<4sI"], 4  # encapsulation (not aligned against), count
 
         def pad(align: int) -> None:
             nonlocal offset
@@ -164,20 +197,25 @@ class TfPacker:
 
         for parent, child in self.pairs:
             pad(4)
-            parts.append("iI")                  # header.stamp sec, nanosec
+            parts.append("iI")  # header.stamp sec, nanosec
             offset += 8
-            for name in (parent, child):        # frame_id, child_frame_id: length with NUL, bytes
+            for name in (parent, child):  # frame_id, child_frame_id: length with NUL, bytes
                 pad(4)
                 size = len(name.encode()) + 1
                 parts.append(f"I{size}s")
                 offset += 4 + size
             pad(8)
-            parts.append("7d")                  # translation xyz, rotation xyzw
+            parts.append("7d")  # translation xyz, rotation xyzw
             offset += 56
         self._struct = struct.Struct("".join(parts))
-        self._names = [(len(p.encode()) + 1, p.encode(), len(c.encode()) + 1, c.encode()) for p, c in self.pairs]
+        self._names = [
+            (len(p.encode()) + 1, p.encode(), len(c.encode()) + 1, c.encode())
+            for p, c in self.pairs
+        ]
 
-    def pack(self, sec: int, nanosec: int, translations: np.ndarray, rotations: np.ndarray) -> bytes:
+    def pack(
+        self, sec: int, nanosec: int, translations: np.ndarray, rotations: np.ndarray
+    ) -> bytes:
         """The message with every transform stamped (sec, nanosec); rows in `pairs` order."""
         poses = np.hstack([translations, rotations]).tolist()
         values: list = [b"\x00\x01\x00\x00", len(self.pairs)]
@@ -188,8 +226,12 @@ class TfPacker:
     def pack_transforms(self, sec: int, nanosec: int, transforms: Sequence[Transform]) -> bytes:
         """pack() of Transform objects (their pairs must be this packer's)."""
         assert tuple((t.parent, t.child) for t in transforms) == self.pairs
-        return self.pack(sec, nanosec, np.array([t.translation for t in transforms]).reshape(-1, 3),
-                         np.array([t.rotation for t in transforms]).reshape(-1, 4))
+        return self.pack(
+            sec,
+            nanosec,
+            np.array([t.translation for t in transforms]).reshape(-1, 3),
+            np.array([t.rotation for t in transforms]).reshape(-1, 4),
+        )
 
 
 class RobotTf:
@@ -199,8 +241,14 @@ class RobotTf:
         self.tree = LinkTree(urdf_xml)
         self.truth_frames = tuple(ground_truth_frames)
         self.static = TfPacker([(t.parent, t.child) for t in self.tree.static])
-        self.dynamic = TfPacker([("world", "odom"), ("odom", "base_link"), *self.tree.moving_pairs,
-                                 *(("world", name) for name in self.truth_frames)])
+        self.dynamic = TfPacker(
+            [
+                ("world", "odom"),
+                ("odom", "base_link"),
+                *self.tree.moving_pairs,
+                *(("world", name) for name in self.truth_frames),
+            ]
+        )
 
     @property
     def frames(self) -> set[str]:
@@ -210,9 +258,16 @@ class RobotTf:
     def static_message(self, sec: int, nanosec: int) -> bytes:
         return self.static.pack_transforms(sec, nanosec, self.tree.static)
 
-    def message(self, sec: int, nanosec: int, base_truth: Pose, odom: tuple[float, float, float],
-                joint_names: Sequence[str], joint_positions: Sequence[float],
-                truth: Sequence[Pose] = ()) -> bytes:
+    def message(
+        self,
+        sec: int,
+        nanosec: int,
+        base_truth: Pose,
+        odom: tuple[float, float, float],
+        joint_names: Sequence[str],
+        joint_positions: Sequence[float],
+        truth: Sequence[Pose] = (),
+    ) -> bytes:
         """/tf at one instant: world -> odom -> base_link, every moving joint, world -> each
         ground-truth frame (`truth` in `ground_truth_frames` order)."""
         (wo_xyz, wo_quat), (ob_xyz, ob_quat) = base_transforms(base_truth, *odom)
@@ -220,7 +275,7 @@ class RobotTf:
         rows = 2 + len(joint_xyz) + len(truth)
         xyz, quat = np.empty((rows, 3)), np.empty((rows, 4))
         xyz[0], quat[0], xyz[1], quat[1] = wo_xyz, wo_quat, ob_xyz, ob_quat
-        xyz[2:2 + len(joint_xyz)], quat[2:2 + len(joint_xyz)] = joint_xyz, joint_quat
+        xyz[2 : 2 + len(joint_xyz)], quat[2 : 2 + len(joint_xyz)] = joint_xyz, joint_quat
         for i, pose in enumerate(truth, start=2 + len(joint_xyz)):
             xyz[i], quat[i] = pose[0], pose[1]
         return self.dynamic.pack(sec, nanosec, xyz, quat)

@@ -4,6 +4,7 @@ The physics core reads its settings from a plain dict checked by `validate`; the
 declares its parameters (descriptors, ranges) from the same table and refuses updates with the
 same check, so a range lives in exactly one place.
 """
+
 from __future__ import annotations
 
 import math
@@ -48,71 +49,253 @@ class ParamSpec:
         return None
 
 
-def float_param(name: str, default: float, low: float, high: float, description: str,
-                live: bool = True, **per_scenario: float) -> ParamSpec:
+def float_param(
+    name: str,
+    default: float,
+    low: float,
+    high: float,
+    description: str,
+    live: bool = True,
+    **per_scenario: float,
+) -> ParamSpec:
     """A float parameter; keyword arguments give per-scenario defaults."""
-    return ParamSpec(name, float(default), description, float(low), float(high),
-                     per_scenario={k: float(v) for k, v in per_scenario.items()}, live=live)
+    return ParamSpec(
+        name,
+        float(default),
+        description,
+        float(low),
+        float(high),
+        per_scenario={k: float(v) for k, v in per_scenario.items()},
+        live=live,
+    )
 
 
-def int_param(name: str, default: int, low: int, high: int, description: str, live: bool = True) -> ParamSpec:
+def int_param(
+    name: str, default: int, low: int, high: int, description: str, live: bool = True
+) -> ParamSpec:
     return ParamSpec(name, int(default), description, low, high, live=live)
 
 
 WORLD_PARAMETERS: tuple[ParamSpec, ...] = (
-    int_param("seed", 0, 0, 2**31 - 1, "Trial seed: start pose, obstacles, sensor noise (used at reset)", live=False),
+    int_param(
+        "seed",
+        0,
+        0,
+        2**31 - 1,
+        "Trial seed: start pose, obstacles, sensor noise (used at reset)",
+        live=False,
+    ),
     # start pose: a distance from the box, a bearing around it, a heading error towards it
-    float_param("start_distance", 2.25, 0.5, 5.0, "Nominal start distance, base_link origin to box centre [m]", live=False),
-    float_param("start_distance_spread", 0.1, 0.0, 1.0, "Half-width of the uniform start distance spread [m]", live=False),
-    float_param("start_bearing_spread", 0.35, 0.0, 1.2, "Half-width of the start position's bearing around the box [rad]", live=False),
-    float_param("start_heading_spread", 0.52, 0.0, 1.2, "Half-width of the start heading error from facing the box [rad]", live=False),
+    float_param(
+        "start_distance",
+        2.25,
+        0.5,
+        5.0,
+        "Nominal start distance, base_link origin to box centre [m]",
+        live=False,
+    ),
+    float_param(
+        "start_distance_spread",
+        0.1,
+        0.0,
+        1.0,
+        "Half-width of the uniform start distance spread [m]",
+        live=False,
+    ),
+    float_param(
+        "start_bearing_spread",
+        0.35,
+        0.0,
+        1.2,
+        "Half-width of the start position's bearing around the box [rad]",
+        live=False,
+    ),
+    float_param(
+        "start_heading_spread",
+        0.52,
+        0.0,
+        1.2,
+        "Half-width of the start heading error from facing the box [rad]",
+        live=False,
+    ),
     # box and world geometry
-    float_param("box_size_x", 0.20, 0.05, 0.6, "Box size along world x [m]", live=False, platform=0.2032),
-    float_param("box_size_y", 0.25, 0.05, 0.6, "Box size along world y [m]", live=False, platform=0.2032),
+    float_param(
+        "box_size_x", 0.20, 0.05, 0.6, "Box size along world x [m]", live=False, platform=0.2032
+    ),
+    float_param(
+        "box_size_y", 0.25, 0.05, 0.6, "Box size along world y [m]", live=False, platform=0.2032
+    ),
     float_param("box_size_z", 0.30, 0.05, 0.6, "Box height [m]", live=False, platform=0.2794),
     float_param("box_mass", 0.5, 0.05, 5.0, "Box mass [kg]", live=False, platform=1.0),
-    float_param("wall_x", 2.5, 1.0, 10.0, "corner: world x of the wall plane facing the robot [m]", live=False),
-    float_param("box_wall_gap", 0.0, 0.0, 1.0, "corner: gap between the wall and the box's nearest point [m]", live=False),
-    float_param("box_tilt", 0.0, -0.8, 0.8, "corner: box start rotation about world y (positive leans its top to the wall) [rad]", live=False),
-    float_param("box_chock_distance", 0.0, 0.0, 0.6, "corner: > 0 puts two low static chocks under a box tilted in the "
-                "corner (box_tilt > 0, box_wall_gap 0), their far top edges this far from the wall, so the box "
-                "rests tilted by itself (the palm planner's start needs the box tilted; docs/simulator.md) [m]", live=False),
-    float_param("box_chock_offset", 0.1275, 0.0, 0.5, "corner: lateral distance of each chock's centre from the box's "
-                "centre line; outside the palm's half-width (0.10 m), inside the box [m]", live=False),
+    float_param(
+        "wall_x",
+        2.5,
+        1.0,
+        10.0,
+        "corner: world x of the wall plane facing the robot [m]",
+        live=False,
+    ),
+    float_param(
+        "box_wall_gap",
+        0.0,
+        0.0,
+        1.0,
+        "corner: gap between the wall and the box's nearest point [m]",
+        live=False,
+    ),
+    float_param(
+        "box_tilt",
+        0.0,
+        -0.8,
+        0.8,
+        "corner: box start rotation about world y (positive leans its top to the wall) [rad]",
+        live=False,
+    ),
+    float_param(
+        "box_chock_distance",
+        0.0,
+        0.0,
+        0.6,
+        "corner: > 0 puts two low static chocks under a box tilted in the "
+        "corner (box_tilt > 0, box_wall_gap 0), their far top edges this far from the wall, so the box "
+        "rests tilted by itself (the palm planner's start needs the box tilted; docs/simulator.md) [m]",
+        live=False,
+    ),
+    float_param(
+        "box_chock_offset",
+        0.1275,
+        0.0,
+        0.5,
+        "corner: lateral distance of each chock's centre from the box's "
+        "centre line; outside the palm's half-width (0.10 m), inside the box [m]",
+        live=False,
+    ),
     # corner: start from a palm plan's configuration (the box already on the palm) instead of far away
-    float_param("start_wall_distance", 0.0, 0.0, 3.0, "corner: > 0 starts the robot facing the wall, base_link this "
-                "far from it, arm and palm at start_arm / start_palm (a palm plan's start; 0: the random "
-                "start start_distance from the box)", live=False),
-    float_param("start_arm", 0.0, -1.05, 1.05, "corner: arm_joint at a start_wall_distance start [rad]", live=False),
-    float_param("start_palm", 0.0, -1.57, 1.57, "corner: palm_joint at a start_wall_distance start [rad]", live=False),
-    float_param("platform_x", 2.5, 1.5, 6.0, "platform: world x of the platform's robot-facing edge [m]", live=False),
-    float_param("platform_height", 0.75, 0.3, 1.0, "platform: height of the platform top [m]", live=False),
-    float_param("box_edge_offset", 0.15, 0.05, 0.6, "platform: box centre's distance in from the platform edge [m]", live=False),
-    int_param("obstacle_count", 3, 2, 4, "platform: number of floor obstacles between start and platform", live=False),
+    float_param(
+        "start_wall_distance",
+        0.0,
+        0.0,
+        3.0,
+        "corner: > 0 starts the robot facing the wall, base_link this "
+        "far from it, arm and palm at start_arm / start_palm (a palm plan's start; 0: the random "
+        "start start_distance from the box)",
+        live=False,
+    ),
+    float_param(
+        "start_arm",
+        0.0,
+        -1.05,
+        1.05,
+        "corner: arm_joint at a start_wall_distance start [rad]",
+        live=False,
+    ),
+    float_param(
+        "start_palm",
+        0.0,
+        -1.57,
+        1.57,
+        "corner: palm_joint at a start_wall_distance start [rad]",
+        live=False,
+    ),
+    float_param(
+        "platform_x",
+        2.5,
+        1.5,
+        6.0,
+        "platform: world x of the platform's robot-facing edge [m]",
+        live=False,
+    ),
+    float_param(
+        "platform_height", 0.75, 0.3, 1.0, "platform: height of the platform top [m]", live=False
+    ),
+    float_param(
+        "box_edge_offset",
+        0.15,
+        0.05,
+        0.6,
+        "platform: box centre's distance in from the platform edge [m]",
+        live=False,
+    ),
+    int_param(
+        "obstacle_count",
+        3,
+        2,
+        4,
+        "platform: number of floor obstacles between start and platform",
+        live=False,
+    ),
     # friction (PyBullet multiplies the two bodies' coefficients; the box has 1.0, so these are pairwise)
     float_param("floor_friction", 0.5, 0.0, 2.0, "Box-floor friction coefficient", live=False),
-    float_param("wall_friction", 0.3, 0.0, 2.0, "corner: box-wall friction coefficient", live=False),
-    float_param("palm_friction", 0.8, 0.0, 2.0, "Box-palm friction coefficient", live=False, platform=1.0),
-    float_param("platform_friction", 0.5, 0.0, 2.0, "platform: box-platform friction coefficient", live=False),
+    float_param(
+        "wall_friction", 0.3, 0.0, 2.0, "corner: box-wall friction coefficient", live=False
+    ),
+    float_param(
+        "palm_friction", 0.8, 0.0, 2.0, "Box-palm friction coefficient", live=False, platform=1.0
+    ),
+    float_param(
+        "platform_friction",
+        0.5,
+        0.0,
+        2.0,
+        "platform: box-platform friction coefficient",
+        live=False,
+    ),
     # palm pads: the heel and tips sensor links are rubber pads, a compliant normal contact
-    float_param("palm_pad_stiffness", 1500.0, 50.0, 1.0e6,
-                "Normal stiffness of one palm pad (heel or tips) pressed flat on a face [N/m]", live=False),
-    float_param("palm_pad_damping", 80.0, 1.0, 1.0e4,
-                "Normal damping of one palm pad (heel or tips) pressed flat on a face [N s/m]", live=False),
+    float_param(
+        "palm_pad_stiffness",
+        1500.0,
+        50.0,
+        1.0e6,
+        "Normal stiffness of one palm pad (heel or tips) pressed flat on a face [N/m]",
+        live=False,
+    ),
+    float_param(
+        "palm_pad_damping",
+        80.0,
+        1.0,
+        1.0e4,
+        "Normal damping of one palm pad (heel or tips) pressed flat on a face [N s/m]",
+        live=False,
+    ),
     # physics solver: 30 is the lowest setting of 50/30/20/10 that keeps the wheels rolling what
     # they turn; palm forces, grasp and plans pass at 20 too (docs/simulator.md "Solver iterations")
-    int_param("solver_iterations", 30, 5, 200, "PyBullet's constraint solver iterations per step "
-              "(numSolverIterations: contacts, joint motors, palm pads); the step's cost grows with it, "
-              "below 30 the wheels slip (docs/simulator.md \"Solver iterations\")", live=False),
+    int_param(
+        "solver_iterations",
+        30,
+        5,
+        200,
+        "PyBullet's constraint solver iterations per step "
+        "(numSolverIterations: contacts, joint motors, palm pads); the step's cost grows with it, "
+        'below 30 the wheels slip (docs/simulator.md "Solver iterations")',
+        live=False,
+    ),
     # base drive
     float_param("max_linear_speed", 0.5, 0.05, 2.0, "Base forward speed limit [m/s]"),
     float_param("max_angular_speed", 1.5, 0.1, 4.0, "Base turn rate limit [rad/s]"),
     float_param("max_linear_accel", 1.0, 0.1, 5.0, "Base forward acceleration limit [m/s^2]"),
     float_param("max_angular_accel", 3.0, 0.1, 10.0, "Base angular acceleration limit [rad/s^2]"),
     # odometry drift
-    float_param("odom_scale_error_left", 0.01, -0.1, 0.1, "Left wheel radius error seen by odometry (fraction)"),
-    float_param("odom_scale_error_right", -0.005, -0.1, 0.1, "Right wheel radius error seen by odometry (fraction)"),
-    float_param("odom_noise", 0.01, 0.0, 0.2, "Odometry wheel-angle noise [rad per sqrt(rad) of wheel rotation]"),
+    float_param(
+        "odom_scale_error_left",
+        0.01,
+        -0.1,
+        0.1,
+        "Left wheel radius error seen by odometry (fraction)",
+    ),
+    float_param(
+        "odom_scale_error_right",
+        -0.005,
+        -0.1,
+        0.1,
+        "Right wheel radius error seen by odometry (fraction)",
+    ),
+    float_param(
+        "odom_noise",
+        0.01,
+        0.0,
+        0.2,
+        "Odometry wheel-angle noise [rad per sqrt(rad) of wheel rotation]",
+    ),
     # laser
     int_param("scan_rays", 181, 3, 1081, "Laser rays per scan"),
     float_param("scan_fov", 4.712389, 0.1, 6.283185, "Laser field of view, centred ahead [rad]"),
@@ -122,10 +305,30 @@ WORLD_PARAMETERS: tuple[ParamSpec, ...] = (
     # vision
     float_param("detection_range", 6.0, 0.5, 20.0, "Camera's maximum detection distance [m]"),
     float_param("detection_fov", 2.4, 0.1, 6.283185, "Camera's horizontal field of view [rad]"),
-    float_param("detection_noise_base", 0.005, 0.0, 0.5, "Detection position noise std at zero distance [m]"),
-    float_param("detection_noise_per_metre", 0.02, 0.0, 0.5, "Growth of the position noise std with distance [m/m]"),
-    float_param("detection_angle_noise_base", 0.01, 0.0, 1.0, "Detection orientation noise std at zero distance [rad]"),
-    float_param("detection_angle_noise_per_metre", 0.02, 0.0, 1.0, "Growth of the orientation noise std with distance [rad/m]"),
+    float_param(
+        "detection_noise_base", 0.005, 0.0, 0.5, "Detection position noise std at zero distance [m]"
+    ),
+    float_param(
+        "detection_noise_per_metre",
+        0.02,
+        0.0,
+        0.5,
+        "Growth of the position noise std with distance [m/m]",
+    ),
+    float_param(
+        "detection_angle_noise_base",
+        0.01,
+        0.0,
+        1.0,
+        "Detection orientation noise std at zero distance [rad]",
+    ),
+    float_param(
+        "detection_angle_noise_per_metre",
+        0.02,
+        0.0,
+        1.0,
+        "Growth of the orientation noise std with distance [rad/m]",
+    ),
     # contact sensors
     float_param("wrench_noise", 0.05, 0.0, 5.0, "Palm force noise std per axis [N]"),
 )
@@ -152,9 +355,14 @@ def validate(values: dict[str, Value], scenario: str) -> str | None:
             return reason
     if values["scan_range_min"] >= values["scan_range_max"]:
         return "scan_range_min must be below scan_range_max"
-    if scenario == "corner" and values["box_chock_distance"] > 0.0 and not (
-            values["box_tilt"] > 0.0 and values["box_wall_gap"] == 0.0):
-        return "box_chock_distance needs the box tilted in the corner (box_tilt > 0, box_wall_gap 0)"
+    if (
+        scenario == "corner"
+        and values["box_chock_distance"] > 0.0
+        and not (values["box_tilt"] > 0.0 and values["box_wall_gap"] == 0.0)
+    ):
+        return (
+            "box_chock_distance needs the box tilted in the corner (box_tilt > 0, box_wall_gap 0)"
+        )
     foot = values["box_size_z"] * math.sin(values["box_tilt"])
     if scenario == "corner" and 0.0 < values["box_chock_distance"] <= foot:
         return "box_chock_distance must be farther from the wall than the tilted box's foot (box_size_z sin(box_tilt))"

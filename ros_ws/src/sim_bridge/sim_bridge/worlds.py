@@ -11,6 +11,7 @@
 Every reset rebuilds the whole PyBullet scene from the seed, so the same seed and the same
 command sequence give the same trajectory; sim time keeps counting across resets.
 """
+
 from __future__ import annotations
 
 import math
@@ -24,15 +25,29 @@ import pybullet as p
 
 from sim_bridge import world_params
 from sim_bridge.physics import DT, Robot, configure, connect, link_frame
-from sim_bridge.sensors import (Detection, PadSensors, WrenchSensor, laser_scan, line_of_sight,
-                                noisy_detection, visible)
+from sim_bridge.sensors import (
+    Detection,
+    PadSensors,
+    WrenchSensor,
+    laser_scan,
+    line_of_sight,
+    noisy_detection,
+    visible,
+)
 
 URDF_DIR = Path(__file__).resolve().parent.parent / "urdf"
 FACE_CONTACT_POINTS = 4  # contact points Bullet keeps between two flat box faces
 # The links of the mobile base (both robots); only these may not touch the box at the start (a palm
 # plan's start holds the box on the palm)
-BASE_LINKS = ("base_link", "front_caster_link", "rear_caster_link", "left_wheel_link", "right_wheel_link",
-              "laser_link", "camera_link")
+BASE_LINKS = (
+    "base_link",
+    "front_caster_link",
+    "rear_caster_link",
+    "left_wheel_link",
+    "right_wheel_link",
+    "laser_link",
+    "camera_link",
+)
 START_PENETRATION = 0.001  # m a start pose's robot may overlap a static body (contact, not inside)
 
 
@@ -40,6 +55,7 @@ def urdf_path(name: str) -> Path:
     """A robot model: the package share when installed, else the source tree."""
     try:
         from ament_index_python.packages import get_package_share_directory
+
         path = Path(get_package_share_directory("sim_bridge")) / "urdf" / name
         if path.is_file():
             return path
@@ -50,16 +66,25 @@ def urdf_path(name: str) -> Path:
 
 def _static_box(client: int, half, position, friction: float, color=(0.7, 0.7, 0.7, 1)) -> int:
     shape = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=client)
-    visual = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=color, physicsClientId=client)
+    visual = p.createVisualShape(
+        p.GEOM_BOX, halfExtents=half, rgbaColor=color, physicsClientId=client
+    )
     body = p.createMultiBody(0.0, shape, visual, position, physicsClientId=client)
     p.changeDynamics(body, -1, lateralFriction=friction, physicsClientId=client)
     return body
 
 
 def _static_cylinder(client: int, radius: float, height: float, position, friction: float) -> int:
-    shape = p.createCollisionShape(p.GEOM_CYLINDER, radius=radius, height=height, physicsClientId=client)
-    visual = p.createVisualShape(p.GEOM_CYLINDER, radius=radius, length=height,
-                                 rgbaColor=(0.4, 0.5, 0.7, 1), physicsClientId=client)
+    shape = p.createCollisionShape(
+        p.GEOM_CYLINDER, radius=radius, height=height, physicsClientId=client
+    )
+    visual = p.createVisualShape(
+        p.GEOM_CYLINDER,
+        radius=radius,
+        length=height,
+        rgbaColor=(0.4, 0.5, 0.7, 1),
+        physicsClientId=client,
+    )
     body = p.createMultiBody(0.0, shape, visual, position, physicsClientId=client)
     p.changeDynamics(body, -1, lateralFriction=friction, physicsClientId=client)
     return body
@@ -124,18 +149,39 @@ class World:
         configure(self.client, self.params["solver_iterations"])
         layout_rng = np.random.default_rng([seed, 0])
         self.sensor_rng = np.random.default_rng([seed, 1])
-        self.floor = p.createMultiBody(0.0, p.createCollisionShape(p.GEOM_PLANE, physicsClientId=self.client),
-                                       physicsClientId=self.client)
-        p.changeDynamics(self.floor, -1, lateralFriction=self.params["floor_friction"], physicsClientId=self.client)
+        self.floor = p.createMultiBody(
+            0.0,
+            p.createCollisionShape(p.GEOM_PLANE, physicsClientId=self.client),
+            physicsClientId=self.client,
+        )
+        p.changeDynamics(
+            self.floor,
+            -1,
+            lateralFriction=self.params["floor_friction"],
+            physicsClientId=self.client,
+        )
         self.box = self._build(layout_rng)
         pose = self._start_pose(layout_rng)
         self._place_obstacles(layout_rng, pose)
-        self.robot = Robot(self.client, str(urdf_path(self.urdf)), pose, self.home, self.mimic,
-                           self.wheel_radius, self.wheel_separation, np.random.default_rng([seed, 2]))
+        self.robot = Robot(
+            self.client,
+            str(urdf_path(self.urdf)),
+            pose,
+            self.home,
+            self.mimic,
+            self.wheel_radius,
+            self.wheel_separation,
+            np.random.default_rng([seed, 2]),
+        )
         body = self.robot.body
         wheel_friction = 1.0 / max(self.params["floor_friction"], 0.1)  # wheel-floor traction 1.0
         for wheel in ("left_wheel_link", "right_wheel_link"):
-            p.changeDynamics(body, self.robot.links[wheel], lateralFriction=wheel_friction, physicsClientId=self.client)
+            p.changeDynamics(
+                body,
+                self.robot.links[wheel],
+                lateralFriction=wheel_friction,
+                physicsClientId=self.client,
+            )
         self.wrench_sensors: dict[str, WrenchSensor] = {}
         for palm in self.palms:
             for part in ("heel", "tips"):
@@ -143,11 +189,17 @@ class World:
                 # A rubber pad: a compliant normal contact instead of Bullet's rigid one, so that
                 # position-controlled arms can regulate a contact force through it. Bullet's
                 # stiffness and damping act per contact point, and a flat face contact has four.
-                p.changeDynamics(body, link, lateralFriction=self.params["palm_friction"],
-                                 contactStiffness=self.params["palm_pad_stiffness"] / FACE_CONTACT_POINTS,
-                                 contactDamping=self.params["palm_pad_damping"] / FACE_CONTACT_POINTS,
-                                 physicsClientId=self.client)
-                self.wrench_sensors[f"{palm}/{part}"] = WrenchSensor(link, self.robot.links[f"{palm}_link"])
+                p.changeDynamics(
+                    body,
+                    link,
+                    lateralFriction=self.params["palm_friction"],
+                    contactStiffness=self.params["palm_pad_stiffness"] / FACE_CONTACT_POINTS,
+                    contactDamping=self.params["palm_pad_damping"] / FACE_CONTACT_POINTS,
+                    physicsClientId=self.client,
+                )
+                self.wrench_sensors[f"{palm}/{part}"] = WrenchSensor(
+                    link, self.robot.links[f"{palm}_link"]
+                )
         self.pads = PadSensors(self.client, body, self.wrench_sensors)
 
     def close(self) -> None:
@@ -192,7 +244,9 @@ class World:
 
     def set_box_pose(self, position, orientation=(0.0, 0.0, 0.0, 1.0)) -> None:
         """Teleport the box (its centre, world frame) and zero its velocity."""
-        p.resetBasePositionAndOrientation(self.box, position, orientation, physicsClientId=self.client)
+        p.resetBasePositionAndOrientation(
+            self.box, position, orientation, physicsClientId=self.client
+        )
         p.resetBaseVelocity(self.box, [0, 0, 0], [0, 0, 0], physicsClientId=self.client)
 
     # -- readings ---------------------------------------------------------------------------
@@ -207,18 +261,25 @@ class World:
         START_PENETRATION inside a wall, a floor obstacle, the platform or a chock, or a base link
         inside the box. A robot started inside a wall spun its wheels on the spot (issue 16)."""
         names = {index: name for name, index in self.robot.links.items()}
-        statics = {"the wall": self.walls, "an obstacle": getattr(self, "obstacles", []),
-                   "a chock": getattr(self, "chocks", []),
-                   "the platform": [self.platform] if hasattr(self, "platform") else []}
+        statics = {
+            "the wall": self.walls,
+            "an obstacle": getattr(self, "obstacles", []),
+            "a chock": getattr(self, "chocks", []),
+            "the platform": [self.platform] if hasattr(self, "platform") else [],
+        }
         checks = [(what, body, None) for what, bodies in statics.items() for body in bodies]
         checks.append(("the box", self.box, BASE_LINKS))
         for what, body, links in checks:
-            for point in p.getClosestPoints(self.robot.body, body, 0.0, physicsClientId=self.client):
+            for point in p.getClosestPoints(
+                self.robot.body, body, 0.0, physicsClientId=self.client
+            ):
                 link = names.get(point[3], "base_link")
                 if point[8] < -START_PENETRATION and (links is None or link in links):
                     (x, y, _), orn = self.robot.base_pose()
-                    return (f"the start pose (x {x:.3f} y {y:.3f} yaw {2.0 * math.atan2(orn[2], orn[3]):.3f}) is not "
-                            f"free: {link} is {-point[8]:.3f} m inside {what}")
+                    return (
+                        f"the start pose (x {x:.3f} y {y:.3f} yaw {2.0 * math.atan2(orn[2], orn[3]):.3f}) is not "
+                        f"free: {link} is {-point[8]:.3f} m inside {what}"
+                    )
         return None
 
     def ground_truth(self) -> dict[str, tuple[tuple, tuple]]:
@@ -229,7 +290,13 @@ class World:
         return truth
 
     def scan(self) -> np.ndarray:
-        return laser_scan(self.client, self.robot.body, self.robot.links["laser_link"], self.params, self.sensor_rng)
+        return laser_scan(
+            self.client,
+            self.robot.body,
+            self.robot.links["laser_link"],
+            self.params,
+            self.sensor_rng,
+        )
 
     def detect(self) -> Detection | None:
         """Box pose in base_link with distance-dependent noise, or None when not seen."""
@@ -238,7 +305,9 @@ class World:
         rel_pos, rel_orn = p.multiplyTransforms(inv_pos, inv_orn, *self.box_pose())
         camera_world, _ = link_frame(self.client, self.robot.body, self.robot.links["camera_link"])
         camera = p.multiplyTransforms(inv_pos, inv_orn, camera_world, (0, 0, 0, 1))[0]
-        if not visible(rel_pos, camera, self.params) or not line_of_sight(self.client, camera_world, self.box):
+        if not visible(rel_pos, camera, self.params) or not line_of_sight(
+            self.client, camera_world, self.box
+        ):
             return None
         return noisy_detection(rel_pos, rel_orn, camera, self.params, self.sensor_rng)
 
@@ -247,7 +316,10 @@ class World:
         wrench now if no step was made since)."""
         if not all(s.count for s in self.wrench_sensors.values()):
             self.pads.sample()
-        return {name: s.read(self.params["wrench_noise"], self.sensor_rng) for name, s in self.wrench_sensors.items()}
+        return {
+            name: s.read(self.params["wrench_noise"], self.sensor_rng)
+            for name, s in self.wrench_sensors.items()
+        }
 
 
 def corner_urdf(palm_pivot_offset: float) -> Path:
@@ -262,7 +334,10 @@ def corner_urdf(palm_pivot_offset: float) -> Path:
     if not out.is_file():
         root = ET.parse(base).getroot()
         joints = {j.get("name"): j for j in root.iter("joint")}
-        for name, shift in (("palm_joint", palm_pivot_offset), ("palm_face_joint", -palm_pivot_offset)):
+        for name, shift in (
+            ("palm_joint", palm_pivot_offset),
+            ("palm_face_joint", -palm_pivot_offset),
+        ):
             origin = joints[name].find("origin")
             xyz = [float(v) for v in origin.get("xyz").split()]
             origin.set("xyz", f"{xyz[0] + shift:.6g} {xyz[1]:.6g} {xyz[2]:.6g}")
@@ -283,7 +358,9 @@ class CornerWorld(World):
     wheel_radius = 0.05
     wheel_separation = 0.34
 
-    def __init__(self, params: dict | None = None, gui: bool = False, palm_pivot_offset: float = 0.0):
+    def __init__(
+        self, params: dict | None = None, gui: bool = False, palm_pivot_offset: float = 0.0
+    ):
         """`palm_pivot_offset` > 0: the robot of `corner_urdf` (the planner's geometry option)."""
         if palm_pivot_offset:
             self.urdf = str(corner_urdf(palm_pivot_offset))  # absolute: urdf_path keeps it
@@ -304,9 +381,16 @@ class CornerWorld(World):
         prm = self.params
         tilt, x = prm["box_tilt"], prm["box_chock_distance"]
         height = max((x - prm["box_size_z"] * math.sin(tilt)) * math.tan(tilt) - 0.001, 0.001)
-        return [_static_box(self.client, [0.01, 0.0125, height / 2], [prm["wall_x"] - x - 0.01, side, height / 2],
-                            prm["floor_friction"], (0.4, 0.4, 0.4, 1))
-                for side in (prm["box_chock_offset"], -prm["box_chock_offset"])]
+        return [
+            _static_box(
+                self.client,
+                [0.01, 0.0125, height / 2],
+                [prm["wall_x"] - x - 0.01, side, height / 2],
+                prm["floor_friction"],
+                (0.4, 0.4, 0.4, 1),
+            )
+            for side in (prm["box_chock_offset"], -prm["box_chock_offset"])
+        ]
 
     def reset(self, seed: int | None = None) -> None:
         """As World.reset; with `start_wall_distance` > 0 the arm and palm start at their start values."""
@@ -346,11 +430,21 @@ class CornerWorld(World):
         """Box centre and orientation from gap to wall and tilt about y, lowest point on the floor."""
         prm = self.params
         size = np.array([prm["box_size_x"], prm["box_size_y"], prm["box_size_z"]])
-        corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * size / 2
+        corners = (
+            np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+            * size
+            / 2
+        )
         tilt = prm["box_tilt"]
-        rot = np.array([[math.cos(tilt), 0, math.sin(tilt)], [0, 1, 0], [-math.sin(tilt), 0, math.cos(tilt)]])
+        rot = np.array(
+            [[math.cos(tilt), 0, math.sin(tilt)], [0, 1, 0], [-math.sin(tilt), 0, math.cos(tilt)]]
+        )
         rotated = corners @ rot.T
-        centre = [prm["wall_x"] - prm["box_wall_gap"] - rotated[:, 0].max(), 0.0, -rotated[:, 2].min()]
+        centre = [
+            prm["wall_x"] - prm["box_wall_gap"] - rotated[:, 0].max(),
+            0.0,
+            -rotated[:, 2].min(),
+        ]
         return centre, (0.0, math.sin(tilt / 2), 0.0, math.cos(tilt / 2))
 
 
@@ -364,8 +458,15 @@ class PlatformWorld(World):
     scenario = "platform"
     urdf = "platform_robot.urdf"
     palms = ("left_palm", "right_palm")
-    home = {f"{s}_{j}": v for s in ("left", "right")
-            for j, v in (("shoulder_pitch_joint", -1.4), ("elbow_joint", 2.4), ("wrist_pitch_joint", -1.0))}
+    home = {
+        f"{s}_{j}": v
+        for s in ("left", "right")
+        for j, v in (
+            ("shoulder_pitch_joint", -1.4),
+            ("elbow_joint", 2.4),
+            ("wrist_pitch_joint", -1.0),
+        )
+    }
     wheel_radius = 0.1
     wheel_separation = 0.58
     PLATFORM_DEPTH = 0.8
@@ -375,9 +476,13 @@ class PlatformWorld(World):
         prm, c = self.params, self.client
         x0, h = prm["platform_x"], prm["platform_height"]
         self.walls = _room(c, -1.5, x0 + self.PLATFORM_DEPTH + 0.7, 2.5, 0.5)
-        self.platform = _static_box(c, [self.PLATFORM_DEPTH / 2, self.PLATFORM_HALF_WIDTH, h / 2],
-                                    [x0 + self.PLATFORM_DEPTH / 2, 0.0, h / 2], prm["platform_friction"],
-                                    (0.6, 0.45, 0.3, 1))
+        self.platform = _static_box(
+            c,
+            [self.PLATFORM_DEPTH / 2, self.PLATFORM_HALF_WIDTH, h / 2],
+            [x0 + self.PLATFORM_DEPTH / 2, 0.0, h / 2],
+            prm["platform_friction"],
+            (0.6, 0.45, 0.3, 1),
+        )
         centre = [x0 + prm["box_edge_offset"], 0.0, h + prm["box_size_z"] / 2]
         return _make_box(c, prm, (centre, (0.0, 0.0, 0.0, 1.0)))
 
@@ -395,7 +500,9 @@ class PlatformWorld(World):
         x0 = prm["platform_x"]
         corridor = rng.uniform(-1.0, 1.0)
         stance = np.array([x0 - 0.8, 0.0])
-        via = np.array([x0 + prm["box_edge_offset"] - 1.5, 0.0])  # the policy's pose 1.5 m in front of the box
+        via = np.array(
+            [x0 + prm["box_edge_offset"] - 1.5, 0.0]
+        )  # the policy's pose 1.5 m in front of the box
         placed: list[tuple[np.ndarray, float]] = []
         self.obstacles: list[int] = []
         for _ in range(4000):
@@ -403,15 +510,21 @@ class PlatformWorld(World):
                 break
             r = rng.uniform(0.1, 0.18)
             xy = np.array([rng.uniform(x0 - 1.9, x0 - 1.0), rng.uniform(-2.0, 2.0)])
-            if (abs(xy[1] - corridor) < 0.5 + r or np.linalg.norm(xy - start[:2]) < START_CLEARANCE + r
-                    or np.linalg.norm(xy - stance) < 0.6 + r or np.linalg.norm(xy - via) < 0.5 + r
-                    or any(np.linalg.norm(xy - q) < 0.5 + r + rq for q, rq in placed)):
+            if (
+                abs(xy[1] - corridor) < 0.5 + r
+                or np.linalg.norm(xy - start[:2]) < START_CLEARANCE + r
+                or np.linalg.norm(xy - stance) < 0.6 + r
+                or np.linalg.norm(xy - via) < 0.5 + r
+                or any(np.linalg.norm(xy - q) < 0.5 + r + rq for q, rq in placed)
+            ):
                 continue
             placed.append((xy, r))
         for xy, r in placed:
             height = float(rng.uniform(*OBSTACLE_HEIGHT))
             if rng.uniform() < 0.5:
-                body = _static_box(c, [r, r, height / 2], [xy[0], xy[1], height / 2], 0.5, (0.4, 0.5, 0.7, 1))
+                body = _static_box(
+                    c, [r, r, height / 2], [xy[0], xy[1], height / 2], 0.5, (0.4, 0.5, 0.7, 1)
+                )
             else:
                 body = _static_cylinder(c, r, height, [xy[0], xy[1], height / 2], 0.5)
             self.obstacles.append(body)
@@ -420,9 +533,20 @@ class PlatformWorld(World):
 def _make_box(client: int, prm: dict, pose) -> int:
     half = [prm["box_size_x"] / 2, prm["box_size_y"] / 2, prm["box_size_z"] / 2]
     shape = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=client)
-    visual = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=(0.8, 0.6, 0.3, 1), physicsClientId=client)
-    body = p.createMultiBody(prm["box_mass"], shape, visual, pose[0], pose[1], physicsClientId=client)
-    p.changeDynamics(body, -1, lateralFriction=1.0, rollingFriction=0.0, spinningFriction=0.0, physicsClientId=client)
+    visual = p.createVisualShape(
+        p.GEOM_BOX, halfExtents=half, rgbaColor=(0.8, 0.6, 0.3, 1), physicsClientId=client
+    )
+    body = p.createMultiBody(
+        prm["box_mass"], shape, visual, pose[0], pose[1], physicsClientId=client
+    )
+    p.changeDynamics(
+        body,
+        -1,
+        lateralFriction=1.0,
+        rollingFriction=0.0,
+        spinningFriction=0.0,
+        physicsClientId=client,
+    )
     return body
 
 

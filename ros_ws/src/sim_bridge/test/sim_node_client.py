@@ -1,4 +1,5 @@
 """Test helper: a sim_bridge child process and a client that talks to it over real DDS."""
+
 from __future__ import annotations
 
 import math
@@ -21,9 +22,16 @@ from std_srvs.srv import Trigger
 
 from palm_common.process import NodeProcess, isolated_environment, wait_until
 
-TOPICS = {"/clock": Clock, "/joint_states": JointState, "/odom": Odometry, "/scan": LaserScan,
-          "/object/detection": PoseWithCovarianceStamped, "/sim/ground_truth/base": PoseStamped,
-          "/palm/heel/wrench": WrenchStamped, "/palm/tips/wrench": WrenchStamped}
+TOPICS = {
+    "/clock": Clock,
+    "/joint_states": JointState,
+    "/odom": Odometry,
+    "/scan": LaserScan,
+    "/object/detection": PoseWithCovarianceStamped,
+    "/sim/ground_truth/base": PoseStamped,
+    "/palm/heel/wrench": WrenchStamped,
+    "/palm/tips/wrench": WrenchStamped,
+}
 
 
 CAUGHT_UP_STREAMS = ("/joint_states", "/palm/heel/wrench", "/palm/tips/wrench")
@@ -42,8 +50,14 @@ class SimClient:
         qos = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
         for name, kind in TOPICS.items():
             self.node.create_subscription(kind, name, self._store(name), qos)
-        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self.node.create_subscription(String, "/robot_description", self._store("/robot_description"), latched)
+        latched = QoSProfile(
+            depth=1,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL,
+        )
+        self.node.create_subscription(
+            String, "/robot_description", self._store("/robot_description"), latched
+        )
         self.cmd_vel = self.node.create_publisher(Twist, "/cmd_vel", 10)
         self.joint_command = self.node.create_publisher(JointState, "/joint_command", 10)
         self.params = self.node.create_client(SetParameters, "/sim_bridge/set_parameters")
@@ -54,12 +68,16 @@ class SimClient:
     def _store(self, name):
         def callback(msg):
             header = getattr(msg, "header", None)
-            if header is not None and header.stamp.sec + 1e-9 * header.stamp.nanosec < self.reset_time:
+            if (
+                header is not None
+                and header.stamp.sec + 1e-9 * header.stamp.nanosec < self.reset_time
+            ):
                 return  # in flight from before the last reset
             self.latest[name] = msg
             self.seen.add(name)
             if name in self.history:
                 self.history[name].append(msg)
+
         return callback
 
     def now(self) -> float:
@@ -83,7 +101,10 @@ class SimClient:
             if drive is not None:
                 self.cmd_vel.publish(drive)
             return self.now() >= end and all(self.stamp_of(n) >= end - STREAM_LAG for n in streams)
-        assert wait_until(done, timeout, period=0.005), f"sim time or streams did not reach {end:.2f}"
+
+        assert wait_until(done, timeout, period=0.005), (
+            f"sim time or streams did not reach {end:.2f}"
+        )
 
     def drive_until(self, drive: Twist, condition, within: float, timeout: float = 30.0) -> bool:
         """Re-send `drive` until `condition()` holds or `within` s of sim time pass; then stop the base."""
@@ -92,6 +113,7 @@ class SimClient:
         def done():
             self.cmd_vel.publish(drive)
             return condition() or self.now() >= end
+
         try:
             assert wait_until(done, timeout, period=0.005), f"sim time did not reach {end:.2f}"
             return bool(condition())
@@ -110,7 +132,9 @@ class SimClient:
 
     def set_params(self, **values) -> list:
         assert self.params.wait_for_service(timeout_sec=10.0)
-        request = SetParameters.Request(parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])
+        request = SetParameters.Request(
+            parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()]
+        )
         future = self.params.call_async(request)
         assert wait_until(future.done, 10.0)
         return future.result().results
@@ -126,11 +150,15 @@ class SimClient:
             messages.clear()
         for name in ("/sim/ground_truth/base", "/odom", "/scan", "/joint_states"):
             self.latest.pop(name, None)
-        assert wait_until(lambda: all(self.history[n] for n in ("/sim/ground_truth/base", "/odom", "/scan")), 10.0)
+        assert wait_until(
+            lambda: all(self.history[n] for n in ("/sim/ground_truth/base", "/odom", "/scan")), 10.0
+        )
         return answer.message
 
     def command(self, **positions) -> None:
-        self.joint_command.publish(JointState(name=list(positions), position=[float(v) for v in positions.values()]))
+        self.joint_command.publish(
+            JointState(name=list(positions), position=[float(v) for v in positions.values()])
+        )
 
     def joints(self) -> dict[str, float]:
         msg = self.latest["/joint_states"]
@@ -143,15 +171,24 @@ class SimClient:
 
 def start_sim(scenario: str, tmp_path: Path, **overrides) -> NodeProcess:
     # the code's world of the scenario: the tests pin the geometry they are written for
-    return NodeProcess("sim_bridge", "sim_bridge",
-                       # modest rates: one Python subscriber keeps up with some 8k messages/s
-                       parameters={"scenario": scenario, "real_time_factor": 10.0, "joint_state_rate": 50.0,
-                                   "wrench_rate": 25.0, "ground_truth_rate": 25.0,
-                                   # at 10x, 0.5 s of sim time is 50 ms of wall time: a busy test
-                                   # process can miss that while it re-sends a drive command
-                                   "cmd_vel_timeout": 3.0, **overrides},
-                       env=isolated_environment(int(os.environ["ROS_DOMAIN_ID"])),
-                       log_path=tmp_path / f"sim_{scenario}.log").start()
+    return NodeProcess(
+        "sim_bridge",
+        "sim_bridge",
+        # modest rates: one Python subscriber keeps up with some 8k messages/s
+        parameters={
+            "scenario": scenario,
+            "real_time_factor": 10.0,
+            "joint_state_rate": 50.0,
+            "wrench_rate": 25.0,
+            "ground_truth_rate": 25.0,
+            # at 10x, 0.5 s of sim time is 50 ms of wall time: a busy test
+            # process can miss that while it re-sends a drive command
+            "cmd_vel_timeout": 3.0,
+            **overrides,
+        },
+        env=isolated_environment(int(os.environ["ROS_DOMAIN_ID"])),
+        log_path=tmp_path / f"sim_{scenario}.log",
+    ).start()
 
 
 def running_sim(scenario: str, tmp_path: Path, **overrides):
@@ -174,5 +211,3 @@ def running_sim(scenario: str, tmp_path: Path, **overrides):
 
 def yaw_of(q) -> float:
     return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
-
-

@@ -1,4 +1,5 @@
 """The simulator's pacing: the schedule of a real-time factor, no catch-up burst, one warning."""
+
 import pytest
 
 from sim_bridge.pacing import BEHIND_WINDOW, CATCH_UP_LIMIT, Pacer

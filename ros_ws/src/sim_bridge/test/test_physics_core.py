@@ -1,4 +1,5 @@
 """The physics core without ROS: determinism, reset, joint commands, linkage, contact sensing."""
+
 import math
 
 import numpy as np
@@ -65,9 +66,14 @@ def test_start_pose_is_about_the_start_distance_from_the_box_and_roughly_facing_
         (x, y, _), orn = world.ground_truth()["base"]
         bx, by, _ = world.box_pose()[0]
         prm = world.params
-        assert abs(math.hypot(bx - x, by - y) - prm["start_distance"]) <= prm["start_distance_spread"] + 1e-9
+        assert (
+            abs(math.hypot(bx - x, by - y) - prm["start_distance"])
+            <= prm["start_distance_spread"] + 1e-9
+        )
         error = math.atan2(by - y, bx - x) - 2.0 * math.atan2(orn[2], orn[3])
-        assert abs(math.atan2(math.sin(error), math.cos(error))) <= prm["start_heading_spread"] + 1e-6
+        assert (
+            abs(math.atan2(math.sin(error), math.cos(error))) <= prm["start_heading_spread"] + 1e-6
+        )
         assert 2 <= len(world.obstacles) == prm["obstacle_count"] <= 4
     finally:
         world.close()
@@ -128,7 +134,9 @@ def test_corner_geometry_matches_the_brief(corner):
     # arm and palm at zero: pivot at (0.12 + 0.30, 0, 0.22), face centre 0.12 ahead of it
     np.testing.assert_allclose(np.subtract(palm, base), [0.54, 0.0, 0.22], atol=2e-3)
     box, _ = corner.box_pose()
-    assert box[0] + corner.params["box_size_x"] / 2 == pytest.approx(corner.params["wall_x"], abs=1e-6)
+    assert box[0] + corner.params["box_size_x"] / 2 == pytest.approx(
+        corner.params["wall_x"], abs=1e-6
+    )
 
 
 def test_pressing_the_palm_face_on_the_box_loads_the_sensor_and_releasing_unloads_it():
@@ -160,8 +168,10 @@ def test_a_box_resting_on_the_level_palm_sinks_by_the_pads_stiffness(mass):
     """Each pad is `palm_pad_stiffness` pressed flat on a face: Bullet keeps four points per pad
     and applies the per-point value (stiffness / 4) at each (docs/simulator.md, palm pads)."""
     half = 0.04
-    world = make_world("corner", {**FACING, "box_size_x": 0.2, "box_size_y": 0.16, "box_size_z": 2 * half,
-                                  "box_mass": mass})
+    world = make_world(
+        "corner",
+        {**FACING, "box_size_x": 0.2, "box_size_y": 0.16, "box_size_z": 2 * half, "box_mass": mass},
+    )
     try:
         world.step(240)
         pos, orn = world.ground_truth()["palm"]
@@ -169,7 +179,9 @@ def test_a_box_resting_on_the_level_palm_sinks_by_the_pads_stiffness(mass):
         world.step(960)
         face_z = world.ground_truth()["palm"][0][2]  # palm_link: the face's centre
         sink = face_z - (world.box_pose()[0][2] - half)
-        points = p.getContactPoints(bodyA=world.box, bodyB=world.robot.body, physicsClientId=world.client)
+        points = p.getContactPoints(
+            bodyA=world.box, bodyB=world.robot.body, physicsClientId=world.client
+        )
         assert len(points) == 2 * 4
         assert mass * 9.81 / sink == pytest.approx(2 * world.params["palm_pad_stiffness"], rel=0.02)
     finally:
@@ -181,7 +193,10 @@ def test_detection_noise_matches_its_covariance_and_grows_with_distance():
     rng = np.random.default_rng(0)
     spreads = []
     for distance in (1.0, 4.0):
-        samples = [noisy_detection([distance, 0.0, 0.0], [0, 0, 0, 1], [0, 0, 0], params, rng) for _ in range(2000)]
+        samples = [
+            noisy_detection([distance, 0.0, 0.0], [0, 0, 0, 1], [0, 0, 0], params, rng)
+            for _ in range(2000)
+        ]
         positions = np.array([s.position for s in samples])
         sigma_p, _ = detection_std(distance, params)
         np.testing.assert_allclose(positions.std(axis=0), sigma_p, rtol=0.08)
@@ -197,7 +212,9 @@ def test_invalid_parameters_are_refused_with_a_reason_and_change_nothing(corner)
     assert "scan_range_min" in corner.update_params({"scan_range_min": 0.9, "scan_range_max": 0.6})
     assert "unknown parameter" in corner.update_params({"gravity": 1.0})
     assert "needs the box tilted" in corner.update_params({"box_chock_distance": 0.13})
-    assert "tilted box's foot" in corner.update_params({"box_tilt": 0.26, "box_chock_distance": 0.02})
+    assert "tilted box's foot" in corner.update_params(
+        {"box_tilt": 0.26, "box_chock_distance": 0.02}
+    )
     assert corner.params == before
     assert corner.update_params({"box_mass": 1.5}) is None and corner.params["box_mass"] == 1.5
     with pytest.raises(ValueError):
@@ -212,7 +229,9 @@ def _base_xy_yaw(world) -> tuple[float, float, float]:
     return x, y, quaternion_yaw(q)
 
 
-@pytest.mark.parametrize("scenario, pose", [("platform", (-0.7, -1.5, math.pi / 2)), ("corner", None)])
+@pytest.mark.parametrize(
+    "scenario, pose", [("platform", (-0.7, -1.5, math.pi / 2)), ("corner", None)]
+)
 def test_the_wheels_roll_what_their_rotation_says(scenario, pose):
     """With odometry's modelled errors off, odometry is ground truth: no wheel slip or creep
     (a URDF cylinder, PyBullet's convex hull, rolled about 2 % farther; docs/simulator.md)."""
@@ -231,7 +250,9 @@ def test_the_wheels_roll_what_their_rotation_says(scenario, pose):
             world.step(240)
             x1, y1, yaw1 = _base_xy_yaw(world)
             travelled = math.hypot(x1 - x0, y1 - y0)
-            assert travelled == pytest.approx(math.hypot(odo.x - ox, odo.y - oy), abs=0.002 + 0.002 * travelled)
+            assert travelled == pytest.approx(
+                math.hypot(odo.x - ox, odo.y - oy), abs=0.002 + 0.002 * travelled
+            )
             turned = math.remainder(yaw1 - yaw0, math.tau)
             assert abs(math.remainder(turned - (odo.yaw - oyaw), math.tau)) < math.radians(0.3)
             assert travelled > 0.9 if linear else abs(turned) > math.radians(170.0)
@@ -250,5 +271,7 @@ def test_odometry_covariance_matches_the_spread_of_its_noise():
     sample = np.cov(np.array([[o.x, o.y, o.yaw] for o in runs]).T)
     model = np.mean([o.covariance for o in runs], axis=0)
     np.testing.assert_allclose(np.diag(sample), np.diag(model), rtol=0.25)
-    assert sample[1, 2] == pytest.approx(model[1, 2], rel=0.3)  # lateral error follows the heading's
+    assert sample[1, 2] == pytest.approx(
+        model[1, 2], rel=0.3
+    )  # lateral error follows the heading's
     assert np.all(np.linalg.eigvalsh(model) > 0.0)

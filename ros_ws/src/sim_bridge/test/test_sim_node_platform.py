@@ -1,4 +1,5 @@
 """The sim_bridge node in the platform scenario over real DDS, driven from this test process."""
+
 import math
 import re
 import sys
@@ -10,6 +11,7 @@ import pytest
 from geometry_msgs.msg import Twist
 
 from sim_bridge.worlds import make_world
+
 sys.path.insert(0, str(Path(__file__).parent))  # the shared client beside this file
 from sim_node_client import running_sim, yaw_of  # noqa: E402
 
@@ -26,8 +28,12 @@ def test_laser_sees_the_platform_obstacles(platform):
     scan = platform.latest["/scan"]
     base = platform.latest["/sim/ground_truth/base"].pose
     yaw = yaw_of(base.orientation)
-    laser = np.array([base.position.x, base.position.y]) + 0.26 * np.array([math.cos(yaw), math.sin(yaw)])
-    world = make_world("platform", {"seed": 4})  # the same seeded layout, to know where obstacles are
+    laser = np.array([base.position.x, base.position.y]) + 0.26 * np.array(
+        [math.cos(yaw), math.sin(yaw)]
+    )
+    world = make_world(
+        "platform", {"seed": 4}
+    )  # the same seeded layout, to know where obstacles are
     try:
         obstacles = [p.getAABB(b, physicsClientId=world.client) for b in world.obstacles]
     finally:
@@ -53,12 +59,15 @@ def test_reset_with_the_same_seed_gives_the_same_start(platform):
         # The start pose the reset placed the robot at (its answer), and the first ground truth
         # after it: the robot may settle on its wheels by a fraction of a millimetre.
         answer = platform.reset(seed=seed)
-        placed = np.array([float(v) for v in re.search(
-            r"robot at x (\S+) y (\S+) yaw (\S+)", answer).groups()])
+        placed = np.array(
+            [float(v) for v in re.search(r"robot at x (\S+) y (\S+) yaw (\S+)", answer).groups()]
+        )
         p = platform.history["/sim/ground_truth/base"][0].pose
-        np.testing.assert_allclose([p.position.x, p.position.y, yaw_of(p.orientation)], placed,
-                                   atol=5e-3)
+        np.testing.assert_allclose(
+            [p.position.x, p.position.y, yaw_of(p.orientation)], placed, atol=5e-3
+        )
         return placed
+
     first = start(11)
     drive = Twist()
     drive.linear.x = 0.3

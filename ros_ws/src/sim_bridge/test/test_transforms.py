@@ -1,6 +1,7 @@
 """/tf and /tf_static: the math against pinocchio's forward kinematics, the packed CDR against
 rclpy's deserializer, and the live simulator: its transforms compose to the ground truth, every
 frame_id it publishes resolves in the tree, the bag records both topics with upstream's hash."""
+
 import math
 import os
 import sys
@@ -24,7 +25,7 @@ def _pinocchio_placements(urdf: str, joints: dict[str, float]):
     q = pin.neutral(model)
     for name, value in joints.items():
         joint = model.joints[model.getJointId(name)]
-        if joint.nq == 2:   # continuous: cos, sin
+        if joint.nq == 2:  # continuous: cos, sin
             q[joint.idx_q], q[joint.idx_q + 1] = math.cos(value), math.sin(value)
         else:
             q[joint.idx_q] = value
@@ -46,7 +47,10 @@ def _by_child(msg: TFMessage) -> dict[str, tuple[str, tuple]]:
     out = {}
     for t in msg.transforms:
         tr, rot = t.transform.translation, t.transform.rotation
-        out[t.child_frame_id] = (t.header.frame_id, ((tr.x, tr.y, tr.z), (rot.x, rot.y, rot.z, rot.w)))
+        out[t.child_frame_id] = (
+            t.header.frame_id,
+            ((tr.x, tr.y, tr.z), (rot.x, rot.y, rot.z, rot.w)),
+        )
     return out
 
 
@@ -63,19 +67,23 @@ def test_every_link_matches_pinocchio_forward_kinematics(urdf_name):
     values = rng.uniform(-1.0, 1.0, len(names))
     joints = dict(zip(names, values))
     for follower, (leader, multiplier, offset) in robot.tree.mimic.items():
-        joints[follower] = multiplier * joints[leader] + offset   # followers are not published
+        joints[follower] = multiplier * joints[leader] + offset  # followers are not published
     placement = _pinocchio_placements(urdf, joints)
     tilt = np.array([0.0, 0.01, math.sin(0.6), math.cos(0.6)])
     base = ((0.4, -1.2, 0.003), tuple(tilt / np.linalg.norm(tilt)))
     box = ((2.0, 0.1, 0.15), (0.0, 0.0, math.sin(0.2), math.cos(0.2)))
     static = _by_child(deserialize_message(robot.static_message(3, 4), TFMessage))
-    dynamic = deserialize_message(robot.message(3, 4, base, (0.5, -1.1, 1.25), names, values, [box]), TFMessage)
+    dynamic = deserialize_message(
+        robot.message(3, 4, base, (0.5, -1.1, 1.25), names, values, [box]), TFMessage
+    )
     assert all((t.header.stamp.sec, t.header.stamp.nanosec) == (3, 4) for t in dynamic.transforms)
     tree = {**static, **_by_child(dynamic)}
     assert set(tree) | {"world"} == robot.frames
     for link in robot.tree.frames:
         expected = _se3(base) * placement("base_link").actInv(placement(link))
-        assert np.allclose(_se3(_chain(tree, link)).homogeneous, expected.homogeneous, atol=1e-12), link
+        assert np.allclose(
+            _se3(_chain(tree, link)).homogeneous, expected.homogeneous, atol=1e-12
+        ), link
     assert np.allclose(_se3(_chain(tree, "box")).homogeneous, _se3(box).homogeneous)
     odom_base = tree["base_link"][1]
     assert odom_base[0] == pytest.approx((0.5, -1.1, 0.0))
@@ -86,9 +94,11 @@ def test_a_mimic_joint_follows_its_leader_and_unsupported_joints_are_refused():
     tree = LinkTree((URDF / "corner_robot.urdf").read_text())
     q = tree.positions(["arm_joint"], [0.4])
     assert q[tree.joints.index("arm_coupler_joint")] == pytest.approx(-0.4)
-    prismatic = ('<robot name="r"><link name="a"/><link name="b"/><joint name="slide" type="prismatic">'
-                 '<parent link="a"/><child link="b"/><axis xyz="1 0 0"/>'
-                 '<limit lower="0" upper="1" effort="1" velocity="1"/></joint></robot>')
+    prismatic = (
+        '<robot name="r"><link name="a"/><link name="b"/><joint name="slide" type="prismatic">'
+        '<parent link="a"/><child link="b"/><axis xyz="1 0 0"/>'
+        '<limit lower="0" upper="1" effort="1" velocity="1"/></joint></robot>'
+    )
     with pytest.raises(ValueError, match="slide"):
         LinkTree(prismatic)
 
@@ -111,9 +121,13 @@ def recorded_corner(tmp_path_factory):
     from palm_common.process import NodeProcess, isolated_environment
 
     tmp = tmp_path_factory.mktemp("tf")
-    recorder = NodeProcess("palm_bags", "bag_record", arguments=["-o", str(tmp / "bag"), "--all"],
-                           env=isolated_environment(int(os.environ["ROS_DOMAIN_ID"])),
-                           log_path=tmp / "bag_record.log").start()
+    recorder = NodeProcess(
+        "palm_bags",
+        "bag_record",
+        arguments=["-o", str(tmp / "bag"), "--all"],
+        env=isolated_environment(int(os.environ["ROS_DOMAIN_ID"])),
+        log_path=tmp / "bag_record.log",
+    ).start()
     try:
         sim = running_sim("corner", tmp, tf_rate=25.0, ground_truth_rate=25.0)
         client = next(sim)
@@ -133,12 +147,22 @@ def test_live_transforms_compose_to_ground_truth_and_every_frame_resolves(record
     client, _, _ = recorded_corner
     node = client.node
     tf, truth, static = {}, {}, []
-    node.create_subscription(TFMessage, "/tf_static", static.append,
-                             QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
-    node.create_subscription(TFMessage, "/tf", lambda m: tf.setdefault(_stamp(m.transforms[0]), m), 100)
+    node.create_subscription(
+        TFMessage,
+        "/tf_static",
+        static.append,
+        QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL),
+    )
+    node.create_subscription(
+        TFMessage, "/tf", lambda m: tf.setdefault(_stamp(m.transforms[0]), m), 100
+    )
     for name in ("base", "box", "palm"):
-        node.create_subscription(PoseStamped, f"/sim/ground_truth/{name}",
-                                 lambda m, n=name: truth.setdefault((_stamp(m), n), m), 100)
+        node.create_subscription(
+            PoseStamped,
+            f"/sim/ground_truth/{name}",
+            lambda m, n=name: truth.setdefault((_stamp(m), n), m),
+            100,
+        )
     client.command(arm_joint=0.3, palm_joint=-0.2)
     client.wait_sim(1.0, drive=Twist(angular=Vector3(z=0.5)))
     assert wait_until(lambda: static and any((s, "palm") in truth for s in list(tf)), 10.0)
@@ -149,9 +173,13 @@ def test_live_transforms_compose_to_ground_truth_and_every_frame_resolves(record
         tree.update(_by_child(tf[s]))
         for frame, name in (("base_link", "base"), ("box", "box"), ("palm_link", "palm")):
             p = truth[(s, name)].pose
-            expected = ((p.position.x, p.position.y, p.position.z),
-                        (p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w))
-            assert np.allclose(_se3(_chain(tree, frame)).homogeneous, _se3(expected).homogeneous, atol=1e-6), (s, frame)
+            expected = (
+                (p.position.x, p.position.y, p.position.z),
+                (p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w),
+            )
+            assert np.allclose(
+                _se3(_chain(tree, frame)).homogeneous, _se3(expected).homogeneous, atol=1e-6
+            ), (s, frame)
     # every frame the simulator's messages name is in the tree, and the tree has one root
     frames = {"world"} | set(tree)
     for topic, msg in client.latest.items():
@@ -176,7 +204,9 @@ def test_the_bag_carries_tf_and_tf_static(recorded_corner):
     counts = reader.summary().topics
     messages = {t: [m for m in reader.messages({t})] for t in ("/tf", "/tf_static")}
     assert len(messages["/tf_static"]) == 1 and len(messages["/tf"]) >= 10, counts
-    frames = {t.child_frame_id for t in deserialize_message(messages["/tf"][0].data, TFMessage).transforms}
+    frames = {
+        t.child_frame_id for t in deserialize_message(messages["/tf"][0].data, TFMessage).transforms
+    }
     assert {"odom", "base_link", "palm_pivot_link", "box"} <= frames
 
 

@@ -3,10 +3,33 @@
 The node (refining_policy.policy_node) decodes messages into `Inputs`, calls `PolicyCore.step`
 at each cycle and publishes the `Commands` it returns (docs/policy.md, "Code layout").
 """
+
 from refining_policy.policy.config import PARAMETERS, TIMEOUTS, Config, make_config
 from refining_policy.policy.core import SCENARIOS, PolicyCore
-from refining_policy.policy.data import (Answer, Commands, Detection, Inputs, JointSample, OdomSample,
-                                         ScanSample, WrenchSample)
+from refining_policy.policy.data import (
+    Answer,
+    Commands,
+    Detection,
+    Inputs,
+    JointSample,
+    OdomSample,
+    ScanSample,
+    WrenchSample,
+)
 
-__all__ = ["PARAMETERS", "TIMEOUTS", "SCENARIOS", "Answer", "Commands", "Config", "Detection", "Inputs",
-           "JointSample", "OdomSample", "PolicyCore", "ScanSample", "WrenchSample", "make_config"]
+__all__ = [
+    "PARAMETERS",
+    "TIMEOUTS",
+    "SCENARIOS",
+    "Answer",
+    "Commands",
+    "Config",
+    "Detection",
+    "Inputs",
+    "JointSample",
+    "OdomSample",
+    "PolicyCore",
+    "ScanSample",
+    "WrenchSample",
+    "make_config",
+]

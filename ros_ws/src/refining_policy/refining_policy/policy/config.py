@@ -1,6 +1,7 @@
 """The policy's parameters as data (name, default, range, description) and the configuration the
 core runs on, checked as a whole: a set of values that breaks the refining table or the approach
 geometry is refused with the reason, so the node can refuse the parameter update that caused it."""
+
 from __future__ import annotations
 
 import math
@@ -15,28 +16,83 @@ from refining_policy.state_table import TABLES, RefiningTable, Thresholds
 # name: (default, low, high, description); all floats.
 PARAMETERS = {
     "rate": (10.0, 1.0, 50.0, "policy cycle and replanning rate (Hz, sim time)"),
-    "region_radius": (2.5, 0.5, 10.0, "Table III: approach_region runs farther than this from the object (m)"),
+    "region_radius": (
+        2.5,
+        0.5,
+        10.0,
+        "Table III: approach_region runs farther than this from the object (m)",
+    ),
     "reach_radius": (0.7, 0.2, 3.0, "Table III: reach needs the base nearer than this (m)"),
-    "palm_radius": (0.075, 0.02, 1.0, "Table III: guarded move needs each palm nearer than this to the centre "
-                    "of the box side face it grasps (m)"),
-    "pose_tolerance": (0.08, 0.005, 0.5, "base position error to the approach pose that counts as arrived (m)"),
-    "heading_tolerance": (0.1, 0.005, 1.0, "base heading error to the approach pose that counts as arrived (rad)"),
+    "palm_radius": (
+        0.075,
+        0.02,
+        1.0,
+        "Table III: guarded move needs each palm nearer than this to the centre "
+        "of the box side face it grasps (m)",
+    ),
+    "pose_tolerance": (
+        0.08,
+        0.005,
+        0.5,
+        "base position error to the approach pose that counts as arrived (m)",
+    ),
+    "heading_tolerance": (
+        0.1,
+        0.005,
+        1.0,
+        "base heading error to the approach pose that counts as arrived (rad)",
+    ),
     "lift_height": (0.10, 0.01, 0.5, "success: palms raised this much during lift (m)"),
-    "hysteresis": (0.5, 0.0, 2.0, "a state already entered is left only when a threshold is exceeded by "
-                   "this fraction (noise at a boundary is not a re-entry)"),
-    "lift_margin": (0.02, 0.0, 0.2, "lift target above lift_height, so the goal is reached inside it (m)"),
+    "hysteresis": (
+        0.5,
+        0.0,
+        2.0,
+        "a state already entered is left only when a threshold is exceeded by "
+        "this fraction (noise at a boundary is not a re-entry)",
+    ),
+    "lift_margin": (
+        0.02,
+        0.0,
+        0.2,
+        "lift target above lift_height, so the goal is reached inside it (m)",
+    ),
     "standoff": (0.6, 0.2, 2.0, "Table II: final base distance in front of the object (m)"),
-    "stopped_speed": (0.02, 0.001, 0.5, "base speed (m/s, turning counted at robot_half_width) below which "
-                      "the base counts as stopped at the approach pose"),
-    "stopped_time": (0.5, 0.0, 10.0, "the base speed is the largest odometry speed over this window, so a "
-                     "turn reversing through zero is not a stop (s, sim)"),
-    "stopped_max_gap": (0.25, 0.02, 10.0, "odometry stamps further apart than this inside the stopped_time "
-                        "window (the policy stalled) leave the stop unseen: a state needing a stopped "
-                        "base is not entered on it (s, sim)"),
+    "stopped_speed": (
+        0.02,
+        0.001,
+        0.5,
+        "base speed (m/s, turning counted at robot_half_width) below which "
+        "the base counts as stopped at the approach pose",
+    ),
+    "stopped_time": (
+        0.5,
+        0.0,
+        10.0,
+        "the base speed is the largest odometry speed over this window, so a "
+        "turn reversing through zero is not a stop (s, sim)",
+    ),
+    "stopped_max_gap": (
+        0.25,
+        0.02,
+        10.0,
+        "odometry stamps further apart than this inside the stopped_time "
+        "window (the policy stalled) leave the stop unseen: a state needing a stopped "
+        "base is not entered on it (s, sim)",
+    ),
     "via_distance": (1.5, 0.3, 5.0, "Table II: first via point distance from the object (m)"),
     "far_radius": (1.8, 0.4, 6.0, "Table II: state 1 farther than this (m)"),
-    "corridor_half_width": (0.12, 0.01, 1.0, "Table II state 3: lateral half-width of the front corridor (m)"),
-    "front_angle": (math.pi, -math.pi, math.pi, "object's front face normal in its own frame (rad)"),
+    "corridor_half_width": (
+        0.12,
+        0.01,
+        1.0,
+        "Table II state 3: lateral half-width of the front corridor (m)",
+    ),
+    "front_angle": (
+        math.pi,
+        -math.pi,
+        math.pi,
+        "object's front face normal in its own frame (rad)",
+    ),
     "grid_size": (10.0, 1.0, 40.0, "occupancy grid side, centred on the robot (m)"),
     "grid_resolution": (0.05, 0.01, 0.5, "occupancy grid cell (m)"),
     "robot_half_width": (0.35, 0.05, 1.5, "obstacles are grown by this (m)"),
@@ -46,37 +102,82 @@ PARAMETERS = {
     "box_size_z": (0.2794, 0.02, 1.0, "box height (m)"),
     "contact_threshold": (1.0, 0.05, 50.0, "normal force above which a sensor is in contact (N)"),
     "contact_release": (0.5, 0.0, 50.0, "normal force below which a contact is released (N)"),
-    "contact_release_time": (0.3, 0.0, 5.0, "a contact is released only after its force stayed below "
-                             "contact_release this long, so a dip of a few samples is not a loss (s, sim)"),
+    "contact_release_time": (
+        0.3,
+        0.0,
+        5.0,
+        "a contact is released only after its force stayed below "
+        "contact_release this long, so a dip of a few samples is not a loss (s, sim)",
+    ),
     "drift_per_metre": (0.02, 0.0, 1.0, "odometry drift std per metre travelled (m/sqrt(m))"),
     "touch_sigma": (0.005, 0.0005, 0.1, "touch measurement std along a face normal (m)"),
-    "sensor_timeout": (2.0, 0.05, 30.0, "a needed sensor stream silent this long ends the trial (s, sim)"),
-    "detection_timeout": (10.0, 0.1, 120.0, "no detection this long while navigating ends the trial "
-                          "(the box leaves the camera's view while the base turns) (s, sim)"),
-    "controller_timeout": (3.0, 0.05, 30.0, "/controller/status silent this long ends the trial (s, sim)"),
+    "sensor_timeout": (
+        2.0,
+        0.05,
+        30.0,
+        "a needed sensor stream silent this long ends the trial (s, sim)",
+    ),
+    "detection_timeout": (
+        10.0,
+        0.1,
+        120.0,
+        "no detection this long while navigating ends the trial "
+        "(the box leaves the camera's view while the base turns) (s, sim)",
+    ),
+    "controller_timeout": (
+        3.0,
+        0.05,
+        30.0,
+        "/controller/status silent this long ends the trial (s, sim)",
+    ),
     "clock_timeout": (5.0, 0.5, 120.0, "sim time frozen this long (wall s) ends the trial"),
-    "controller_error_timeout": (1.0, 0.1, 30.0, "a controller error status (a refused command the "
-                                 "policy sends again, a refused plan, a failed controller) still "
-                                 "reported this long ends the trial; stale-input errors get "
-                                 "sensor_timeout (s, sim)"),
-    "max_time_jump": (30.0, 0.1, 600.0, "sim time advancing this much more than the simulator can in "
-                      "the wall time between two cycles (MAX_REAL_TIME_FACTOR) is a jump: it ends "
-                      "the trial, as sim time going back does (s, sim). Generous: under load the "
-                      "executor runs queued timer events before the /clock behind them, so the "
-                      "node's clock lags and then catches up by seconds (4.8 s seen at load 16)"),
-    "odom_jump": (0.1, 0.01, 5.0, "odometry moving this much more between two samples than the base "
-                  "can drive is a reset or a teleport: it ends the trial (m, turns counted at "
-                  "robot_half_width)"),
+    "controller_error_timeout": (
+        1.0,
+        0.1,
+        30.0,
+        "a controller error status (a refused command the "
+        "policy sends again, a refused plan, a failed controller) still "
+        "reported this long ends the trial; stale-input errors get "
+        "sensor_timeout (s, sim)",
+    ),
+    "max_time_jump": (
+        30.0,
+        0.1,
+        600.0,
+        "sim time advancing this much more than the simulator can in "
+        "the wall time between two cycles (MAX_REAL_TIME_FACTOR) is a jump: it ends "
+        "the trial, as sim time going back does (s, sim). Generous: under load the "
+        "executor runs queued timer events before the /clock behind them, so the "
+        "node's clock lags and then catches up by seconds (4.8 s seen at load 16)",
+    ),
+    "odom_jump": (
+        0.1,
+        0.01,
+        5.0,
+        "odometry moving this much more between two samples than the base "
+        "can drive is a reset or a teleport: it ends the trial (m, turns counted at "
+        "robot_half_width)",
+    ),
     "plan_timeout": (30.0, 0.5, 600.0, "wall seconds to wait for /plan_pickup"),
 }
 # timeout_<state>: (default s sim); range TIMEOUT_RANGE
-TIMEOUTS = {"approach_region": 120.0, "approach_object": 90.0, "reach": 30.0, "guarded_move": 30.0,
-            "comply": 20.0, "lift": 30.0, "plan_pickup": 30.0, "execute_plan": 120.0}
+TIMEOUTS = {
+    "approach_region": 120.0,
+    "approach_object": 90.0,
+    "reach": 30.0,
+    "guarded_move": 30.0,
+    "comply": 20.0,
+    "lift": 30.0,
+    "plan_pickup": 30.0,
+    "execute_plan": 120.0,
+}
 TIMEOUT_RANGE = (1.0, 3600.0)
 SCENARIO_TEXT = "which refining table to run: platform or corner"
-AWAIT_ARRIVAL_TEXT = ("a state needing a stopped base is entered only once the controller has also "
-                      "reported the turn-drive-turn goal reached (a base stopped by a stalled "
-                      "controller is not at its goal)")
+AWAIT_ARRIVAL_TEXT = (
+    "a state needing a stopped base is entered only once the controller has also "
+    "reported the turn-drive-turn goal reached (a base stopped by a stalled "
+    "controller is not at its goal)"
+)
 MAX_PATH_ITERATIONS = (40, 1, 500, "NURBS greedy repair iterations per cycle")
 
 
@@ -84,7 +185,9 @@ def defaults(scenario: str = "platform") -> dict:
     """Every parameter at its default, for tests and tools that run the core without a node."""
     values = {name: spec[0] for name, spec in PARAMETERS.items()}
     values.update({f"timeout_{s}": t for s, t in TIMEOUTS.items()})
-    values.update(scenario=scenario, await_arrival=False, max_path_iterations=MAX_PATH_ITERATIONS[0])
+    values.update(
+        scenario=scenario, await_arrival=False, max_path_iterations=MAX_PATH_ITERATIONS[0]
+    )
     return values
 
 
@@ -108,12 +211,25 @@ def make_config(values: dict) -> Config:
     v = dict(values)
     if v["scenario"] not in TABLES:
         raise ValueError(f"scenario must be one of {sorted(TABLES)}, got '{v['scenario']}'")
-    table = TABLES[v["scenario"]](Thresholds(
-        region_radius=v["region_radius"], reach_radius=v["reach_radius"], palm_radius=v["palm_radius"],
-        pose_tolerance=v["pose_tolerance"], heading_tolerance=v["heading_tolerance"],
-        lift_height=v["lift_height"], standoff=v["standoff"], stopped_speed=v["stopped_speed"])).check()
-    approach = ApproachParams(far_radius=v["far_radius"], via_distance=v["via_distance"], standoff=v["standoff"],
-                              corridor_half_width=v["corridor_half_width"], front_angle=v["front_angle"])
+    table = TABLES[v["scenario"]](
+        Thresholds(
+            region_radius=v["region_radius"],
+            reach_radius=v["reach_radius"],
+            palm_radius=v["palm_radius"],
+            pose_tolerance=v["pose_tolerance"],
+            heading_tolerance=v["heading_tolerance"],
+            lift_height=v["lift_height"],
+            standoff=v["standoff"],
+            stopped_speed=v["stopped_speed"],
+        )
+    ).check()
+    approach = ApproachParams(
+        far_radius=v["far_radius"],
+        via_distance=v["via_distance"],
+        standoff=v["standoff"],
+        corridor_half_width=v["corridor_half_width"],
+        front_angle=v["front_angle"],
+    )
     problems = approach.problems()
     if v["contact_release"] > v["contact_threshold"]:
         problems.append("contact_release must not exceed contact_threshold")
@@ -121,6 +237,11 @@ def make_config(values: dict) -> Config:
         problems.append("grid_resolution too coarse for grid_size")
     if problems:
         raise ValueError("; ".join(problems))
-    return Config(v, table, approach, GridSpec(v["grid_size"], v["grid_resolution"]),
-                  PathParams(min_turn_radius=v["min_turn_radius"], max_iterations=v["max_path_iterations"]),
-                  EstimatorParams(drift_per_metre=v["drift_per_metre"], touch_sigma=v["touch_sigma"]))
+    return Config(
+        v,
+        table,
+        approach,
+        GridSpec(v["grid_size"], v["grid_resolution"]),
+        PathParams(min_turn_radius=v["min_turn_radius"], max_iterations=v["max_path_iterations"]),
+        EstimatorParams(drift_per_metre=v["drift_per_metre"], touch_sigma=v["touch_sigma"]),
+    )

@@ -7,6 +7,7 @@ repaired by sending mode and target (and path) again. It ends a trial on success
 timeout, a stream's silence, a frozen clock, sim time going back or jumping, odometry jumping (a
 reset or a teleport), a controller error that persists, a state's failure, or cancel.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -41,8 +42,10 @@ class Scenario:
     palms: tuple[str, ...]
 
 
-SCENARIOS = {"platform": Scenario(PLATFORM_STATES, hold_on_success=False, palms=("left_palm", "right_palm")),
-             "corner": Scenario(CORNER_STATES, hold_on_success=True, palms=("palm",))}
+SCENARIOS = {
+    "platform": Scenario(PLATFORM_STATES, hold_on_success=False, palms=("left_palm", "right_palm")),
+    "corner": Scenario(CORNER_STATES, hold_on_success=True, palms=("palm",)),
+}
 
 
 class PolicyCore:
@@ -52,14 +55,16 @@ class PolicyCore:
         self.scenario = SCENARIOS[cfg["scenario"]]
         self.cfg = cfg
         self.world = World(cfg.estimator)
-        self.trial: Trial | None = None   # the running trial, or the last one once it has ended
+        self.trial: Trial | None = None  # the running trial, or the last one once it has ended
         self.running = False
         self.state_name = "idle"
         self.path_info = ""
         self._requests = 0
-        self._clock: tuple[float, float] | None = None   # (sim time, wall time it was first seen)
-        self._last_cycle: tuple[float, float] | None = None   # (sim time, wall time) of the last step
-        self.robot_problem = ""   # why the last /robot_description was refused ('' if none was)
+        self._clock: tuple[float, float] | None = None  # (sim time, wall time it was first seen)
+        self._last_cycle: tuple[float, float] | None = (
+            None  # (sim time, wall time) of the last step
+        )
+        self.robot_problem = ""  # why the last /robot_description was refused ('' if none was)
 
     def configure(self, cfg: Config) -> None:
         """New parameter values; a running trial goes on with them (and the rows they define)."""
@@ -86,12 +91,15 @@ class PolicyCore:
         palms = tuple(p.name for p in self.world.kin.palms)
         if sorted(palms) != sorted(self.scenario.palms):
             self.world.kin = None
-            robot = next((name for name, sc in SCENARIOS.items() if sorted(sc.palms) == sorted(palms)), None)
+            robot = next(
+                (name for name, sc in SCENARIOS.items() if sorted(sc.palms) == sorted(palms)), None
+            )
             self.robot_problem = (
                 f"/robot_description has palms {', '.join(palms) or 'none'}"
                 + (f" (the {robot} robot)" if robot else "")
                 + f", but scenario '{self.cfg['scenario']}' needs {', '.join(self.scenario.palms)}: start the "
-                "policy with the scenario's parameters file (README, \"By hand\")")
+                'policy with the scenario\'s parameters file (README, "By hand")'
+            )
             return self.robot_problem
         self.robot_problem = ""
         return ""
@@ -110,7 +118,11 @@ class PolicyCore:
             return False, "no /robot_description received yet"
         table = self.cfg.table
         self.world.new_trial(self.cfg.estimator)
-        self.trial = Trial(RefinementMonitor(table), t, [self.scenario.states[row.name](row) for row in table.states])
+        self.trial = Trial(
+            RefinementMonitor(table),
+            t,
+            [self.scenario.states[row.name](row) for row in table.states],
+        )
         self.running = True
         return True, f"trial started ({self.cfg['scenario']})"
 
@@ -128,18 +140,37 @@ class PolicyCore:
         if self._clock is None or t != self._clock[0]:
             self._clock = (t, wall)
         elif self.running and wall - self._clock[1] > self.cfg["clock_timeout"]:
-            self._finish(t, out, False, "clock_lost", f"sim time frozen for {wall - self._clock[1]:.1f} s (wall)")
+            self._finish(
+                t,
+                out,
+                False,
+                "clock_lost",
+                f"sim time frozen for {wall - self._clock[1]:.1f} s (wall)",
+            )
         return out
 
     def diagnostics(self) -> tuple[str, str, dict[str, str]]:
         """(level: ok, warn or error; message; values) for /diagnostics."""
-        failed = self.state_name not in ("idle", "succeeded", *(s.name for s in self.cfg.table.states))
+        failed = self.state_name not in (
+            "idle",
+            "succeeded",
+            *(s.name for s in self.cfg.table.states),
+        )
         violations = self.trial.monitor.violations if self.trial else []
         level = "error" if failed else ("warn" if violations else "ok")
-        message = self.state_name + (f"; {len(violations)} refinement violations" if violations else "")
-        return level, message, {"state": self.state_name, "running": str(self.running).lower(),
-                                "estimate_sigma": f"{self.world.estimator.position_sigma:.4f}",
-                                "path": self.path_info}
+        message = self.state_name + (
+            f"; {len(violations)} refinement violations" if violations else ""
+        )
+        return (
+            level,
+            message,
+            {
+                "state": self.state_name,
+                "running": str(self.running).lower(),
+                "estimate_sigma": f"{self.world.estimator.position_sigma:.4f}",
+                "path": self.path_info,
+            },
+        )
 
     # -- the cycle ----------------------------------------------------------------------------
     def step(self, t: float, inputs: Inputs) -> Commands:
@@ -155,8 +186,16 @@ class PolicyCore:
             self._finish(t, out, False, *outcome)
             return out
         trial.answers.update((a.request, a) for a in inputs.answers)
-        cycle = Cycle(t, inputs.wall_time, self.cfg, self.world, trial, out, self._next_request,
-                      inputs.plan_service_ready)
+        cycle = Cycle(
+            t,
+            inputs.wall_time,
+            self.cfg,
+            self.world,
+            trial,
+            out,
+            self._next_request,
+            inputs.plan_service_ready,
+        )
         self._cycle(cycle)
         if cycle.path_info is not None:
             self.path_info = cycle.path_info
@@ -181,8 +220,11 @@ class PolicyCore:
         world, trial, cfg = ctx.world, ctx.trial, ctx.cfg
         for fault, reason in world.faults:
             if reason != trial.fault_logged:
-                ctx.log(f"controller error ({fault}): {reason}"
-                        + ("; sending mode and target again" if fault in REPAIRABLE else ""), "warning")
+                ctx.log(
+                    f"controller error ({fault}): {reason}"
+                    + ("; sending mode and target again" if fault in REPAIRABLE else ""),
+                    "warning",
+                )
                 trial.fault_logged = reason
         if world.fault is None:
             trial.fault_logged = ""
@@ -204,7 +246,7 @@ class PolicyCore:
             return
         if out.target is None and trial.sent_target is not None:
             out.target = trial.sent_target
-            ctx.world.arrival.target_sent(ctx.t)   # the controller restarts toward it
+            ctx.world.arrival.target_sent(ctx.t)  # the controller restarts toward it
         if out.path is None and trial.sent_path is not None:
             out.path = trial.sent_path
 
@@ -213,7 +255,9 @@ class PolicyCore:
         table, monitor = cfg.table, trial.monitor
         current = trial.states[monitor.current] if monitor.current is not None else None
         name = current.name if current else "starting"
-        stale = world.stale(current.needs if current else STARTING_NEEDS, name, t, trial.started, cfg)
+        stale = world.stale(
+            current.needs if current else STARTING_NEEDS, name, t, trial.started, cfg
+        )
         # Silence ends the trial only when the next cycle still finds it: one cycle's silence is
         # as likely this process or DDS delivery stalled under load; a stream really gone (the
         # controller killed) is found one cycle later.
@@ -227,7 +271,9 @@ class PolicyCore:
             return
         if stale or world.estimator.mean is None:
             return  # the first detection after start is at most a camera period away
-        situation = world.situation(cfg, current.refines if current else (), trial.lift_start_z, trial.plan_ready)
+        situation = world.situation(
+            cfg, current.refines if current else (), trial.lift_start_z, trial.plan_ready
+        )
         index = table.classify(situation, monitor.current, cfg["hysteresis"])
         violation = monitor.observe(index, t)
         if violation is not None:
@@ -237,15 +283,23 @@ class PolicyCore:
             if current is not None:
                 trial.sigma_at_exit[current.name] = world.estimator.position_sigma
                 current.exit(ctx)
-            ctx.log(f"state {state.name} (d_base {situation.d_base:.2f} m, "
-                    f"sigma {world.estimator.position_sigma * 100:.1f} cm)")
+            ctx.log(
+                f"state {state.name} (d_base {situation.d_base:.2f} m, "
+                f"sigma {world.estimator.position_sigma * 100:.1f} cm)"
+            )
             state.enter(ctx, situation)
             self._publish_state(ctx.out, state.name)
         if index == len(trial.states) - 1 and state.reached(situation, cfg["hysteresis"]):
             self._finish(t, ctx.out, True, "succeeded", "")
             return
         if t - monitor.entered_at > state.timeout(cfg):
-            self._finish(t, ctx.out, False, "timeout", f"state '{state.name}' exceeded {state.timeout(cfg):.1f} s")
+            self._finish(
+                t,
+                ctx.out,
+                False,
+                "timeout",
+                f"state '{state.name}' exceeded {state.timeout(cfg):.1f} s",
+            )
             return
         failure = state.step(ctx, situation)
         if failure:
@@ -273,13 +327,23 @@ class PolicyCore:
         if not success or self.scenario.hold_on_success:
             out.mode, out.stop_base = "hold", True
         out.result = {
-            "success": success, "outcome": outcome, "scenario": self.cfg["scenario"],
-            "failure_state": None if success else last, "reason": reason,
-            "duration": t - trial.started, "durations": monitor.durations,
-            "visited": monitor.visited, "in_table_order": monitor.in_table_order(),
-            "violations": [str(v) for v in monitor.violations], "sigma_at_exit": trial.sigma_at_exit,
+            "success": success,
+            "outcome": outcome,
+            "scenario": self.cfg["scenario"],
+            "failure_state": None if success else last,
+            "reason": reason,
+            "duration": t - trial.started,
+            "durations": monitor.durations,
+            "visited": monitor.visited,
+            "in_table_order": monitor.in_table_order(),
+            "violations": [str(v) for v in monitor.violations],
+            "sigma_at_exit": trial.sigma_at_exit,
         }
         self._publish_state(out, "succeeded" if success else outcome)
         # a user's cancel is no failure: INFO, as a success; every other end is an ERROR
-        out.logs.append(("info" if success or outcome == "cancelled" else "error",
-                         f"trial {outcome}" + (f" in {last}: {reason}" if reason else "")))
+        out.logs.append(
+            (
+                "info" if success or outcome == "cancelled" else "error",
+                f"trial {outcome}" + (f" in {last}: {reason}" if reason else ""),
+            )
+        )

@@ -1,6 +1,7 @@
 """The corner table's rows (palm manipulation paper): the single palm under the leaning box's
 edge, the /plan_pickup call from the measured configuration and the plan's execution, after the
 navigation rows of states.py. The wall comes from the laser (corner_stages.wall_x_in_odom)."""
+
 from __future__ import annotations
 
 import math
@@ -24,7 +25,9 @@ def wall_ahead(world: World) -> float | None:
     if scan is None:
         return None
     laser_x = float(world.kin.pose(scan.frame_id)[0][0]) if scan.frame_id else 0.0
-    return wall_x_in_odom(scan.ranges, scan.angle_min, scan.angle_increment, scan.range_max, laser_x, world.robot)
+    return wall_x_in_odom(
+        scan.ranges, scan.angle_min, scan.angle_increment, scan.range_max, laser_x, world.robot
+    )
 
 
 class GuardedMove(StateBehaviour):
@@ -52,7 +55,7 @@ class PlanPickup(StateBehaviour):
         super().__init__(row)
         self.wall_request: int | None = None
         self.plan_request: int | None = None
-        self.plan_called_at = 0.0   # wall time: the planner runs on wall time, not sim time
+        self.plan_called_at = 0.0  # wall time: the planner runs on wall time, not sim time
 
     def enter(self, ctx: Cycle, situation: Situation) -> None:
         """The palm touching the leaning box's near bottom edge and the wall from the laser give the
@@ -64,14 +67,22 @@ class PlanPickup(StateBehaviour):
         if wall is None or not touching:
             return
         yaw = world.robot[2]
-        box = box_from_touch(touching[0][1], touching[0][2], wall, yaw, cfg["box_size_x"], cfg["box_size_z"])
+        box = box_from_touch(
+            touching[0][1], touching[0][2], wall, yaw, cfg["box_size_x"], cfg["box_size_z"]
+        )
         if box is None:
-            ctx.log("touch: the palm's face is not under a leaning box's edge; estimate unchanged", "warning")
+            ctx.log(
+                "touch: the palm's face is not under a leaning box's edge; estimate unchanged",
+                "warning",
+            )
             return
-        world.estimator.update_along(np.array([math.cos(yaw), math.sin(yaw)]), box.centre_along,
-                                     cfg["touch_sigma"])
-        ctx.log(f"touch: box tilt {math.degrees(box.tilt):.1f} deg, its centre "
-                f"{(wall - box.centre_along) * 100:.1f} cm from the wall")
+        world.estimator.update_along(
+            np.array([math.cos(yaw), math.sin(yaw)]), box.centre_along, cfg["touch_sigma"]
+        )
+        ctx.log(
+            f"touch: box tilt {math.degrees(box.tilt):.1f} deg, its centre "
+            f"{(wall - box.centre_along) * 100:.1f} cm from the wall"
+        )
 
     def step(self, ctx: Cycle, situation: Situation) -> str:
         failure = "" if ctx.trial.plan_ready else self._plan(ctx)
@@ -80,8 +91,11 @@ class PlanPickup(StateBehaviour):
     def _plan(self, ctx: Cycle) -> str:
         if self.plan_request is None:
             if not ctx.plan_service_ready:
-                return "" if ctx.t - ctx.trial.monitor.entered_at < PLAN_SERVICE_WAIT else \
-                    "/plan_pickup is not available"
+                return (
+                    ""
+                    if ctx.t - ctx.trial.monitor.entered_at < PLAN_SERVICE_WAIT
+                    else "/plan_pickup is not available"
+                )
             wall = self._wall_sent(ctx)
             if wall is None or wall:
                 return wall or ""
@@ -109,8 +123,10 @@ class PlanPickup(StateBehaviour):
             if wall is None:
                 return "no laser return from the wall ahead"
             x, y, yaw = world.robot
-            ctx.log(f"wall measured {wall - x * math.cos(yaw) - y * math.sin(yaw):.3f} m ahead "
-                    f"(along the heading {wall:.3f})")
+            ctx.log(
+                f"wall measured {wall - x * math.cos(yaw) - y * math.sin(yaw):.3f} m ahead "
+                f"(along the heading {wall:.3f})"
+            )
             self.wall_request = ctx.set_planner_wall(wall)
         answer = ctx.answer(self.wall_request)
         if answer is None:
@@ -119,5 +135,10 @@ class PlanPickup(StateBehaviour):
 
 
 #: the behaviour of each row of state_table.corner_table, by name
-CORNER_STATES = {"approach_region": ApproachRegion, "approach_object": ApproachObject,
-                 "guarded_move": GuardedMove, "plan_pickup": PlanPickup, "execute_plan": StateBehaviour}
+CORNER_STATES = {
+    "approach_region": ApproachRegion,
+    "approach_object": ApproachObject,
+    "guarded_move": GuardedMove,
+    "plan_pickup": PlanPickup,
+    "execute_plan": StateBehaviour,
+}

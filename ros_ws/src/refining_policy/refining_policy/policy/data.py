@@ -5,6 +5,7 @@ the `Commands` the core returns. The asynchronous ROS interactions (the /plan_pi
 planner's `wall_along_heading` parameter) are requests numbered in the commands and `Answer`s in the inputs of
 a later cycle, so the core never waits and runs the same under pytest as in the node.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field

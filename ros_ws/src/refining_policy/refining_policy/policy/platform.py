@@ -1,5 +1,6 @@
 """The platform table's rows (refinement paper, Table III): the two-palm reach, guarded move,
 comply and lift, after the navigation rows of states.py."""
+
 from __future__ import annotations
 
 import math
@@ -53,23 +54,33 @@ class Lift(StateBehaviour):
 
     def __init__(self, row: State) -> None:
         super().__init__(row)
-        self.carried_from = np.zeros(3)   # palms' midpoint (odom) the carried box was last moved with
+        self.carried_from = np.zeros(
+            3
+        )  # palms' midpoint (odom) the carried box was last moved with
 
     def enter(self, ctx: Cycle, situation: Situation) -> None:
         touch_faces(ctx, with_yaw=True)
         palms = ctx.world.palms_odom()
         ctx.trial.lift_start_z = float(np.mean([p[2] for _, p, _ in palms]))
         self.carried_from = np.mean([p for _, p, _ in palms], axis=0)
-        goal = self.carried_from + np.array([0.0, 0.0, ctx.cfg["lift_height"] + ctx.cfg["lift_margin"]])
+        goal = self.carried_from + np.array(
+            [0.0, 0.0, ctx.cfg["lift_height"] + ctx.cfg["lift_margin"]]
+        )
         ctx.send_target(goal, ctx.world.object()[2])
 
     def step(self, ctx: Cycle, situation: Situation) -> str:
         mid = np.mean([p for _, p, _ in ctx.world.palms_odom()], axis=0)
-        ctx.world.estimator.carry(mid - self.carried_from)   # the squeezed box rises with the palms
+        ctx.world.estimator.carry(mid - self.carried_from)  # the squeezed box rises with the palms
         self.carried_from = mid
         return super().step(ctx, situation)
 
 
 #: the behaviour of each row of state_table.platform_table, by name
-PLATFORM_STATES = {"approach_region": ApproachRegion, "approach_object": ApproachObject, "reach": BoxPoseState,
-                   "guarded_move": BoxPoseState, "comply": Comply, "lift": Lift}
+PLATFORM_STATES = {
+    "approach_region": ApproachRegion,
+    "approach_object": ApproachObject,
+    "reach": BoxPoseState,
+    "guarded_move": BoxPoseState,
+    "comply": Comply,
+    "lift": Lift,
+}

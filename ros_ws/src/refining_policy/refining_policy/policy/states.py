@@ -6,6 +6,7 @@ estimate, the lift's start), `step` (each cycle: the controller's mode and refer
 failure reason or ''), `exit`, the streams it needs (`needs`) and its time limit (`timeout`).
 The navigation rows, the same in both tables, are here; platform.py and corner.py hold the rest.
 """
+
 from __future__ import annotations
 
 import math
@@ -33,12 +34,12 @@ class Trial:
     monitor: RefinementMonitor
     started: float
     states: list["StateBehaviour"]
-    lift_start_z: float | None = None    # palms' mean height when the lift began (odom)
-    plan_ready: bool = False             # /plan_pickup answered with a plan
+    lift_start_z: float | None = None  # palms' mean height when the lift began (odom)
+    plan_ready: bool = False  # /plan_pickup answered with a plan
     stale_last_cycle: bool = False
-    sent_target: Target | None = None    # the last /controller/target and /controller/path sent,
+    sent_target: Target | None = None  # the last /controller/target and /controller/path sent,
     sent_path: PathCommand | None = None  # sent again to repair a refusal
-    fault_logged: str = ""               # the controller error last logged (once per run of it)
+    fault_logged: str = ""  # the controller error last logged (once per run of it)
     sigma_at_exit: dict[str, float] = field(default_factory=dict)
     answers: dict[int, Answer] = field(default_factory=dict)
 
@@ -128,7 +129,7 @@ class ApproachRegion(StateBehaviour):
     def step(self, ctx: Cycle, situation: Situation) -> str:
         world, cfg = ctx.world, ctx.cfg
         if world.scan is None:
-            return super().step(ctx, situation)   # the first scan is at most a laser period away
+            return super().step(ctx, situation)  # the first scan is at most a laser period away
         robot, obj = world.robot, world.object()
         grid = build_grid(world.scan_in_robot_frame(), cfg.grid, cfg["robot_half_width"])
         c, s = math.cos(robot[2]), math.sin(robot[2])
@@ -140,18 +141,28 @@ class ApproachRegion(StateBehaviour):
         via = front_pose(facing_frame(obj, cfg.approach), cfg["via_distance"])
         path = approach_path(grid, to_robot(via[0], via[1]), to_robot(obj[0], obj[1]), cfg.path)
         o = grid.spec.origin
-        ctx.out.grid = GridCommand((robot[0] + c * o - s * o, robot[1] + s * o + c * o, robot[2]),
-                                   float(grid.spec.resolution), grid.spec.cells, to_ros_data(grid))
+        ctx.out.grid = GridCommand(
+            (robot[0] + c * o - s * o, robot[1] + s * o + c * o, robot[2]),
+            float(grid.spec.resolution),
+            grid.spec.cells,
+            to_ros_data(grid),
+        )
         if path is None or not path.ok:
             # No new path that is collision-free and keeps the turning radius (the library already
             # fell back to lines and arcs): the controller keeps following the last one until the
             # next scan.
             ctx.path_info = "no usable path: " + (path.reason if path else "no free goal")
             return super().step(ctx, situation)
-        ctx.path_info = (f"ok: {len(path.inserted)} inserted, "
-                         f"min radius {path.min_radius:.2f} m, clearance {path.min_clearance:.2f} m")
-        pts = np.column_stack([robot[0] + c * path.points[:, 0] - s * path.points[:, 1],
-                               robot[1] + s * path.points[:, 0] + c * path.points[:, 1]])
+        ctx.path_info = (
+            f"ok: {len(path.inserted)} inserted, "
+            f"min radius {path.min_radius:.2f} m, clearance {path.min_clearance:.2f} m"
+        )
+        pts = np.column_stack(
+            [
+                robot[0] + c * path.points[:, 0] - s * path.points[:, 1],
+                robot[1] + s * path.points[:, 0] + c * path.points[:, 1],
+            ]
+        )
         # every other sample: the controller's follower needs no more, and the message halves
         ctx.out.path = PathCommand(pts[::2], path.yaws()[::2] + robot[2])
         return super().step(ctx, situation)
@@ -164,19 +175,26 @@ class ApproachObject(StateBehaviour):
 
     def __init__(self, row: State) -> None:
         super().__init__(row)
-        self.substate = 0   # highest Table II state reached in this trial
-        self.sent: tuple[float, float, float] | None = None   # the goal the controller has
+        self.substate = 0  # highest Table II state reached in this trial
+        self.sent: tuple[float, float, float] | None = None  # the goal the controller has
 
     def step(self, ctx: Cycle, situation: Situation) -> str:
         world = ctx.world
-        sub, ref = approach_reference(world.robot, world.object(), ctx.cfg.approach, max(self.substate, 1))
+        sub, ref = approach_reference(
+            world.robot, world.object(), ctx.cfg.approach, max(self.substate, 1)
+        )
         if sub != self.substate:
-            ctx.log(f"approach_object state {sub}: turn-drive-turn to "
-                    f"({ref[0]:.2f}, {ref[1]:.2f}, {math.degrees(ref[2]):.0f} deg)")
+            ctx.log(
+                f"approach_object state {sub}: turn-drive-turn to "
+                f"({ref[0]:.2f}, {ref[1]:.2f}, {math.degrees(ref[2]):.0f} deg)"
+            )
             self.substate = sub
         last = self.sent
-        if last is None or math.hypot(ref[0] - last[0], ref[1] - last[1]) > 0.02 \
-                or abs(wrap(ref[2] - last[2])) > 0.02:
+        if (
+            last is None
+            or math.hypot(ref[0] - last[0], ref[1] - last[1]) > 0.02
+            or abs(wrap(ref[2] - last[2])) > 0.02
+        ):
             ctx.send_target([ref[0], ref[1], 0.0], ref[2])
             self.sent = ref
             world.arrival.target_sent(ctx.t)

@@ -7,6 +7,7 @@ controller's error, if it reports one. Inputs are taken at the policy's cycle, s
 at that cycle's sim time. Odometry that jumps further than the base can drive (a /sim/reset zeroes
 it, a teleport moves it) is reported in `jump`.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -28,15 +29,20 @@ from refining_policy.state_table import ContactSwitch, Predicate, Situation
 #: the controller modes that drive the base to a pose or along a path
 BASE_MODES = ("turn_drive_turn", "follow_path")
 Pose = tuple[float, float, float]
-PalmPose = tuple[str, np.ndarray, np.ndarray]   # name, centre, face normal
+PalmPose = tuple[str, np.ndarray, np.ndarray]  # name, centre, face normal
 #: m/s (turning counted at the half width): faster than either base drives (0.5 m/s, the
 #: controller's and the simulator's limit), for odometry samples a stall of this process spaced out
 MAX_BASE_SPEED = 1.0
 SENSOR_STREAMS = ("odom", "joint_states", "wrench", "scan", "detection")  # the simulator's, stamped
 
 
-def palm_face_distance(palms_base: dict[str, np.ndarray], centre_odom: np.ndarray, yaw: float,
-                       half_xy: tuple[float, float], robot: Pose) -> float:
+def palm_face_distance(
+    palms_base: dict[str, np.ndarray],
+    centre_odom: np.ndarray,
+    yaw: float,
+    half_xy: tuple[float, float],
+    robot: Pose,
+) -> float:
     """Table III's palm distance: the largest distance of a palm centre from the centre of the box
     side face it grasps (base_link), small only when the palms are beside the box, not merely
     near it. Faces as the controller assigns them (controllers.palm_references)."""
@@ -44,7 +50,9 @@ def palm_face_distance(palms_base: dict[str, np.ndarray], centre_odom: np.ndarra
     a, _ = squeeze_frame(box)
     half = abs(a @ box.rotation[:, 0]) * half_xy[0] + abs(a @ box.rotation[:, 1]) * half_xy[1]
     faces = palm_references(dataclasses.replace(box, half_width=float(half)), 0.0)
-    gaps = [float(np.linalg.norm(p - faces[name][0])) for name, p in palms_base.items() if name in faces]
+    gaps = [
+        float(np.linalg.norm(p - faces[name][0])) for name, p in palms_base.items() if name in faces
+    ]
     return max(gaps, default=math.inf)
 
 
@@ -54,21 +62,31 @@ class World:
     def __init__(self, estimator: EstimatorParams) -> None:
         self.kin: Kinematics | None = None
         self.estimator = ObjectEstimator(estimator)
-        self.history = PoseHistory()    # by odometry stamp: detections and scans use the pose they were taken at
-        self.motion = MotionWindow()    # odometry speeds by stamp, for the stopped-base predicate
-        self.arrival = ArrivalWatch()   # the controller's report that the turn-drive-turn goal is reached
+        self.history = (
+            PoseHistory()
+        )  # by odometry stamp: detections and scans use the pose they were taken at
+        self.motion = MotionWindow()  # odometry speeds by stamp, for the stopped-base predicate
+        self.arrival = (
+            ArrivalWatch()
+        )  # the controller's report that the turn-drive-turn goal is reached
         self.switches: dict[str, ContactSwitch] = {}
         self.contacts: dict[str, bool] = {}
         self.robot: Pose | None = None
         self.joints: JointSample | None = None
         self.scan: ScanSample | None = None
         self.status: dict[str, str] = {}
-        self.seen: dict[str, float] = {}   # stream -> sim time of the cycle that last took from it
-        self.fault: tuple[str, str] | None = None   # (fault, reason) when the latest status is an error
-        self.fault_since = math.inf        # cycle time that error (or the first of a run of them) was taken
-        self.faults: list[tuple[str, str]] = []   # every error status of this cycle, also one that ended in it
+        self.seen: dict[str, float] = {}  # stream -> sim time of the cycle that last took from it
+        self.fault: tuple[str, str] | None = (
+            None  # (fault, reason) when the latest status is an error
+        )
+        self.fault_since = (
+            math.inf
+        )  # cycle time that error (or the first of a run of them) was taken
+        self.faults: list[
+            tuple[str, str]
+        ] = []  # every error status of this cycle, also one that ended in it
         self.last_odom: OdomSample | None = None
-        self.jump = ""                     # why this cycle's odometry is discontinuous ('' when it is not)
+        self.jump = ""  # why this cycle's odometry is discontinuous ('' when it is not)
 
     def set_robot(self, urdf: str) -> None:
         """Palms and the laser from the URDF; raises on a URDF that cannot be used."""
@@ -77,7 +95,11 @@ class World:
     @property
     def sensors(self) -> list[str]:
         """The palm sensors ("<palm>/heel", "<palm>/tips") the URDF has."""
-        return [f"{p.name}/{part}" for p in (self.kin.palms if self.kin else []) for part in ("heel", "tips")]
+        return [
+            f"{p.name}/{part}"
+            for p in (self.kin.palms if self.kin else [])
+            for part in ("heel", "tips")
+        ]
 
     def new_trial(self, estimator: EstimatorParams) -> None:
         """A trial starts from nothing known of the box and no arrival reported."""
@@ -108,8 +130,13 @@ class World:
             self.joints, self.seen["joint_states"] = inputs.joints, inputs.joints.stamp
         for w in inputs.wrenches:
             switch = self.switches.setdefault(w.sensor, ContactSwitch())
-            self.contacts[w.sensor] = switch.update(w.force, w.stamp, cfg["contact_threshold"],
-                                                    cfg["contact_release"], cfg["contact_release_time"])
+            self.contacts[w.sensor] = switch.update(
+                w.force,
+                w.stamp,
+                cfg["contact_threshold"],
+                cfg["contact_release"],
+                cfg["contact_release_time"],
+            )
             self.seen["wrench"] = max(w.stamp, self.seen.get("wrench", -math.inf))
         if inputs.scan is not None:
             self.scan, self.seen["scan"] = inputs.scan, inputs.scan.stamp
@@ -120,7 +147,9 @@ class World:
         self.faults = []
         for values in inputs.status:
             self.status, self.seen["controller"] = values, t
-            self.arrival.report(t, values.get("mode", ""), values.get("converged") == "true", cfg["stopped_time"])
+            self.arrival.report(
+                t, values.get("mode", ""), values.get("converged") == "true", cfg["stopped_time"]
+            )
             fault = (values.get("fault", "input"), values["reason"]) if "reason" in values else None
             if fault is not None and fault not in self.faults:
                 self.faults.append(fault)
@@ -136,22 +165,31 @@ class World:
         dt = o.stamp - last.stamp
         if dt < 0.0:
             return f"odometry stamp went back {-dt:.2f} s"
-        moved = math.hypot(o.x - last.x, o.y - last.y) + abs(wrap(o.yaw - last.yaw)) * cfg["robot_half_width"]
+        moved = (
+            math.hypot(o.x - last.x, o.y - last.y)
+            + abs(wrap(o.yaw - last.yaw)) * cfg["robot_half_width"]
+        )
         if moved > cfg["odom_jump"] + MAX_BASE_SPEED * dt:
-            return (f"odometry jumped {moved:.2f} m in {dt:.2f} s, from ({last.x:.2f}, {last.y:.2f}) "
-                    f"to ({o.x:.2f}, {o.y:.2f}): the robot was reset or moved")
+            return (
+                f"odometry jumped {moved:.2f} m in {dt:.2f} s, from ({last.x:.2f}, {last.y:.2f}) "
+                f"to ({o.x:.2f}, {o.y:.2f}): the robot was reset or moved"
+            )
         return ""
 
     def missing(self, names: tuple[str, ...], t: float, timeout: float) -> list[str]:
         """The streams among `names` not taken within `timeout` before t."""
         return [n for n in names if t - self.seen.get(n, -math.inf) > timeout]
 
-    def stale(self, needs: tuple[str, ...], state: str, t: float, since: float,
-              cfg: Config) -> tuple[str, str] | None:
+    def stale(
+        self, needs: tuple[str, ...], state: str, t: float, since: float, cfg: Config
+    ) -> tuple[str, str] | None:
         """(failure name, reason) when the controller or a stream the state needs has gone quiet;
         a stream first needed now (scan, wrench) is timed from `since`, the trial's start."""
         if t - self.seen.get("controller", -math.inf) > cfg["controller_timeout"]:
-            return "controller_lost", f"no /controller/status for {t - self.seen.get('controller', -math.inf):.1f} s"
+            return (
+                "controller_lost",
+                f"no /controller/status for {t - self.seen.get('controller', -math.inf):.1f} s",
+            )
         # A sensor stream is silent when the simulator's other streams moved on without it: its
         # age is taken against the newest stamp taken from any of them, not against this node's
         # clock, which lags and then catches up by seconds when this process falls behind (two
@@ -189,13 +227,18 @@ class World:
         `palms_base` already computed this cycle: the kinematics are the costly part)."""
         x, y, yaw = self.robot
         rot = Rotation.from_euler("z", yaw).as_matrix()
-        return [(name, rot @ p + np.array([x, y, 0.0]), rot @ n)
-                for name, p, n in (palms_base if palms_base is not None else self.palms_base())]
+        return [
+            (name, rot @ p + np.array([x, y, 0.0]), rot @ n)
+            for name, p, n in (palms_base if palms_base is not None else self.palms_base())
+        ]
 
     def touching(self) -> list[PalmPose]:
         """The palms (odom) whose heel or tips is in contact."""
-        return [palm for palm in self.palms_odom()
-                if self.contacts.get(f"{palm[0]}/heel") or self.contacts.get(f"{palm[0]}/tips")]
+        return [
+            palm
+            for palm in self.palms_odom()
+            if self.contacts.get(f"{palm[0]}/heel") or self.contacts.get(f"{palm[0]}/tips")
+        ]
 
     def scan_in_robot_frame(self) -> Scan:
         """The latest scan with the laser where it was when the scan was taken, in the robot's
@@ -211,8 +254,16 @@ class World:
         dx, dy, dyaw = then[0] - robot[0], then[1] - robot[1], wrap(then[2] - robot[2])
         bx, by = c * dx + s * dy, -s * dx + c * dy
         cd, sd = math.cos(dyaw), math.sin(dyaw)
-        return Scan(scan.ranges, scan.angle_min, scan.angle_increment, scan.range_min, scan.range_max,
-                    bx + cd * sx - sd * sy, by + sd * sx + cd * sy, dyaw + syaw)
+        return Scan(
+            scan.ranges,
+            scan.angle_min,
+            scan.angle_increment,
+            scan.range_min,
+            scan.range_max,
+            bx + cd * sx - sd * sy,
+            by + sd * sx + cd * sy,
+            dyaw + syaw,
+        )
 
     def base_speed(self, cfg: Config, domain: tuple[Predicate, ...]) -> float:
         """Largest odometry speed over the last `stopped_time`, turning counted at the half width
@@ -237,26 +288,48 @@ class World:
         except (KeyError, ValueError):
             return 0.0
 
-    def situation(self, cfg: Config, domain: tuple[Predicate, ...], lift_start_z: float | None,
-                  plan_ready: bool) -> Situation:
+    def situation(
+        self,
+        cfg: Config,
+        domain: tuple[Predicate, ...],
+        lift_start_z: float | None,
+        plan_ready: bool,
+    ) -> Situation:
         """Table III's variables now; `domain` is the current state's condition (empty before the
         first state)."""
         robot, obj = self.robot, self.object()
         front = front_pose(facing_frame(obj, cfg.approach), cfg["standoff"])
         palms_base = self.palms_base()
         palms = self.palms_odom(palms_base)
-        d_palms = palm_face_distance({n: p for n, p, _ in palms_base}, self.estimator.mean[:3], obj[2],
-                                     (cfg["box_size_x"] / 2, cfg["box_size_y"] / 2), robot)
+        d_palms = palm_face_distance(
+            {n: p for n, p, _ in palms_base},
+            self.estimator.mean[:3],
+            obj[2],
+            (cfg["box_size_x"] / 2, cfg["box_size_y"] / 2),
+            robot,
+        )
         names = [n for n, _, _ in palms]
         heel = all(self.contacts.get(f"{n}/heel", False) for n in names)
         tips = all(self.contacts.get(f"{n}/tips", False) for n in names)
-        touching = all(self.contacts.get(f"{n}/heel", False) or self.contacts.get(f"{n}/tips", False)
-                       for n in names)
-        lift = 0.0 if lift_start_z is None else float(np.mean([p[2] for _, p, _ in palms])) - lift_start_z
+        touching = all(
+            self.contacts.get(f"{n}/heel", False) or self.contacts.get(f"{n}/tips", False)
+            for n in names
+        )
+        lift = (
+            0.0
+            if lift_start_z is None
+            else float(np.mean([p[2] for _, p, _ in palms])) - lift_start_z
+        )
         return Situation(
             d_base=math.hypot(robot[0] - obj[0], robot[1] - obj[1]),
             pose_error=math.hypot(robot[0] - front[0], robot[1] - front[1]),
-            heading_error=abs(wrap(robot[2] - front[2])), base_speed=self.base_speed(cfg, domain),
-            d_palms=d_palms, c_palms=touching and bool(names), c_heel=heel and bool(names),
-            c_tips=tips and bool(names), lift_height=lift, plan_ready=plan_ready,
-            plan_progress=self.plan_progress(plan_ready))
+            heading_error=abs(wrap(robot[2] - front[2])),
+            base_speed=self.base_speed(cfg, domain),
+            d_palms=d_palms,
+            c_palms=touching and bool(names),
+            c_heel=heel and bool(names),
+            c_tips=tips and bool(names),
+            lift_height=lift,
+            plan_ready=plan_ready,
+            plan_progress=self.plan_progress(plan_ready),
+        )
