@@ -4,9 +4,9 @@ box and the palms, from the bag alone.
 The robot is drawn from the recorded /robot_description and /joint_states placed at the base's
 ground truth (sim_bridge.transforms.LinkTree, robot_state_publisher's math), so bags without /tf
 render too; every link with a box collision shape is drawn as its box's edges (the chassis, the
-torso, the arm bars, each palm's heel and tips halves), the box from its ground truth and the
-scenario's box size. Two views, top (x-y) and side (x-z) in the world frame, captioned with the
-sim time and the policy's state. matplotlib only (Pillow writes the GIF).
+torso, each palm's heel and tips halves), every joint as a stick from its parent link's origin
+to its child's (the arms), the box from its ground truth and the scenario's box size. Two views,
+top (x-y) and side (x-z) in the world frame, captioned with the sim time and the policy's state. matplotlib only (Pillow writes the GIF).
 
     bag_render BAG [-o trial.gif] [--scenario platform] [--period 0.5] [--fps 10]
 """
@@ -176,6 +176,7 @@ def render(
     box_size = (task["box_size_x"], task["box_size_y"], task["box_size_z"])
     tree, boxes = LinkTree(data["urdf"]), collision_boxes(data["urdf"])
     parents = {t.child: (t.parent, (t.translation, t.rotation)) for t in tree.static}
+    chain = [(t.parent, t.child) for t in tree.static] + list(tree.moving_pairs)
     start, end = data["base"].times[0], data["base"].times[-1]
     times = np.arange(start, end + 1e-9, period)
 
@@ -223,9 +224,10 @@ def render(
     side.add_collection(side_lines)
     with writer.saving(fig, str(output), dpi=80):
         for t in times:
+            poses = link_poses(t)
             shapes = [
                 (box_corners(*compose(link_pose, (o_xyz, o_quat)), size), "palm" in link)
-                for link, link_pose in link_poses(t).items()
+                for link, link_pose in poses.items()
                 for o_xyz, o_quat, size in boxes.get(link, [])
             ]
             if data["box"].at(t) is not None:
@@ -235,7 +237,11 @@ def render(
                 for _, is_palm in shapes
                 for _ in EDGES
             ]
-            edges = np.array([corners[[a, b]] for corners, _ in shapes for a, b in EDGES])
+            edges = [corners[[a, b]] for corners, _ in shapes for a, b in EDGES]
+            # the kinematic chain as sticks, so links without a box shape (the arms) show too
+            sticks = [np.array([poses[parent][0], poses[child][0]]) for parent, child in chain]
+            edges = np.array(edges + sticks)
+            colors += ["tab:gray"] * len(sticks)
             top_lines.set_segments(edges[:, :, [0, 1]])
             side_lines.set_segments(edges[:, :, [0, 2]])
             top_lines.set_color(colors)
