@@ -118,7 +118,7 @@ from sim_node_client import running_sim  # noqa: E402
 @pytest.fixture(scope="module")
 def recorded_corner(tmp_path_factory):
     """The corner simulator with /tf at the ground truth's rate, and a recorder of everything."""
-    from palm_common.process import NodeProcess, isolated_environment
+    from palm_common.process import NodeProcess, isolated_environment, wait_until
 
     tmp = tmp_path_factory.mktemp("tf")
     recorder = NodeProcess(
@@ -131,6 +131,10 @@ def recorded_corner(tmp_path_factory):
     try:
         sim = running_sim("corner", tmp, tf_rate=25.0, ground_truth_rate=25.0)
         client = next(sim)
+        # the recorder finds topics once they have publishers: wait until it takes both
+        assert wait_until(lambda: all(any(i.node_name == "bag_record" for i in
+                                          client.node.get_subscriptions_info_by_topic(t))
+                                      for t in ("/tf", "/tf_static")), 30.0), "the recorder never subscribed"
         yield client, recorder, tmp / "bag"
         sim.close()
     finally:
@@ -198,7 +202,7 @@ def test_the_bag_carries_tf_and_tf_static(recorded_corner):
     from palm_bags.bag_reader import BagReader
 
     client, recorder, bag = recorded_corner
-    client.wait_sim(0.5)
+    client.wait_sim(1.0)
     recorder.stop()
     reader = BagReader(bag)
     counts = reader.summary().topics
