@@ -65,16 +65,19 @@ class PolledInputs:
         )
 
     def subscribe(
-        self, msg_type: type[MsgT], topic: str, depth: int, reliable: bool = False
+        self, msg_type: type[MsgT], topic: str, depth: int, reliable: bool = False, raw: bool = False
     ) -> Polled[MsgT]:
         """A subscription keeping the newest `depth` messages until taken; best effort unless
-        `reliable` (a reliable reader also matches only reliable writers' full history)."""
+        `reliable` (a reliable reader also matches only reliable writers' full history); `raw`
+        takes give the serialized bytes (read with palm_common.cdr: no Python message built)."""
         qos = QoSProfile(
             depth=depth,
             reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
         )
         name = self._owner.resolve_topic_name(topic)
-        return Polled(self._reader.create_subscription(msg_type, name, _never_called, qos))
+        return Polled(
+            self._reader.create_subscription(msg_type, name, _never_called, qos, raw=raw)
+        )
 
     def destroy(self) -> None:
         self._reader.destroy_node()

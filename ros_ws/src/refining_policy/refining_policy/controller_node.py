@@ -14,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Twist, WrenchStamped
 from nav_msgs.msg import Odometry, Path
@@ -23,7 +24,7 @@ from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
 from refining_policy.controllers_loop import ControlLoop, LoopSettings
-from refining_policy.messages import yaw_of
+from palm_common import cdr
 from palm_common.inputs import PolledInputs
 from palm_common.params import ProjectNode
 from palm_common.qos import COMMAND_QOS, LATCHED_QOS, PUBLISH_QOS, SENSOR_QOS
@@ -248,7 +249,8 @@ PARAMETERS = {
     "plan_max_start_offset": (
         "plan",
         "max_start_offset",
-        "execute_plan: refuse a plan whose arm/palm start is farther than this from the measured joints (rad)",
+        "execute_plan: refuse a plan whose arm/palm start is farther than this from the measured "
+        "joints (rad)",
         0.001,
         0.5,
     ),
@@ -318,7 +320,8 @@ PARAMETERS = {
     "corner_redrive_tolerance": (
         "corner",
         "redrive_tolerance",
-        "corner guarded_move: before the touch the arm waits while the contact point is this far off the refined edge (m)",
+        "corner guarded_move: before the touch the arm waits while the contact point is this far "
+        "off the refined edge (m)",
         0.001,
         0.1,
     ),
@@ -392,9 +395,10 @@ class ControllerNode(ProjectNode):
         self.create_subscription(Path, "/controller/path", self._on_path, COMMAND_QOS)
         self.create_subscription(JointTrajectory, "/palm_planner/plan", self._on_plan, LATCHED_QOS)
         self.create_subscription(String, "/robot_description", self._on_description, LATCHED_QOS)
-        self.create_subscription(JointState, "/joint_states", self._on_joints, SENSOR_QOS)
+        # raw: the cycle reads the stamp, names and positions straight from the bytes (palm_common.cdr)
+        self.create_subscription(JointState, "/joint_states", self._on_joints, SENSOR_QOS, raw=True)
         self.inputs = PolledInputs(self)
-        self.odom = self.inputs.subscribe(Odometry, "/odom", depth=1)
+        self.odom = self.inputs.subscribe(Odometry, "/odom", depth=1, raw=True)
         self.wrenches: dict[tuple[str, str], object] = {}
         self.last_status = -math.inf
         self.last_report: tuple = ()  # (level, reason) of the last status published
@@ -455,35 +459,33 @@ class ControllerNode(ProjectNode):
             for sensor in ("heel", "tips"):
                 if (palm.name, sensor) not in self.wrenches:
                     self.wrenches[(palm.name, sensor)] = self.inputs.subscribe(
-                        WrenchStamped, f"/{palm.name}/{sensor}/wrench", depth=1
+                        WrenchStamped, f"/{palm.name}/{sensor}/wrench", depth=1, raw=True
                     )
         self.get_logger().info(
             f"robot: {self.loop.kin.dof} arm joints, palms "
             f"{', '.join(p.name for p in self.loop.kin.palms) or 'none'}"
         )
 
-    def _on_joints(self, msg: JointState) -> None:
+    def _on_joints(self, data: bytes) -> None:
         """One control cycle at the joint states' stamp, with the newest odometry and wrenches."""
-        now = _seconds(msg.header.stamp)
+        now, names, positions = cdr.joint_state(data)
         if self.last_tick is not None and now < self.last_tick:
             self.last_tick = None  # sim time started again (a new simulator)
         period = 1.0 / self.values["control_rate"]
         gap = period if self.last_tick is None else now - self.last_tick
         if gap < period - 1e-6:
             return  # faster than control_rate: this message waits for the next cycle
-        self.loop.on_joint_state(list(msg.name), list(msg.position), now)
+        self.loop.on_joint_state(names, positions.tolist(), now)
         odom = self.odom.take_latest()
         if odom is not None:
-            p = odom.pose.pose.position
-            self.loop.on_odom(
-                p.x, p.y, yaw_of(odom.pose.pose.orientation), _seconds(odom.header.stamp)
-            )
+            stamp, (x, y, _, qx, qy, qz, qw), _, _ = cdr.odometry(odom)
+            yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+            self.loop.on_odom(x, y, yaw, stamp)
         for (palm, sensor), polled in self.wrenches.items():
             wrench = polled.take_latest()
             if wrench is not None:
-                self.loop.on_wrench(
-                    palm, sensor, wrench.wrench.force.z, _seconds(wrench.header.stamp)
-                )
+                stamp, values = cdr.wrench_stamped(wrench)
+                self.loop.on_wrench(palm, sensor, values[2], stamp)
         self.last_tick = now
         if gap > STALL_GAP and not self.braked:
             # Joint states went missing for a while (this process or the simulator stalled): the
@@ -501,7 +503,7 @@ class ControllerNode(ProjectNode):
             js = JointState(
                 name=list(out.joint_names), position=[float(x) for x in out.joint_positions]
             )
-            js.header.stamp = msg.header.stamp
+            js.header.stamp = Time(sec=math.floor(now), nanosec=round((now % 1.0) * 1e9) % 1_000_000_000)
             self._send(self.joint_pub, now, js, key=(tuple(js.name), tuple(js.position)))
         tw = Twist()
         tw.linear.x, tw.angular.z = out.v, out.w
@@ -538,10 +540,6 @@ class ControllerNode(ProjectNode):
         ):
             publisher.publish(msg)
             self.sent[publisher.topic_name] = (now, key)
-
-
-def _seconds(stamp) -> float:
-    return stamp.sec + stamp.nanosec * 1e-9
 
 
 def _text(value) -> str:

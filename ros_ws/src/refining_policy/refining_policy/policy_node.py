@@ -33,11 +33,11 @@ from sensor_msgs.msg import JointState, LaserScan
 from std_msgs.msg import Header, String
 from std_srvs.srv import Trigger
 
+from palm_common import cdr
 from palm_common.inputs import Polled, PolledInputs
 from palm_common.params import ProjectNode
 from palm_common.qos import GRID_QOS, LATCHED_QOS, PUBLISH_QOS, STATE_QOS
 from palm_common.spin import spin_node
-from refining_policy.messages import yaw_of
 from refining_policy.policy import (
     Answer,
     Commands,
@@ -65,40 +65,43 @@ LEVELS = {"ok": DiagnosticStatus.OK, "warn": DiagnosticStatus.WARN, "error": Dia
 POSE_INDEX = [0, 1, 2, 5]  # x, y, z, yaw of a 6x6 pose covariance
 
 
-def _stamp(header) -> float:
-    return header.stamp.sec + header.stamp.nanosec * 1e-9
+def _yaw(q) -> float:
+    """Heading of a quaternion (x, y, z, w) about z (REP 103)."""
+    x, y, z, w = q
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
-def _odom(m: Odometry) -> OdomSample:
-    p, v = m.pose.pose, m.twist.twist
-    return OdomSample(
-        _stamp(m.header), p.position.x, p.position.y, yaw_of(p.orientation), v.linear.x, v.angular.z
-    )
+# The inputs are taken raw and only the fields the core uses are read (palm_common.cdr): building
+# the whole Python message was most of the node's cost per sample (docs/performance.md).
+def _odom(data: bytes) -> OdomSample:
+    stamp, pose, v, w = cdr.odometry(data)
+    return OdomSample(stamp, pose[0], pose[1], _yaw(pose[3:]), v, w)
 
 
-def _detection(m: PoseWithCovarianceStamped) -> Detection:
-    p, cov = m.pose.pose, np.array(m.pose.covariance).reshape(6, 6)[np.ix_(POSE_INDEX, POSE_INDEX)]
-    return Detection(
-        _stamp(m.header),
-        np.array([p.position.x, p.position.y, p.position.z, yaw_of(p.orientation)]),
-        cov,
-    )
+def _joints(data: bytes | None) -> JointSample | None:
+    if data is None:
+        return None
+    stamp, names, positions = cdr.joint_state(data)
+    return JointSample(tuple(names), tuple(positions.tolist()), stamp)
 
 
-def _scan(m: LaserScan | None) -> ScanSample | None:
-    return (
-        None
-        if m is None
-        else ScanSample(
-            _stamp(m.header),
-            m.header.frame_id,
-            np.array(m.ranges),
-            m.angle_min,
-            m.angle_increment,
-            m.range_min,
-            m.range_max,
-        )
-    )
+def _detection(data: bytes) -> Detection:
+    stamp, pose, covariance = cdr.pose_with_covariance_stamped(data)
+    cov = np.array(covariance).reshape(6, 6)[np.ix_(POSE_INDEX, POSE_INDEX)]
+    return Detection(stamp, np.array([pose[0], pose[1], pose[2], _yaw(pose[3:])]), cov)
+
+
+def _scan(data: bytes | None) -> ScanSample | None:
+    if data is None:
+        return None
+    stamp, frame, fields, ranges = cdr.laser_scan(data)
+    angle_min, _, increment, _, _, range_min, range_max = fields
+    return ScanSample(stamp, frame, ranges.astype(float), angle_min, increment, range_min, range_max)
+
+
+def _wrench(sensor: str, data: bytes) -> WrenchSample:
+    stamp, wrench = cdr.wrench_stamped(data)
+    return WrenchSample(sensor, stamp, -wrench[2])
 
 
 def _pose(position, yaw: float, stamp) -> PoseStamped:
@@ -136,13 +139,12 @@ class RefiningPolicy(ProjectNode):
         # Depths: every odometry sample counts (speeds, drift, the pose history), so does every
         # wrench sample (the contact switches' release time); joints and scan are only sampled.
         self.inputs = PolledInputs(self)
-        self.odom = self.inputs.subscribe(Odometry, "/odom", 50)
-        self.joints = self.inputs.subscribe(JointState, "/joint_states", 1)
-        self.scan = self.inputs.subscribe(LaserScan, "/scan", 1)
-        self.detections = self.inputs.subscribe(PoseWithCovarianceStamped, "/object/detection", 10)
-        self.status = self.inputs.subscribe(
-            DiagnosticStatus, "/controller/status", 20, reliable=True
-        )
+        subscribe = self.inputs.subscribe
+        self.odom = subscribe(Odometry, "/odom", 50, raw=True)
+        self.joints = subscribe(JointState, "/joint_states", 1, raw=True)
+        self.scan = subscribe(LaserScan, "/scan", 1, raw=True)
+        self.detections = subscribe(PoseWithCovarianceStamped, "/object/detection", 10, raw=True)
+        self.status = subscribe(DiagnosticStatus, "/controller/status", 20, reliable=True, raw=True)
         self.wrenches: dict[str, Polled] = {}  # after /robot_description names the palms
         self.create_subscription(String, "/robot_description", self._on_description, LATCHED_QOS)
         self.create_service(Trigger, "/refining_policy/start", self._on_start)
@@ -217,7 +219,7 @@ class RefiningPolicy(ProjectNode):
         for sensor in self.core.world.sensors:
             if sensor not in self.wrenches:
                 self.wrenches[sensor] = self.inputs.subscribe(
-                    WrenchStamped, f"/{sensor}/wrench", 20
+                    WrenchStamped, f"/{sensor}/wrench", 20, raw=True
                 )
 
     def _tick(self) -> None:
@@ -226,17 +228,13 @@ class RefiningPolicy(ProjectNode):
         inputs = Inputs(
             wall_time=time.monotonic(),
             odom=[_odom(m) for m in self.odom.take_all()],
-            joints=None
-            if (j := self.joints.take_latest()) is None
-            else JointSample(tuple(j.name), tuple(j.position), _stamp(j.header)),
+            joints=_joints(self.joints.take_latest()),
             wrenches=[
-                WrenchSample(sensor, _stamp(m.header), -m.wrench.force.z)
-                for sensor, polled in self.wrenches.items()
-                for m in polled.take_all()
+                _wrench(sensor, m) for sensor, polled in self.wrenches.items() for m in polled.take_all()
             ],
             scan=_scan(self.scan.take_latest()),
             detections=[_detection(m) for m in self.detections.take_all()],
-            status=[{kv.key: kv.value for kv in m.values} for m in self.status.take_all()],
+            status=[cdr.diagnostic_status(m)[3] for m in self.status.take_all()],
             plan_service_ready=self.plan_client.service_is_ready(),
             answers=[Answer(request, *decode(future.result())) for request, future, decode in done],
         )
