@@ -75,26 +75,31 @@ def main() -> None:
             loose.append(len(total) - 1)
     ms = lambda v, q: 1000 * float(np.percentile(v, q))  # noqa: E731
     print(
-        f"grid {spec.cells}x{spec.cells} at {spec.resolution * 100:.0f} cm, {args.rays} rays, {args.cycles} cycles"
+        f"grid {spec.cells}x{spec.cells} at {spec.resolution * 100:.0f} cm, {args.rays} rays, "
+        f"{args.cycles} cycles"
     )
     print(f"grid update  median {ms(grid_t, 50):6.2f} ms   p99 {ms(grid_t, 99):6.2f} ms")
     print(f"NURBS path   median {ms(path_t, 50):6.2f} ms   p99 {ms(path_t, 99):6.2f} ms")
     print(
-        f"cycle total  median {ms(total, 50):6.2f} ms   p99 {ms(total, 99):6.2f} ms   (budget 100 ms at 10 Hz)"
+        f"cycle total  median {ms(total, 50):6.2f} ms   p99 {ms(total, 99):6.2f} ms   (budget 100 "
+        "ms at 10 Hz)"
     )
     print(
         f"cycle CPU    median {ms(cpu, 50):6.2f} ms   p99 {ms(cpu, 99):6.2f} ms   (process time: "
         "what the cycle costs when the machine is shared)"
     )
     print(
-        f"grown by {args.grow} m; paths needing repair {repaired}/{args.cycles}; lines-and-arcs fallback "
-        f"{arcs}/{args.cycles}; planner ok (clear + radius) {ok}/{args.cycles}; collision-free {free}/{args.cycles}"
+        f"grown by {args.grow} m; paths needing repair {repaired}/{args.cycles}; lines-and-arcs "
+        f"fallback {arcs}/{args.cycles}; planner ok (clear + radius) {ok}/{args.cycles}; "
+        f"collision-free {free}/{args.cycles}"
     )
     print(
-        f"collision-free but missing the radius (the policy would follow them): {len(loose)} {loose}"
+        f"collision-free but missing the radius (the policy would follow them): {len(loose)} "
+        f"{loose}"
     )
     print(
-        f"load average at the end: {os.getloadavg()[0]:.2f} (wall figures include waiting for a core)"
+        f"load average at the end: {os.getloadavg()[0]:.2f} (wall figures include waiting for a "
+        "core)"
     )
 
 

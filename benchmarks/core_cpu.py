@@ -51,7 +51,8 @@ def main() -> None:
     settings = [int(v) for v in args.iterations.split(",")] if args.iterations else [None]
     load = os.getloadavg()
     print(
-        f"load average at start: {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} on {os.cpu_count()} cores"
+        f"load average at start: {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} on {os.cpu_count()} "
+        "cores"
     )
     results: dict[tuple[str, int | None], list[float]] = {}
     for _ in range(args.rounds):
@@ -64,8 +65,8 @@ def main() -> None:
     for (scenario, n), values in results.items():
         ms = 1e3 / (240.0 * statistics.median(values))
         print(
-            f"{scenario:9s} solver_iterations {n if n is not None else 'default':>7}: CPU RTF median "
-            f"{statistics.median(values):5.1f}x (range {min(values):.1f}-{max(values):.1f}, "
+            f"{scenario:9s} solver_iterations {n if n is not None else 'default':>7}: CPU RTF "
+            f"median {statistics.median(values):5.1f}x (range {min(values):.1f}-{max(values):.1f}, "
             f"{ms:.3f} ms CPU per step, {1 / statistics.median(values):.3f} CPU s per sim s)"
         )
     load = os.getloadavg()

@@ -266,8 +266,9 @@ for i in range(steps):
         for j in wheels:
             p.setJointMotorControl2(husky, j, p.VELOCITY_CONTROL, targetVelocity=2.0, force=50)
         for k, arm in enumerate(arms):
-            p.setJointMotorControlArray(arm, list(range(7)), p.POSITION_CONTROL,
-                                        targetPositions=[0.5 * math.sin(t + j + k) for j in range(7)])
+            p.setJointMotorControlArray(
+                arm, list(range(7)), p.POSITION_CONTROL,
+                targetPositions=[0.5 * math.sin(t + j + k) for j in range(7)])
     p.stepSimulation()
     if i % 24 == 0:
         pos, _ = p.getBasePositionAndOrientation(husky)
@@ -349,7 +350,8 @@ def main() -> None:
         )
         print(f"  simulator core CPU RTF {core:.1f}x = {core / anchor:.2f} of the anchor")
         print(
-            f"  {'node':<16} {'CPU s/sim s':>11} {'(whole run)':>11} {'recv/sim s':>10} {'pub/sim s':>10}"
+            f"  {'node':<16} {'CPU s/sim s':>11} {'(whole run)':>11} {'recv/sim s':>10} "
+            f"{'pub/sim s':>10}"
         )
         totals = [0.0, 0.0]
         for name, row in sorted(
@@ -358,8 +360,9 @@ def main() -> None:
             totals[0] += row["trial_cpu_per_sim_s"]
             totals[1] += row["whole_cpu_per_sim_s"]
             print(
-                f"  {name:<16} {row['trial_cpu_per_sim_s']:11.3f} {row['whole_cpu_per_sim_s']:11.3f} "
-                f"{row['received_per_sim_s']:10.0f} {row['published_per_sim_s']:10.0f}"
+                f"  {name:<16} {row['trial_cpu_per_sim_s']:11.3f} "
+                f"{row['whole_cpu_per_sim_s']:11.3f} {row['received_per_sim_s']:10.0f} "
+                f"{row['published_per_sim_s']:10.0f}"
             )
         print(f"  {'graph':<16} {totals[0]:11.3f} {totals[1]:11.3f}", flush=True)
     load = os.getloadavg()

@@ -1,6 +1,7 @@
 """Counts for docs/mechanics.md: force duals vs LP and Reuleaux vs twist space on every mode
 tuple of random corner-box scenes (the three palm contact types, random frictions and palm
 velocities), with the degenerate band of the property tests.
+
 Usage: python benchmarks/mechanics_crosscheck.py [--scenes 500] [--seed 0]
 """
 
@@ -78,16 +79,18 @@ def main() -> None:
                 degenerate = crosscheck.kinematics_degenerate(contacts, modes, 2, v)
                 counts["kin_degenerate" if degenerate else "kin_disagree"] += 1
     print(
-        f"{args.scenes} scenes x 64 mode tuples = {counts['cases']} cases in {time.perf_counter() - start:.0f} s"
+        f"{args.scenes} scenes x 64 mode tuples = {counts['cases']} cases in "
+        f"{time.perf_counter() - start:.0f} s"
     )
     print(
         f"stability: {counts['stable']} stable by LP; force-dual disagreements outside the band: "
-        f"{counts['stab_disagree']}, inside the band (|LP margin| < {BAND:g} or friction +-{crosscheck.FRICTION_BAND:g} flips it): {counts['stab_degenerate']}"
+        f"{counts['stab_disagree']}, inside the band (|LP margin| < {BAND:g} or friction "
+        f"+-{crosscheck.FRICTION_BAND:g} flips it): {counts['stab_degenerate']}"
     )
     print(
-        f"kinematics: {counts['consistent']} consistent by twist space; Reuleaux disagreements outside the band: "
-        f"{counts['kin_disagree']}, inside the band (|LP slack| < {BAND:g} or equality rows within {BAND:g} of "
-        f"losing rank): {counts['kin_degenerate']}"
+        f"kinematics: {counts['consistent']} consistent by twist space; Reuleaux disagreements "
+        f"outside the band: {counts['kin_disagree']}, inside the band (|LP slack| < {BAND:g} or "
+        f"equality rows within {BAND:g} of losing rank): {counts['kin_degenerate']}"
     )
 
 

@@ -89,7 +89,8 @@ def main() -> None:
     )
     print(f"mean consistent mode tuples per configuration: {modes:.1f}")
     print(
-        f"load average at the end: {os.getloadavg()[0]:.2f} (the machine is shared; wall figures scale with it)"
+        f"load average at the end: {os.getloadavg()[0]:.2f} (the machine is shared; wall figures "
+        "scale with it)"
     )
 
 

@@ -34,8 +34,8 @@ def clear_caches() -> None:
 def spread(times: list[float]) -> str:
     q = statistics.quantiles(times, n=4) if len(times) > 1 else times * 3
     return (
-        f"median {statistics.median(times):.3f} s (min {min(times):.3f}, quartiles {q[0]:.3f}-{q[2]:.3f}, "
-        f"max {max(times):.3f}, n={len(times)})"
+        f"median {statistics.median(times):.3f} s (min {min(times):.3f}, quartiles "
+        f"{q[0]:.3f}-{q[2]:.3f}, max {max(times):.3f}, n={len(times)})"
     )
 
 
@@ -51,7 +51,8 @@ def library(calls: int) -> None:
     t = time.perf_counter()
     plan = plan_pickup(Task(), REFERENCE_START)
     print(
-        f"library, cold (no caches): {time.perf_counter() - t:.3f} s, {plan.explored} states explored: {plan.summary()}"
+        f"library, cold (no caches): {time.perf_counter() - t:.3f} s, {plan.explored} states "
+        f"explored: {plan.summary()}"
     )
     times = []
     for k in range(1, calls + 1):
@@ -131,7 +132,8 @@ def resolutions() -> None:
         t = time.perf_counter()
         plan = plan_pickup(Task(), REFERENCE_START, limits=limits)
         print(
-            f"{d_mm:8.2f} {deg:6.2f} {time.perf_counter() - t:14.3f} {plan.explored:10d}   {plan.success}"
+            f"{d_mm:8.2f} {deg:6.2f} {time.perf_counter() - t:14.3f} {plan.explored:10d}   "
+            f"{plan.success}"
         )
 
 

@@ -81,14 +81,16 @@ def main() -> None:
     print(f"{n} stand-in trials of {options.work:.2f} s, one at a time")
     print(f"local Ray start-up {startup:.2f} s, shutdown {shutdown:.2f} s")
     print(
-        f"direct: {statistics.mean(direct):.3f} s per trial (median {statistics.median(direct):.3f} s)"
+        f"direct: {statistics.mean(direct):.3f} s per trial (median "
+        f"{statistics.median(direct):.3f} s)"
     )
     print(
-        f"Ray:    {per_trial_ray:.3f} s per trial (run {through_ray:.2f} s less start-up and shutdown)"
+        f"Ray:    {per_trial_ray:.3f} s per trial (run {through_ray:.2f} s less start-up and "
+        "shutdown)"
     )
     print(
-        f"overhead per trial {per_trial_ray - statistics.mean(direct):+.3f} s; Ray's own wall time in "
-        f"a run of {n}: {through_ray - sum(direct):.1f} s"
+        f"overhead per trial {per_trial_ray - statistics.mean(direct):+.3f} s; Ray's own wall time "
+        f"in a run of {n}: {through_ray - sum(direct):.1f} s"
     )
     sys.stdout.flush()
 

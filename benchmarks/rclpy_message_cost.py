@@ -1,4 +1,5 @@
-"""CPU a plain rclpy subscriber spends per received message: what bounds the nodes' real-time factor.
+"""CPU a plain rclpy subscriber spends per received message: what bounds the nodes' real-time
+factor.
 
 A child process (this script with --publish) publishes a 14-joint sensor_msgs/JointState (the
 platform robot's) at each target rate; this process subscribes with a SingleThreadedExecutor
@@ -122,7 +123,8 @@ def main() -> None:
         for rate in (float(r) for r in args.rates.split(",")):
             per_second, cpu = measure(executor, received, rate, args.seconds, env)
             print(
-                f"{rate:10.0f} {per_second:11.0f} {cpu:6.1f} {1e4 * cpu / max(per_second, 1e-9):11.1f}",
+                f"{rate:10.0f} {per_second:11.0f} {cpu:6.1f} "
+                f"{1e4 * cpu / max(per_second, 1e-9):11.1f}",
                 flush=True,
             )
     finally:

@@ -121,8 +121,8 @@ def main() -> None:
     sim_seconds = float(sys.argv[1]) if len(sys.argv) > 1 else 10.0
     print(f"load average at start: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     print(
-        f"{'scenario':10s} {'step ms':>9s} {'step+sensors ms':>16s} {'core RTF':>9s} {'CPU RTF':>8s} "
-        f"{'node RTF':>9s}"
+        f"{'scenario':10s} {'step ms':>9s} {'step+sensors ms':>16s} {'core RTF':>9s} "
+        f"{'CPU RTF':>8s} {'node RTF':>9s}"
     )
     for scenario in ("corner", "platform"):
         bare, full, rtf, cpu_rtf = core(scenario, sim_seconds)

@@ -99,14 +99,15 @@ def main() -> None:
                 )
                 sim_cost, rec_cost = results[rate][-1]
                 print(
-                    f"tf_rate {rate:5.1f} Hz: simulator {sim_cost:.4f}, recorder {rec_cost:.4f} CPU s / sim s",
+                    f"tf_rate {rate:5.1f} Hz: simulator {sim_cost:.4f}, recorder {rec_cost:.4f} "
+                    "CPU s / sim s",
                     flush=True,
                 )
     for rate, runs in results.items():
         sims, recs = [r[0] for r in runs], [r[1] for r in runs]
         print(
-            f"{args.scenario} tf_rate {rate:g}: simulator mean {sum(sims) / len(sims):.4f} "
-            f"(runs {', '.join(f'{v:.4f}' for v in sims)}), recorder mean {sum(recs) / len(recs):.4f}"
+            f"{args.scenario} tf_rate {rate:g}: simulator mean {sum(sims) / len(sims):.4f} (runs "
+            f"{', '.join(f'{v:.4f}' for v in sims)}), recorder mean {sum(recs) / len(recs):.4f}"
         )
     print(f"load average at the end: {' '.join(f'{v:.1f}' for v in os.getloadavg())}")
     rclpy.shutdown()

@@ -49,8 +49,8 @@ def bag_report(bag: Path, sim_log: Path | None = None) -> int:
     for name, loss in sorted(losses.items()):
         if not loss.checked:
             print(
-                f"  {name:<32} {loss.received:8d} {loss.received / span:6.1f}   (several publishers:"
-                " not checked)"
+                f"  {name:<32} {loss.received:8d} {loss.received / span:6.1f}   (several "
+                "publishers: not checked)"
             )
             continue
         after = published[name] - loss.last if name in published else None
@@ -58,7 +58,8 @@ def bag_report(bag: Path, sim_log: Path | None = None) -> int:
         gaps = ", ".join(f"{n}@{(t - summary.start_ns) * 1e-9:.1f}s" for t, n in loss.gaps[:4])
         print(
             f"  {name:<32} {loss.received:8d} {loss.received / span:6.1f} "
-            f"{loss.before_subscribed:6d} {loss.lost:5d} {'?' if after is None else after:>5}  {gaps}"
+            f"{loss.before_subscribed:6d} {loss.lost:5d} {'?' if after is None else after:>5}  "
+            f"{gaps}"
         )
     return total
 

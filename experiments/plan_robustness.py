@@ -85,8 +85,8 @@ def main() -> None:
                 lifted += result.startswith("on the palm alone")
                 if args.verbose:
                     print(
-                        f"  {width}x{height} mu {mu_wall}/{mu_floor}/{mu_palm} start {np.round(q, 4)}: "
-                        f"{summary} -> {result}",
+                        f"  {width}x{height} mu {mu_wall}/{mu_floor}/{mu_palm} start "
+                        f"{np.round(q, 4)}: {summary} -> {result}",
                         flush=True,
                     )
             rows.append(
@@ -101,7 +101,8 @@ def main() -> None:
             print(f"{rows[-1]}", flush=True)
     print()
     print(
-        "| box (x by height) | mu wall / floor / palm | plan found | box on the palm alone | starts |"
+        "| box (x by height) | mu wall / floor / palm | plan found | box on the palm alone | "
+        "starts |"
     )
     print("|---|---|---|---|---|")
     for box, mu, planned, lifted, n in rows:

@@ -1,4 +1,5 @@
-"""The bringup starts a scenario's nodes, stops them all on Ctrl-C, and fails loudly when one dies."""
+"""The bringup starts a scenario's nodes, stops them all on Ctrl-C, and fails loudly when one
+dies."""
 
 from __future__ import annotations
 

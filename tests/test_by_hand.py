@@ -69,7 +69,8 @@ def ros2_run(
             "sim_bridge",
             "sim_bridge",
             "start_wall_distance:=0.1",
-            "sim_bridge: the start pose (x 2.400 y 0.000 yaw 0.000) is not free: base_link is 0.050 m inside the wall",
+            "sim_bridge: the start pose (x 2.400 y 0.000 yaw 0.000) is not free: base_link is "
+            "0.050 m inside the wall",
         ),
         (
             "refining_policy",
@@ -230,7 +231,10 @@ def test_nodes_started_by_hand_are_on_sim_time_and_the_simulator_is_not(by_hand)
 
 
 def test_the_platform_policy_refuses_the_corner_robot_with_the_reason(by_hand):
-    refusal = "/robot_description has palms palm (the corner robot), but scenario 'platform' needs left_palm, right_palm"
+    refusal = (
+        "/robot_description has palms palm (the corner robot), but scenario 'platform' needs "
+        "left_palm, right_palm"
+    )
     answers: list[str] = []
     assert wait_until(
         lambda: (

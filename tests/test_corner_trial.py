@@ -1,4 +1,5 @@
-"""Full corner trial over DDS (sim_bridge + controller + palm_planner + refining_policy as processes).
+"""Full corner trial over DDS (sim_bridge + controller + palm_planner + refining_policy as
+processes).
 
 From the usual random start about 2.25 m from the box: approach_region (NURBS path),
 approach_object (turn-drive-turns), guarded_move (the palm's face under the raised near edge of
@@ -104,7 +105,8 @@ def test_corner_trial_from_far_away_ends_with_the_box_on_the_palm(tmp_path):
             assert touched and np.linalg.norm(touched[-1]) < 0.015, touched[-1:]
 
             def on_palm_alone() -> bool:
-                """Ground truth (evaluation only): clear of floor, chocks and wall; the palm carries it."""
+                """Ground truth (evaluation only): clear of floor, chocks and wall; the palm
+                carries it."""
                 p, q = box[-1].pose.position, box[-1].pose.orientation
                 corners = box_corners(world, (p.x, p.y, p.z), (q.x, q.y, q.z, q.w))
                 return (

@@ -19,7 +19,10 @@ setup(
     zip_safe=True,
     maintainer="Palm pickup maintainers",
     maintainer_email="maintainers@palm-pickup.dev",
-    description="Bringup for palm pickup: starts the node graph of a scenario as child processes, records a bag, runs a trial and prints its summary.",
+    description=(
+        "Bringup for palm pickup: starts the node graph of a scenario as child processes, records "
+        "a bag, runs a trial and prints its summary."
+    ),
     license="Apache-2.0",
     entry_points={
         "console_scripts": [

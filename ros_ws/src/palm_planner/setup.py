@@ -19,7 +19,10 @@ setup(
     zip_safe=True,
     maintainer="Palm pickup maintainers",
     maintainer_email="maintainers@palm-pickup.dev",
-    description="Quasistatic multi-contact mechanics of the palm paper, the A* palm pickup planner and the plan_pickup node.",
+    description=(
+        "Quasistatic multi-contact mechanics of the palm paper, the A* palm pickup planner and the "
+        "plan_pickup node."
+    ),
     license="Apache-2.0",
     entry_points={
         "console_scripts": [

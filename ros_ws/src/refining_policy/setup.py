@@ -16,7 +16,10 @@ setup(
     zip_safe=True,
     maintainer="Palm pickup maintainers",
     maintainer_email="maintainers@palm-pickup.dev",
-    description="Refining sequence of controllers (move-to-grasp): control-basis force/position controllers, navigation and the refining-policy state machine.",
+    description=(
+        "Refining sequence of controllers (move-to-grasp): control-basis force/position "
+        "controllers, navigation and the refining-policy state machine."
+    ),
     license="Apache-2.0",
     entry_points={
         "console_scripts": [

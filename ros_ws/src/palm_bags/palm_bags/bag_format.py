@@ -139,7 +139,8 @@ def message_class(type_name: str):
 
 @dataclass(frozen=True)
 class QosRecord:
-    """One offered QoS profile as rosbag2 stores it (metadata version 9: policy names as strings)."""
+    """One offered QoS profile as rosbag2 stores it (metadata version 9: policy names as
+    strings)."""
 
     history: str = "keep_last"
     depth: int = 10

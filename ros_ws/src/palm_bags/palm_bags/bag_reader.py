@@ -19,9 +19,10 @@ from mcap.reader import make_reader
 from mcap.records import Channel, Chunk, ChunkIndex, Footer, Message, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
 
-MAGIC = b"\x89MCAP0\r\n"
 
 from .bag_format import METADATA_FILE, BagError, TopicRecord, first_line, load_metadata, parse_qos
+
+MAGIC = b"\x89MCAP0\r\n"
 
 
 @dataclass(frozen=True)

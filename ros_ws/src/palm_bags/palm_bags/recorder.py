@@ -209,7 +209,8 @@ class BagRecorder(Node):
             )
 
     def _loaded_type(self, type_name: str):
-        """The message class once the loader thread has it (None until then; BagError if unknown)."""
+        """The message class once the loader thread has it (None until then; BagError if
+        unknown)."""
         future = self._types.get(type_name)
         if future is None:
             self._types[type_name] = self._loader.submit(_load_type, type_name)

@@ -38,7 +38,7 @@ from std_msgs.msg import Header, String
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
 
-from palm_common.process import NodeProcess, executable_path, isolated_environment, wait_until
+from palm_common.process import NodeProcess, executable_path, isolated_environment
 from palm_bags.bag_reader import BagReader
 
 COUNT = 20

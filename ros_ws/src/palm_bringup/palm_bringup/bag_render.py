@@ -6,7 +6,8 @@ ground truth (sim_bridge.transforms.LinkTree, robot_state_publisher's math), so 
 render too; every link with a box collision shape is drawn as its box's edges (the chassis, the
 torso, each palm's heel and tips halves), every joint as a stick from its parent link's origin
 to its child's (the arms), the box from its ground truth and the scenario's box size. Two views,
-top (x-y) and side (x-z) in the world frame, captioned with the sim time and the policy's state. matplotlib only (Pillow writes the GIF).
+top (x-y) and side (x-z) in the world frame, captioned with the sim time and the policy's state.
+matplotlib only (Pillow writes the GIF).
 
     bag_render BAG [-o trial.gif] [--scenario platform] [--period 0.5] [--fps 10]
 """

@@ -223,8 +223,8 @@ def wait_domain_free(probe: GraphProbe, graph: Graph, timeout: float) -> None:
     if not probe.other_nodes():
         return
     print(
-        f"[bringup] waiting up to {timeout:.0f} s for ROS_DOMAIN_ID {os.environ.get('ROS_DOMAIN_ID', '0')} "
-        f"to be free (nodes there: {probe.other_nodes()})",
+        f"[bringup] waiting up to {timeout:.0f} s for ROS_DOMAIN_ID "
+        f"{os.environ.get('ROS_DOMAIN_ID', '0')} to be free (nodes there: {probe.other_nodes()})",
         flush=True,
     )
     run_graph(
@@ -545,7 +545,6 @@ def run(args: argparse.Namespace) -> int:
 
 def bag_topic_counts(bag_dir: Path) -> dict[str, int] | str:
     """Messages per topic in the run's bag, or why the bag could not be read."""
-
     try:
         topics = BagReader(bag_dir).summary().topics
     except BagError as error:
@@ -565,8 +564,8 @@ def print_summary(summary: dict) -> None:
             print(f"  {state:<24} {seconds:8.2f} s sim time")
         if "achieved_rtf" in summary:
             print(
-                f"pace:     {result.get('duration', 0.0):.1f} s sim in {summary['trial_wall_time']:.1f} s wall: "
-                f"{summary['achieved_rtf']:.1f}x real time"
+                f"pace:     {result.get('duration', 0.0):.1f} s sim in "
+                f"{summary['trial_wall_time']:.1f} s wall: {summary['achieved_rtf']:.1f}x real time"
             )
     if "error" in summary:
         print(f"error:    {summary['error']}")

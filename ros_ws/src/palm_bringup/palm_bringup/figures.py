@@ -212,7 +212,8 @@ def robustness_figure(sweep: dict, scenario: str, path: Path) -> Path:
 
 
 def outcomes_figure(sweep: dict, scenario: str, path: Path) -> Path:
-    """Per cell, its trials by outcome (succeeded, or the state or way it failed) as a stacked bar."""
+    """Per cell, its trials by outcome (succeeded, or the state or way it failed) as a stacked
+    bar."""
     cells = sweep["cells"]
     kinds = sorted({kind for cell in cells for kind in cell["outcomes"]})
     fig, ax = plt.subplots(figsize=(7, 0.9 + 0.28 * len(cells)))

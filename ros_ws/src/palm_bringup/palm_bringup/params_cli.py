@@ -38,7 +38,8 @@ def read_params_file(path: Path, specs: list[NodeSpec]) -> dict[str, set[str]]:
         node = WILDCARD if key == WILDCARD else str(key).lstrip("/")
         if node != WILDCARD and node not in names:
             raise ValueError(
-                f"--params-file '{path}': no node '{key}' in this graph (its nodes: {sorted(names)})"
+                f"--params-file '{path}': no node '{key}' in this graph (its nodes: "
+                f"{sorted(names)})"
             )
         if not isinstance(section, dict) or not isinstance(section.get("ros__parameters"), dict):
             raise ValueError(
@@ -127,7 +128,8 @@ def undeclared(probe, wanted: dict[str, set[str]], nodes: list[str], timeout: fl
             ]
         else:
             reasons += [
-                f"node '{name}' has no parameter '{p}' (it has: {', '.join(sorted(declared[name]))})"
+                f"node '{name}' has no parameter '{p}' (it has: "
+                f"{', '.join(sorted(declared[name]))})"
                 for p in sorted(names - declared[name])
             ]
     return reasons

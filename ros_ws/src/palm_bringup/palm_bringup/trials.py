@@ -375,7 +375,8 @@ def start_ray(address: str | None, cpus: int, dashboard: bool):
 
 
 class TrialRunner:
-    """Runs the trials of one experiment (every cell x every seed) and keeps its index up to date."""
+    """Runs the trials of one experiment (every cell x every seed) and keeps its index up to
+    date."""
 
     def __init__(self, args: argparse.Namespace, trial: Trial = bringup_trial):
         self.args = args

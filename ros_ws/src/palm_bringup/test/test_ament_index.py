@@ -75,8 +75,8 @@ def test_setup_puts_every_interface_the_nodes_use_on_the_ament_index():
     probe = (
         "import sys; from ament_index_python.packages import get_package_share_directory as share; "
         "import os; print(os.environ['AMENT_PREFIX_PATH']); "
-        "[print(os.path.join(share(i.split('/')[0]), *i.split('/')[1:]) + ('.srv' if '/srv/' in i else '.msg')) "
-        "for i in sys.argv[1:]]"
+        "[print(os.path.join(share(i.split('/')[0]), *i.split('/')[1:]) + ('.srv' if '/srv/' in i "
+        "else '.msg')) for i in sys.argv[1:]]"
     )
     out = subprocess.run(
         [

@@ -63,7 +63,7 @@ class ProjectNode(Node):
     def declare_parameters(
         self, namespace: str, parameters: Sequence[tuple], ignore_override: bool = False
     ):
-        """rclpy's declaration, one parameter at a time: an integer start value of a double is
+        """`rclpy`'s declaration, one parameter at a time: an integer start value of a double is
         converted, and a start value rclpy refuses raises BadParameter naming what is allowed."""
         declared = []
         for entry in parameters:

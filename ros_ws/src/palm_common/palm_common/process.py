@@ -21,7 +21,8 @@ PR_SET_PDEATHSIG = 1  # linux/prctl.h
 
 
 def executable_path(package: str, executable: str) -> Path:
-    """Where `ros2 run <package> <executable>` finds the executable: <prefix>/lib/<package>/<exe>."""
+    """Where `ros2 run <package> <executable>` finds the executable:
+    <prefix>/lib/<package>/<exe>."""
     path = Path(get_package_prefix(package)) / "lib" / package / executable
     if not path.is_file() or not os.access(path, os.X_OK):
         raise FileNotFoundError(f"no executable '{executable}' in package '{package}' ({path})")
@@ -122,8 +123,8 @@ def stop_all(children: list[NodeProcess], timeout: float = 10.0, term_wait: floa
 
 
 def _stop_with_parent() -> None:
-    """In the child, before exec: SIGTERM when the parent dies (Linux PR_SET_PDEATHSIG), so a
-    parent killed with SIGKILL (a bringup, a test runner) leaves no node running. Elsewhere a no-op."""
+    """In the child, before exec: SIGTERM when the parent dies (Linux PR_SET_PDEATHSIG), so a parent
+    killed with SIGKILL (a bringup, a test runner) leaves no node running. Elsewhere a no-op."""
     try:
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
     except OSError:

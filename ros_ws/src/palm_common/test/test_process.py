@@ -1,4 +1,5 @@
-"""Child node processes: the environment they get (isolation, the DDS profile, a checked domain) and how they stop."""
+"""Child node processes: the environment they get (isolation, the DDS profile, a checked domain)
+and how they stop."""
 
 import signal
 import subprocess

@@ -1,1 +1,2 @@
-"""Quasistatic multi-contact mechanics of the palm paper, the A* palm pickup planner and the plan_pickup node."""
+"""Quasistatic multi-contact mechanics of the palm paper, the A* palm pickup planner and the
+plan_pickup node."""

@@ -266,7 +266,8 @@ class Solver:
         return float(lo + (hi - lo) * g_lo / (g_lo - g_hi))
 
     def tilt_for(self, palm: PalmPose, near: float | None = None) -> float | None:
-        """The box's tilt held by `palm`: the contact nearest `near`, else where gravity rests it."""
+        """The box's tilt held by `palm`: the contact nearest `near`, else where gravity rests
+        it."""
         if near is not None:
             found = self.contact_tilts(palm, near - self.max_jump, near + self.max_jump)
             close = [t for t, _ in found if abs(t - near) <= self.max_jump]

@@ -55,7 +55,7 @@ _ROT90 = np.array([-1.0, 1.0])
 
 
 def cross2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """z component of the cross product of 2-vectors (broadcasting)."""
+    """`z` component of the cross product of 2-vectors (broadcasting)."""
     a = np.asarray(a, dtype=float)
     b = np.asarray(b, dtype=float)
     return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
@@ -125,7 +125,7 @@ class Contact:
 
     @property
     def tangent(self) -> np.ndarray:
-        """t = R(+90 deg) n: the direction of left sliding (SL)."""
+        """`t = R(+90 deg) n`: the direction of left sliding (SL)."""
         return rot90(self.normal)
 
     def friction_edges(self) -> tuple[np.ndarray, np.ndarray]:

@@ -230,7 +230,8 @@ def draw_force_duals(
 
 
 def paper_example(mu: float = 0.3, fraction: float = 0.7):
-    """The box example used for the docs: a 1 x 1 box leaning at 30 deg, palm under its bottom face."""
+    """The box example used for the docs: a 1 x 1 box leaning at 30 deg, palm under its bottom
+    face."""
     cb = box_in_corner(Box(1.0, 1.0), math.radians(30), mu, mu)
     palm = Contact(cb.bottom_face_point(fraction), cb.bottom_face_normal, mu, "palm")
     return cb, [cb.wall, cb.floor, palm]

@@ -112,7 +112,7 @@ class PalmVelocityCone:
 
 
 def _in_open_cone(rays: np.ndarray, u: np.ndarray) -> bool:
-    """u (unit) in the relative interior of the positive hull of unit rays."""
+    """`u` (unit) in the relative interior of the positive hull of unit rays."""
     first = rays[0]
     if np.all(np.abs(cross2(first, rays)) <= CONE_TOL):
         if abs(float(cross2(first, u))) > CONE_TOL:

@@ -49,7 +49,8 @@ class Outcome:
         forces = ", ".join(f"{k} {v:.2f} N" for k, v in self.contacts.items())
         return (
             f"{'on the palm alone' if self.success else 'NOT on the palm alone'}: {forces}; "
-            f"{self.floor_clearance * 1000:.0f} mm above the floor, {self.wall_clearance * 1000:.0f} mm off the wall"
+            f"{self.floor_clearance * 1000:.0f} mm above the floor, "
+            f"{self.wall_clearance * 1000:.0f} mm off the wall"
         )
 
 

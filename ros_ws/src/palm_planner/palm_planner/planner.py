@@ -1,4 +1,5 @@
-"""The whole palm pickup pipeline: start configuration -> box pose -> A* -> post-processing -> Plan."""
+"""The whole palm pickup pipeline: start configuration -> box pose -> A* -> post-processing ->
+Plan."""
 
 from __future__ import annotations
 
@@ -44,8 +45,8 @@ class Plan:
     def trajectory(
         self, drive_speed: float, arm_speed: float, palm_speed: float
     ) -> list[tuple[float, RobotConfig]]:
-        """(time from start, configuration) at every action boundary: what /palm_planner/plan carries
-        and what an executor interpolates linearly in between."""
+        """(time from start, configuration) at every action boundary: what /palm_planner/plan
+        carries and what an executor interpolates linearly in between."""
         times = np.cumsum([0.0] + self.durations(drive_speed, arm_speed, palm_speed))
         return [(float(t), c) for t, c in zip(times, self.configs())]
 
@@ -111,8 +112,8 @@ def describe_start(start: RobotConfig, state: State | None = None) -> str:
     """The start in words, for failure reasons: a user sees whether the touch was where a plan
     can begin (e.g. the contact too near the palm's tips, docs/planner.md)."""
     text = (
-        f"start {start.distance * 100:.1f} cm from the wall, arm {math.degrees(start.arm):.1f} deg, "
-        f"palm {math.degrees(start.palm):.1f} deg"
+        f"start {start.distance * 100:.1f} cm from the wall, "
+        f"arm {math.degrees(start.arm):.1f} deg, palm {math.degrees(start.palm):.1f} deg"
     )
     if state is None:
         return text

@@ -4,9 +4,9 @@ Both streams are only sampled at a call, so they are polled subscriptions (palm_
 the node runs no Python per message between calls.
 
 The distance from the wall is `wall_along_heading - (x cos yaw + y sin yaw)`: the robot's /odom pose
-projected on its heading, and `wall_along_heading` the wall plane's coordinate along that heading (a parameter, which the
-corner policy sets from its laser; odom starts wherever the robot starts, so the wall's normal is
-the heading, not odom +x). The robot is assumed to face the wall.
+projected on its heading, and `wall_along_heading` the wall plane's coordinate along that heading (a
+parameter, which the corner policy sets from its laser; odom starts wherever the robot starts, so
+the wall's normal is the heading, not odom +x). The robot is assumed to face the wall.
 """
 
 from __future__ import annotations
@@ -153,7 +153,8 @@ class PalmPlannerNode(ProjectNode):
         return SetParametersResult(successful=not problem, reason=problem)
 
     def _cross_problem(self, new: dict) -> str:
-        """Why the parameters, with `new` values, break a cross-parameter rule ('' if they do not)."""
+        """Why the parameters, with `new` values, break a cross-parameter rule ('' if they do
+        not)."""
         lo = new.get("distance_min", self.get_parameter("distance_min").value)
         hi = new.get("distance_max", self.get_parameter("distance_max").value)
         if lo >= hi:
@@ -176,14 +177,17 @@ class PalmPlannerNode(ProjectNode):
             or self._joints is None
             or not {"arm_joint", "palm_joint"} <= set(self._joints.name)
         ):
-            return "no state received yet (need /joint_states with arm_joint and palm_joint, and /odom)"
+            return (
+                "no state received yet "
+                "(need /joint_states with arm_joint and palm_joint, and /odom)"
+            )
         now = self.get_clock().now().nanoseconds * 1e-9
         for topic, msg in (("/joint_states", self._joints), ("/odom", self._odom)):
             age = now - (msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
             if age > self._p("max_state_age"):
                 return (
-                    f"the newest {topic} is {age:.1f} s old (max_state_age {self._p('max_state_age')} s): "
-                    "is the simulator running?"
+                    f"the newest {topic} is {age:.1f} s old (max_state_age "
+                    f"{self._p('max_state_age')} s): is the simulator running?"
                 )
         return ""
 

@@ -387,6 +387,7 @@ def label_regions(
 
 @functools.lru_cache(maxsize=4096)
 def _decode(code: int, n: int) -> tuple[tuple[Mode, ...], tuple[tuple[int, int], ...]]:
-    """Mode tuple of a base-4 code (contact j's mode index is digit j), and (j, mode index) pairs."""
+    """Mode tuple of a base-4 code (contact j's mode index is digit j), and (j, mode index)
+    pairs."""
     idx = tuple((j, (code >> (2 * j)) & 3) for j in range(n))
     return tuple(MODES[m] for _, m in idx), idx

@@ -49,14 +49,14 @@ def test_defaults_match_urdf(offset):
     face = _xyz(_joint(root, "palm_face_joint"))[0]
     tips = _xyz(_joint(root, "palm_tips_joint"))[0]
     heel = _xyz(_joint(root, "palm_heel_joint"))[0]
-    plate = next(l for l in root.iter("link") if l.get("name") == "palm_tips_link")
+    plate = next(link for link in root.iter("link") if link.get("name") == "palm_tips_link")
     size = [float(v) for v in plate.find("collision/geometry/box").get("size").split()]
     assert face + heel - size[0] / 2 == pytest.approx(
         -g.palm_pivot_offset
     )  # heel end, from the pivot
     assert face + tips + size[0] / 2 == pytest.approx(g.palm_length - g.palm_pivot_offset)
     assert size[2] == pytest.approx(g.palm_thickness)
-    base = next(l for l in root.iter("link") if l.get("name") == "base_link")
+    base = next(link for link in root.iter("link") if link.get("name") == "base_link")
     chassis = [float(v) for v in base.find("collision/geometry/box").get("size").split()]
     assert chassis[0] / 2 == pytest.approx(g.base_front)
     for name, limits in (("arm_joint", g.arm_limits), ("palm_joint", g.palm_limits)):

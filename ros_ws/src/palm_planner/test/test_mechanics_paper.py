@@ -86,7 +86,7 @@ def palm_point_velocity(centre, sign, point):
 
 
 def in_open_cone(u, a, b):
-    """u strictly inside the cone of a and b (angle < pi), independent of the library."""
+    """`u` strictly inside the cone of a and b (angle < pi), independent of the library."""
     s = np.sign(cross2(a, b))
     return s != 0 and s * cross2(a, u) > 1e-12 and s * cross2(u, b) > 1e-12
 

@@ -10,7 +10,7 @@ import yaml
 from sim_bridge.world_params import SPECS
 from sim_bridge.worlds import CornerWorld
 
-from palm_planner.configuration import RobotConfig, Solver, Task
+from palm_planner.configuration import Solver, Task
 from palm_planner.open_loop import (
     NOMINAL_SPEEDS,
     corner_world,
@@ -57,7 +57,8 @@ def world(task):
 
 
 def test_start_places_the_box_on_the_palm_against_floor(task, world):
-    """The teleported start is physical: the box leans on palm and floor at about the planned tilt."""
+    """The teleported start is physical: the box leans on palm and floor at about the planned
+    tilt."""
     state = Solver(task).solve(REFERENCE_START)
     place_start(world, state)
     contacts = world.box_contacts()
@@ -101,8 +102,8 @@ def test_joints_follow_the_trajectory(task, plan, world):
 
 
 def test_papers_plan_shape_lifts_the_box_with_the_mid_pivot_robot():
-    """The plan of the mid-pivot robot (TILT-UP first, then LIFT: docs/planner.md) (sim_bridge.worlds.corner_urdf(0.12))
-    lifts the box onto its palm alone."""
+    """The plan of the mid-pivot robot (TILT-UP first, then LIFT: docs/planner.md)
+    (sim_bridge.worlds.corner_urdf(0.12)) lifts the box onto its palm alone."""
     plan = plan_pickup(PAPER_TASK, PAPER_START, PAPER_GEOMETRY)
     assert [s.action for s in plan.steps if not s.post][:1] == ["TILT-UP"]
     result = run_plan(PAPER_TASK, plan, geometry=PAPER_GEOMETRY)

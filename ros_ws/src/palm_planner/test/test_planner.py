@@ -1,6 +1,6 @@
-"""The planner on the reference corner task: order of actions, mechanics along the plan, failures."""
+"""The planner on the reference corner task: order of actions, mechanics along the plan,
+failures."""
 
-import dataclasses
 import math
 
 import numpy as np
@@ -8,7 +8,6 @@ import pytest
 
 from palm_planner.actions import Action, moved
 from palm_planner.configuration import RobotConfig, Solver, Task
-from palm_planner.contact import Mode
 from palm_planner.mechanics import allowed_palm_velocities, is_stable
 from palm_planner.actions import apply
 from palm_planner.planner import (

@@ -1,4 +1,5 @@
-"""plan_pickup over real DDS: no state yet, success, stale state, invalid parameters, an unreachable task."""
+"""plan_pickup over real DDS: no state yet, success, stale state, invalid parameters, an
+unreachable task."""
 
 import time
 

@@ -1,1 +1,2 @@
-"""Refining sequence of controllers (move-to-grasp): control-basis force/position controllers, navigation and the refining-policy state machine."""
+"""Refining sequence of controllers (move-to-grasp): control-basis force/position controllers,
+navigation and the refining-policy state machine."""

@@ -261,7 +261,8 @@ class MotionWindow:
         fastest = max(v for _, v in itertools.islice(self.samples, first, None))
         if entered:
             return fastest
-        # The sample at or before the window's start bounds it; from there on no gap may hide motion.
+        # The sample at or before the window's start bounds it; from there on no gap may hide
+        # motion.
         bound = first if first < len(times) and times[first] == start else first - 1
         observed = bound >= 0 and all(
             b - a <= max_gap for a, b in zip(times[bound:], times[bound + 1 :])

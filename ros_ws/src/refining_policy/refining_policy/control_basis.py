@@ -80,7 +80,7 @@ _EYES: dict[tuple[int, float], np.ndarray] = {}
 
 
 def _scaled_eye(n: int, scale: float) -> np.ndarray:
-    """scale * I (n x n), kept: subject_to needs the same few every cycle. Read-only."""
+    """`scale * I` (n x n), kept: subject_to needs the same few every cycle. Read-only."""
     eye = _EYES.get((n, scale))
     if eye is None:
         eye = _EYES[(n, scale)] = scale * np.eye(n)
@@ -121,7 +121,8 @@ def _row_space(jacobian: np.ndarray) -> np.ndarray | None:
 def _solve_and_rows(
     jacobian: np.ndarray, residual: np.ndarray, damping: float
 ) -> tuple[np.ndarray, np.ndarray]:
-    """(J^+ r with the damped inverse, rows spanning J's row space), as `_svd_inverse` gives them."""
+    """(J^+ r with the damped inverse, rows spanning J's row space), as `_svd_inverse` gives
+    them."""
     rows = _row_space(jacobian)
     if rows is None:
         pinv, rows = _svd_inverse(jacobian, damping)
@@ -276,7 +277,8 @@ def orientation_task(
     gain: float,
     max_rate: float,
 ) -> Task:
-    """pi_r: control frames (k x 3 x 3, angular Jacobians k x 3 x n) toward reference orientations."""
+    """pi_r: control frames (k x 3 x 3, angular Jacobians k x 3 x n) toward reference
+    orientations."""
     rotations, references = np.asarray(rotations, float), np.asarray(references, float)
     k = min(len(rotations), len(references))
     relative = references[:k] @ rotations[:k].transpose(

@@ -64,7 +64,8 @@ class PoseHistory:
         del self.times[:cut], self.poses[:cut]
 
     def at(self, t: float) -> tuple[float, float, float] | None:
-        """The pose at stamp t, interpolated; the oldest/newest one outside the history; None if empty."""
+        """The pose at stamp t, interpolated; the oldest/newest one outside the history; None if
+        empty."""
         if not self.times:
             return None
         i = bisect.bisect_left(self.times, t)

@@ -190,7 +190,8 @@ class Kinematics:
         return out
 
     def clamp_velocity(self, q: np.ndarray, qdot: np.ndarray, dt: float) -> np.ndarray:
-        """Scale `qdot` to the velocity limits (keeping its direction), then stop at position limits."""
+        """Scale `qdot` to the velocity limits (keeping its direction), then stop at position
+        limits."""
         scale = float((np.abs(qdot) / self.velocity_limit).max(initial=0.0))
         if scale > 1.0:
             qdot = qdot / scale

@@ -38,7 +38,8 @@ class PathParams:
     push_margin: float = 0.10
     min_weight: float = 0.2
     #: greedy repair iterations of the direct curve before the lines-and-arcs fallback is tried
-    #: (236 of the benchmark's 300 layouts need at most 4; up to 36 more bought 16 more, at 0.4 ms each)
+    #: (236 of the benchmark's 300 layouts need at most 4; up to 36 more bought 16 more, at
+    #: 0.4 ms each)
     fallback_after: int = 4
 
 

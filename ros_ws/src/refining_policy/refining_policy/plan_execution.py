@@ -115,7 +115,8 @@ class PlanExecutor:
         instead. A cycle the controller refused (a stale input under load) or execute_plan entered
         again is no new plan: restarted half done, it ran again from its start (seed 15 of
         runs/final/corner: mid TILT-UP the palm stepped back 0.2 rad and the box fell 5 cm; with the
-        anchoring, seed 6 after the wheel change: refused, the robot held until the state's timeout)."""
+        anchoring, seed 6 after the wheel change: refused, the robot held until the state's
+        timeout)."""
         if segments is self.plan:
             return
         self.plan = segments
@@ -134,7 +135,8 @@ class PlanExecutor:
         if np.max(np.abs(shift)) > self.gains.max_start_offset:
             raise ValueError(
                 f"plan starts at arm {start[1]:.3f} / palm {start[2]:.3f} rad, the robot is at "
-                f"{arm:.3f} / {palm:.3f} rad (more than {self.gains.max_start_offset:.3f} rad apart)"
+                f"{arm:.3f} / {palm:.3f} rad (more than {self.gains.max_start_offset:.3f} rad "
+                "apart)"
             )
         self.segments = [
             replace(s, start=s.start + shift, end=s.end + shift) for s in self.segments

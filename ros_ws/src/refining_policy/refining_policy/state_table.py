@@ -199,7 +199,8 @@ class RefiningTable:
         return index
 
     def succeeded(self, situation: Situation, slack: float = 0.0) -> bool:
-        """The last state's goal reached, its domain loosened by `slack` (hysteresis) once entered."""
+        """The last state's goal reached, its domain loosened by `slack` (hysteresis) once
+        entered."""
         return self.states[-1].goal_reached(situation, slack)
 
     def index(self, name: str) -> int:
@@ -295,8 +296,8 @@ def platform_table(t: Thresholds = Thresholds()) -> RefiningTable:
     return RefiningTable("platform", _cumulative(rows))
 
 
-#: m/s: the corner's guarded move drives at <= 0.03 m/s and the plan's PUSH at 0.03 m/s plus <= 0.01 m/s
-#: of force offset (turning counted at the half width, as for base_speed)
+#: m/s: the corner's guarded move drives at <= 0.03 m/s and the plan's PUSH at 0.03 m/s plus
+#: <= 0.01 m/s of force offset (turning counted at the half width, as for base_speed)
 CORNER_CREEP_SPEED = 0.05
 
 
@@ -344,8 +345,8 @@ def corner_table(t: Thresholds = Thresholds()) -> RefiningTable:
             "guarded_move",
             [Predicate("c_palms", "==", True)],
             [Predicate("plan_ready", "==", True)],
-            "call /plan_pickup while the guarded move keeps the palm's touch (holding the joints where they "
-            "were measured dropped the touch: the servos sag under the load)",
+            "call /plan_pickup while the guarded move keeps the palm's touch (holding the joints "
+            "where they were measured dropped the touch: the servos sag under the load)",
         ),
         (
             "execute_plan",
@@ -385,7 +386,8 @@ class RefinementMonitor:
     violations: list[Violation] = field(default_factory=list)
 
     def observe(self, index: int, time: float) -> Violation | None:
-        """Record that the robot is in state `index` at `time`; returns a violation if re-entered."""
+        """Record that the robot is in state `index` at `time`; returns a violation if
+        re-entered."""
         if index == self.current:
             return None
         violation = None

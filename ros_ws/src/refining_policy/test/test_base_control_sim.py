@@ -107,9 +107,9 @@ def test_follow_path_tracks_an_arc_within_the_documented_tolerance(probe):
     truth_error = max(distance_to_polyline(p, world) for p in track)
     odom_error = max(distance_to_polyline(p, path) for p in odom)
     print(
-        f"follow_path arc R 1.0 m, 1.9 m long: max cross-track {odom_error * 100:.1f} cm in odometry, "
-        f"{truth_error * 100:.1f} cm in ground truth; end {np.linalg.norm(track[-1] - world[-1]) * 100:.1f} cm "
-        f"from the last pose"
+        f"follow_path arc R 1.0 m, 1.9 m long: max cross-track {odom_error * 100:.1f} cm in "
+        f"odometry, {truth_error * 100:.1f} cm in ground truth; end "
+        f"{np.linalg.norm(track[-1] - world[-1]) * 100:.1f} cm from the last pose"
     )
     assert odom_error < CROSS_TRACK_TOLERANCE
     assert truth_error < CROSS_TRACK_TOLERANCE

@@ -189,7 +189,7 @@ RECORD_EVERY = 5  # cycles; every cycle feeds the next, so a difference shows in
 
 
 def _quaternion_z(yaw: float, roll: float = 0.0) -> tuple[float, float, float, float]:
-    """xyzw of Rz(yaw) Rx(roll): a box estimate slightly off level."""
+    """`xyzw` of Rz(yaw) Rx(roll): a box estimate slightly off level."""
     cz, sz, cx, sx = np.cos(yaw / 2), np.sin(yaw / 2), np.cos(roll / 2), np.sin(roll / 2)
     return (cz * sx, sz * sx, sz * cx, cz * cx)
 
@@ -336,8 +336,8 @@ def _assert_same(got, want, where: str) -> None:
 
 
 def test_cycles_match_the_recorded_outputs():
-    """Commands and status of every mode agree with those recorded before the cycle was made
-    cheaper (docs/controller.md, "Measured"), within 1e-9; record again with `python <this file>`."""
+    """Commands and status of every mode agree with those recorded before the cycle was made cheaper
+    (docs/controller.md, "Measured"), within 1e-9; record again with `python <this file>`."""
     recorded = json.loads(RECORDED.read_text())
     got = run_recorded_scenarios()
     assert sorted(got) == sorted(recorded)

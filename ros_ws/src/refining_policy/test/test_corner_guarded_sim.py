@@ -1,7 +1,7 @@
 """Corner guarded move over DDS with the simulator, then /plan_pickup from the contact it makes.
 
-The simulator's corner world as configured (palm_bringup/config/corner.yaml: the box tilted 15 deg in the
-corner on its chocks); the robot starts facing the wall 0.85 m from it, arm and palm at home.
+The simulator's corner world as configured (palm_bringup/config/corner.yaml: the box tilted 15 deg
+in the corner on its chocks); the robot starts facing the wall 0.85 m from it, arm and palm at home.
 The test plays the policy: mode guarded_move with the box's near bottom edge as the target, then
 asks the planner for a plan from the measured configuration.
 """
@@ -12,7 +12,6 @@ import sys
 import threading
 from pathlib import Path
 
-import numpy as np
 import pytest
 import yaml
 

@@ -28,7 +28,8 @@ def test_first_detection_transforms_to_odom():
 
 
 def test_covariance_is_honest_monte_carlo():
-    """Normalised estimation error squared follows chi-square(4): the covariance is not optimistic."""
+    """Normalised estimation error squared follows chi-square(4): the covariance is not
+    optimistic."""
     rng = np.random.default_rng(1)
     nees = []
     sigma = np.array([0.05, 0.08, 0.03, 0.05])

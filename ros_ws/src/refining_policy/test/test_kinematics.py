@@ -8,21 +8,27 @@ from refining_policy.kinematics import Kinematics
 ARM = """<?xml version="1.0"?>
 <robot name="test_arm">
   <link name="base_link"/>
-  <link name="wheel"/><link name="l1"/><link name="l2"/><link name="coupler"/><link name="palm_link"/>
+  <link name="wheel"/><link name="l1"/><link name="l2"/><link name="coupler"/>
+  <link name="palm_link"/>
   <link name="palm_heel_link"/><link name="palm_tips_link"/>
   <joint name="left_wheel_joint" type="continuous"><parent link="base_link"/><child link="wheel"/>
     <axis xyz="0 1 0"/></joint>
   <joint name="yaw_joint" type="revolute"><parent link="base_link"/><child link="l1"/>
-    <origin xyz="0 0 0.5"/><axis xyz="0 0 1"/><limit lower="-2" upper="2" velocity="1.5" effort="10"/></joint>
+    <origin xyz="0 0 0.5"/><axis xyz="0 0 1"/>
+    <limit lower="-2" upper="2" velocity="1.5" effort="10"/></joint>
   <joint name="arm_joint" type="revolute"><parent link="l1"/><child link="l2"/>
     <axis xyz="0 -1 0"/><limit lower="-1" upper="1.5" velocity="0.8" effort="10"/></joint>
   <joint name="arm_coupler_joint" type="revolute"><parent link="l2"/><child link="coupler"/>
-    <origin xyz="0.6 0 0"/><axis xyz="0 -1 0"/><limit lower="-1.5" upper="1" velocity="0.8" effort="10"/>
+    <origin xyz="0.6 0 0"/><axis xyz="0 -1 0"/>
+    <limit lower="-1.5" upper="1" velocity="0.8" effort="10"/>
     <mimic joint="arm_joint" multiplier="-1" offset="0"/></joint>
   <joint name="palm_joint" type="revolute"><parent link="coupler"/><child link="palm_link"/>
-    <origin xyz="0.1 0 0"/><axis xyz="0 -1 0"/><limit lower="-1" upper="1" effort="10" velocity="0"/></joint>
-  <joint name="heel" type="fixed"><parent link="palm_link"/><child link="palm_heel_link"/><origin xyz="-0.05 0 0"/></joint>
-  <joint name="tips" type="fixed"><parent link="palm_link"/><child link="palm_tips_link"/><origin xyz="0.05 0 0"/></joint>
+    <origin xyz="0.1 0 0"/><axis xyz="0 -1 0"/>
+    <limit lower="-1" upper="1" effort="10" velocity="0"/></joint>
+  <joint name="heel" type="fixed"><parent link="palm_link"/><child link="palm_heel_link"/>
+    <origin xyz="-0.05 0 0"/></joint>
+  <joint name="tips" type="fixed"><parent link="palm_link"/><child link="palm_tips_link"/>
+    <origin xyz="0.05 0 0"/></joint>
 </robot>"""
 
 

@@ -1,5 +1,5 @@
-"""NURBS path: exact NURBS against geomdl, collision repair, minimum turning radius, failures, and the
-lines-and-arcs fallback on the benchmark layouts where the greedy repair failed."""
+"""NURBS path: exact NURBS against geomdl, collision repair, minimum turning radius, failures, and
+the lines-and-arcs fallback on the benchmark layouts where the greedy repair failed."""
 
 import math
 
@@ -201,7 +201,8 @@ def test_approach_path_goes_to_the_via_point_or_the_free_point_beside_it():
 
 
 def ray_cast(obstacles, angles, room):
-    """Ranges from the origin to circles and to a square room (benchmarks/approach_region_cycle.py)."""
+    """Ranges from the origin to circles and to a square room
+    (benchmarks/approach_region_cycle.py)."""
     d = np.column_stack([np.cos(angles), np.sin(angles)])
     with np.errstate(divide="ignore"):
         ranges = np.min(np.abs(room / np.where(np.abs(d) > 1e-12, d, 1e-12)), axis=1)

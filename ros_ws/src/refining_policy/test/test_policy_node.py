@@ -1,4 +1,5 @@
-"""The policy node alone over DDS: idle state latched, parameter refusals, start refused without data."""
+"""The policy node alone over DDS: idle state latched, parameter refusals, start refused without
+data."""
 
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
-from palm_common.process import NodeProcess, isolated_environment, wait_until
+from palm_common.process import NodeProcess, isolated_environment
 
 pytestmark = pytest.mark.ros
 LATCHED = QoSProfile(

@@ -301,7 +301,10 @@ class Robot:
                 return f"{mode} of '{name}' is not finite ({value})"
             joint = self.joints[name]
             if mode == "position" and not joint.lower <= value <= joint.upper:
-                return f"position {value:.4g} of '{name}' outside [{joint.lower:.4g}, {joint.upper:.4g}]"
+                return (
+                    f"position {value:.4g} of '{name}' outside "
+                    f"[{joint.lower:.4g}, {joint.upper:.4g}]"
+                )
             if mode == "velocity" and abs(value) > joint.velocity:
                 return f"velocity {value:.4g} of '{name}' beyond its limit {joint.velocity:.4g}"
             if mode == "effort" and abs(value) > joint.effort:
@@ -395,14 +398,14 @@ class Robot:
     def _set_brake(self, on: bool) -> None:
         """Holds the base where it came to rest while the command is zero, released by any other.
 
-        Without it the idle base crept backwards 0.6 mm/s (corner) and 1.0 mm/s (platform) by
-        ground truth under zero /cmd_vel, its wheels turning backwards with it: with the base
-        pitched onto one caster (the other 2 mm up, docs/simulator.md "Wheels"), 30 solver
-        iterations leave a residual that moves it a little every step. Locking the wheels in
-        position let the base slide instead, velocity damping caught nothing (the drift is not in
-        the step's velocity), friction anchors made it 4x worse; 100 iterations cut it to 2.5 mm per
-        minute, level casters to 6.5 mm but let the wheels spin, and a brake capped at 5 N still
-        let 6 mm through. A fixed constraint to the world capped at the wheels' traction holds it."""
+        Without it the idle base crept backwards 0.6 mm/s (corner) and 1.0 mm/s (platform) by ground
+        truth under zero /cmd_vel, its wheels turning backwards with it: with the base pitched onto
+        one caster (the other 2 mm up, docs/simulator.md "Wheels"), 30 solver iterations leave a
+        residual that moves it a little every step. Locking the wheels in position let the base
+        slide instead, velocity damping caught nothing (the drift is not in the step's velocity),
+        friction anchors made it 4x worse; 100 iterations cut it to 2.5 mm per minute, level casters
+        to 6.5 mm but let the wheels spin, and a brake capped at 5 N still let 6 mm through. A fixed
+        constraint to the world capped at the wheels' traction holds it."""
         if on and self._brake is None:
             pos, orn = p.getBasePositionAndOrientation(self.body, physicsClientId=self.client)
             self._brake = p.createConstraint(

@@ -62,8 +62,8 @@ NODE_PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec(
         "start_paused",
         False,
-        "Start paused: sim time begins at /sim/resume (the bringup does so "
-        "once the recorder is subscribed to every stream, so the bag holds the trial from its start)",
+        "Start paused: sim time begins at /sim/resume (the bringup does so once the recorder is "
+        "subscribed to every stream, so the bag holds the trial from its start)",
         read_only=True,
     ),
     float_param(
@@ -79,8 +79,8 @@ NODE_PARAMETERS: tuple[ParamSpec, ...] = (
         100.0,
         1.0,
         240.0,
-        "/clock rate [Hz sim time]: as high as the fastest "
-        "stream, so a sim-time node's clock (the recorder's log_time) is right to the step of every message",
+        "/clock rate [Hz sim time]: as high as the fastest stream, so a sim-time node's clock (the "
+        "recorder's log_time) is right to the step of every message",
     ),
     float_param("joint_state_rate", 100.0, 1.0, 240.0, "/joint_states rate [Hz sim time]"),
     float_param("odom_rate", 50.0, 1.0, 240.0, "/odom rate [Hz sim time]"),

@@ -71,7 +71,7 @@ def _rotate(q: Sequence[float], v: Sequence[float]) -> tuple[float, float, float
 
 
 def compose(first: Pose, second: Pose) -> Pose:
-    """first * second as (translation, quaternion), in plain floats (one pose: numpy's call
+    """`first * second` as (translation, quaternion), in plain floats (one pose: numpy's call
     overhead would cost more than the arithmetic)."""
     shifted = _rotate(first[1], second[0])
     return (tuple(a + b for a, b in zip(first[0], shifted)), _mul(first[1], second[1]))
@@ -113,7 +113,8 @@ class LinkTree:
                 continue
             if joint.get("type") not in ("revolute", "continuous"):
                 raise ValueError(
-                    f"joint '{joint.get('name')}': only fixed, revolute and continuous joints are supported"
+                    f"joint '{joint.get('name')}': only fixed, revolute and continuous joints are "
+                    "supported"
                 )
             axis = joint.find("axis")
             axes.append(
@@ -172,7 +173,7 @@ class LinkTree:
 def base_transforms(
     base_truth: Pose, odom_x: float, odom_y: float, odom_yaw: float
 ) -> tuple[Pose, Pose]:
-    """world -> odom and odom -> base_link such that their product is the true base pose."""
+    """`world` -> `odom` and `odom` -> `base_link` such that their product is the true base pose."""
     odom_base = (
         (odom_x, odom_y, 0.0),
         (0.0, 0.0, math.sin(odom_yaw / 2.0), math.cos(odom_yaw / 2.0)),

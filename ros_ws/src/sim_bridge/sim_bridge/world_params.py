@@ -156,9 +156,9 @@ WORLD_PARAMETERS: tuple[ParamSpec, ...] = (
         0.0,
         0.0,
         0.6,
-        "corner: > 0 puts two low static chocks under a box tilted in the "
-        "corner (box_tilt > 0, box_wall_gap 0), their far top edges this far from the wall, so the box "
-        "rests tilted by itself (the palm planner's start needs the box tilted; docs/simulator.md) [m]",
+        "corner: > 0 puts two low static chocks under a box tilted in the corner (box_tilt > 0, "
+        "box_wall_gap 0), their far top edges this far from the wall, so the box rests tilted by "
+        "itself (the palm planner's start needs the box tilted; docs/simulator.md) [m]",
         live=False,
     ),
     float_param(
@@ -170,7 +170,8 @@ WORLD_PARAMETERS: tuple[ParamSpec, ...] = (
         "centre line; outside the palm's half-width (0.10 m), inside the box [m]",
         live=False,
     ),
-    # corner: start from a palm plan's configuration (the box already on the palm) instead of far away
+    # corner: start from a palm plan's configuration (the box already on the palm) instead of far
+    # away
     float_param(
         "start_wall_distance",
         0.0,
@@ -224,7 +225,8 @@ WORLD_PARAMETERS: tuple[ParamSpec, ...] = (
         "platform: number of floor obstacles between start and platform",
         live=False,
     ),
-    # friction (PyBullet multiplies the two bodies' coefficients; the box has 1.0, so these are pairwise)
+    # friction (PyBullet multiplies the two bodies' coefficients; the box has 1.0, so these are
+    # pairwise)
     float_param("floor_friction", 0.5, 0.0, 2.0, "Box-floor friction coefficient", live=False),
     float_param(
         "wall_friction", 0.3, 0.0, 2.0, "corner: box-wall friction coefficient", live=False
@@ -365,7 +367,10 @@ def validate(values: dict[str, Value], scenario: str) -> str | None:
         )
     foot = values["box_size_z"] * math.sin(values["box_tilt"])
     if scenario == "corner" and 0.0 < values["box_chock_distance"] <= foot:
-        return "box_chock_distance must be farther from the wall than the tilted box's foot (box_size_z sin(box_tilt))"
+        return (
+            "box_chock_distance must be farther from the wall than the tilted box's foot "
+            "(box_size_z sin(box_tilt))"
+        )
     if scenario == "platform" and values["box_edge_offset"] < values["box_size_x"] / 2 + 0.01:
         return "box_edge_offset must leave the whole box on the platform (>= box_size_x / 2 + 0.01)"
     return None

@@ -130,7 +130,8 @@ class World:
         return self.steps * DT
 
     def update_params(self, changes: dict) -> str | None:
-        """Change parameters (live ones act now, the others at the next reset); reason if refused."""
+        """Change parameters (live ones act now, the others at the next reset); reason if
+        refused."""
         values = dict(self.params)
         values.update(changes)
         reason = world_params.validate(values, self.scenario)
@@ -277,8 +278,9 @@ class World:
                 if point[8] < -START_PENETRATION and (links is None or link in links):
                     (x, y, _), orn = self.robot.base_pose()
                     return (
-                        f"the start pose (x {x:.3f} y {y:.3f} yaw {2.0 * math.atan2(orn[2], orn[3]):.3f}) is not "
-                        f"free: {link} is {-point[8]:.3f} m inside {what}"
+                        f"the start pose (x {x:.3f} y {y:.3f} yaw "
+                        f"{2.0 * math.atan2(orn[2], orn[3]):.3f}) is not free: {link} is "
+                        f"{-point[8]:.3f} m inside {what}"
                     )
         return None
 
@@ -393,13 +395,15 @@ class CornerWorld(World):
         ]
 
     def reset(self, seed: int | None = None) -> None:
-        """As World.reset; with `start_wall_distance` > 0 the arm and palm start at their start values."""
+        """As World.reset; with `start_wall_distance` > 0 the arm and palm start at their start
+        values."""
         super().reset(seed)
         if self.params["start_wall_distance"] > 0.0:
             self.set_arm(self.params["start_arm"], self.params["start_palm"])
 
     def _start_pose(self, rng: np.random.Generator) -> tuple[float, float, float]:
-        """A palm plan's start (facing the wall, `start_wall_distance` from it) or the random start."""
+        """A palm plan's start (facing the wall, `start_wall_distance` from it) or the random
+        start."""
         distance = self.params["start_wall_distance"]
         if distance > 0.0:
             return self.params["wall_x"] - distance, 0.0, 0.0
@@ -427,7 +431,8 @@ class CornerWorld(World):
         return out
 
     def box_start_pose(self) -> tuple[list[float], tuple]:
-        """Box centre and orientation from gap to wall and tilt about y, lowest point on the floor."""
+        """Box centre and orientation from gap to wall and tilt about y, lowest point on the
+        floor."""
         prm = self.params
         size = np.array([prm["box_size_x"], prm["box_size_y"], prm["box_size_z"]])
         corners = (

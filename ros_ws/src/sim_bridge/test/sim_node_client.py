@@ -107,7 +107,8 @@ class SimClient:
         )
 
     def drive_until(self, drive: Twist, condition, within: float, timeout: float = 30.0) -> bool:
-        """Re-send `drive` until `condition()` holds or `within` s of sim time pass; then stop the base."""
+        """Re-send `drive` until `condition()` holds or `within` s of sim time pass; then stop the
+        base."""
         end = self.now() + within
 
         def done():
@@ -140,7 +141,8 @@ class SimClient:
         return future.result().results
 
     def reset(self, **values) -> str:
-        """New trial with these parameters; returns the reset's answer once fresh messages arrive."""
+        """New trial with these parameters; returns the reset's answer once fresh messages
+        arrive."""
         if values:
             assert all(r.successful for r in self.set_params(**values))
         answer = self.call("/sim/reset")

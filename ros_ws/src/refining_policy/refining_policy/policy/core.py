@@ -97,7 +97,8 @@ class PolicyCore:
             self.robot_problem = (
                 f"/robot_description has palms {', '.join(palms) or 'none'}"
                 + (f" (the {robot} robot)" if robot else "")
-                + f", but scenario '{self.cfg['scenario']}' needs {', '.join(self.scenario.palms)}: start the "
+                + f", but scenario '{self.cfg['scenario']}' needs "
+                + f"{', '.join(self.scenario.palms)}: start the "
                 'policy with the scenario\'s parameters file (README, "By hand")'
             )
             return self.robot_problem

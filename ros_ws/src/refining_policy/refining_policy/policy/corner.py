@@ -113,8 +113,9 @@ class PlanPickup(StateBehaviour):
         return ""
 
     def _wall_sent(self, ctx: Cycle) -> str | None:
-        """The planner's `wall_along_heading` set to the wall measured by the laser (the plane's coordinate
-        along the heading in odom), once: '' when accepted, None while waiting, else why not."""
+        """The planner's `wall_along_heading` set to the wall measured by the laser (the plane's
+        coordinate along the heading in odom), once: '' when accepted, None while waiting, else why
+        not."""
         world = ctx.world
         if self.wall_request is None:
             if world.scan is None:

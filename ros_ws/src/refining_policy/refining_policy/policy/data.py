@@ -1,8 +1,8 @@
 """The policy core's inputs and commands: plain decoded data, no ROS types.
 
-At each cycle the node takes what its subscriptions hold, decodes it into `Inputs` and publishes
-the `Commands` the core returns. The asynchronous ROS interactions (the /plan_pickup call, the
-planner's `wall_along_heading` parameter) are requests numbered in the commands and `Answer`s in the inputs of
+At each cycle the node takes what its subscriptions hold, decodes it into `Inputs` and publishes the
+`Commands` the core returns. The asynchronous ROS interactions (the /plan_pickup call, the planner's
+`wall_along_heading` parameter) are requests numbered in the commands and `Answer`s in the inputs of
 a later cycle, so the core never waits and runs the same under pytest as in the node.
 """
 

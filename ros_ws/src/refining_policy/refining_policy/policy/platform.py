@@ -50,7 +50,8 @@ class Comply(BoxPoseState):
 
 
 class Lift(StateBehaviour):
-    """Heel and tips of both palms pressed: the box is fused with its yaw, then lifted and carried."""
+    """Heel and tips of both palms pressed: the box is fused with its yaw, then lifted and
+    carried."""
 
     def __init__(self, row: State) -> None:
         super().__init__(row)

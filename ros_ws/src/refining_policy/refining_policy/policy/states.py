@@ -70,7 +70,8 @@ class Cycle:
         return self.out.call_plan
 
     def set_planner_wall(self, wall: float) -> int:
-        """Ask the node to set the planner's `wall_along_heading`; the answer comes back under the number."""
+        """Ask the node to set the planner's `wall_along_heading`; the answer comes back under the
+        number."""
         request = self.next_request()
         self.out.set_planner_wall = (request, float(wall))
         return request

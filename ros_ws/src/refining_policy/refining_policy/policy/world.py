@@ -57,7 +57,8 @@ def palm_face_distance(
 
 
 class World:
-    """The robot (odometry, joints, palm contacts, laser, controller status) and the box estimate."""
+    """The robot (odometry, joints, palm contacts, laser, controller status) and the box
+    estimate."""
 
     def __init__(self, estimator: EstimatorParams) -> None:
         self.kin: Kinematics | None = None
@@ -241,9 +242,9 @@ class World:
         ]
 
     def scan_in_robot_frame(self) -> Scan:
-        """The latest scan with the laser where it was when the scan was taken, in the robot's
-        frame now: under load a scan arrives a few tenths of a second late, and placed at the
-        current pose while the base turned it rotated the obstacles in the grid by tens of degrees."""
+        """The latest scan with the laser where it was when the scan was taken, in the robot's frame
+        now: under load a scan arrives a few tenths of a second late, and placed at the current pose
+        while the base turned it rotated the obstacles in the grid by tens of degrees."""
         scan, kin, robot = self.scan, self.kin, self.robot
         sx, sy, syaw = 0.0, 0.0, 0.0
         if scan.frame_id and kin.model.existFrame(scan.frame_id):
