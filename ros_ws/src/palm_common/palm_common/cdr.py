@@ -7,6 +7,7 @@ raw take plus these readers skips it (docs/performance.md). The layout is ROS 2'
 its own size from the start of the payload. Checked field for field against rclpy's
 deserialization (palm_common/test/test_cdr.py).
 """
+
 from __future__ import annotations
 
 import struct
@@ -47,7 +48,7 @@ class CdrReader:
 
     def string(self) -> str:
         length = self.uint32()  # includes the terminating NUL
-        text = self.data[self.pos:self.pos + length - 1].decode()
+        text = self.data[self.pos : self.pos + length - 1].decode()
         self.pos += length
         return text
 

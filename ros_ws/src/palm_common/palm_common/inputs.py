@@ -65,7 +65,12 @@ class PolledInputs:
         )
 
     def subscribe(
-        self, msg_type: type[MsgT], topic: str, depth: int, reliable: bool = False, raw: bool = False
+        self,
+        msg_type: type[MsgT],
+        topic: str,
+        depth: int,
+        reliable: bool = False,
+        raw: bool = False,
     ) -> Polled[MsgT]:
         """A subscription keeping the newest `depth` messages until taken; best effort unless
         `reliable` (a reliable reader also matches only reliable writers' full history); `raw`
@@ -75,9 +80,7 @@ class PolledInputs:
             reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
         )
         name = self._owner.resolve_topic_name(topic)
-        return Polled(
-            self._reader.create_subscription(msg_type, name, _never_called, qos, raw=raw)
-        )
+        return Polled(self._reader.create_subscription(msg_type, name, _never_called, qos, raw=raw))
 
     def destroy(self) -> None:
         self._reader.destroy_node()

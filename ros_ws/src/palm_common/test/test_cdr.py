@@ -1,4 +1,5 @@
 """The CDR readers give what rclpy's full deserialization gives, field for field."""
+
 import math
 
 import numpy as np
@@ -44,7 +45,10 @@ def test_wrench_and_pose_with_covariance(frame):
     m.header.stamp, m.header.frame_id = stamp(), frame
     f, tq = m.wrench.force, m.wrench.torque
     f.x, f.y, f.z, tq.x, tq.y, tq.z = RNG.normal(size=6).tolist()
-    assert cdr.wrench_stamped(serialize_message(m)) == (seconds(m.header.stamp), (f.x, f.y, f.z, tq.x, tq.y, tq.z))
+    assert cdr.wrench_stamped(serialize_message(m)) == (
+        seconds(m.header.stamp),
+        (f.x, f.y, f.z, tq.x, tq.y, tq.z),
+    )
     d = PoseWithCovarianceStamped()
     d.header.stamp, d.header.frame_id = stamp(), frame
     d.pose.pose.position.x, d.pose.pose.orientation.w = 1.5, 0.5
@@ -57,8 +61,11 @@ def test_wrench_and_pose_with_covariance(frame):
 @pytest.mark.parametrize("joints", [0, 1, 3, 24])
 def test_joint_state(joints):
     names = [f"joint_{i}" * (i % 3 + 1) for i in range(joints)]
-    m = JointState(name=names, position=RNG.normal(size=joints).tolist(),
-                   velocity=RNG.normal(size=joints).tolist())
+    m = JointState(
+        name=names,
+        position=RNG.normal(size=joints).tolist(),
+        velocity=RNG.normal(size=joints).tolist(),
+    )
     m.header.stamp, m.header.frame_id = stamp(), "x" * joints
     t, got_names, positions = cdr.joint_state(serialize_message(m))
     assert t == seconds(m.header.stamp) and got_names == names
@@ -67,22 +74,47 @@ def test_joint_state(joints):
 
 @pytest.mark.parametrize("frame", FRAMES)
 def test_laser_scan(frame):
-    m = LaserScan(angle_min=-2.3, angle_max=2.3, angle_increment=0.025, scan_time=0.1,
-                  range_min=0.05, range_max=10.0, ranges=RNG.uniform(0, 10, 181).astype(float).tolist())
+    m = LaserScan(
+        angle_min=-2.3,
+        angle_max=2.3,
+        angle_increment=0.025,
+        scan_time=0.1,
+        range_min=0.05,
+        range_max=10.0,
+        ranges=RNG.uniform(0, 10, 181).astype(float).tolist(),
+    )
     m.ranges[3] = math.inf
     m.header.stamp, m.header.frame_id = stamp(), frame
     t, got_frame, fields, ranges = cdr.laser_scan(serialize_message(m))
     assert t == seconds(m.header.stamp) and got_frame == frame
-    sent = (m.angle_min, m.angle_max, m.angle_increment, m.time_increment, m.scan_time,
-            m.range_min, m.range_max)
+    sent = (
+        m.angle_min,
+        m.angle_max,
+        m.angle_increment,
+        m.time_increment,
+        m.scan_time,
+        m.range_min,
+        m.range_max,
+    )
     assert fields == tuple(float(np.float32(v)) for v in sent)  # float32 on the wire
     assert ranges.tolist() == np.float32(m.ranges).tolist()
 
 
 def test_diagnostic_status():
-    m = DiagnosticStatus(level=bytes([2]), name="controller", message="target frame '' refused",
-                         hardware_id="palm_pickup",
-                         values=[KeyValue(key="mode", value="reach"), KeyValue(key="converged", value="false"),
-                                 KeyValue(key="", value="")])
+    m = DiagnosticStatus(
+        level=bytes([2]),
+        name="controller",
+        message="target frame '' refused",
+        hardware_id="palm_pickup",
+        values=[
+            KeyValue(key="mode", value="reach"),
+            KeyValue(key="converged", value="false"),
+            KeyValue(key="", value=""),
+        ],
+    )
     assert cdr.diagnostic_status(serialize_message(m)) == (
-        2, "controller", "target frame '' refused", {"mode": "reach", "converged": "false", "": ""})
+        2,
+        "controller",
+        "target frame '' refused",
+        {"mode": "reach", "converged": "false", "": ""},
+    )

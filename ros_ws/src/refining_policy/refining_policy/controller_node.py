@@ -503,7 +503,9 @@ class ControllerNode(ProjectNode):
             js = JointState(
                 name=list(out.joint_names), position=[float(x) for x in out.joint_positions]
             )
-            js.header.stamp = Time(sec=math.floor(now), nanosec=round((now % 1.0) * 1e9) % 1_000_000_000)
+            js.header.stamp = Time(
+                sec=math.floor(now), nanosec=round((now % 1.0) * 1e9) % 1_000_000_000
+            )
             self._send(self.joint_pub, now, js, key=(tuple(js.name), tuple(js.position)))
         tw = Twist()
         tw.linear.x, tw.angular.z = out.v, out.w

@@ -96,7 +96,9 @@ def _scan(data: bytes | None) -> ScanSample | None:
         return None
     stamp, frame, fields, ranges = cdr.laser_scan(data)
     angle_min, _, increment, _, _, range_min, range_max = fields
-    return ScanSample(stamp, frame, ranges.astype(float), angle_min, increment, range_min, range_max)
+    return ScanSample(
+        stamp, frame, ranges.astype(float), angle_min, increment, range_min, range_max
+    )
 
 
 def _wrench(sensor: str, data: bytes) -> WrenchSample:
@@ -230,7 +232,9 @@ class RefiningPolicy(ProjectNode):
             odom=[_odom(m) for m in self.odom.take_all()],
             joints=_joints(self.joints.take_latest()),
             wrenches=[
-                _wrench(sensor, m) for sensor, polled in self.wrenches.items() for m in polled.take_all()
+                _wrench(sensor, m)
+                for sensor, polled in self.wrenches.items()
+                for m in polled.take_all()
             ],
             scan=_scan(self.scan.take_latest()),
             detections=[_detection(m) for m in self.detections.take_all()],

@@ -132,9 +132,16 @@ def recorded_corner(tmp_path_factory):
         sim = running_sim("corner", tmp, tf_rate=25.0, ground_truth_rate=25.0)
         client = next(sim)
         # the recorder finds topics once they have publishers: wait until it takes both
-        assert wait_until(lambda: all(any(i.node_name == "bag_record" for i in
-                                          client.node.get_subscriptions_info_by_topic(t))
-                                      for t in ("/tf", "/tf_static")), 30.0), "the recorder never subscribed"
+        assert wait_until(
+            lambda: all(
+                any(
+                    i.node_name == "bag_record"
+                    for i in client.node.get_subscriptions_info_by_topic(t)
+                )
+                for t in ("/tf", "/tf_static")
+            ),
+            30.0,
+        ), "the recorder never subscribed"
         yield client, recorder, tmp / "bag"
         sim.close()
     finally:
