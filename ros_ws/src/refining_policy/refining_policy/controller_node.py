@@ -395,7 +395,7 @@ class ControllerNode(ProjectNode):
         self.create_subscription(Path, "/controller/path", self._on_path, COMMAND_QOS)
         self.create_subscription(JointTrajectory, "/palm_planner/plan", self._on_plan, LATCHED_QOS)
         self.create_subscription(String, "/robot_description", self._on_description, LATCHED_QOS)
-        # raw: the cycle reads the stamp, names and positions straight from the bytes (palm_common.cdr)
+        # raw: the cycle reads stamp, names and positions straight from the bytes (palm_common.cdr)
         self.create_subscription(JointState, "/joint_states", self._on_joints, SENSOR_QOS, raw=True)
         self.inputs = PolledInputs(self)
         self.odom = self.inputs.subscribe(Odometry, "/odom", depth=1, raw=True)
