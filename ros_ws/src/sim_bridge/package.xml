@@ -20,6 +20,8 @@
 
   <test_depend>python3-pytest</test_depend>
 
+  <!-- test/test_lint.py runs ruff (requirements.lock pins it; no rosdep key, so no test_depend) -->
+
   <export>
     <build_type>ament_python</build_type>
   </export>
