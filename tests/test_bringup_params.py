@@ -145,9 +145,21 @@ def test_run_trials_passes_files_and_params_on_to_every_bringup(tmp_path):
     from palm_bringup.trials import TrialRunner, parse_args
 
     params = _file(tmp_path, "p.yaml", {"sim_bridge": {"ros__parameters": {"scan_rate": 4.0}}})
-    args = parse_args(["--output", str(tmp_path / "out"), "--trials", "1", "--params-file", str(params),
-                       "--param", "sim:tf_rate:=5.0", "--sweep", "box_mass=1.0,2.0"])
+    args = parse_args(
+        [
+            "--output",
+            str(tmp_path / "out"),
+            "--trials",
+            "1",
+            "--params-file",
+            str(params),
+            "--param",
+            "sim:tf_rate:=5.0",
+            "--sweep",
+            "box_mass=1.0,2.0",
+        ]
+    )
     command = TrialRunner(args).bringup_arguments(3, {"box_mass": "2.0"})
     assert command[command.index("--params-file") + 1] == str(params.resolve())
     params_given = [command[i + 1] for i, a in enumerate(command) if a == "--param"]
-    assert params_given == ["sim:tf_rate:=5.0", "sim:box_mass:=2.0"]   # the cell's value last
+    assert params_given == ["sim:tf_rate:=5.0", "sim:box_mass:=2.0"]  # the cell's value last
