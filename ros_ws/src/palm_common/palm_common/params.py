@@ -21,7 +21,7 @@ import sys
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 
-from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -107,6 +107,16 @@ class ProjectNode(Node):
                 f"got {value!r}"
             )
         return value
+
+    def declare_ranged(self, name: str, default: float, low: float, high: float, text: str) -> None:
+        """A parameter with its range in the descriptor: an integer range for an int default,
+        else a float range (the value a double)."""
+        if isinstance(default, int) and not isinstance(default, bool):
+            rng = {"integer_range": [IntegerRange(from_value=low, to_value=high, step=1)]}
+        else:
+            default = float(default)
+            rng = {"floating_point_range": [FloatingPointRange(from_value=low, to_value=high)]}
+        self.declare_parameter(name, default, ParameterDescriptor(description=text, **rng))
 
     def refuse_start(self, reason: str) -> BadParameter:
         """The error for start values that break the node's own checks (cross-parameter rules)."""

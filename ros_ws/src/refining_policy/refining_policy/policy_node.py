@@ -10,19 +10,15 @@ data, steps the core and publishes its commands; the /plan_pickup call and the p
 from __future__ import annotations
 
 import json
-import math
 import time
 from collections.abc import Callable
 
-import numpy as np
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, Twist, WrenchStamped
 from nav_msgs.msg import OccupancyGrid as GridMsg
 from nav_msgs.msg import Odometry, Path
 from rcl_interfaces.msg import (
-    FloatingPointRange,
-    IntegerRange,
     ParameterDescriptor,
     SetParametersResult,
 )
@@ -30,7 +26,7 @@ from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.task import Future
 from sensor_msgs.msg import JointState, LaserScan
-from std_msgs.msg import Header, String
+from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from palm_common import cdr
@@ -41,13 +37,8 @@ from palm_common.spin import spin_node
 from refining_policy.policy import (
     Answer,
     Commands,
-    Detection,
     Inputs,
-    JointSample,
-    OdomSample,
     PolicyCore,
-    ScanSample,
-    WrenchSample,
     make_config,
 )
 from refining_policy.policy.config import (
@@ -59,59 +50,20 @@ from refining_policy.policy.config import (
     TIMEOUTS,
     defaults,
 )
+from refining_policy.policy_messages import (
+    detection_sample,
+    diagnostics_message,
+    parameters_answer,
+    path_message,
+    estimate_message,
+    grid_message,
+    joint_sample,
+    odom_sample,
+    pose_message,
+    scan_sample,
+    wrench_sample,
+)
 from refining_policy.state_table import TABLES
-
-LEVELS = {"ok": DiagnosticStatus.OK, "warn": DiagnosticStatus.WARN, "error": DiagnosticStatus.ERROR}
-POSE_INDEX = [0, 1, 2, 5]  # x, y, z, yaw of a 6x6 pose covariance
-
-
-def _yaw(q) -> float:
-    """Heading of a quaternion (x, y, z, w) about z (REP 103)."""
-    x, y, z, w = q
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-
-
-# The inputs are taken raw and only the fields the core uses are read (palm_common.cdr): building
-# the whole Python message was most of the node's cost per sample (docs/performance.md).
-def _odom(data: bytes) -> OdomSample:
-    stamp, pose, v, w = cdr.odometry(data)
-    return OdomSample(stamp, pose[0], pose[1], _yaw(pose[3:]), v, w)
-
-
-def _joints(data: bytes | None) -> JointSample | None:
-    if data is None:
-        return None
-    stamp, names, positions = cdr.joint_state(data)
-    return JointSample(tuple(names), tuple(positions.tolist()), stamp)
-
-
-def _detection(data: bytes) -> Detection:
-    stamp, pose, covariance = cdr.pose_with_covariance_stamped(data)
-    cov = np.array(covariance).reshape(6, 6)[np.ix_(POSE_INDEX, POSE_INDEX)]
-    return Detection(stamp, np.array([pose[0], pose[1], pose[2], _yaw(pose[3:])]), cov)
-
-
-def _scan(data: bytes | None) -> ScanSample | None:
-    if data is None:
-        return None
-    stamp, frame, fields, ranges = cdr.laser_scan(data)
-    angle_min, _, increment, _, _, range_min, range_max = fields
-    return ScanSample(
-        stamp, frame, ranges.astype(float), angle_min, increment, range_min, range_max
-    )
-
-
-def _wrench(sensor: str, data: bytes) -> WrenchSample:
-    stamp, wrench = cdr.wrench_stamped(data)
-    return WrenchSample(sensor, stamp, -wrench[2])
-
-
-def _pose(position, yaw: float, stamp) -> PoseStamped:
-    msg = PoseStamped()
-    msg.header.frame_id, msg.header.stamp = "odom", stamp
-    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = (float(v) for v in position)
-    msg.pose.orientation.z, msg.pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
-    return msg
 
 
 class RefiningPolicy(ProjectNode):
@@ -152,9 +104,7 @@ class RefiningPolicy(ProjectNode):
         self.create_service(Trigger, "/refining_policy/start", self._on_start)
         self.create_service(Trigger, "/refining_policy/cancel", self._on_cancel)
         self.plan_client = self.create_client(Trigger, "/plan_pickup")
-        self.planner_params = AsyncParameterClient(
-            self, "palm_planner"
-        )  # corner: the measured wall
+        self.planner_params = AsyncParameterClient(self, "palm_planner")  # corner: the wall
         self.pending: list[tuple[int, Future, Callable]] = []  # requests of the core in flight
 
         self.state_pub.publish(String(data="idle"))
@@ -169,34 +119,15 @@ class RefiningPolicy(ProjectNode):
     # -- parameters ---------------------------------------------------------------------------
     def _declare_parameters(self) -> None:
         self.declare_choice("scenario", "platform", sorted(TABLES), SCENARIO_TEXT)
-        floats = {
-            **PARAMETERS,
-            **{
-                f"timeout_{s}": (t, *TIMEOUT_RANGE, f"time limit of state {s} (s, sim)")
-                for s, t in TIMEOUTS.items()
-            },
-        }
-        for name, (default, low, high, text) in floats.items():
-            self.declare_parameter(
-                name,
-                float(default),
-                ParameterDescriptor(
-                    description=text,
-                    floating_point_range=[FloatingPointRange(from_value=low, to_value=high)],
-                ),
-            )
+        for name, spec in PARAMETERS.items():
+            self.declare_ranged(name, *spec)
+        for state, seconds in TIMEOUTS.items():
+            text = f"time limit of state {state} (s, sim)"
+            self.declare_ranged(f"timeout_{state}", seconds, *TIMEOUT_RANGE, text)
         self.declare_parameter(
             "await_arrival", False, ParameterDescriptor(description=AWAIT_ARRIVAL_TEXT)
         )
-        default, low, high, text = MAX_PATH_ITERATIONS
-        self.declare_parameter(
-            "max_path_iterations",
-            default,
-            ParameterDescriptor(
-                description=text,
-                integer_range=[IntegerRange(from_value=low, to_value=high, step=1)],
-            ),
-        )
+        self.declare_ranged("max_path_iterations", *MAX_PATH_ITERATIONS)
 
     def _values(self) -> dict:
         return {name: self.get_parameter(name).value for name in defaults()}
@@ -229,15 +160,15 @@ class RefiningPolicy(ProjectNode):
         self.pending = [p for p in self.pending if p not in done]
         inputs = Inputs(
             wall_time=time.monotonic(),
-            odom=[_odom(m) for m in self.odom.take_all()],
-            joints=_joints(self.joints.take_latest()),
+            odom=[odom_sample(m) for m in self.odom.take_all()],
+            joints=joint_sample(self.joints.take_latest()),
             wrenches=[
-                _wrench(sensor, m)
+                wrench_sample(sensor, m)
                 for sensor, polled in self.wrenches.items()
                 for m in polled.take_all()
             ],
-            scan=_scan(self.scan.take_latest()),
-            detections=[_detection(m) for m in self.detections.take_all()],
+            scan=scan_sample(self.scan.take_latest()),
+            detections=[detection_sample(m) for m in self.detections.take_all()],
             status=[cdr.diagnostic_status(m)[3] for m in self.status.take_all()],
             plan_service_ready=self.plan_client.service_is_ready(),
             answers=[Answer(request, *decode(future.result())) for request, future, decode in done],
@@ -272,96 +203,34 @@ class RefiningPolicy(ProjectNode):
             self.state_pub.publish(String(data=name))
         stamp = self.get_clock().now().to_msg()
         if out.target is not None:
-            self.target_pub.publish(_pose(out.target.position, out.target.yaw, stamp))
+            self.target_pub.publish(pose_message(out.target.position, out.target.yaw, stamp))
         if out.path is not None:
-            msg = Path()
-            msg.header.frame_id, msg.header.stamp = "odom", stamp
-            msg.poses = [
-                _pose((x, y, 0.0), yaw, stamp)
-                for (x, y), yaw in zip(out.path.points, out.path.yaws)
-            ]
+            msg = path_message(out.path, stamp)
             self.path_pub.publish(msg)
             self.cpath_pub.publish(msg)
         if out.grid is not None:
-            self.grid_pub.publish(self._grid(out, stamp))
+            self.grid_pub.publish(grid_message(out.grid, stamp))
         if out.mode is not None:
             self.mode_pub.publish(String(data=out.mode))
         if out.estimate is not None:
-            self.estimate_pub.publish(self._estimate(out, stamp))
+            self.estimate_pub.publish(estimate_message(out.estimate, stamp))
         for _ in range(3 if out.stop_base else 0):  # belt and braces next to mode hold
             self.cmd_pub.publish(Twist())
         if out.result is not None:
             self.result_pub.publish(String(data=json.dumps(out.result)))
         if out.call_plan is not None:
-            self.pending.append(
-                (
-                    out.call_plan,
-                    self.plan_client.call_async(Trigger.Request()),
-                    lambda r: (r.success, r.message),
-                )
-            )
+            future = self.plan_client.call_async(Trigger.Request())
+            self.pending.append((out.call_plan, future, lambda r: (r.success, r.message)))
         if out.set_planner_wall is not None:
             request, wall = out.set_planner_wall
-            self.pending.append(
-                (
-                    request,
-                    self.planner_params.set_parameters(
-                        [Parameter("wall_along_heading", value=wall)]
-                    ),
-                    lambda r: (
-                        all(x.successful for x in r.results),
-                        next((x.reason for x in r.results if not x.successful), ""),
-                    ),
-                )
+            future = self.planner_params.set_parameters(
+                [Parameter("wall_along_heading", value=wall)]
             )
-
-    @staticmethod
-    def _grid(out: Commands, stamp) -> GridMsg:
-        grid, msg = out.grid, GridMsg()
-        msg.header.frame_id, msg.header.stamp = "odom", stamp
-        msg.info.resolution, msg.info.width, msg.info.height = (
-            grid.resolution,
-            grid.cells,
-            grid.cells,
-        )
-        x, y, yaw = grid.origin
-        msg.info.origin.position.x, msg.info.origin.position.y = x, y
-        msg.info.origin.orientation.z, msg.info.origin.orientation.w = (
-            math.sin(yaw / 2),
-            math.cos(yaw / 2),
-        )
-        msg.data = grid.data
-        return msg
-
-    @staticmethod
-    def _estimate(out: Commands, stamp) -> PoseWithCovarianceStamped:
-        m, msg = out.estimate.mean, PoseWithCovarianceStamped()
-        msg.header.frame_id, msg.header.stamp = "odom", stamp
-        msg.pose.pose.position.x, msg.pose.pose.position.y, msg.pose.pose.position.z = (
-            float(v) for v in m[:3]
-        )
-        msg.pose.pose.orientation.z, msg.pose.pose.orientation.w = (
-            math.sin(m[3] / 2),
-            math.cos(m[3] / 2),
-        )
-        full = np.zeros((6, 6))
-        full[np.ix_(POSE_INDEX, POSE_INDEX)] = out.estimate.cov
-        full[3, 3] = full[4, 4] = 1e6  # roll and pitch are not estimated
-        msg.pose.covariance = full.ravel().tolist()
-        return msg
+            self.pending.append((request, future, parameters_answer))
 
     def _publish_diagnostics(self) -> None:
-        level, message, values = self.core.diagnostics()
-        status = DiagnosticStatus(
-            name="refining_policy",
-            hardware_id="policy",
-            level=LEVELS[level],
-            message=message,
-            values=[KeyValue(key=k, value=v) for k, v in values.items()],
-        )
-        self.diag_pub.publish(
-            DiagnosticArray(header=Header(stamp=self.get_clock().now().to_msg()), status=[status])
-        )
+        stamp = self.get_clock().now().to_msg()
+        self.diag_pub.publish(diagnostics_message(*self.core.diagnostics(), stamp))
 
     def destroy_node(self) -> None:
         self.inputs.destroy()
