@@ -19,9 +19,11 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <!-- palm_planner.open_loop runs a plan in the simulator's physics core (sim_bridge.worlds, no
+       ROS); the planner node itself does not need it -->
+  <exec_depend>sim_bridge</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
-  <test_depend>sim_bridge</test_depend>
 
   <!-- test/test_lint.py runs ruff (requirements.lock pins it; no rosdep key, so no test_depend) -->
 
