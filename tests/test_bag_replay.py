@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import os
 import time
-from pathlib import Path
 
 import pytest
 import rclpy
@@ -21,8 +20,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile
 from std_srvs.srv import Trigger
 
-from ament_index_python.packages import get_package_share_directory
-
+from palm_bringup.graph import scenario_file
 from palm_common.process import NodeProcess, isolated_environment, wait_until
 from palm_bags.bag_reader import BagReader
 
@@ -110,9 +108,7 @@ def test_replayed_sensor_bag_drives_policy_and_controller(tmp_path):
             env=env,
             log_path=tmp_path / "policy.log",
             parameters={"use_sim_time": True},
-            params_files=[
-                Path(get_package_share_directory("refining_policy")) / "config" / "platform.yaml"
-            ],
+            params_files=[scenario_file("platform")],
         ),
         NodeProcess(
             "palm_bags",

@@ -158,16 +158,15 @@ def test_platform_trial(tmp_path, probe):
 def test_cancel_mid_trial_stops_the_robot(tmp_path, probe):
     with start_graph("platform", tmp_path, {"sim": {"seed": 4}}):
         probe.start_trial(60.0)
-        assert wait_until(
-            lambda: "approach_object" in probe.states or "approach_region" in probe.states, 60.0
-        )
-        time.sleep(2.0)
+        assert wait_until(lambda: "approach_object" in probe.states, 60.0), probe.states
         t = time.monotonic()
         ok, message = probe.call("/refining_policy/cancel")
         assert ok, message
         result = probe.wait_result(20.0)
         assert not result["success"] and result["outcome"] == "cancelled"
-        assert result["failure_state"] in ("approach_region", "approach_object")
+        # the trial ends in the state it was in (at 8x the cancel may land a state later)
+        assert result["failure_state"] == probe.states[-2]
+        assert result["failure_state"] in ("approach_object", "reach", "guarded_move")
         assert probe.states[-1] == "cancelled"
         assert_stopped(probe, t)
 

@@ -176,9 +176,13 @@ def test_live_transforms_compose_to_ground_truth_and_every_frame_resolves(record
         )
     client.command(arm_joint=0.3, palm_joint=-0.2)
     client.wait_sim(1.0, drive=Twist(angular=Vector3(z=0.5)))
-    assert wait_until(lambda: static and any((s, "palm") in truth for s in list(tf)), 10.0)
-    stamps = sorted(s for s in list(tf) if all((s, n) in truth for n in ("base", "box", "palm")))
-    assert len(stamps) >= 10
+
+    def common() -> list:  # /tf and ground truth published at the same step
+        return sorted(s for s in list(tf) if all((s, n) in truth for n in ("base", "box", "palm")))
+
+    # the rates differ (tf 20 Hz, the client's ground truth 25 Hz): every 0.2 s sim they meet
+    assert wait_until(lambda: static and len(common()) >= 10, 30.0), len(common())
+    stamps = common()
     tree = _by_child(static[0])
     for s in stamps:
         tree.update(_by_child(tf[s]))
