@@ -25,12 +25,13 @@ from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, WrenchStam
 from nav_msgs.msg import Odometry
 from scipy.spatial.transform import Rotation
 
-from palm_bringup.analysis import from_frame, to_frame, yaw_of
+from palm_bringup.analysis import from_frame, to_frame
 from palm_bringup.graph import scenario_parameters, start_graph
 from palm_common.process import wait_until
 
 sys.path.insert(0, str(Path(__file__).parent))  # the system-test helpers beside this file
 from test_policy_trials import STREAM, Probe  # noqa: E402
+from palm_common.angles import yaw_of
 
 pytestmark = pytest.mark.ros
 CORNER_STATES = [

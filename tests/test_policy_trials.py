@@ -20,6 +20,7 @@ from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from palm_bringup.graph import start_graph
+from palm_common.angles import yaw_of
 from palm_common.process import wait_until
 
 LATCHED = QoSProfile(
@@ -64,7 +65,7 @@ class Probe:
 
     def _on_truth(self, key: str, msg: PoseStamped) -> None:
         p, q = msg.pose.position, msg.pose.orientation
-        yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+        yaw = yaw_of(q.x, q.y, q.z, q.w)
         self.truth.setdefault(key, []).append((p.x, p.y, p.z, yaw))
 
     def _on_cmd(self, msg: Twist) -> None:

@@ -23,6 +23,7 @@ from rosbags.typesys import Stores, get_typestore
 
 from palm_bags.bag_format import BagError
 from palm_bags.bag_reader import BagReader
+from palm_common.angles import wrap, yaw_of
 
 STATE_TOPIC = "/refining_policy/state"
 RESULT_TOPIC = "/refining_policy/result"
@@ -77,10 +78,6 @@ class TrialData:
     odom: Series | None
     estimate: Series | None
     warnings: list[str] = field(default_factory=list)
-
-
-def yaw_of(qx: float, qy: float, qz: float, qw: float) -> float:
-    return math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
 
 
 def _stamp(header) -> float:
@@ -159,10 +156,6 @@ def from_frame(frame: np.ndarray, xy: np.ndarray) -> np.ndarray:
         [frame[0] + c * p[..., 0] - s * p[..., 1], frame[1] + s * p[..., 0] + c * p[..., 1]],
         axis=-1,
     )
-
-
-def wrap(angle: float) -> float:
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def planar(row: np.ndarray) -> np.ndarray:

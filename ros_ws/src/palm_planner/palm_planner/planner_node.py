@@ -27,6 +27,7 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
 
+from palm_common.angles import yaw_of
 from palm_common.inputs import PolledInputs
 from palm_common.params import ProjectNode
 from palm_common.qos import LATCHED_QOS
@@ -199,7 +200,7 @@ class PalmPlannerNode(ProjectNode):
             return response
         joints = dict(zip(self._joints.name, self._joints.position))
         p, q = self._odom.pose.pose.position, self._odom.pose.pose.orientation
-        yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+        yaw = yaw_of(q.x, q.y, q.z, q.w)
         start = RobotConfig(
             self._p("wall_along_heading") - (p.x * math.cos(yaw) + p.y * math.sin(yaw)),
             joints["arm_joint"],

@@ -17,6 +17,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from palm_common.angles import wrap
 
 
 @dataclass(frozen=True)
@@ -41,11 +42,6 @@ class ApproachParams:
         if self.corridor_half_width <= 0 or self.heading_tolerance <= 0:
             out.append("corridor_half_width and heading_tolerance must be positive")
         return out
-
-
-def wrap(angle: float) -> float:
-    """Angle in [-pi, pi)."""
-    return (angle + math.pi) % (2 * math.pi) - math.pi
 
 
 def front_pose(obj: tuple[float, float, float], distance: float) -> tuple[float, float, float]:

@@ -13,11 +13,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-
-
-def wrap(angle: float) -> float:
-    """Angle in (-pi, pi]."""
-    return math.atan2(math.sin(angle), math.cos(angle))
+from palm_common.angles import wrap
 
 
 def clamp(value: float, low: float, high: float) -> float:

@@ -25,6 +25,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from refining_policy.controllers_loop import ControlLoop, LoopSettings
 from palm_common import cdr
+from palm_common.angles import yaw_of
 from palm_common.inputs import PolledInputs
 from palm_common.params import ProjectNode
 from palm_common.qos import COMMAND_QOS, LATCHED_QOS, PUBLISH_QOS, SENSOR_QOS
@@ -479,8 +480,7 @@ class ControllerNode(ProjectNode):
         odom = self.odom.take_latest()
         if odom is not None:
             stamp, (x, y, _, qx, qy, qz, qw), _, _ = cdr.odometry(odom)
-            yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
-            self.loop.on_odom(x, y, yaw, stamp)
+            self.loop.on_odom(x, y, yaw_of(qx, qy, qz, qw), stamp)
         for (palm, sensor), polled in self.wrenches.items():
             wrench = polled.take_latest()
             if wrench is not None:

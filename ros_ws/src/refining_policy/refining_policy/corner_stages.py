@@ -17,8 +17,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from refining_policy.base_control import clamp, wrap
+from refining_policy.base_control import clamp
 from refining_policy.kinematics import Kinematics
+from palm_common.angles import wrap
 
 #: rays within this angle of straight ahead measure the wall (rad)
 WALL_RAY_HALF_ANGLE = math.radians(5.0)

@@ -18,8 +18,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from palm_common.angles import wrap
 
-from refining_policy.approach_object import wrap
 
 X, Y, Z, YAW = range(4)
 

@@ -1,8 +1,8 @@
 """Small conversions from ROS messages that both nodes of this package need."""
 
-import math
+from palm_common.angles import yaw_of as quaternion_yaw
 
 
 def yaw_of(q) -> float:
     """Rotation about z of a geometry_msgs Quaternion (the planar heading, REP 103)."""
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+    return quaternion_yaw(q.x, q.y, q.z, q.w)

@@ -22,7 +22,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from refining_policy.base_control import clamp, wrap
+from refining_policy.base_control import clamp
+from palm_common.angles import wrap
 
 PLAN_JOINTS = ("base_wall_distance", "arm_joint", "palm_joint")
 ACTIONS = {

@@ -17,6 +17,7 @@ from nav_msgs.msg import Path
 from std_msgs.msg import Header
 
 from palm_common import cdr
+from palm_common.angles import yaw_of
 from refining_policy.policy import Detection, JointSample, OdomSample, ScanSample, WrenchSample
 from refining_policy.policy.data import Estimate, GridCommand, PathCommand
 
@@ -24,15 +25,9 @@ POSE_INDEX = [0, 1, 2, 5]  # x, y, z, yaw of a 6x6 pose covariance
 LEVELS = {"ok": DiagnosticStatus.OK, "warn": DiagnosticStatus.WARN, "error": DiagnosticStatus.ERROR}
 
 
-def yaw(q) -> float:
-    """Heading of a quaternion (x, y, z, w) about z (REP 103)."""
-    x, y, z, w = q
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-
-
 def odom_sample(data: bytes) -> OdomSample:
     stamp, pose, v, w = cdr.odometry(data)
-    return OdomSample(stamp, pose[0], pose[1], yaw(pose[3:]), v, w)
+    return OdomSample(stamp, pose[0], pose[1], yaw_of(*pose[3:]), v, w)
 
 
 def joint_sample(data: bytes | None) -> JointSample | None:
@@ -45,7 +40,7 @@ def joint_sample(data: bytes | None) -> JointSample | None:
 def detection_sample(data: bytes) -> Detection:
     stamp, pose, covariance = cdr.pose_with_covariance_stamped(data)
     cov = np.array(covariance).reshape(6, 6)[np.ix_(POSE_INDEX, POSE_INDEX)]
-    return Detection(stamp, np.array([pose[0], pose[1], pose[2], yaw(pose[3:])]), cov)
+    return Detection(stamp, np.array([pose[0], pose[1], pose[2], yaw_of(*pose[3:])]), cov)
 
 
 def scan_sample(data: bytes | None) -> ScanSample | None:

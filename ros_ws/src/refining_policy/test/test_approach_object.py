@@ -11,8 +11,8 @@ from refining_policy.approach_object import (
     approach_reference,
     approach_state,
     front_pose,
-    wrap,
 )
+from palm_common.angles import wrap
 
 OBJ = (0.0, 0.0, 0.0)  # front face normal along +x: the robot approaches from +x
 P = ApproachParams()

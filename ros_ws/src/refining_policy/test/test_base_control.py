@@ -11,8 +11,8 @@ from refining_policy.base_control import (
     TurnDriveTurn,
     TurnDriveTurnGains,
     limit,
-    wrap,
 )
+from palm_common.angles import wrap
 
 DT = 0.01
 LIMITS = BaseLimits()

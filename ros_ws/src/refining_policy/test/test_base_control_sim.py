@@ -18,10 +18,11 @@ import numpy as np
 import pytest
 
 from palm_common.process import wait_until
-from refining_policy.base_control import wrap
+
 
 sys.path.insert(0, str(Path(__file__).parent))  # the shared harness beside this file
 from sim_harness import running  # noqa: E402
+from palm_common.angles import wrap
 
 pytestmark = pytest.mark.ros
 SIM = {

@@ -3,8 +3,9 @@
 import numpy as np
 import pytest
 
-from refining_policy.base_control import wrap
+
 from refining_policy.plan_execution import PlanExecutor, PlanGains, segments_from
+from palm_common.angles import wrap
 
 NAMES = ["base_wall_distance", "arm_joint", "palm_joint"]
 # TILT-UP 10 deg, PUSH 3 cm, LIFT 0.1 rad, PUSH 1 cm (the shape of the paper's plan).

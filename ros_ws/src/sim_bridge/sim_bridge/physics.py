@@ -11,6 +11,8 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as p
 
+from palm_common.angles import yaw_of, yaw_quaternion
+
 DT = 1.0 / 240.0  # fixed physics step [s]
 ROBOT_GROUP = 4  # collision filter group of the robot's links; rays and vision skip it
 WORLD_MASK = 1 | 2  # Bullet's default groups of dynamic and static bodies
@@ -41,13 +43,9 @@ def configure(client: int, solver_iterations: int) -> None:
     )
 
 
-def yaw_quaternion(yaw: float) -> tuple[float, float, float, float]:
-    return (0.0, 0.0, math.sin(yaw / 2.0), math.cos(yaw / 2.0))
-
-
 def quaternion_yaw(q) -> float:
-    x, y, z, w = q
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    """The heading of a PyBullet quaternion tuple (x, y, z, w)."""
+    return yaw_of(*q)
 
 
 def link_frame(client: int, body: int, link: int) -> tuple[tuple, tuple]:

@@ -42,7 +42,7 @@ from sim_bridge import world_params
 from sim_bridge.pacing import Pacer
 from sim_bridge.published import published_line
 from palm_common.dds_profile import with_stream_profile
-from sim_bridge.physics import yaw_quaternion
+from palm_common.angles import yaw_quaternion
 from sim_bridge.sensors import scan_angles
 from sim_bridge.transforms import RobotTf
 from sim_bridge.world_params import ParamSpec, float_param

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 import os
 import re
 import threading
@@ -20,6 +19,7 @@ from sensor_msgs.msg import JointState, LaserScan
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
+from palm_common.angles import yaw_of as quaternion_yaw
 from palm_common.process import NodeProcess, isolated_environment, wait_until
 
 TOPICS = {
@@ -212,4 +212,4 @@ def running_sim(scenario: str, tmp_path: Path, **overrides):
 
 
 def yaw_of(q) -> float:
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+    return quaternion_yaw(q.x, q.y, q.z, q.w)

@@ -15,13 +15,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from refining_policy.approach_object import approach_reference, facing_frame, front_pose, wrap
+from refining_policy.approach_object import approach_reference, facing_frame, front_pose
 from refining_policy.nurbs_path import approach_path
 from refining_policy.occupancy import build_grid, to_ros_data
 from refining_policy.policy.config import Config
 from refining_policy.policy.data import Answer, Commands, GridCommand, PathCommand, Target
 from refining_policy.policy.world import World
 from refining_policy.state_table import Predicate, RefinementMonitor, Situation, State
+from palm_common.angles import wrap
 
 #: streams needed before the first state is known (the first detection places the box)
 STARTING_NEEDS = ("odom", "joint_states", "detection")

@@ -16,7 +16,7 @@ import math
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from refining_policy.approach_object import ArrivalWatch, facing_frame, front_pose, wrap
+from refining_policy.approach_object import ArrivalWatch, facing_frame, front_pose
 from refining_policy.base_control import MotionWindow
 from refining_policy.controllers import box_in_base, palm_references, squeeze_frame
 from refining_policy.estimator import EstimatorParams, ObjectEstimator, PoseHistory
@@ -25,6 +25,7 @@ from refining_policy.occupancy import Scan
 from refining_policy.policy.config import Config
 from refining_policy.policy.data import Inputs, JointSample, OdomSample, ScanSample
 from refining_policy.state_table import ContactSwitch, Predicate, Situation
+from palm_common.angles import wrap
 
 #: the controller modes that drive the base to a pose or along a path
 BASE_MODES = ("turn_drive_turn", "follow_path")
