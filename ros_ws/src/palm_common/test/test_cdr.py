@@ -1,6 +1,7 @@
 """The CDR readers give what rclpy's full deserialization gives, field for field."""
 
 import math
+import struct
 
 import numpy as np
 import pytest
@@ -8,7 +9,7 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseWithCovarianceStamped, WrenchStamped
 from nav_msgs.msg import Odometry
-from rclpy.serialization import serialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState, LaserScan
 
 from palm_common import cdr
@@ -118,3 +119,89 @@ def test_diagnostic_status():
         "target frame '' refused",
         {"mode": "reach", "converged": "false", "": ""},
     )
+
+
+# --- writing: a template's bytes read back as the same message ------------------------------------
+
+
+def same(packed: bytes, message) -> bool:
+    """Whether rclpy reads `packed` back as `message` (its own serialized bytes cannot be
+    compared: their alignment padding and tail are uninitialised memory)."""
+    return deserialize_message(packed, type(message)) == message
+
+
+def test_time_of_matches_a_time_message():
+    for t in (0.0, 1.5, 12.004166666666666, 1e-10, 3.9999999999):
+        sec, nanosec = cdr.time_of(t)
+        assert 0 <= nanosec < 1_000_000_000 and abs(sec + nanosec * 1e-9 - t) <= 1e-9
+
+
+def test_clock_template():
+    from rosgraph_msgs.msg import Clock
+
+    t = stamp()
+    assert same(cdr.clock_template().pack((t.sec, t.nanosec)), Clock(clock=t))
+
+
+@pytest.mark.parametrize("joints", [0, 1, 14, 24])
+def test_joint_state_template(joints):
+    names = [f"joint_{i}_{'x' * (i % 3)}" for i in range(joints)]  # lengths shift alignment
+    q, qd, effort = (RNG.normal(size=joints) for _ in range(3))
+    m = JointState(name=names, position=q.tolist(), velocity=qd.tolist(), effort=effort.tolist())
+    m.header.stamp = stamp()
+    template = cdr.joint_state_template(names)
+    t = (m.header.stamp.sec, m.header.stamp.nanosec)
+    assert same(template.pack(t, q, qd, effort), m)  # numpy arrays
+    assert same(template.pack(t, q.tolist(), qd.tolist(), effort.tolist()), m)
+
+
+@pytest.mark.parametrize("frame", FRAMES)
+def test_odometry_wrench_and_pose_templates(frame):
+    from geometry_msgs.msg import PoseStamped
+
+    m = Odometry(child_frame_id=frame + "_child")
+    m.header.stamp, m.header.frame_id = stamp(), frame
+    pose, twist = RNG.normal(size=7), RNG.normal(size=6)
+    p, q = m.pose.pose.position, m.pose.pose.orientation
+    p.x, p.y, p.z, q.x, q.y, q.z, q.w = pose.tolist()
+    lin, ang = m.twist.twist.linear, m.twist.twist.angular
+    lin.x, lin.y, lin.z, ang.x, ang.y, ang.z = twist.tolist()
+    m.pose.covariance, m.twist.covariance = RNG.normal(size=36), RNG.normal(size=36)
+    t = (m.header.stamp.sec, m.header.stamp.nanosec)
+    packed = cdr.odometry_template(frame, frame + "_child").pack(
+        t, pose, m.pose.covariance, twist, m.twist.covariance
+    )
+    assert same(packed, m)
+
+    w = WrenchStamped()
+    w.header.stamp, w.header.frame_id = m.header.stamp, frame
+    f, tq = w.wrench.force, w.wrench.torque
+    f.x, f.y, f.z, tq.x, tq.y, tq.z = twist.tolist()
+    assert same(cdr.wrench_stamped_template(frame).pack(t, twist.tolist()), w)
+
+    ps = PoseStamped()
+    ps.header.stamp, ps.header.frame_id = m.header.stamp, frame
+    ps.pose = m.pose.pose
+    assert same(cdr.pose_stamped_template(frame).pack(t, pose), ps)
+
+
+@pytest.mark.parametrize("frame", FRAMES)
+def test_laser_scan_template(frame):
+    m = LaserScan(angle_min=-3.0, angle_max=3.0, angle_increment=0.015625, scan_time=0.125)
+    m.header.stamp, m.header.frame_id = stamp(), frame
+    m.range_min, m.range_max = 0.0625, 10.0
+    ranges = RNG.uniform(0.1, 10.0, size=360).astype(np.float32)
+    m.ranges = ranges.tolist()
+    fields = (m.angle_min, m.angle_max, m.angle_increment, 0.0, m.scan_time, 0.0625, 10.0)
+    packed = cdr.laser_scan_template(frame, 360).pack(
+        (m.header.stamp.sec, m.header.stamp.nanosec), fields, ranges
+    )
+    assert same(packed, m)
+
+
+def test_a_slot_refuses_the_wrong_count():
+    template = cdr.joint_state_template(["a", "b"])
+    with pytest.raises(ValueError, match="3 values"):
+        template.pack((0, 0), np.zeros(3), np.zeros(2), np.zeros(2))
+    with pytest.raises(struct.error):
+        template.pack((0, 0), [0.0] * 3, [0.0] * 2, [0.0] * 2)

@@ -42,8 +42,9 @@ from sim_bridge import world_params
 from sim_bridge.pacing import Pacer
 from sim_bridge.published import published_line
 from palm_common.dds_profile import with_stream_profile
-from palm_common.angles import yaw_quaternion
+from palm_common.cdr import time_of
 from sim_bridge.sensors import scan_angles
+from sim_bridge.stream_messages import StreamMessages
 from sim_bridge.transforms import RobotTf
 from sim_bridge.world_params import ParamSpec, float_param
 from sim_bridge.worlds import make_world, urdf_path
@@ -138,8 +139,8 @@ def descriptor(spec: ParamSpec) -> ParameterDescriptor:
 
 
 def stamp(t: float) -> Time:
-    sec = math.floor(t)
-    return Time(sec=int(sec), nanosec=int(round((t - sec) * 1e9)) % 1_000_000_000)
+    sec, nanosec = time_of(t)
+    return Time(sec=sec, nanosec=nanosec)
 
 
 def pose_stamped(t: float, frame: str, pose) -> PoseStamped:
@@ -206,6 +207,9 @@ class SimBridge(ProjectNode):
             name: pub(PoseStamped, f"/sim/ground_truth/{name}", STREAM_QOS)
             for name in self.world.ground_truth()
         }
+        self.messages = StreamMessages(
+            {name: name.split("/")[0] + "_link" for name in self.world.wrench_sensors}
+        )
         self.stream_pubs = [
             self.clock_pub,
             self.joint_pub,
@@ -354,18 +358,26 @@ class SimBridge(ProjectNode):
         return True
 
     def _publish_due(self) -> None:
-        s, t = self.settings, self.world.time
+        s, t, messages = self.settings, self.world.time, self.messages
+        now = time_of(t)
         if self._due("clock", s["clock_rate"]):
-            self._send(self.clock_pub, Clock(clock=stamp(t)))
+            self._send(self.clock_pub, messages.clock(now))
         if self._due("joint_state", s["joint_state_rate"]):
-            names, q, qd, effort = self.world.joint_states()
-            msg = JointState(name=list(names), position=q, velocity=qd, effort=effort)
-            msg.header.stamp = stamp(t)
-            self._send(self.joint_pub, msg)
+            self._send(self.joint_pub, messages.joint_state(now, *self.world.joint_states()))
         if self._due("odom", s["odom_rate"]):
-            self._send(self.odom_pub, self._odometry(t))
+            self._send(self.odom_pub, messages.odometry(now, self.world.robot.odometry))
         if self._due("scan", s["scan_rate"]):
-            self._send(self.scan_pub, self._scan(t, s["scan_rate"]))
+            prm = self.world.params
+            self._send(
+                self.scan_pub,
+                messages.scan(
+                    now,
+                    scan_angles(prm),
+                    1.0 / s["scan_rate"],
+                    (prm["scan_range_min"], prm["scan_range_max"]),
+                    self.world.scan(),
+                ),
+            )
         if self._due("detection", s["detection_rate"]):
             detection = self.world.detect()
             if detection is not None:
@@ -378,16 +390,12 @@ class SimBridge(ProjectNode):
                 self._send(self.detection_pub, msg)
         if self._due("wrench", s["wrench_rate"]):
             for name, wrench in self.world.palm_wrenches().items():
-                msg = WrenchStamped()
-                msg.header.stamp, msg.header.frame_id = stamp(t), name.split("/")[0] + "_link"
-                f, tq = msg.wrench.force, msg.wrench.torque
-                f.x, f.y, f.z, tq.x, tq.y, tq.z = (float(v) for v in wrench)
-                self._send(self.wrench_pubs[name], msg)
+                self._send(self.wrench_pubs[name], messages.wrench(now, name, wrench))
         if self._due("ground_truth", s["ground_truth_rate"]):
             for name, pose in self.world.ground_truth().items():
-                self._send(self.truth_pubs[name], pose_stamped(t, "world", pose))
+                self._send(self.truth_pubs[name], messages.ground_truth(now, pose))
         if s["tf_rate"] > 0.0 and self._due("tf", s["tf_rate"]):
-            self._send(self.tf_pub, self._transforms(t))
+            self._send(self.tf_pub, self._transforms(now))
 
     def _send(self, publisher, msg) -> None:
         publisher.publish(msg)
@@ -413,46 +421,18 @@ class SimBridge(ProjectNode):
             )
         )
 
-    def _odometry(self, t: float) -> Odometry:
-        odo = self.world.robot.odometry
-        msg = Odometry()
-        msg.header.stamp, msg.header.frame_id, msg.child_frame_id = stamp(t), "odom", "base_link"
-        msg.pose.pose.position.x, msg.pose.pose.position.y = odo.x, odo.y
-        o = msg.pose.pose.orientation
-        o.x, o.y, o.z, o.w = yaw_quaternion(odo.yaw)
-        msg.twist.twist.linear.x, msg.twist.twist.angular.z = odo.linear, odo.angular
-        # Row-major 6x6 over (x, y, z, roll, pitch, yaw); the planar base knows z, roll, pitch.
-        for i, row in zip(PLANAR, odo.covariance):
-            for j, value in zip(PLANAR, row):
-                msg.pose.covariance[i * 6 + j] = float(value)
-        msg.twist.covariance[0], msg.twist.covariance[35] = odo.twist_variance
-        return msg
-
-    def _transforms(self, t: float) -> bytes:
+    def _transforms(self, now: tuple[int, int]) -> bytes:
         """The /tf message (CDR bytes) of this instant."""
-        ts, odo = stamp(t), self.world.robot.odometry
+        odo = self.world.robot.odometry
         names, q, _, _ = self.world.joint_states()
         return self.robot_tf.message(
-            ts.sec,
-            ts.nanosec,
+            *now,
             self.world.robot.base_pose(),
             (odo.x, odo.y, odo.yaw),
             names,
             q,
             [self.world.box_pose()],
         )
-
-    def _scan(self, t: float, rate: float) -> LaserScan:
-        prm = self.world.params
-        angles = scan_angles(prm)
-        msg = LaserScan()
-        msg.header.stamp, msg.header.frame_id = stamp(t), "laser_link"
-        msg.angle_min, msg.angle_max = float(angles[0]), float(angles[-1])
-        msg.angle_increment = float(angles[1] - angles[0])
-        msg.scan_time = 1.0 / rate
-        msg.range_min, msg.range_max = prm["scan_range_min"], prm["scan_range_max"]
-        msg.ranges = self.world.scan().astype(float).tolist()
-        return msg
 
 
 def main(args=None) -> None:
