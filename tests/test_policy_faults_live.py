@@ -73,19 +73,22 @@ def test_malformed_commands_are_repaired_and_a_reset_ends_the_trial(tmp_path, pr
     with start_graph("platform", tmp_path, {"sim": {"seed": 3}}):
         probe.start_trial(60.0)
         assert wait_until(lambda: "approach_object" in probe.states, 150.0), probe.states
+        refused_bursts = 0
         for pause in (0.0, 0.3, 1.1):  # several moments of the turn-drive-turn
             time.sleep(pause)
             sent = time.monotonic()
             for msg in BURST:
                 (mode_pub if isinstance(msg, String) else target_pub).publish(msg)
-            assert wait_until(
-                lambda: any(t > sent and level == 2 for t, level, _ in statuses), 5.0
-            ), statuses[-5:]
             # repaired: the controller runs again (OK) and goes on without a refusal
-            assert wait_until(lambda: statuses[-1][0] > sent and statuses[-1][1] == 0, 5.0), (
+            assert wait_until(lambda: statuses[-1][0] > sent + 0.2 and statuses[-1][1] == 0, 5.0), (
                 statuses[-5:]
             )
+            # The policy sends its mode every cycle and a new target whenever the goal moves, so
+            # one of its cycles may land between the burst and the controller's next cycle and
+            # repair the burst before any cycle refuses it; most bursts are refused first.
+            refused_bursts += any(t > sent and level == 2 for t, level, _ in statuses)
             assert probe.result is None, probe.result
+        assert refused_bursts >= 1, statuses[-20:]
         log = (tmp_path / "refining_policy.log").read_text()
         assert "controller error (command): " in log
         assert "sending mode and target again" in log
