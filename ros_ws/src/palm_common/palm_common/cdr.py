@@ -224,17 +224,17 @@ def clock_template() -> CdrTemplate:
     return CdrTemplate().stamp()
 
 
-def joint_state_template(names) -> CdrTemplate:
-    """sensor_msgs/JointState with these names and every position, velocity and effort:
-    pack(stamp, positions, velocities, efforts)."""
+def joint_state_template(names, velocity: bool = True, effort: bool = True) -> CdrTemplate:
+    """sensor_msgs/JointState with these names and every position (and velocity and effort,
+    unless left empty): pack(stamp, positions[, velocities][, efforts])."""
     n = len(names)
     return (
         CdrTemplate()
         .header("")
         .strings(names)
         .float64_sequence(n)
-        .float64_sequence(n)
-        .float64_sequence(n)
+        .float64_sequence(n if velocity else 0)
+        .float64_sequence(n if effort else 0)
     )
 
 

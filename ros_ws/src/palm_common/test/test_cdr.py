@@ -153,6 +153,9 @@ def test_joint_state_template(joints):
     t = (m.header.stamp.sec, m.header.stamp.nanosec)
     assert same(template.pack(t, q, qd, effort), m)  # numpy arrays
     assert same(template.pack(t, q.tolist(), qd.tolist(), effort.tolist()), m)
+    command = JointState(name=names, position=q.tolist())  # a position command
+    command.header.stamp = m.header.stamp
+    assert same(cdr.joint_state_template(names, velocity=False, effort=False).pack(t, q), command)
 
 
 @pytest.mark.parametrize("frame", FRAMES)

@@ -14,7 +14,6 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Twist, WrenchStamped
 from nav_msgs.msg import Odometry, Path
@@ -407,6 +406,7 @@ class ControllerNode(ProjectNode):
         self.last_tick: float | None = None
         self.sent: dict[str, tuple[float, tuple]] = {}  # topic: (sim time, what was sent)
         self.braked = False  # the last cycle only stopped the base after a stall
+        self.command_template: tuple[tuple[str, ...], cdr.CdrTemplate | None] = ((), None)
 
     # --- parameters ----------------------------------------------------------------------------
     def _check_parameters(self, params) -> SetParametersResult:
@@ -500,13 +500,18 @@ class ControllerNode(ProjectNode):
         self.braked = False
         out = self.loop.step(now, min(gap, MAX_CYCLE_GAP * period))
         if out.joint_names:
-            js = JointState(
-                name=list(out.joint_names), position=[float(x) for x in out.joint_positions]
+            names, positions = tuple(out.joint_names), tuple(map(float, out.joint_positions))
+            if self.command_template[0] != names:  # packed bytes: one template per robot
+                self.command_template = (
+                    names,
+                    cdr.joint_state_template(names, velocity=False, effort=False),
+                )
+            self._send(
+                self.joint_pub,
+                now,
+                self.command_template[1].pack(cdr.time_of(now), positions),
+                key=(names, positions),
             )
-            js.header.stamp = Time(
-                sec=math.floor(now), nanosec=round((now % 1.0) * 1e9) % 1_000_000_000
-            )
-            self._send(self.joint_pub, now, js, key=(tuple(js.name), tuple(js.position)))
         tw = Twist()
         tw.linear.x, tw.angular.z = out.v, out.w
         self._send(self.cmd_pub, now, tw, key=(out.v, out.w))
