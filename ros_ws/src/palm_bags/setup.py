@@ -11,6 +11,8 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
         ("share/" + PACKAGE, ["package.xml"]),
+        # Not a console script: its shebang blocks SIGINT/SIGTERM before Python starts.
+        ("lib/" + PACKAGE, ["scripts/bag_record"]),
     ],
     install_requires=["setuptools"],
     zip_safe=True,
@@ -20,7 +22,6 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "bag_record = palm_bags.bag_record:main",
             "bag_play = palm_bags.bag_play:main",
             "bag_info = palm_bags.bag_info:main",
             "bag_reindex = palm_bags.bag_reindex:main",

@@ -3,7 +3,9 @@
 The tools install it first thing in `main`, before rclpy and the message packages are imported
 (1-3 s under load): until then a SIGINT from a Python parent would be a KeyboardInterrupt with
 a traceback, and one from a shell background job (which starts with SIGINT ignored) would be
-lost. Installed, both only set the flag, and the tool closes a complete bag.
+lost. Installed, both only set the flag, and the tool closes a complete bag. bag_record's
+executable blocks both signals from the process's start (scripts/bag_record); StopFlag unblocks
+them once its handlers are set, and one sent meanwhile is delivered then.
 """
 
 from __future__ import annotations
@@ -13,6 +15,8 @@ import signal
 import sys
 import threading
 
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
 
 class StopFlag:
     """Set by SIGINT or SIGTERM, so a tool finishes its bag instead of dying mid-write."""
@@ -20,8 +24,9 @@ class StopFlag:
     def __init__(self) -> None:
         self.event = threading.Event()
         self.signal: int | None = None
-        for sig in (signal.SIGINT, signal.SIGTERM):
+        for sig in STOP_SIGNALS:
             signal.signal(sig, self._on_signal)
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)  # a pending one arrives now
 
     def _on_signal(self, signum, _frame) -> None:
         self.signal = signum

@@ -3,13 +3,15 @@
 Topics are discovered as they appear; each is subscribed raw (serialized CDR, no
 deserialization) with a QoS every publisher is compatible with, taken by the recorder's own loop
 (`recorder.py`) and stamped with the time DDS received it; a writer thread turns them into
-compressed chunks. SIGINT/SIGTERM close a complete bag, at any moment: the handlers are set and
-the bag is created before rclpy is imported.
+compressed chunks. SIGINT/SIGTERM close a complete bag, at any moment: the executable
+(scripts/bag_record) blocks them from the process's start, and the handlers are set, the signals
+unblocked and the bag created before rclpy is imported.
 """
 
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 import time
 from pathlib import Path
@@ -102,6 +104,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"bag_record: error: {err}", file=sys.stderr)
         return 1
     if stop:  # stopped while starting: the bag is empty but complete
+        name = signal.Signals(stop.signal).name
+        print(f"bag_record: {name} before recording began: empty bag", file=sys.stderr)
         return _close(writer, selection, output, subscribed=set())
     import rclpy  # noqa: PLC0415 - after the signal handlers and the bag exist (see module doc)
     from rclpy.signals import SignalHandlerOptions  # noqa: PLC0415

@@ -332,6 +332,48 @@ def test_signal_closes_a_complete_bag_with_everything_delivered(node, tmp_path, 
     assert f"wrote {len(values)} of {len(values)} received" in log(tmp_path, "bag_record")
 
 
+def _ignore_sigint() -> None:
+    """What a shell does for a background job (`bag_record ... &`): SIGINT starts ignored."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+@pytest.mark.parametrize(
+    "sig, delay, background",
+    [(s, d, False) for s in (signal.SIGINT, signal.SIGTERM) for d in (0.05, 0.3, 0.8, 2.0)]
+    + [(signal.SIGINT, d, True) for d in (0.05, 0.8)],
+)
+@pytest.mark.ros
+def test_a_signal_at_any_moment_of_the_start_up_closes_a_complete_bag(
+    tmp_path, sig, delay, background
+):
+    """From the interpreter's start-up (site import and its re-exec, imports, rclpy) to the
+    take loop, SIGINT and SIGTERM end the recorder with exit 0, no traceback and a complete,
+    indexed, empty bag (docs/bags.md, "Signals")."""
+    bag = tmp_path / "bag"
+    output = tmp_path / "bag_record.log"
+    with open(output, "wb") as out:
+        recorder = subprocess.Popen(
+            [str(executable_path("palm_bags", "bag_record")), "-o", str(bag), "/never"],
+            env=isolated_environment(),
+            stdout=out,
+            stderr=subprocess.STDOUT,
+            preexec_fn=_ignore_sigint if background else None,
+        )
+        try:
+            time.sleep(delay)
+            recorder.send_signal(sig)
+            code = recorder.wait(30)
+        finally:
+            recorder.kill()
+            recorder.wait(10)
+    text = output.read_text()
+    assert code == 0 and "Traceback" not in text, text
+    assert "wrote 0 of 0 received messages" in text, text
+    assert (bag / "metadata.yaml").is_file() and BagReader(bag).summary().complete
+    with open(sorted(bag.glob("*.mcap"))[0], "rb") as stream:
+        assert make_reader(stream).get_summary().statistics.message_count == 0
+
+
 @pytest.mark.ros
 def test_sigkill_leaves_every_finished_chunk_readable(node, tmp_path):
     bag = tmp_path / "bag"
