@@ -14,7 +14,6 @@ model, applied to the corner touch before session 4, put it 2.4-4.3 cm off).
 
 from __future__ import annotations
 
-import math
 import sys
 from collections import deque
 from pathlib import Path
@@ -28,6 +27,7 @@ from scipy.spatial.transform import Rotation
 from palm_bringup.analysis import from_frame, to_frame
 from palm_bringup.graph import scenario_parameters, start_graph
 from palm_common.process import wait_until
+from sim_bridge.world_params import chock_layout
 
 sys.path.insert(0, str(Path(__file__).parent))  # the system-test helpers beside this file
 from test_policy_trials import STREAM, Probe  # noqa: E402
@@ -52,8 +52,7 @@ def box_corners(world: dict, position, quaternion) -> np.ndarray:
 def test_corner_trial_from_far_away_ends_with_the_box_on_the_palm(tmp_path):
     world = scenario_parameters("corner", "sim_bridge")
     weight = world["box_mass"] * 9.81
-    tilt, chock_x = world["box_tilt"], world["box_chock_distance"]
-    chock_top = (chock_x - world["box_size_z"] * math.sin(tilt)) * math.tan(tilt)
+    chock_top = chock_layout(world).height + 0.001  # the box's bottom face above the chocks
     policy = scenario_parameters("corner", "refining_policy")
     with start_graph("corner", tmp_path, {"sim": {"seed": 3}}):
         probe = Probe()

@@ -80,8 +80,6 @@ def parameters(node, target: str, names: tuple[str, ...]) -> dict[str, float] | 
 def test_the_box_written_once_reaches_every_node(tmp_path, node):
     config = yaml.safe_load(scenario_file("corner").read_text())
     config["/**"]["ros__parameters"].update(TASK)
-    # a chock far enough out for the taller box's foot (sim validation: box_size_z sin(tilt))
-    config["/**"]["ros__parameters"]["box_chock_distance"] = 0.14
     edited = tmp_path / "corner.yaml"
     edited.write_text(yaml.safe_dump(config))
     box = []

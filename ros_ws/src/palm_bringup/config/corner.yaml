@@ -12,16 +12,18 @@
     # wall/floor/palm 0.1/0.5/0.2). Deviation from the palm paper (docs/planner.md "Reaching the
     # start physically"): the box starts tilted 15 deg in the corner, resting on two low chocks
     # beside the palm's path, because no single-palm procedure tips a flat 16 x 12 cm box on this
-    # floor; it is 0.34 m across (not 0.16) so the chocks (0.1375-0.1625 m off its centre line)
-    # leave the 0.20 m palm 3.75 cm of lateral margin.
+    # floor; it is 0.34 m across (not 0.16) so the chocks (placed from the box: 2 cm inside its
+    # sides, 0.64 of its bottom face's run from the wall, 0.13 m for this box) leave the 0.20 m
+    # palm 3.75 cm of lateral margin. Other boxes: within palm_common.corner_box's supported
+    # ranges (width 0.16-0.20, across 0.32-0.40, height 0.10-0.14 m, mass 0.3-0.8 kg); every node
+    # refuses one outside them at start (docs/planner.md "Box sizes").
     box_size_x: 0.16
     box_size_y: 0.34
     box_size_z: 0.12
     box_mass: 0.5
     box_tilt: 0.2618
     box_wall_gap: 0.0
-    box_chock_distance: 0.13
-    box_chock_offset: 0.15
+    box_chock_position: 0.64
     wall_x: 2.5
     wall_friction: 0.1
     floor_friction: 0.5

@@ -10,6 +10,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from palm_common.corner_box import box_problem
+
 SCENARIOS = ("corner", "platform")
 Value = float | int | str | bool
 
@@ -152,22 +154,15 @@ WORLD_PARAMETERS: tuple[ParamSpec, ...] = (
         live=False,
     ),
     float_param(
-        "box_chock_distance",
+        "box_chock_position",
         0.0,
         0.0,
-        0.6,
+        0.9,
         "corner: > 0 puts two low static chocks under a box tilted in the corner (box_tilt > 0, "
-        "box_wall_gap 0), their far top edges this far from the wall, so the box rests tilted by "
-        "itself (the palm planner's start needs the box tilted; docs/simulator.md) [m]",
-        live=False,
-    ),
-    float_param(
-        "box_chock_offset",
-        0.1275,
-        0.0,
-        0.5,
-        "corner: lateral distance of each chock's centre from the box's "
-        "centre line; outside the palm's half-width (0.10 m), inside the box [m]",
+        "box_wall_gap 0), so the box rests tilted by itself (the palm planner's start needs the "
+        "box tilted; docs/simulator.md): their far top edges this fraction of the tilted bottom "
+        "face's run from its foot at the wall to its near edge, their centres 2 cm inside the "
+        "box's sides (chock_layout: placed from the box, whatever its size)",
         live=False,
     ),
     # corner: start from a palm plan's configuration (the box already on the palm) instead of far
@@ -357,20 +352,71 @@ def validate(values: dict[str, Value], scenario: str) -> str | None:
             return reason
     if values["scan_range_min"] >= values["scan_range_max"]:
         return "scan_range_min must be below scan_range_max"
-    if (
-        scenario == "corner"
-        and values["box_chock_distance"] > 0.0
-        and not (values["box_tilt"] > 0.0 and values["box_wall_gap"] == 0.0)
-    ):
-        return (
-            "box_chock_distance needs the box tilted in the corner (box_tilt > 0, box_wall_gap 0)"
-        )
-    foot = values["box_size_z"] * math.sin(values["box_tilt"])
-    if scenario == "corner" and 0.0 < values["box_chock_distance"] <= foot:
-        return (
-            "box_chock_distance must be farther from the wall than the tilted box's foot "
-            "(box_size_z sin(box_tilt))"
-        )
+    if scenario == "corner" and values["box_chock_position"] > 0.0:
+        problem = chock_problem(values)
+        if problem:
+            return problem
     if scenario == "platform" and values["box_edge_offset"] < values["box_size_x"] / 2 + 0.01:
         return "box_edge_offset must leave the whole box on the platform (>= box_size_x / 2 + 0.01)"
     return None
+
+
+CHOCK_LENGTH = 0.02  # m, along the heading (towards the robot from its far top edge)
+CHOCK_WIDTH = 0.025  # m, across
+CHOCK_INSET = 0.02  # m, each chock's centre inside the box's side
+CHOCK_UNDER_EDGE = 0.005  # m, the chock's near end at least this far inside the box's near edge
+
+
+@dataclass(frozen=True)
+class ChockLayout:
+    """Where the corner box's two chocks go, from the box (`chock_layout`)."""
+
+    distance: float  # m, the chocks' far top edges from the wall
+    height: float  # m, 1 mm under the tilted box's bottom face there
+    offset: float  # m, each chock centre's lateral distance from the box's centre line
+    com_distance: float  # m, the box's centre of mass from the wall (the chocks must be beyond)
+    edge_distance: float  # m, the box's raised near bottom edge from the wall
+
+
+def chock_layout(values: dict[str, Value]) -> ChockLayout:
+    """The chocks for the box of `values` (box_size_x/y/z, box_tilt, box_chock_position): the box
+    leans on the wall with its foot box_size_z sin(tilt) from it and its bottom face rising from
+    there at the tilt; the chocks hold that face at `box_chock_position` of its run, beyond the
+    centre of mass, so the box rests tilted by itself whatever its size."""
+    tilt, depth, height = values["box_tilt"], values["box_size_x"], values["box_size_z"]
+    foot, run = height * math.sin(tilt), depth * math.cos(tilt)
+    distance = foot + values["box_chock_position"] * run
+    return ChockLayout(
+        distance=distance,
+        height=max((distance - foot) * math.tan(tilt) - 0.001, 0.001),
+        offset=values["box_size_y"] / 2 - CHOCK_INSET,
+        com_distance=(foot + run) / 2,
+        edge_distance=foot + run,
+    )
+
+
+def chock_problem(values: dict[str, Value]) -> str:
+    """Why the chocked corner box of `values` cannot be built or picked up ('' if it can): the box
+    tilted in the corner, the chocks beyond its centre of mass and under it, and the box inside
+    the corner pickup's supported range (palm_common.corner_box)."""
+    if not (values["box_tilt"] > 0.0 and values["box_wall_gap"] == 0.0):
+        return (
+            "box_chock_position needs the box tilted in the corner (box_tilt > 0, box_wall_gap 0)"
+        )
+    problem = box_problem(values)
+    if problem:
+        return problem
+    chocks = chock_layout(values)
+    if chocks.distance <= chocks.com_distance + 0.005:
+        return (
+            f"box_chock_position {values['box_chock_position']:g} puts the chocks "
+            f"{chocks.distance:.3f} m from the wall, not beyond the box's centre of mass "
+            f"({chocks.com_distance:.3f} m): the box would fall back flat"
+        )
+    if chocks.distance + CHOCK_LENGTH > chocks.edge_distance - CHOCK_UNDER_EDGE:
+        return (
+            f"box_chock_position {values['box_chock_position']:g} puts the chocks' near ends "
+            f"{chocks.distance + CHOCK_LENGTH:.3f} m from the wall, past the box's near edge "
+            f"({chocks.edge_distance:.3f} m)"
+        )
+    return ""

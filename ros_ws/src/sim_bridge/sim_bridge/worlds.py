@@ -372,26 +372,26 @@ class CornerWorld(World):
         prm, c = self.params, self.client
         wall_x = prm["wall_x"]
         self.walls = _room(c, wall_x - 4.5, wall_x, 2.5, prm["wall_friction"])
-        self.chocks = self._chocks() if prm["box_chock_distance"] > 0.0 else []
+        self.chocks = self._chocks() if prm["box_chock_position"] > 0.0 else []
         return _make_box(c, prm, self.box_start_pose())
 
     def _chocks(self) -> list[int]:
-        """Two static chocks 2 cm long (towards the robot) and 2.5 cm wide under the tilted box,
-        beside the palm's path, their far top edges 1 mm below its bottom face: the box rests on
-        floor, chocks and wall. Tipping the box with the single palm was tried and fails
-        (docs/planner.md "Reaching the start physically")."""
+        """Two static chocks under the tilted box, placed from its size (world_params.chock_layout):
+        beside the palm's path, their far top edges 1 mm below its bottom face beyond its centre of
+        mass, so the box rests on floor, chocks and wall. Tipping the box with the single palm was
+        tried and fails (docs/planner.md "Reaching the start physically")."""
         prm = self.params
-        tilt, x = prm["box_tilt"], prm["box_chock_distance"]
-        height = max((x - prm["box_size_z"] * math.sin(tilt)) * math.tan(tilt) - 0.001, 0.001)
+        chocks = world_params.chock_layout(prm)
+        half_length = world_params.CHOCK_LENGTH / 2
         return [
             _static_box(
                 self.client,
-                [0.01, 0.0125, height / 2],
-                [prm["wall_x"] - x - 0.01, side, height / 2],
+                [half_length, world_params.CHOCK_WIDTH / 2, chocks.height / 2],
+                [prm["wall_x"] - chocks.distance - half_length, side, chocks.height / 2],
                 prm["floor_friction"],
                 (0.4, 0.4, 0.4, 1),
             )
-            for side in (prm["box_chock_offset"], -prm["box_chock_offset"])
+            for side in (chocks.offset, -chocks.offset)
         ]
 
     def reset(self, seed: int | None = None) -> None:

@@ -211,10 +211,7 @@ def test_invalid_parameters_are_refused_with_a_reason_and_change_nothing(corner)
     assert "expected int" in corner.update_params({"scan_rays": 10.5})
     assert "scan_range_min" in corner.update_params({"scan_range_min": 0.9, "scan_range_max": 0.6})
     assert "unknown parameter" in corner.update_params({"gravity": 1.0})
-    assert "needs the box tilted" in corner.update_params({"box_chock_distance": 0.13})
-    assert "tilted box's foot" in corner.update_params(
-        {"box_tilt": 0.26, "box_chock_distance": 0.02}
-    )
+    assert "needs the box tilted" in corner.update_params({"box_chock_position": 0.64})
     assert corner.params == before
     assert corner.update_params({"box_mass": 1.5}) is None and corner.params["box_mass"] == 1.5
     with pytest.raises(ValueError):

@@ -26,7 +26,7 @@ TEST_BOX = {
     "box_size_z": 0.3,
     "box_wall_gap": 0.0,
     "box_tilt": 0.0,
-    "box_chock_distance": 0.0,
+    "box_chock_position": 0.0,
 }
 
 
