@@ -1,8 +1,9 @@
 """Corner-scenario stages of the refining policy and controller (no rclpy).
 
 The palm planner plans in the distance from the wall; the policy measures it with the laser
-(the rays straight ahead pass over the box, which is lower than the laser) and gives the planner
-the wall plane (its `wall_x` parameter) before calling /plan_pickup.
+(the line through the farthest returns ahead: beside the box, and over it when it is lower than
+the laser) and gives the planner the wall plane (its `wall_along_heading` parameter) before
+calling /plan_pickup.
 
 The corner guarded move puts the palm's face under the raised near bottom edge of the box, which
 rests tilted in the corner (on the simulator's chocks: docs/planner.md "Reaching the start
@@ -21,8 +22,14 @@ from refining_policy.base_control import clamp
 from refining_policy.kinematics import Kinematics
 from palm_common.angles import wrap
 
-#: rays within this angle of straight ahead measure the wall (rad)
-WALL_RAY_HALF_ANGLE = math.radians(5.0)
+#: rays within this angle of straight ahead may see the wall (rad): from the guarded move's 0.7 m
+#: off the wall they reach 0.4 m to each side, past a box up to 0.40 m across
+WALL_RAY_HALF_ANGLE = math.radians(30.0)
+#: m: returns ahead this much nearer than the farthest ones are not the wall (a box taller than the
+#: laser plane, 17 cm, stands 10 cm or more in front of it)
+WALL_BAND = 0.04
+#: m: a return this far off the fitted wall line is not the wall (5 mm range noise: 3 sigma)
+WALL_FIT_TOLERANCE = 0.015
 
 
 def wall_x_in_odom(
@@ -34,21 +41,30 @@ def wall_x_in_odom(
     robot: tuple[float, float, float],
 ) -> float | None:
     """The wall plane's coordinate along the robot's heading in odom (x cos yaw + y sin yaw of
-    its points, the robot facing it): the robot's own coordinate plus the median range of the
-    valid rays ahead plus the laser's offset in base_link (None when no ray ahead returns). With
-    odom started at a random pose the wall's normal is the heading, not odom +x."""
+    its points, the robot facing it): the robot's own coordinate plus the wall's distance straight
+    ahead plus the laser's offset in base_link (None when no ray ahead returns). With odom started
+    at a random pose the wall's normal is the heading, not odom +x.
+
+    The wall is the line through the farthest returns within WALL_RAY_HALF_ANGLE, evaluated
+    straight ahead: a box taller than the laser plane hides the rays straight ahead (they measured
+    its near face, 22 cm short of the wall for a 19 x 15 cm box, and the planner refused the start
+    as invalid), so the returns beside it measure the wall, and the line's slope takes out a
+    heading not quite square to the wall."""
     angles = angle_min + angle_increment * np.arange(len(ranges))
     r = np.asarray(ranges, float)
     ahead = (np.abs(angles) <= WALL_RAY_HALF_ANGLE) & np.isfinite(r) & (r < range_max)
     if not np.any(ahead):
         return None
+    along, lateral = r[ahead] * np.cos(angles[ahead]), r[ahead] * np.sin(angles[ahead])
+    wall = along >= np.percentile(along, 90.0) - WALL_BAND
+    distance = float(np.median(along[wall]))
+    for _ in range(2):  # fit, drop what is off the line, fit again
+        if np.count_nonzero(wall) < 3 or np.ptp(lateral[wall]) < 0.05:
+            break
+        slope, distance = (float(v) for v in np.polyfit(lateral[wall], along[wall], 1))
+        wall = np.abs(along - (distance + slope * lateral)) <= WALL_FIT_TOLERANCE
     x, y, yaw = robot
-    return float(
-        x * math.cos(yaw)
-        + y * math.sin(yaw)
-        + np.median(r[ahead] * np.cos(angles[ahead]))
-        + laser_x
-    )
+    return float(x * math.cos(yaw) + y * math.sin(yaw) + distance + laser_x)
 
 
 def near_edge_target(box_xy: tuple[float, float], yaw: float, wall: float) -> np.ndarray:

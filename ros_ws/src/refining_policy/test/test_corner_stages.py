@@ -54,6 +54,26 @@ def test_noise_is_averaged_over_the_rays_ahead():
     assert np.std(errors) < 0.004  # one ray alone has 5 mm
 
 
+@pytest.mark.parametrize("heading_error", [0.0, 0.03, -0.08])
+def test_a_box_taller_than_the_laser_does_not_hide_the_wall(heading_error):
+    """The rays straight ahead return from the box's near face (a 0.34 m wide box 0.22 m in front
+    of the wall, as a 19 x 15 cm box leaning in the corner is at the laser's height); the wall is
+    measured beside it, and a heading not square to the wall does not bias it."""
+    angles = np.linspace(-0.75 * math.pi, 0.75 * math.pi, 181)
+    laser_wall, face = 0.722, 0.722 - 0.22  # along the wall's normal from the laser
+    c, s = np.cos(angles + heading_error), np.sin(angles + heading_error)
+    with np.errstate(divide="ignore"):
+        ranges = np.where(c > 0.05, laser_wall / c, np.inf)
+        to_face = np.where(c > 0.05, face / c, np.inf)
+    on_box = np.abs(to_face * s) < 0.17
+    ranges = np.where(on_box, to_face, ranges)
+    ranges += 0.005 * np.random.default_rng(1).standard_normal(len(angles))
+    assert np.count_nonzero(on_box & (np.abs(angles) < 0.3)) >= 15  # every ray straight ahead
+    wall = wall_x_in_odom(ranges, angles[0], angles[1] - angles[0], 10.0, 0.05, (0.0, 0.0, 0.0))
+    # the wall plane's coordinate along the heading: its distance straight ahead
+    assert wall == pytest.approx(0.05 + laser_wall / math.cos(heading_error), abs=0.004)
+
+
 def test_no_return_ahead_gives_none():
     ranges, a0, da = scan_of_wall(0.772, 0.05)
     ranges[:] = np.inf
