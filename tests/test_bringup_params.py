@@ -160,6 +160,10 @@ def test_run_trials_passes_files_and_params_on_to_every_bringup(tmp_path):
         ]
     )
     command = TrialRunner(args).bringup_arguments(3, {"box_mass": "2.0"})
-    assert command[command.index("--params-file") + 1] == str(params.resolve())
+    files = [command[i + 1] for i, a in enumerate(command) if a == "--params-file"]
+    assert files[0] == str(params.resolve())
     params_given = [command[i + 1] for i, a in enumerate(command) if a == "--param"]
-    assert params_given == ["sim:tf_rate:=5.0", "sim:box_mass:=2.0"]  # the cell's value last
+    assert params_given == ["sim:tf_rate:=5.0"]
+    # the swept box mass is a task quantity: every node gets it, in a /** file after the user's
+    task = yaml.safe_load(Path(files[1]).read_text())
+    assert len(files) == 2 and task == {"/**": {"ros__parameters": {"box_mass": 2.0}}}

@@ -33,7 +33,10 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
+import yaml
+
 from palm_bringup.bringup import SCENARIOS, load_graph
+from palm_bringup.graph import scenario_file
 from palm_common.process import NodeProcess, executable_path, isolated_environment
 
 # Wall seconds a bringup gets beyond its trial timeout to start its nodes and stop them again.
@@ -341,12 +344,33 @@ def sweep_cells(sweep: dict[str, list[str]]) -> list[dict[str, str]]:
     return [dict(zip(sweep, values)) for values in itertools.product(*sweep.values())]
 
 
-def param_arguments(parameters: dict[str, str]) -> list[str]:
-    """A cell's parameters as bringup `--param NODE:NAME:=VALUE` options (world ones: the sim)."""
+def shared_task_keys(scenario: str) -> frozenset[str]:
+    """The task quantities the scenario's file gives every node under `/**` (box size and mass,
+    frictions, wall, chocks): a sweep of one changes it for every node that reads it."""
+    config = yaml.safe_load(scenario_file(scenario).read_text())
+    return frozenset(config.get("/**", {}).get("ros__parameters", {}))
+
+
+def param_arguments(parameters: dict[str, str], shared: frozenset[str] = frozenset()) -> list[str]:
+    """A cell's parameters as bringup `--param NODE:NAME:=VALUE` options (world ones: the sim),
+    but for the task quantities in `shared`, which go to every node in the cell's task file
+    (`task_file`): given to the simulator alone, a box size left the policy's touch and the
+    planner's task on the old box."""
     arguments = []
     for name, value in parameters.items():
-        arguments += ["--param", f"{name if ':' in name else 'sim:' + name}:={value}"]
+        if name not in shared:
+            arguments += ["--param", f"{name if ':' in name else 'sim:' + name}:={value}"]
     return arguments
+
+
+def task_file(parameters: dict[str, str], shared: frozenset[str], path: Path) -> Path | None:
+    """The cell's task quantities (those in `shared`) written under `/**` in a ROS parameters file
+    at `path`, for every node (None when the cell sets none)."""
+    task = {name: yaml.safe_load(value) for name, value in parameters.items() if name in shared}
+    if not task:
+        return None
+    path.write_text(yaml.safe_dump({"/**": {"ros__parameters": task}}, sort_keys=False))
+    return path
 
 
 def start_ray(address: str | None, cpus: int, dashboard: bool):
@@ -427,10 +451,16 @@ class TrialRunner:
             command += ["--real-time-factor", str(args.real_time_factor)]
         for path in args.params_file:  # absolute: a Ray worker may run elsewhere
             command += ["--params-file", str(path.resolve())]
-        # the sweep cell's values win over the fixed --param ones, as they come later
+        # the cell's task quantities in a /** file after the user's files, so every node reads them
+        shared = shared_task_keys(args.scenario)
+        cell = f"cell_{self.cells.index(parameters):03d}" if parameters in self.cells else "cell"
+        task = task_file(parameters, shared, self.output / f"{cell}_task.yaml")
+        if task is not None:
+            command += ["--params-file", str(task)]
+        # the sweep cell's other values win over the fixed --param ones, as they come later
         for entry in args.param:
             command += ["--param", entry]
-        return command + param_arguments(parameters) + args.bringup_arg
+        return command + param_arguments(parameters, shared) + args.bringup_arg
 
     def write_index(self) -> None:
         index = {
