@@ -18,12 +18,6 @@ import rclpy
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, Twist, WrenchStamped
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import (
-    FloatingPointRange,
-    IntegerRange,
-    ParameterDescriptor,
-    SetParametersResult,
-)
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 from rclpy.parameter import Parameter
@@ -34,7 +28,7 @@ from std_msgs.msg import String
 from std_srvs.srv import Trigger
 from tf2_msgs.msg import TFMessage
 
-from palm_common.params import ProjectNode, exit_on_bad_parameter
+from palm_common.params import ParamSpec, ProjectNode, exit_on_bad_parameter
 from palm_common.qos import COMMAND_QOS, LATCHED_QOS, STREAM_QOS
 from palm_common.spin import make_executor, spin_until_shutdown
 from palm_common.throttle import ReasonThrottle
@@ -46,7 +40,7 @@ from palm_common.cdr import time_of
 from sim_bridge.sensors import scan_angles
 from sim_bridge.stream_messages import StreamMessages
 from sim_bridge.transforms import RobotTf
-from sim_bridge.world_params import ParamSpec, float_param
+from sim_bridge.world_params import float_param
 from sim_bridge.worlds import make_world, urdf_path
 
 NODE_PARAMETERS: tuple[ParamSpec, ...] = (
@@ -111,31 +105,8 @@ NODE_PARAMETERS: tuple[ParamSpec, ...] = (
         "The base stops when /cmd_vel is older than this [s sim time]",
     ),
 )
-NODE_SPECS = {spec.name: spec for spec in NODE_PARAMETERS}
 PLANAR = (0, 1, 5)  # x, y, yaw in a 6x6 pose covariance
 STREAMS = ("clock", "joint_state", "odom", "scan", "detection", "wrench", "ground_truth", "tf")
-
-
-def descriptor(spec: ParamSpec) -> ParameterDescriptor:
-    """ROS descriptor (description, range, read-only) of a parameter spec."""
-    desc = ParameterDescriptor(description=spec.description, read_only=spec.read_only)
-    if spec.choices:
-        desc.additional_constraints = "one of: " + ", ".join(spec.choices)
-    if isinstance(spec.default, float) and spec.low is not None:
-        desc.floating_point_range = [
-            FloatingPointRange(from_value=spec.low, to_value=spec.high, step=0.0)
-        ]
-    elif (
-        isinstance(spec.default, int)
-        and not isinstance(spec.default, bool)
-        and spec.low is not None
-    ):
-        desc.integer_range = [
-            IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=1)
-        ]
-    if not spec.live:
-        desc.description += " (applied at the next /sim/reset)"
-    return desc
 
 
 def stamp(t: float) -> Time:
@@ -163,23 +134,20 @@ class SimBridge(ProjectNode):
             sim_time_default=False,
             parameter_overrides=[Parameter("use_sim_time", value=False)],
         )
-        scenario_spec = NODE_SPECS["scenario"]
-        scenario = self.declare_choice(
-            "scenario", scenario_spec.default, scenario_spec.choices, scenario_spec.description
-        )
-        for spec in NODE_PARAMETERS[1:] + world_params.WORLD_PARAMETERS:
-            self.declare_parameter(spec.name, spec.default_for(scenario), descriptor(spec))
-        self.settings = {s.name: self.get_parameter(s.name).value for s in NODE_PARAMETERS}
-        for name, value in self.settings.items():
-            reason = NODE_SPECS[name].check(value)
-            if reason:
-                raise self.refuse_start(reason)
-        world_values = {
-            s.name: self.get_parameter(s.name).value for s in world_params.WORLD_PARAMETERS
+        # the scenario first: the world's defaults depend on it
+        scenario = self.declare_table(NODE_PARAMETERS[:1])["scenario"]
+        self.settings = {
+            "scenario": scenario,
+            **self.declare_table(
+                NODE_PARAMETERS[1:], apply=lambda changes: self.settings.update(changes)
+            ),
         }
-        reason = world_params.validate(world_values, scenario)
-        if reason:
-            raise self.refuse_start(reason)
+        world_values = self.declare_table(
+            world_params.WORLD_PARAMETERS,
+            scenario=scenario,
+            check=lambda values: world_params.validate(values, scenario),
+            apply=self._apply_world,
+        )
         self.lock = threading.Lock()
         self.world = make_world(scenario, world_values, gui=self.settings["gui"])
         problem = self.world.start_problem()
@@ -191,7 +159,6 @@ class SimBridge(ProjectNode):
         self.last_cmd_vel = -math.inf
         self.next_due = dict.fromkeys(STREAMS, 0.0)
         self.published: Counter[str] = Counter()
-        self.add_on_set_parameters_callback(self._on_set_parameters)
 
         pub = self.create_publisher
         self.clock_pub = pub(Clock, "/clock", STREAM_QOS)
@@ -241,22 +208,10 @@ class SimBridge(ProjectNode):
         )
 
     # -- inputs -----------------------------------------------------------------------------
-    def _on_set_parameters(self, params) -> SetParametersResult:
-        node_changes, world_changes = {}, {}
-        for param in params:
-            if param.name in NODE_SPECS:
-                reason = NODE_SPECS[param.name].check(param.value)
-                if reason:
-                    return SetParametersResult(successful=False, reason=reason)
-                node_changes[param.name] = param.value
-            elif param.name in world_params.SPECS:
-                world_changes[param.name] = param.value
+    def _apply_world(self, changes: dict) -> None:
+        """World values the table's check accepted: live ones act now, the others at a reset."""
         with self.lock:
-            reason = self.world.update_params(world_changes) if world_changes else None
-        if reason:
-            return SetParametersResult(successful=False, reason=reason)
-        self.settings.update(node_changes)
-        return SetParametersResult(successful=True)
+            self.world.update_params(changes)  # the same check, on the same values: accepted
 
     def _on_cmd_vel(self, msg: Twist) -> None:
         if not (math.isfinite(msg.linear.x) and math.isfinite(msg.angular.z)):

@@ -1,54 +1,24 @@
-"""The simulator's parameters: one table of names, defaults, ranges and meanings.
+"""The simulator's world parameters: one table of names, defaults, ranges and meanings.
 
 The physics core reads its settings from a plain dict checked by `validate`; the ROS node
-declares its parameters (descriptors, ranges) from the same table and refuses updates with the
-same check, so a range lives in exactly one place.
+declares its parameters (descriptors, ranges) from the same table (`palm_common.param_spec`, the
+project's one scheme) and refuses updates with the same check, so a range lives in exactly one
+place.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from palm_common.corner_box import box_problem
+from palm_common.param_spec import ParamSpec, Value
 
 SCENARIOS = ("corner", "platform")
-Value = float | int | str | bool
 
 
-@dataclass(frozen=True)
-class ParamSpec:
-    """One parameter: default (optionally per scenario), valid range or choices, and meaning."""
-
-    name: str
-    default: Value
-    description: str
-    low: float | None = None
-    high: float | None = None
-    choices: tuple[str, ...] = ()
-    per_scenario: dict[str, Value] = field(default_factory=dict)
-    live: bool = True  # False: takes effect at the next reset (geometry, friction, start pose)
-    read_only: bool = False
-
-    def default_for(self, scenario: str) -> Value:
-        return self.per_scenario.get(scenario, self.default)
-
-    def check(self, value: Value) -> str | None:
-        """Reason the value is invalid, or None."""
-        kind = type(self.default)
-        if kind is float and isinstance(value, int) and not isinstance(value, bool):
-            value = float(value)
-        if type(value) is not kind:
-            return f"{self.name}: expected {kind.__name__}, got {type(value).__name__}"
-        if kind is float and not math.isfinite(value):
-            return f"{self.name}: must be finite, got {value}"
-        if self.choices and value not in self.choices:
-            return f"{self.name}: must be one of {', '.join(self.choices)}, got '{value}'"
-        if self.low is not None and value < self.low:
-            return f"{self.name}: {value} is below the minimum {self.low}"
-        if self.high is not None and value > self.high:
-            return f"{self.name}: {value} is above the maximum {self.high}"
-        return None
+# what a description says of a parameter that takes effect at the next reset (live=False)
+AT_RESET = " (applied at the next /sim/reset)"
 
 
 def float_param(
@@ -64,7 +34,7 @@ def float_param(
     return ParamSpec(
         name,
         float(default),
-        description,
+        description if live else description + AT_RESET,
         float(low),
         float(high),
         per_scenario={k: float(v) for k, v in per_scenario.items()},
@@ -75,7 +45,10 @@ def float_param(
 def int_param(
     name: str, default: int, low: int, high: int, description: str, live: bool = True
 ) -> ParamSpec:
-    return ParamSpec(name, int(default), description, low, high, live=live)
+    """An integer parameter."""
+    return ParamSpec(
+        name, int(default), description if live else description + AT_RESET, low, high, live=live
+    )
 
 
 WORLD_PARAMETERS: tuple[ParamSpec, ...] = (
