@@ -17,7 +17,6 @@ import math
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Twist, WrenchStamped
 from nav_msgs.msg import Odometry, Path
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
@@ -26,7 +25,7 @@ from refining_policy.controllers_loop import ControlLoop, LoopSettings
 from palm_common import cdr
 from palm_common.angles import yaw_of
 from palm_common.inputs import PolledInputs
-from palm_common.params import ProjectNode
+from palm_common.params import ParamSpec, ProjectNode
 from palm_common.qos import COMMAND_QOS, LATCHED_QOS, PUBLISH_QOS, SENSOR_QOS
 from palm_common.spin import spin_node
 from palm_common.throttle import ReasonThrottle
@@ -34,39 +33,46 @@ from palm_common.throttle import ReasonThrottle
 MAX_CYCLE_GAP = 5  # control periods one cycle may integrate over
 STALL_GAP = 0.5  # s sim without a cycle: this process stalled (skipped ticks are shorter)
 
-# name: (settings group or None for top level, field, description, low, high)
-PARAMETERS = {
-    "control_rate": (
-        None,
-        None,
+DEFAULTS = LoopSettings()
+
+
+def _setting(name: str, target: str, description: str, low: float, high: float) -> ParamSpec:
+    """A parameter the node copies into LoopSettings at `target` ("group.field" or "field"),
+    with the LoopSettings default."""
+    group, _, fld = target.rpartition(".")
+    default = getattr(getattr(DEFAULTS, group) if group else DEFAULTS, fld)
+    return ParamSpec(name, float(default), description, low, high, target=target)
+
+
+# The node's parameter table (palm_common.param_spec): the node's own values, then LoopSettings'.
+PARAMETERS: tuple[ParamSpec, ...] = (
+    ParamSpec(
+        "control_rate",
+        100.0,
         "most control cycles per second of sim time; a cycle runs on a /joint_states message (Hz)",
         1.0,
         1000.0,
     ),
-    "status_rate": (
-        None,
-        None,
-        "/controller/status messages per second of sim time (Hz)",
-        0.1,
-        200.0,
+    ParamSpec(
+        "status_rate", 20.0, "/controller/status messages per second of sim time (Hz)", 0.1, 200.0
     ),
-    "keepalive": (
-        None,
-        None,
+    ParamSpec(
+        "keepalive",
+        0.1,
         "an unchanged /cmd_vel or /joint_command is sent again after this "
         "long (s, sim; under the simulator's cmd_vel_timeout)",
         0.01,
         5.0,
     ),
-    "input_timeout": (
-        None,
+    _setting(
+        "input_timeout",
         "input_timeout",
         "joint_states / wrench / odom older than this stop the robot (s)",
         0.01,
         10.0,
     ),
-    "reach_standoff": (
-        None,
+    _setting(
+        "reach_standoff",
         "reach_standoff",
         "reach: palm face distance outside the box side (m)",
         0.0,
@@ -74,316 +80,284 @@ PARAMETERS = {
     ),
     # the task's name (palm_bringup/config/<scenario>.yaml): the palms squeeze the box across its y
     # (the policy approaches its x face, front_angle pi), so half of it is the squeeze's half width
-    "box_size_y": (None, None, "box size along its y, across the squeeze (m)", 0.02, 2.0),
-    "max_joint_lead": (
-        None,
+    ParamSpec(
+        "box_size_y",
+        2.0 * DEFAULTS.box_half_width,
+        "box size along its y, across the squeeze (m)",
+        0.02,
+        2.0,
+    ),
+    _setting(
+        "max_joint_lead",
         "max_joint_lead",
         "max lead of commanded over measured joint position (rad)",
         0.001,
         1.0,
     ),
-    "position_gain": ("arm", "position_gain", "pi_p gain (1/s)", 0.0, 20.0),
-    "max_speed": ("arm", "max_speed", "pi_p speed limit per control point (m/s)", 0.001, 1.0),
-    "orientation_gain": ("arm", "orientation_gain", "pi_r gain (1/s)", 0.0, 20.0),
-    "max_rate": ("arm", "max_rate", "pi_r rate limit (rad/s)", 0.001, 5.0),
-    "force_gain": ("arm", "force_gain", "pi_f admittance (m/s per N)", 0.0, 0.1),
-    "max_force_speed": ("arm", "max_force_speed", "pi_f speed limit (m/s)", 0.001, 0.5),
-    "comply_rotation_gain": (
-        "arm",
+    _setting("position_gain", "arm.position_gain", "pi_p gain (1/s)", 0.0, 20.0),
+    _setting("max_speed", "arm.max_speed", "pi_p speed limit per control point (m/s)", 0.001, 1.0),
+    _setting("orientation_gain", "arm.orientation_gain", "pi_r gain (1/s)", 0.0, 20.0),
+    _setting("max_rate", "arm.max_rate", "pi_r rate limit (rad/s)", 0.001, 5.0),
+    _setting("force_gain", "arm.force_gain", "pi_f admittance (m/s per N)", 0.0, 0.1),
+    _setting("max_force_speed", "arm.max_force_speed", "pi_f speed limit (m/s)", 0.001, 0.5),
+    _setting(
         "comply_rotation_gain",
+        "arm.comply_rotation_gain",
         "comply: palm turn rate per N of heel/tips imbalance (rad/s/N)",
         0.0,
         1.0,
     ),
-    "damping": ("arm", "damping", "damped least-squares factor", 1e-6, 1.0),
-    "contact_threshold": (
-        "arm",
+    _setting("damping", "arm.damping", "damped least-squares factor", 1e-6, 1.0),
+    _setting(
         "contact_threshold",
+        "arm.contact_threshold",
         "normal force above which a sensor is in contact (N)",
         0.01,
         50.0,
     ),
-    "guarded_force": (
-        "arm",
+    _setting(
         "guarded_force",
+        "arm.guarded_force",
         "guarded move: force reference once touching (N)",
         0.01,
         50.0,
     ),
-    "guarded_speed": ("arm", "guarded_speed", "guarded move: approach speed (m/s)", 0.001, 0.5),
-    "guarded_overshoot": (
-        "arm",
+    _setting(
+        "guarded_speed", "arm.guarded_speed", "guarded move: approach speed (m/s)", 0.001, 0.5
+    ),
+    _setting(
         "guarded_overshoot",
+        "arm.guarded_overshoot",
         "guarded move: pi_p goal depth inside the box face (m)",
         0.0,
         0.2,
     ),
-    "comply_force": ("arm", "comply_force", "comply: pressing force per palm (N)", 0.1, 200.0),
-    "lift_force": ("arm", "lift_force", "lift: inward squeezing force per palm (N)", 0.1, 300.0),
-    "lift_speed": ("arm", "lift_speed", "lift: palms' rise speed limit (m/s)", 0.001, 0.5),
-    "lift_grip": (
-        "arm",
+    _setting("comply_force", "arm.comply_force", "comply: pressing force per palm (N)", 0.1, 200.0),
+    _setting(
+        "lift_force", "arm.lift_force", "lift: inward squeezing force per palm (N)", 0.1, 300.0
+    ),
+    _setting("lift_speed", "arm.lift_speed", "lift: palms' rise speed limit (m/s)", 0.001, 0.5),
+    _setting(
         "lift_grip",
+        "arm.lift_grip",
         "lift: fraction of lift_force every palm reaches before rising",
         0.0,
         1.0,
     ),
-    "lift_tolerance": (
-        "arm",
+    _setting(
         "lift_tolerance",
+        "arm.lift_tolerance",
         "lift: converged within this of the goal (m)",
         0.001,
         0.2,
     ),
-    "reach_position_tolerance": (
-        "arm",
+    _setting(
         "reach_position_tolerance",
+        "arm.reach_position_tolerance",
         "reach: converged within (m)",
         0.001,
         0.2,
     ),
-    "reach_angle_tolerance": (
-        "arm",
+    _setting(
         "reach_angle_tolerance",
+        "arm.reach_angle_tolerance",
         "reach: converged within (rad)",
         0.001,
         0.5,
     ),
-    "max_linear": ("base", "max_linear", "base speed limit (m/s)", 0.01, 3.0),
-    "max_angular": ("base", "max_angular", "base turn-rate limit (rad/s)", 0.01, 6.0),
-    "max_linear_acc": ("base", "max_linear_acc", "base acceleration limit (m/s^2)", 0.01, 20.0),
-    "max_angular_acc": (
-        "base",
+    _setting("max_linear", "base.max_linear", "base speed limit (m/s)", 0.01, 3.0),
+    _setting("max_angular", "base.max_angular", "base turn-rate limit (rad/s)", 0.01, 6.0),
+    _setting(
+        "max_linear_acc", "base.max_linear_acc", "base acceleration limit (m/s^2)", 0.01, 20.0
+    ),
+    _setting(
         "max_angular_acc",
+        "base.max_angular_acc",
         "base angular acceleration limit (rad/s^2)",
         0.01,
         50.0,
     ),
-    "lookahead": (
-        "path",
+    _setting(
         "lookahead",
+        "path.lookahead",
         "follow_path: via point distance ahead on the path (m)",
         0.05,
         5.0,
     ),
-    "path_linear_gain": (
-        "path",
-        "linear_gain",
+    _setting(
+        "path_linear_gain",
+        "path.linear_gain",
         "follow_path: P gain on via-point distance (1/s)",
         0.0,
         20.0,
     ),
-    "path_heading_gain": (
-        "path",
-        "heading_gain",
-        "follow_path: P gain on heading (1/s)",
-        0.0,
-        20.0,
+    _setting(
+        "path_heading_gain", "path.heading_gain", "follow_path: P gain on heading (1/s)", 0.0, 20.0
     ),
-    "path_heading_d_gain": (
-        "path",
-        "heading_d_gain",
-        "follow_path: D gain on heading (s)",
-        0.0,
-        5.0,
+    _setting(
+        "path_heading_d_gain", "path.heading_d_gain", "follow_path: D gain on heading (s)", 0.0, 5.0
     ),
-    "path_goal_tolerance": (
-        "path",
-        "goal_tolerance",
+    _setting(
+        "path_goal_tolerance",
+        "path.goal_tolerance",
         "follow_path: converged within (m)",
         0.005,
         2.0,
     ),
-    "tdt_linear_gain": ("tdt", "linear_gain", "turn_drive_turn: drive gain (1/s)", 0.0, 20.0),
-    "tdt_angular_gain": ("tdt", "angular_gain", "turn_drive_turn: turn gain (1/s)", 0.0, 20.0),
-    "tdt_position_tolerance": (
-        "tdt",
-        "position_tolerance",
+    _setting("tdt_linear_gain", "tdt.linear_gain", "turn_drive_turn: drive gain (1/s)", 0.0, 20.0),
+    _setting("tdt_angular_gain", "tdt.angular_gain", "turn_drive_turn: turn gain (1/s)", 0.0, 20.0),
+    _setting(
+        "tdt_position_tolerance",
+        "tdt.position_tolerance",
         "turn_drive_turn: converged within (m)",
         0.002,
         1.0,
     ),
-    "tdt_angle_tolerance": (
-        "tdt",
-        "angle_tolerance",
+    _setting(
+        "tdt_angle_tolerance",
+        "tdt.angle_tolerance",
         "turn_drive_turn: converged within (rad)",
         0.002,
         1.0,
     ),
-    "tdt_drive_heading_tolerance": (
-        "tdt",
-        "drive_heading_tolerance",
+    _setting(
+        "tdt_drive_heading_tolerance",
+        "tdt.drive_heading_tolerance",
         "turn_drive_turn: turn first if the goal bearing exceeds (rad)",
         0.01,
         1.5,
     ),
-    "plan_base_speed": ("plan", "base_speed", "execute_plan: PUSH/PULL speed (m/s)", 0.001, 0.5),
-    "plan_joint_speed": (
-        "plan",
-        "joint_speed",
+    _setting(
+        "plan_base_speed", "plan.base_speed", "execute_plan: PUSH/PULL speed (m/s)", 0.001, 0.5
+    ),
+    _setting(
+        "plan_joint_speed",
+        "plan.joint_speed",
         "execute_plan: LIFT/LOWER/TILT speed (rad/s)",
         0.001,
         2.0,
     ),
-    "plan_force": (
-        "plan",
-        "force_reference",
+    _setting(
+        "plan_force",
+        "plan.force_reference",
         "execute_plan: palm normal force to keep (N)",
         0.0,
         100.0,
     ),
-    "plan_force_gain": (
-        "plan",
-        "force_gain",
-        "execute_plan: base admittance (m/s per N)",
-        0.0,
-        0.1,
+    _setting(
+        "plan_force_gain", "plan.force_gain", "execute_plan: base admittance (m/s per N)", 0.0, 0.1
     ),
-    "plan_max_force_offset": (
-        "plan",
-        "max_force_offset",
+    _setting(
+        "plan_max_force_offset",
+        "plan.max_force_offset",
         "execute_plan: max base offset for force (m)",
         0.0,
         0.2,
     ),
-    "plan_max_start_offset": (
-        "plan",
-        "max_start_offset",
+    _setting(
+        "plan_max_start_offset",
+        "plan.max_start_offset",
         "execute_plan: refuse a plan whose arm/palm start is farther than this from the measured "
         "joints (rad)",
         0.001,
         0.5,
     ),
-    "corner_palm_angle": (
-        "corner",
-        "palm_angle",
+    _setting(
+        "corner_palm_angle",
+        "corner.palm_angle",
         "corner guarded_move: palm pitch for the contact (rad, tips down < 0)",
         -1.5,
         1.5,
     ),
-    "corner_contact_offset": (
-        "corner",
-        "contact_offset",
+    _setting(
+        "corner_contact_offset",
+        "corner.contact_offset",
         "corner guarded_move: contact point from the palm centre towards the tips (m)",
         -0.12,
         0.12,
     ),
-    "corner_approach_height": (
-        "corner",
-        "approach_height",
+    _setting(
+        "corner_approach_height",
+        "corner.approach_height",
         "corner guarded_move: contact point height before the lift (m)",
         0.0,
         0.3,
     ),
-    "corner_approach_speed": (
-        "corner",
-        "approach_speed",
+    _setting(
+        "corner_approach_speed",
+        "corner.approach_speed",
         "corner guarded_move: base speed to the edge (m/s)",
         0.001,
         0.3,
     ),
-    "corner_lift_rate": (
-        "corner",
-        "lift_rate",
+    _setting(
+        "corner_lift_rate",
+        "corner.lift_rate",
         "corner guarded_move: arm rate until touch (rad/s)",
         0.001,
         0.5,
     ),
-    "corner_force_gain": (
-        "corner",
-        "force_gain",
+    _setting(
+        "corner_force_gain",
+        "corner.force_gain",
         "corner guarded_move: arm admittance after touch (rad/s per N)",
         0.0,
         0.5,
     ),
-    "corner_force_reference": (
-        "corner",
-        "force_reference",
+    _setting(
+        "corner_force_reference",
+        "corner.force_reference",
         "corner guarded_move: palm force kept after touch (N)",
         0.01,
         20.0,
     ),
-    "corner_contact_threshold": (
-        "corner",
-        "contact_threshold",
+    _setting(
+        "corner_contact_threshold",
+        "corner.contact_threshold",
         "corner guarded_move: palm force that is the touch (N)",
         0.01,
         20.0,
     ),
-    "corner_max_lift": (
-        "corner",
-        "max_lift",
+    _setting(
+        "corner_max_lift",
+        "corner.max_lift",
         "corner guarded_move: arm rise without a touch that fails the move (rad)",
         0.01,
         1.5,
     ),
-    "corner_redrive_tolerance": (
-        "corner",
-        "redrive_tolerance",
+    _setting(
+        "corner_redrive_tolerance",
+        "corner.redrive_tolerance",
         "corner guarded_move: before the touch the arm waits while the contact point is this far "
         "off the refined edge (m)",
         0.001,
         0.1,
     ),
-}
-
-
-def _defaults() -> dict[str, float]:
-    s = LoopSettings()
-    out = {
-        "control_rate": 100.0,
-        "status_rate": 20.0,
-        "keepalive": 0.1,
-        "box_size_y": 2.0 * s.box_half_width,
-    }
-    for name, (group, fld, *_rest) in PARAMETERS.items():
-        if fld is not None:
-            out[name] = float(getattr(getattr(s, group) if group else s, fld))
-    return out
+)
 
 
 def settings_from(values: dict[str, float]) -> LoopSettings:
     """LoopSettings from a full set of parameter values."""
-    base = LoopSettings()
-    groups: dict[str, dict] = {
-        "arm": {},
-        "base": {},
-        "path": {},
-        "tdt": {},
-        "plan": {},
-        "corner": {},
-    }
-    top = {}
-    for name, (group, fld, *_rest) in PARAMETERS.items():
-        if fld is None:
-            continue
-        (groups[group] if group else top)[fld] = values[name]
-    top["box_half_width"] = values["box_size_y"] / 2.0
+    top: dict[str, float] = {"box_half_width": values["box_size_y"] / 2.0}
+    groups: dict[str, dict[str, float]] = {}
+    for spec in PARAMETERS:
+        group, _, fld = spec.target.rpartition(".")
+        if fld:
+            (groups.setdefault(group, {}) if group else top)[fld] = values[spec.name]
     return dataclasses.replace(
-        base, **top, **{g: dataclasses.replace(getattr(base, g), **kw) for g, kw in groups.items()}
+        DEFAULTS,
+        **top,
+        **{g: dataclasses.replace(getattr(DEFAULTS, g), **kw) for g, kw in groups.items()},
     )
 
 
 class ControllerNode(ProjectNode):
     def __init__(self) -> None:
         super().__init__("controller")
-        for name, value in _defaults().items():
-            _, _, text, lo, hi = PARAMETERS[name]
-            self.declare_parameter(
-                name,
-                value,
-                ParameterDescriptor(
-                    description=text,
-                    floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi)],
-                ),
-            )
-        self.values = {n: self.get_parameter(n).value for n in PARAMETERS}
-        start = self._check_parameters([])
-        if not start.successful:
-            raise self.refuse_start(start.reason)
+        self.values = self.declare_table(
+            PARAMETERS, check=self._settings_problem, apply=self._apply_parameters
+        )
         self.loop = ControlLoop(settings_from(self.values))
-        self.add_on_set_parameters_callback(self._check_parameters)
-        self.add_post_set_parameters_callback(self._apply_parameters)
 
         self.joint_pub = self.create_publisher(JointState, "/joint_command", PUBLISH_QOS)
         self.cmd_pub = self.create_publisher(Twist, "/cmd_vel", PUBLISH_QOS)
@@ -409,32 +383,19 @@ class ControllerNode(ProjectNode):
         self.command_template: tuple[tuple[str, ...], cdr.CdrTemplate | None] = ((), None)
 
     # --- parameters ----------------------------------------------------------------------------
-    def _check_parameters(self, params) -> SetParametersResult:
-        values = dict(self.values)
-        for p in params:
-            if p.name in PARAMETERS:
-                if not isinstance(p.value, float) or not math.isfinite(p.value):
-                    return SetParametersResult(
-                        successful=False, reason=f"{p.name} must be a finite float"
-                    )
-                values[p.name] = p.value
+    @staticmethod
+    def _settings_problem(values: dict[str, float]) -> str | None:
+        """The rules across the table's values (ranges are the specs')."""
         if values["status_rate"] > values["control_rate"]:
-            return SetParametersResult(
-                successful=False, reason="status_rate must not exceed control_rate"
-            )
+            return "status_rate must not exceed control_rate"
         if values["guarded_force"] <= values["contact_threshold"]:
-            return SetParametersResult(
-                successful=False, reason="guarded_force must exceed contact_threshold"
-            )
+            return "guarded_force must exceed contact_threshold"
         if values["corner_force_reference"] <= values["corner_contact_threshold"]:
-            return SetParametersResult(
-                successful=False,
-                reason="corner_force_reference must exceed corner_contact_threshold",
-            )
-        return SetParametersResult(successful=True)
+            return "corner_force_reference must exceed corner_contact_threshold"
+        return None
 
-    def _apply_parameters(self, params) -> None:
-        self.values.update({p.name: p.value for p in params if p.name in PARAMETERS})
+    def _apply_parameters(self, changes: dict[str, float]) -> None:
+        self.values.update(changes)
         self.loop.configure(settings_from(self.values))
 
     # --- inputs --------------------------------------------------------------------------------

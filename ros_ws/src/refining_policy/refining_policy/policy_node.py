@@ -18,10 +18,6 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, Twist, WrenchStamped
 from nav_msgs.msg import OccupancyGrid as GridMsg
 from nav_msgs.msg import Odometry, Path
-from rcl_interfaces.msg import (
-    ParameterDescriptor,
-    SetParametersResult,
-)
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.task import Future
@@ -41,15 +37,7 @@ from refining_policy.policy import (
     PolicyCore,
     make_config,
 )
-from refining_policy.policy.config import (
-    AWAIT_ARRIVAL_TEXT,
-    MAX_PATH_ITERATIONS,
-    PARAMETERS,
-    SCENARIO_TEXT,
-    TIMEOUT_RANGE,
-    TIMEOUTS,
-    defaults,
-)
+from refining_policy.policy.config import PARAMETERS
 from refining_policy.policy_messages import (
     detection_sample,
     diagnostics_message,
@@ -63,7 +51,6 @@ from refining_policy.policy_messages import (
     scan_sample,
     wrench_sample,
 )
-from refining_policy.state_table import TABLES
 
 
 class RefiningPolicy(ProjectNode):
@@ -71,13 +58,9 @@ class RefiningPolicy(ProjectNode):
 
     def __init__(self) -> None:
         super().__init__("refining_policy")
-        self._declare_parameters()
-        try:
-            config = make_config(self._values())
-        except ValueError as exc:
-            raise self.refuse_start(str(exc)) from None
-        self.core = PolicyCore(config)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.core: PolicyCore | None = None  # until the start values are checked
+        values = self.declare_table(PARAMETERS, check=self._config_problem, apply=self._configure)
+        self.core = PolicyCore(make_config(values))
         publish = self.create_publisher
         self.state_pub = publish(String, "/refining_policy/state", STATE_QOS)
         self.result_pub = publish(String, "/refining_policy/result", LATCHED_QOS)
@@ -117,30 +100,20 @@ class RefiningPolicy(ProjectNode):
         self.diag_timer = self.create_timer(1.0, self._publish_diagnostics)
 
     # -- parameters ---------------------------------------------------------------------------
-    def _declare_parameters(self) -> None:
-        self.declare_choice("scenario", "platform", sorted(TABLES), SCENARIO_TEXT)
-        for name, spec in PARAMETERS.items():
-            self.declare_ranged(name, *spec)
-        for state, seconds in TIMEOUTS.items():
-            text = f"time limit of state {state} (s, sim)"
-            self.declare_ranged(f"timeout_{state}", seconds, *TIMEOUT_RANGE, text)
-        self.declare_parameter(
-            "await_arrival", False, ParameterDescriptor(description=AWAIT_ARRIVAL_TEXT)
-        )
-        self.declare_ranged("max_path_iterations", *MAX_PATH_ITERATIONS)
-
-    def _values(self) -> dict:
-        return {name: self.get_parameter(name).value for name in defaults()}
-
-    def _on_set_parameters(self, params) -> SetParametersResult:
-        changes = {p.name: p.value for p in params}
-        if "rate" in changes:
-            return SetParametersResult(successful=False, reason="rate is fixed at start-up")
+    def _config_problem(self, values: dict) -> str | None:
+        """Why the table's values cannot run (the core's whole check), or None."""
+        if self.core is not None and values["rate"] != self.core.cfg["rate"]:
+            return "rate is fixed at start-up"  # the cycle timer's period
         try:
-            self.core.configure(make_config({**self._values(), **changes}))
+            make_config(values)
         except ValueError as exc:
-            return SetParametersResult(successful=False, reason=str(exc))
-        return SetParametersResult(successful=True)
+            return str(exc)
+        return None
+
+    def _configure(self, _changes: dict) -> None:
+        self.core.configure(
+            make_config({s.name: self.get_parameter(s.name).value for s in PARAMETERS})
+        )
 
     def now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
