@@ -16,12 +16,6 @@ import math
 from builtin_interfaces.msg import Duration
 from geometry_msgs.msg import Point
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import (
-    FloatingPointRange,
-    IntegerRange,
-    ParameterDescriptor,
-    SetParametersResult,
-)
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
@@ -29,7 +23,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from palm_common.angles import yaw_of
 from palm_common.inputs import PolledInputs
-from palm_common.params import ProjectNode
+from palm_common.params import ParamSpec, ProjectNode
 from palm_common.qos import LATCHED_QOS
 from palm_common.spin import spin_node
 
@@ -37,72 +31,112 @@ from .configuration import RobotConfig, RobotGeometry, Task, palm_pose
 from .planner import Plan, plan_pickup
 from .search import SearchLimits
 
-# name: (default, lo, hi, description)
-FLOAT_PARAMS = {
+# The node's parameter table (palm_common.param_spec)
+PARAMETERS: tuple[ParamSpec, ...] = (
     # the task, under the names every node of the scenario shares (palm_bringup/config/corner.yaml)
-    "box_size_x": (
+    ParamSpec(
+        "box_size_x",
         Task.width,
+        "box extent along the robot's heading, wall to robot (m)",
         0.02,
         0.6,
-        "box extent along the robot's heading, wall to robot (m)",
     ),
-    "box_size_z": (Task.height, 0.02, 0.6, "box height (m)"),
-    "box_mass": (Task.mass, 0.01, 20.0, "box mass (kg)"),
-    "wall_friction": (Task.mu_wall, 0.0, 2.0, "box-wall friction coefficient"),
-    "floor_friction": (Task.mu_floor, 0.0, 2.0, "box-floor friction coefficient"),
-    "palm_friction": (Task.mu_palm, 0.0, 2.0, "box-palm friction coefficient"),
-    "shoulder_x": (RobotGeometry.shoulder_x, -0.5, 0.5, "arm_joint x in base_link (m)"),
-    "shoulder_z": (RobotGeometry.shoulder_z, 0.0, 1.0, "arm_joint z in base_link (m)"),
-    "arm_length": (RobotGeometry.arm_length, 0.05, 1.0, "shoulder to palm pivot (m)"),
-    "palm_length": (RobotGeometry.palm_length, 0.05, 0.6, "palm plate length from the heel (m)"),
-    "palm_thickness": (RobotGeometry.palm_thickness, 0.001, 0.05, "palm plate thickness (m)"),
-    "palm_pivot_offset": (
+    ParamSpec("box_size_z", Task.height, "box height (m)", 0.02, 0.6),
+    ParamSpec("box_mass", Task.mass, "box mass (kg)", 0.01, 20.0),
+    ParamSpec("wall_friction", Task.mu_wall, "box-wall friction coefficient", 0.0, 2.0),
+    ParamSpec("floor_friction", Task.mu_floor, "box-floor friction coefficient", 0.0, 2.0),
+    ParamSpec("palm_friction", Task.mu_palm, "box-palm friction coefficient", 0.0, 2.0),
+    ParamSpec("shoulder_x", RobotGeometry.shoulder_x, "arm_joint x in base_link (m)", -0.5, 0.5),
+    ParamSpec("shoulder_z", RobotGeometry.shoulder_z, "arm_joint z in base_link (m)", 0.0, 1.0),
+    ParamSpec("arm_length", RobotGeometry.arm_length, "shoulder to palm pivot (m)", 0.05, 1.0),
+    ParamSpec(
+        "palm_length",
+        RobotGeometry.palm_length,
+        "palm plate length from the heel (m)",
+        0.05,
+        0.6,
+    ),
+    ParamSpec(
+        "palm_thickness",
+        RobotGeometry.palm_thickness,
+        "palm plate thickness (m)",
+        0.001,
+        0.05,
+    ),
+    ParamSpec(
+        "palm_pivot_offset",
         RobotGeometry.palm_pivot_offset,
+        "palm joint's distance from the heel along the plate (m, <= palm_length)",
         0.0,
         0.6,
-        "palm joint's distance from the heel along the plate (m, <= palm_length)",
     ),
-    "base_front": (RobotGeometry.base_front, 0.0, 1.0, "chassis front x in base_link (m)"),
-    "wall_along_heading": (
+    ParamSpec("base_front", RobotGeometry.base_front, "chassis front x in base_link (m)", 0.0, 1.0),
+    ParamSpec(
+        "wall_along_heading",
         2.5,
-        -100.0,
-        100.0,
         "the wall plane's coordinate along the robot's heading in "
         "odom (m; the corner policy sets it from its laser)",
+        -100.0,
+        100.0,
     ),
-    "resolution_distance": (0.005, 0.001, 0.05, "grid step of the distance from the wall (m)"),
-    "resolution_arm": (
+    ParamSpec(
+        "resolution_distance",
+        0.005,
+        "grid step of the distance from the wall (m)",
+        0.001,
+        0.05,
+    ),
+    ParamSpec(
+        "resolution_arm",
         math.radians(2.0),
-        math.radians(0.2),
-        math.radians(10.0),
         "grid step of the arm angle (rad)",
-    ),
-    "resolution_palm": (
-        math.radians(2.0),
         math.radians(0.2),
         math.radians(10.0),
-        "grid step of the palm angle (rad)",
     ),
-    "distance_min": (0.3, 0.0, 5.0, "smallest distance from the wall searched (m)"),
-    "distance_max": (1.5, 0.0, 5.0, "largest distance from the wall searched (m)"),
-    "drive_speed": (0.02, 0.001, 1.0, "nominal PUSH/PULL speed for the trajectory timing (m/s)"),
-    "arm_speed": (0.1, 0.001, 1.0, "nominal LIFT/LOWER speed (rad/s)"),
-    "palm_speed": (0.1, 0.001, 1.5, "nominal TILT speed (rad/s)"),
-    "max_state_age": (
+    ParamSpec(
+        "resolution_palm",
+        math.radians(2.0),
+        "grid step of the palm angle (rad)",
+        math.radians(0.2),
+        math.radians(10.0),
+    ),
+    ParamSpec("distance_min", 0.3, "smallest distance from the wall searched (m)", 0.0, 5.0),
+    ParamSpec("distance_max", 1.5, "largest distance from the wall searched (m)", 0.0, 5.0),
+    ParamSpec(
+        "drive_speed",
+        0.02,
+        "nominal PUSH/PULL speed for the trajectory timing (m/s)",
+        0.001,
         1.0,
-        0.01,
-        60.0,
+    ),
+    ParamSpec("arm_speed", 0.1, "nominal LIFT/LOWER speed (rad/s)", 0.001, 1.0),
+    ParamSpec("palm_speed", 0.1, "nominal TILT speed (rad/s)", 0.001, 1.5),
+    ParamSpec(
+        "max_state_age",
+        1.0,
         "a plan is refused when the newest /joint_states or /odom is "
         "older than this (s, on the node's clock: sim time under the simulator)",
+        0.01,
+        60.0,
     ),
-}
+    ParamSpec("max_states", 2000, "A* gives up after exploring this many states", 1, 1_000_000),
+    ParamSpec("edge_samples", 2, "points checked along each action edge", 1, 20),
+)
 #: /palm_planner/plan's columns: base_link's distance from the wall plane along the heading (m, the
 #: base drives it), then the two joints (rad); docs/interfaces.md
 PLAN_JOINTS = ("base_wall_distance", "arm_joint", "palm_joint")
-INT_PARAMS = {
-    "max_states": (2000, 1, 1_000_000, "A* gives up after exploring this many states"),
-    "edge_samples": (2, 1, 20, "points checked along each action edge"),
-}
+
+
+def _cross_problem(values: dict) -> str | None:
+    """Why the parameter values break a rule across parameters (ranges are the specs'), or
+    None."""
+    lo, hi = values["distance_min"], values["distance_max"]
+    if lo >= hi:
+        return f"distance_min ({lo}) must be < distance_max ({hi})"
+    offset, length = values["palm_pivot_offset"], values["palm_length"]
+    if offset > length:
+        return f"palm_pivot_offset ({offset}) must be <= palm_length ({length})"
+    return None
 
 
 class PalmPlannerNode(ProjectNode):
@@ -110,30 +144,7 @@ class PalmPlannerNode(ProjectNode):
 
     def __init__(self) -> None:
         super().__init__("palm_planner")
-        for name, (default, lo, hi, text) in FLOAT_PARAMS.items():
-            self.declare_parameter(
-                name,
-                float(default),
-                ParameterDescriptor(
-                    description=text,
-                    floating_point_range=[
-                        FloatingPointRange(from_value=float(lo), to_value=float(hi))
-                    ],
-                ),
-            )
-        for name, (default, lo, hi, text) in INT_PARAMS.items():
-            self.declare_parameter(
-                name,
-                int(default),
-                ParameterDescriptor(
-                    description=text,
-                    integer_range=[IntegerRange(from_value=lo, to_value=hi, step=1)],
-                ),
-            )
-        start_problem = self._cross_problem({})
-        if start_problem:
-            raise self.refuse_start(start_problem)
-        self.add_on_set_parameters_callback(self._check_parameters)
+        self.declare_table(PARAMETERS, check=_cross_problem)
         self.inputs = PolledInputs(self)
         self._joint_states = self.inputs.subscribe(JointState, "/joint_states", depth=1)
         self._odometry = self.inputs.subscribe(Odometry, "/odom", depth=1)
@@ -144,27 +155,8 @@ class PalmPlannerNode(ProjectNode):
         self.create_service(Trigger, "/plan_pickup", self._on_plan)
         # what a plan will be searched with, for a user comparing it with the scenario's task
         self.get_logger().info(
-            "parameters: "
-            + ", ".join(f"{name} {self._p(name):g}" for name in (*FLOAT_PARAMS, *INT_PARAMS))
+            "parameters: " + ", ".join(f"{spec.name} {self._p(spec.name):g}" for spec in PARAMETERS)
         )
-
-    def _check_parameters(self, params) -> SetParametersResult:
-        """Ranges are enforced by the descriptors; this adds the cross-parameter rules."""
-        problem = self._cross_problem({p.name: p.value for p in params})
-        return SetParametersResult(successful=not problem, reason=problem)
-
-    def _cross_problem(self, new: dict) -> str:
-        """Why the parameters, with `new` values, break a cross-parameter rule ('' if they do
-        not)."""
-        lo = new.get("distance_min", self.get_parameter("distance_min").value)
-        hi = new.get("distance_max", self.get_parameter("distance_max").value)
-        if lo >= hi:
-            return f"distance_min ({lo}) must be < distance_max ({hi})"
-        offset = new.get("palm_pivot_offset", self.get_parameter("palm_pivot_offset").value)
-        length = new.get("palm_length", self.get_parameter("palm_length").value)
-        if offset > length:
-            return f"palm_pivot_offset ({offset}) must be <= palm_length ({length})"
-        return ""
 
     def _p(self, name: str):
         return self.get_parameter(name).value
