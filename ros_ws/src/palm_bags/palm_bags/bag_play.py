@@ -8,19 +8,19 @@ QoS (transient-local topics stay transient-local), at their original spacing sca
 from __future__ import annotations
 
 import argparse
-import math
+import dataclasses
 import sys
 import threading
 import time
 
 import rclpy
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
 from rclpy.duration import Duration
 from rclpy.qos import QoSProfile
 from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
+
+from palm_common.params import ParamSpec, ProjectNode
 
 from .bag_format import BagError, TopicRecord, message_class, replay_qos
 from .bag_playback import PlaybackClock, unknown_topics
@@ -29,28 +29,22 @@ from .bag_cli import StopFlag, parse_cli
 from .bag_ros import qos_profile
 
 RATE_RANGE = (0.01, 100.0)
+# The node's parameter table (palm_common.param_spec); the default is --rate's
+RATE = ParamSpec(
+    "rate", 1.0, "playback speed factor (1: recorded timing); may change while playing", *RATE_RANGE
+)
 CLOCK_TOPIC = "/clock"
 # Exit codes (docs/bags.md): 0 all played, 1 error, 2 bad arguments (argparse), and these two.
 EXIT_SKIPPED = 3  # damaged chunks or a truncated end were skipped; every intact chunk was played
 EXIT_NOTHING = 4  # the bag is readable but no message was played
 
 
-class BagPlayer(Node):
+class BagPlayer(ProjectNode):
     """Publishers for the played topics, a /clock publisher, and the `rate` parameter."""
 
     def __init__(self, topics: list[TopicRecord], rate: float, clock_hz: float):
-        super().__init__("bag_play")
-        lo, hi = RATE_RANGE
-        self.declare_parameter(
-            "rate",
-            rate,
-            ParameterDescriptor(
-                description="playback speed factor (1: recorded timing); may change while playing",
-                floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi)],
-            ),
-        )
-        self.add_on_set_parameters_callback(self._check_parameters)
-        self.add_post_set_parameters_callback(self._apply_parameters)
+        super().__init__("bag_play", sim_time_default=False)  # ros2 bag's convention
+        self.declare_table((dataclasses.replace(RATE, default=rate),), apply=self._apply_rate)
         self.playback: PlaybackClock | None = None
         self.publishers_by_topic = {}
         for topic in topics:
@@ -69,23 +63,9 @@ class BagPlayer(Node):
             else None
         )
 
-    def _check_parameters(self, params) -> SetParametersResult:
-        lo, hi = RATE_RANGE
-        for p in params:
-            if p.name == "rate" and (
-                not isinstance(p.value, float)
-                or not math.isfinite(p.value)
-                or not lo <= p.value <= hi
-            ):
-                return SetParametersResult(
-                    successful=False, reason=f"rate must be a float in [{lo}, {hi}]"
-                )
-        return SetParametersResult(successful=True)
-
-    def _apply_parameters(self, params) -> None:
-        for p in params:
-            if p.name == "rate" and self.playback is not None:
-                self.playback.set_rate(p.value, time.monotonic())
+    def _apply_rate(self, changes: dict[str, float]) -> None:
+        if self.playback is not None:
+            self.playback.set_rate(changes["rate"], time.monotonic())
 
     def publish_clock(self, bag_ns: int) -> None:
         seconds, nanoseconds = divmod(bag_ns, 1_000_000_000)

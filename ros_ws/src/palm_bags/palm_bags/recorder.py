@@ -20,13 +20,13 @@ import threading
 import time
 from concurrent.futures import Future, ThreadPoolExecutor
 
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.callback_groups import CallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-from rclpy.node import Node
 from rclpy.type_support import check_for_type_support
+
+from palm_common.params import ParamSpec, ProjectNode
 
 from .bag_cli import StopFlag
 from .bag_format import BagError, TopicRecord, TopicSelection, message_class, request_qos, type_hash
@@ -34,22 +34,25 @@ from .bag_ros import qos_profile, qos_record
 from .bag_writer import QueuedBagWriter
 
 CLOCK_TOPIC = "/clock"
-PARAMETERS = {
-    "discovery_period": (0.1, "seconds between looks for new topics", 0.02, 10.0),
-    "chunk_interval": (
+# The node's parameter table (palm_common.param_spec)
+PARAMETERS: tuple[ParamSpec, ...] = (
+    ParamSpec("discovery_period", 0.1, "seconds between looks for new topics", 0.02, 10.0),
+    ParamSpec(
+        "chunk_interval",
         1.0,
         "longest time (s) a message waits in an open chunk; bounds what a SIGKILL loses",
         0.05,
         10.0,
     ),
-    "take_period": (
+    ParamSpec(
+        "take_period",
         0.01,
         "shortest time (s) between two takes of what DDS holds; longer is "
         "cheaper per message, stamps do not depend on it",
         0.0,
         0.2,
     ),
-}
+)
 LAG_WARNING_NS = 1_000_000_000  # a message taken this long after DDS received it: falling behind
 WARNING_INTERVAL = 5.0  # s between two "falling behind" warnings
 
@@ -98,22 +101,12 @@ class SimClock:
         return self._sim[i - 1] if i else 0
 
 
-class BagRecorder(Node):
+class BagRecorder(ProjectNode):
     """Subscribes to selected topics as they appear; its take loop queues every message."""
 
     def __init__(self, selection: TopicSelection, writer: QueuedBagWriter, use_sim_time: bool):
-        super().__init__("bag_record")
-        for name, (default, text, lo, hi) in PARAMETERS.items():
-            self.declare_parameter(
-                name,
-                default,
-                ParameterDescriptor(
-                    description=text,
-                    floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi)],
-                ),
-            )
-        self.add_on_set_parameters_callback(self._check_parameters)
-        self.add_post_set_parameters_callback(self._apply_parameters)
+        super().__init__("bag_record", sim_time_default=False)  # ros2 bag's: --use-sim-time
+        self.declare_table(PARAMETERS, apply=self._apply_parameters)
         self.selection = selection
         self.writer = writer
         writer.chunk_interval = self.get_parameter("chunk_interval").value
@@ -138,29 +131,16 @@ class BagRecorder(Node):
             self.get_parameter("discovery_period").value, self.discover, clock=self._steady
         )
 
-    def _check_parameters(self, params) -> SetParametersResult:
-        for p in params:
-            if p.name in PARAMETERS:
-                _, _, lo, hi = PARAMETERS[p.name]
-                if (
-                    not isinstance(p.value, float)
-                    or not math.isfinite(p.value)
-                    or not lo <= p.value <= hi
-                ):
-                    return SetParametersResult(
-                        successful=False, reason=f"{p.name} must be a float in [{lo}, {hi}]"
-                    )
-        return SetParametersResult(successful=True)
-
-    def _apply_parameters(self, params) -> None:
-        for p in params:
-            if p.name == "chunk_interval":
-                self.writer.chunk_interval = p.value
-            elif p.name == "take_period":
-                self.take_period = p.value
-            elif p.name == "discovery_period":
-                self.destroy_timer(self._timer)
-                self._timer = self.create_timer(p.value, self.discover, clock=self._steady)
+    def _apply_parameters(self, changes: dict[str, float]) -> None:
+        if "chunk_interval" in changes:
+            self.writer.chunk_interval = changes["chunk_interval"]
+        if "take_period" in changes:
+            self.take_period = changes["take_period"]
+        if "discovery_period" in changes:
+            self.destroy_timer(self._timer)
+            self._timer = self.create_timer(
+                changes["discovery_period"], self.discover, clock=self._steady
+            )
 
     def discover(self) -> None:
         """Subscribes to every newly seen selected topic that has a publisher (and, under sim
