@@ -57,23 +57,6 @@ class BadParameter(ValueError):
     """A start parameter value the node cannot run with; the message is one line for the user."""
 
 
-def allowed(descriptor: ParameterDescriptor) -> str:
-    """What a parameter accepts, in words, from its descriptor."""
-    if descriptor.floating_point_range:
-        r = descriptor.floating_point_range[0]
-        return f"a number in [{r.from_value:g}, {r.to_value:g}]"
-    if descriptor.integer_range:
-        r = descriptor.integer_range[0]
-        return f"an integer in [{r.from_value}, {r.to_value}]"
-    kind = {
-        ParameterType.PARAMETER_BOOL: "true or false",
-        ParameterType.PARAMETER_INTEGER: "an integer",
-        ParameterType.PARAMETER_DOUBLE: "a number",
-        ParameterType.PARAMETER_STRING: "a string",
-    }
-    return kind.get(descriptor.type, Parameter.Type(descriptor.type).name.lower())
-
-
 def descriptor(spec: ParamSpec) -> ParameterDescriptor:
     """The ROS descriptor of a spec: description, read-only, choices, range."""
     desc = ParameterDescriptor(description=spec.description, read_only=spec.read_only)
@@ -106,64 +89,6 @@ class ProjectNode(Node):
         self.add_pre_set_parameters_callback(self._integers_as_doubles)
         if sim_time_default and USE_SIM_TIME not in self._parameter_overrides:
             self.set_parameters([Parameter(USE_SIM_TIME, value=True)])
-
-    def declare_parameters(
-        self, namespace: str, parameters: Sequence[tuple], ignore_override: bool = False
-    ):
-        """`rclpy`'s declaration, one parameter at a time: an integer start value of a double is
-        converted, and a start value rclpy refuses raises BadParameter naming what is allowed."""
-        declared = []
-        for entry in parameters:
-            name = f"{namespace}.{entry[0]}" if namespace else entry[0]
-            given = None if ignore_override else self._parameter_overrides.get(name)
-            if (
-                given is not None
-                and isinstance(entry[1], float)
-                and given.type_ == Parameter.Type.INTEGER
-            ):
-                given = self._parameter_overrides[name] = Parameter(name, value=float(given.value))
-            try:
-                declared += super().declare_parameters(namespace, [entry], ignore_override)
-            except (InvalidParameterValueException, InvalidParameterTypeException):
-                descriptor = entry[2] if len(entry) > 2 else ParameterDescriptor()
-                if not descriptor.type:
-                    descriptor.type = Parameter.Type.from_parameter_value(entry[1]).value
-                value = entry[1] if given is None else given.value
-                raise BadParameter(
-                    f"{self.get_name()}: parameter '{name}' must be {allowed(descriptor)}, "
-                    f"got {value!r}"
-                ) from None
-        return declared
-
-    def declare_choice(
-        self, name: str, default: str, choices: Sequence[str], description: str
-    ) -> str:
-        """A read-only string parameter with its choices in the descriptor, checked at start."""
-        value = self.declare_parameter(
-            name,
-            default,
-            ParameterDescriptor(
-                description=description,
-                read_only=True,
-                additional_constraints="one of: " + ", ".join(choices),
-            ),
-        ).value
-        if value not in choices:
-            raise BadParameter(
-                f"{self.get_name()}: parameter '{name}' must be one of {', '.join(choices)}, "
-                f"got {value!r}"
-            )
-        return value
-
-    def declare_ranged(self, name: str, default: float, low: float, high: float, text: str) -> None:
-        """A parameter with its range in the descriptor: an integer range for an int default,
-        else a float range (the value a double)."""
-        if isinstance(default, int) and not isinstance(default, bool):
-            rng = {"integer_range": [IntegerRange(from_value=low, to_value=high, step=1)]}
-        else:
-            default = float(default)
-            rng = {"floating_point_range": [FloatingPointRange(from_value=low, to_value=high)]}
-        self.declare_parameter(name, default, ParameterDescriptor(description=text, **rng))
 
     def declare_table(
         self,
