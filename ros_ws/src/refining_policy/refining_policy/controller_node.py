@@ -31,6 +31,7 @@ from palm_common.spin import spin_node
 from palm_common.throttle import ReasonThrottle
 
 MAX_CYCLE_GAP = 5  # control periods one cycle may integrate over
+GRAVITY = 9.81  # m/s^2, as the simulator's
 STALL_GAP = 0.5  # s sim without a cycle: this process stalled (skipped ticks are shorter)
 
 DEFAULTS = LoopSettings()
@@ -237,13 +238,18 @@ PARAMETERS: tuple[ParamSpec, ...] = (
         0.001,
         2.0,
     ),
-    _setting(
+    ParamSpec(
         "plan_force",
-        "plan.force_reference",
-        "execute_plan: palm normal force to keep (N)",
+        0.0,
+        "execute_plan: palm normal force to keep (N); 0: the box's weight (box_mass g), which the "
+        "palm carries alone at the plan's end",
         0.0,
         100.0,
     ),
+    # the task's name: at the plan's end the palm carries the box alone, so the palm force the plan
+    # keeps is its weight; a fixed 5 N pushed a 0.3 kg box into the wall (the base crept forward to
+    # raise the force) and backed off a 0.8 kg one mid TILT-UP, leaving it tilted on the wall
+    ParamSpec("box_mass", 0.5, "box mass (kg): the plan's palm force (plan_force)", 0.01, 20.0),
     _setting(
         "plan_force_gain", "plan.force_gain", "execute_plan: base admittance (m/s per N)", 0.0, 0.1
     ),
@@ -339,7 +345,8 @@ PARAMETERS: tuple[ParamSpec, ...] = (
 def settings_from(values: dict[str, float]) -> LoopSettings:
     """LoopSettings from a full set of parameter values."""
     top: dict[str, float] = {"box_half_width": values["box_size_y"] / 2.0}
-    groups: dict[str, dict[str, float]] = {}
+    force = values["plan_force"] or values["box_mass"] * GRAVITY
+    groups: dict[str, dict[str, float]] = {"plan": {"force_reference": force}}
     for spec in PARAMETERS:
         group, _, fld = spec.target.rpartition(".")
         if fld:
