@@ -3,8 +3,8 @@
 A copy of the shipped corner file with another box (size and mass) and other frictions, written
 only under its shared `/**` keys, starts the whole corner graph; each node's own parameters then
 hold the new values under the one name per quantity: the simulator's world, the policy's box,
-the planner's task and the controller's squeeze width. The simulator's box really is the new one
-(ground truth height above the floor).
+the planner's task and the controller's squeeze width and plan force (the box's weight). The
+simulator's box really is the new one (ground truth height above the floor).
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ pytestmark = pytest.mark.ros
 
 TASK = {
     "box_size_x": 0.18,
-    "box_size_y": 0.30,
+    "box_size_y": 0.36,
     "box_size_z": 0.14,
     "box_mass": 0.7,
     "wall_friction": 0.15,
@@ -51,7 +51,7 @@ READS = {  # node: the task quantities it uses
         "floor_friction",
         "palm_friction",
     ),
-    "controller": ("box_size_y",),
+    "controller": ("box_size_y", "box_mass"),
 }
 
 

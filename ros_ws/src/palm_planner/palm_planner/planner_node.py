@@ -22,6 +22,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
 
 from palm_common.angles import yaw_of
+from palm_common.corner_box import box_problem
 from palm_common.inputs import PolledInputs
 from palm_common.params import ParamSpec, ProjectNode
 from palm_common.qos import LATCHED_QOS
@@ -136,7 +137,8 @@ def _cross_problem(values: dict) -> str | None:
     offset, length = values["palm_pivot_offset"], values["palm_length"]
     if offset > length:
         return f"palm_pivot_offset ({offset}) must be <= palm_length ({length})"
-    return None
+    # the corner pickup's supported boxes, as the simulator and the policy check them
+    return box_problem({n: values[n] for n in ("box_size_x", "box_size_z", "box_mass")}) or None
 
 
 class PalmPlannerNode(ProjectNode):

@@ -184,7 +184,7 @@ def test_a_robot_of_the_other_scenario_is_refused_with_the_reason_until_the_righ
         core.set_robot((URDF / "platform_robot.urdf").read_text()) == ""
         and core.robot_problem == ""
     )
-    corner = PolicyCore(make_config(defaults("corner")))
+    corner = PolicyCore(make_config({**defaults("corner"), **CORNER}))
     assert "(the platform robot), but scenario 'corner' needs palm" in corner.set_robot(
         (URDF / "platform_robot.urdf").read_text()
     )

@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from palm_common.corner_box import box_problem
 from palm_common.param_spec import ParamSpec
 from refining_policy.approach_object import ApproachParams
 from refining_policy.estimator import EstimatorParams
@@ -271,6 +272,9 @@ def make_config(values: dict) -> Config:
         problems.append("contact_release must not exceed contact_threshold")
     if v["grid_resolution"] * 4 > v["grid_size"]:
         problems.append("grid_resolution too coarse for grid_size")
+    if v["scenario"] == "corner":  # the box the corner touch and estimate are made for
+        box = box_problem({n: v[n] for n in ("box_size_x", "box_size_y", "box_size_z")})
+        problems += [box] if box else []
     if problems:
         raise ValueError("; ".join(problems))
     return Config(
