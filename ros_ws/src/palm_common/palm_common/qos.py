@@ -20,9 +20,9 @@ STATE_QOS = QoSProfile(
     depth=50, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
 )
 # The simulator's sensor streams. A keep-last writer overwrites its oldest sample once `depth`
-# are unacknowledged, and that sample is lost for a reader that had not taken it yet: the
-# recorder stalled for 0.5-1 s on the loaded machine (importing a message type while
-# subscribing), which overflowed depth 100 at 100 Hz x 3 (docs/bags.md). 1000 holds 10 s of sim
+# are unacknowledged, and that sample is lost for a reader that has not taken it yet: the
+# recorder can stall for 0.5-1 s on a loaded machine (importing a message type while
+# subscribing), which overflows depth 100 at 100 Hz x 3 (docs/bags.md). 1000 holds 10 s of sim
 # time of the fastest (100 Hz) stream; a sample lost in transport is resent within the 0.1 s
 # heartbeat of sim_bridge's config/fastdds_streams.xml. Keep-all is not used: a stalled reader
 # would then block the simulator's publish.

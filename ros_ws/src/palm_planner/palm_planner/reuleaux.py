@@ -77,7 +77,8 @@ class CentreRegion:
         example: np.ndarray,
     ) -> "CentreRegion":
         """Same as the constructor, without the frozen dataclass's per-field object.__setattr__
-        (an analysis builds about 40 regions; that was a fifth of its time)."""
+        (an analysis builds about 40 regions, and those setattr calls would be a fifth of its
+        time)."""
         self = object.__new__(cls)
         self.__dict__.update(
             kind=kind, sign=sign, positive=positive, zero=zero, dim=dim, example=example

@@ -168,8 +168,8 @@ def _goal_bracket(
     error changes sign, the box followed continuously from `state`. The whole step is tried
     first; when it is invalid, the step is searched in GOAL_BRACKET_SAMPLES sub-steps: past the
     flush surface the palm's tip turns the box up fast, so the step's end can be beyond the
-    contact's continuation while the surface itself lies a fraction of a millimetre in (corner
-    seed 1, session 3: the surface 0.4 mm into a 5 mm PUSH, the end invalid, "no plan")."""
+    contact's continuation while the surface itself lies a fraction of a millimetre in (0.4 mm
+    into a 5 mm PUSH: testing only the step's end finds no goal there, "no plan")."""
     end = solver.solve(moved(state.config, action, step), near=state.tilt)
     if end is not None:
         return (0.0, step, state.tilt) if flush_error(end) >= 0.0 else None

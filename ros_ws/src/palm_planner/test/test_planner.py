@@ -135,8 +135,9 @@ def test_no_plan_names_the_start_and_where_the_palm_touches_the_box():
         assert all(part in out.reason for part in expected), out.reason
 
 
-#: corner seed 1's /plan_pickup start (session 3, runs/s3/corner: wall from the laser, odometry,
-#: encoders), from which the search once ended "no plan: the reachable space is exhausted"
+#: a corner trial's /plan_pickup start (seed 1, the wall from the laser, odometry, encoders): a
+#: search that tests only each step's end ends there with "no plan: the reachable space is
+#: exhausted"
 SEED1_START = RobotConfig(0.7792, -0.2997, -0.4292)
 
 

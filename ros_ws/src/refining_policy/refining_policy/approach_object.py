@@ -113,9 +113,9 @@ class ArrivalWatch:
     The policy's pose tolerance (5 cm on the platform) is wider than the turn-drive-turn's (2 cm),
     so a base standing still inside it may still have driving to do. It stands still mid-approach
     when the controller stalls under load: the simulator stops the base 0.5 s after the last
-    /cmd_vel. Platform seed 11 (load average 13): the controller stalled 1.6 s (sim) 5 cm short of
-    its goal, the base stood still 1 s, reach began, and the resumed controller, its backlog still
-    in turn_drive_turn, turned the base 0.3 rad out of the approach pose. A report counts only if
+    /cmd_vel. A controller stalled 1.6 s (sim) 5 cm short of its goal leaves the base still for a
+    second, long enough for reach to begin, and when it resumes, its backlog still in
+    turn_drive_turn, it turns the base out of the approach pose. A report counts only if
     received `settle` s after the target was sent, so that one about the previous target (still in
     flight) is not taken for it.
     """

@@ -139,8 +139,8 @@ class PathFollower:
 @dataclass(frozen=True)
 class TurnDriveTurnGains:
     # 1/s. Below 1/(longest controller stall): a command v = k r held through a stall of T s
-    # travels k r T < r, so it cannot overshoot the goal. Under load the controller stalled for
-    # 0.8 s (sim) at RTF 3; with 1.0/s a 0.37 m/s drive then overshot by 0.2 m.
+    # travels k r T < r, so it cannot overshoot the goal. Under load the controller stalls for up to
+    # 0.8 s (sim) at RTF 3, through which a 0.37 m/s drive at 1.0/s overshoots by 0.2 m.
     linear_gain: float = 0.5
     angular_gain: float = 2.0  # 1/s
     position_tolerance: float = 0.02  # m
@@ -223,11 +223,11 @@ def _at_least(value: float, minimum: float) -> float:
 class MotionWindow:
     """The base's largest odometry speed over a recent window, by odometry stamps (sim time).
 
-    "Stopped" must be seen, not inferred from silence. Under load the policy was descheduled for
-    ~0.9 s (sim) while the controller finished a turn; its odometry queue (5 messages, 0.1 s) then
-    held only the last samples, all still, and a window over arrival times read that as 0.5 s at
-    rest: reach began, the turn-drive-turn's next commands turned the base at 0.13 rad/s and reach
-    was left again (platform seed 1, runs/final). So a window that is not fully observed -- it
+    "Stopped" must be seen, not inferred from silence. Under load the policy can be descheduled
+    for ~0.9 s (sim) while the controller finishes a turn; its odometry queue then holds only the
+    last samples, all still, which a window over arrival times reads as 0.5 s at rest: reach would
+    begin while the turn-drive-turn's next commands still turn the base (0.13 rad/s), and reach
+    would be left again. So a window that is not fully observed -- it
     reaches back less than `window` or has a gap between stamps longer than `max_gap` -- has not
     seen the base stop, and `speed` reports it as moving (inf) unless `entered`: a state that
     already holds the base stopped is left only on observed motion, since a gap is no evidence of

@@ -230,7 +230,7 @@ def position_task(
 
     `axes` (k x a x 3) restricts each point to the given unit directions (rows of the task), as
     comply's `pi_p(p_palm, x_line)` does to keep the palm on its line normal to the object.
-    All points in one batched expression: per-point numpy calls were most of this task's cost.
+    All points in one batched expression: per-point numpy calls would be most of this task's cost.
     """
     jacobians = np.asarray(jacobians, float)
     n = jacobians.shape[-1]

@@ -458,8 +458,8 @@ class ControllerNode(ProjectNode):
         if gap > STALL_GAP and not self.braked:
             # Joint states went missing for a while (this process or the simulator stalled): the
             # commands queued meanwhile (a new mode or target) may not have been taken yet, so
-            # this cycle would act on stale inputs (it once restarted a superseded turn-drive-turn
-            # after the policy had switched to reach). Stop the base for this cycle; the next one
+            # this cycle would act on stale inputs (a superseded turn-drive-turn would drive on
+            # after the policy has switched to reach). Stop the base for this cycle; the next one
             # has the queued inputs.
             self.loop.brake()
             self._send(self.cmd_pub, now, Twist(), force=True)

@@ -342,7 +342,7 @@ class ControlLoop:
             self.active = key
             # execute_plan keeps the last arm command's lead over the measured joints: it is what
             # presses the palm on the box (the servos sag under load), and dropping it at the switch
-            # let the palm fall off the corner box's edge (contact lost, guarded_move re-entered).
+            # lets the palm fall off the corner box's edge (contact lost, guarded_move re-entered).
             self.plan_lead = np.zeros(len(self.q)) if self.q_cmd is None else self.q_cmd - self.q
             if mode not in ARM_CONTROLLERS:
                 self.q_cmd = None  # the other modes hold q_entry or follow the plan

@@ -172,10 +172,10 @@ class CornerGuardedMove:
 
     Until the touch the lift keeps the base on the latest target (the policy refines the edge every
     cycle), and the arm waits while the point is more than `redrive_tolerance` off it: the drive
-    latches on one noisy target, and corner seed 4 (session 3) latched 2.6 cm short of a target that
-    then stayed put, touched with the tips 1.2 cm past the edge (ground truth), and the planner had
-    no plan from there (with the palm that near its tips no stable goal state is reachable). After
-    the touch the base stays still: driving would push the box."""
+    latches on one noisy target, which can be centimetres short of where the refined edge settles,
+    and a touch that far off (the tips 1.2 cm past the edge) leaves the planner no plan (with the
+    palm that near its tips no stable goal state is reachable). After the touch the base stays
+    still: driving would push the box."""
 
     PHASES = ("set", "drive", "lift")
 

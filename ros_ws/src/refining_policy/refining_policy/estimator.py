@@ -47,8 +47,8 @@ class TouchContact:
 class PoseHistory:
     """Recent odometry poses by stamp, to move a detection to `odom` with the pose of the instant
     it was taken: under load detections arrive a few tenths of a second late, and rotated with
-    the pose at arrival while the base turned at 1 rad/s they moved the box estimate by tens of
-    centimetres (which moved the turn-drive-turn goal, which turned the base further)."""
+    the pose at arrival while the base turns at 1 rad/s they would move the box estimate by tens
+    of centimetres (which moves the turn-drive-turn goal, which turns the base further)."""
 
     def __init__(self, keep: float = 2.0) -> None:
         self.keep = keep

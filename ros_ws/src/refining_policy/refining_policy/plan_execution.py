@@ -8,11 +8,11 @@ forward); arm and palm changes are joint targets. Throughout, the palm's normal 
 regulated by a bounded admittance offset on the base, so the palm keeps touching the box.
 
 The planner plans from the joints measured when /plan_pickup is called, but the guarded move keeps
-regulating the palm's touch until the execution starts (plan_pickup took up to 8 s sim under load),
+regulating the palm's touch until the execution starts (plan_pickup takes up to 8 s sim under load),
 so the plan's joint coordinates are anchored at the first step: shifted to start at the measured arm
 and palm, as the base's coordinate is relative to the pose at reset. Ramping from the stale start
-instead dropped the arm 4-7.5 mrad off the box edge at the first PUSH (the palm's touch 1.2 -> 0 N,
-guarded_move re-entered: seeds 11 and 13 of runs/final/corner).
+instead would drop the arm 4-7.5 mrad off the box edge at the first PUSH (the palm's touch
+1.2 -> 0 N, guarded_move re-entered).
 """
 
 from __future__ import annotations
@@ -114,10 +114,9 @@ class PlanExecutor:
     def reset(self, segments: list[Segment], start_pose: tuple[float, float, float]) -> None:
         """Start `segments` from `start_pose`; the plan already under way (the same list) resumes
         instead. A cycle the controller refused (a stale input under load) or execute_plan entered
-        again is no new plan: restarted half done, it ran again from its start (seed 15 of
-        runs/final/corner: mid TILT-UP the palm stepped back 0.2 rad and the box fell 5 cm; with the
-        anchoring, seed 6 after the wheel change: refused, the robot held until the state's
-        timeout)."""
+        again is no new plan: restarted half done, it would run again from its start (mid TILT-UP
+        the palm would step back 0.2 rad and drop the box; anchored at the measured joints, the
+        restart would be refused and the robot hold until the state's timeout)."""
         if segments is self.plan:
             return
         self.plan = segments

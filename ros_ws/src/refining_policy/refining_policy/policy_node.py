@@ -2,7 +2,7 @@
 
 Thin glue around `refining_policy.policy.PolicyCore` (no rclpy): at each cycle (`rate`, sim time)
 it takes its inputs from polled subscriptions (palm_common.inputs: no Python runs per received
-message, which at the simulator's rates was most of this node's CPU), decodes them into plain
+message, which at the simulator's rates would be most of this node's CPU), decodes them into plain
 data, steps the core and publishes its commands; the /plan_pickup call and the planner's
 `wall_along_heading` are sent when the core asks and their answers go into the next cycle's inputs.
 """

@@ -52,8 +52,9 @@ class ContactSwitch:
     Made above `threshold`; released only once the force has stayed at or below `release` for
     `release_time` (s, by the wrench stamps, i.e. sim time). The hysteresis keeps noise at the
     threshold from flickering; the release time keeps a dip of a few samples (the corner palm's
-    touch at the first PUSH: one 50 Hz sample at 0.06 N, then 0.3-0.5 N, seed 13) from being read as
-    the palm leaving the box, which a real loss, lasting seconds, still is. 0 releases at once.
+    touch at the first PUSH can dip to one 50 Hz sample at 0.06 N between 0.3-0.5 N) from being
+    read as the palm leaving the box, which a real loss, lasting seconds, still is. 0 releases at
+    once.
     """
 
     on: bool = False

@@ -378,8 +378,8 @@ class CornerWorld(World):
     def _chocks(self) -> list[int]:
         """Two static chocks under the tilted box, placed from its size (world_params.chock_layout):
         beside the palm's path, their far top edges 1 mm below its bottom face beyond its centre of
-        mass, so the box rests on floor, chocks and wall. Tipping the box with the single palm was
-        tried and fails (docs/planner.md "Reaching the start physically")."""
+        mass, so the box rests on floor, chocks and wall. Tipping the box with the single palm
+        fails (docs/planner.md "Reaching the start physically")."""
         prm = self.params
         chocks = world_params.chock_layout(prm)
         half_length = world_params.CHOCK_LENGTH / 2

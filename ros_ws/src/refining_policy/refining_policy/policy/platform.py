@@ -33,9 +33,9 @@ class BoxPoseState(StateBehaviour):
 
     def step(self, ctx: Cycle, situation: Situation) -> str:
         # The box pose goes out only once the controller has left the base modes: the mode and the
-        # target travel on different topics, and a box pose that reached a controller still in
-        # turn_drive_turn restarted that toward the box (the base drove 3-5 cm, was no longer
-        # stopped at the pose, and the trial flip-flopped between approach_object and reach).
+        # target travel on different topics, and a box pose that reaches a controller still in
+        # turn_drive_turn restarts that toward the box (the base drives 3-5 cm, is no longer
+        # stopped at the pose, and the trial flip-flops between approach_object and reach).
         world = ctx.world
         if world.controller_mode not in BASE_MODES:
             ctx.send_target(world.estimator.mean[:3], world.object()[2])

@@ -204,5 +204,6 @@ class ApproachObject(StateBehaviour):
 
     def exit(self, ctx: Cycle) -> None:
         # The next states' targets replace the goal in the controller: re-send it on coming back
-        # (not re-sent, reach's box pose once drove the base into the platform).
+        # (not re-sent, the controller would drive the base on towards reach's box pose, into the
+        # platform).
         self.sent = None
