@@ -175,10 +175,11 @@ def test_invalid_commands_and_parameters_are_refused(corner):
 def test_pause_stops_sim_time_and_resume_restarts_it(corner):
     answer = corner.call("/sim/pause")
     assert answer.success
-    paused_at = float(answer.message.split("=")[1].split()[0])  # "paused at t = 12.345 s"
+    # "paused at t = 12.345 s": to the millisecond, so the time itself is within 0.5 ms of it
+    paused_at = float(answer.message.split("=")[1].split()[0])
     # the /clock messages already sent arrive (the last one at most a clock period before the pause)
     assert wait_until(lambda: corner.now() >= paused_at - 0.06, 10.0)
     time.sleep(0.5)  # no sim time passes while paused: nothing newer arrives
-    assert corner.now() <= paused_at + 1e-6
+    assert corner.now() <= paused_at + 0.0005 + 1e-9
     assert corner.call("/sim/resume").success
     assert wait_until(lambda: corner.now() > paused_at + 0.5, 10.0)
