@@ -39,6 +39,12 @@ from palm_common.process import isolated_environment
 # s the nodes get after SIGINT once a child died: the graph is broken and the robot already told
 # to stop, so a slow clean shutdown is not waited for (the recorder still closes its bag)
 DEAD_CHILD_GRACE = 0.6
+# s after the nodes' SIGINT that the recorder gets its own once a child died: their last messages
+# (and a repair of one it missed: the writers heartbeat every 0.1 s) reach it, and its close, the
+# longest step, overlaps their shutdown
+DEAD_CHILD_RECORDER_LAG = 0.2
+# s the zero /cmd_vel waits for its acknowledgements before the nodes are stopped
+STOP_ACK_WAIT = 0.2
 # the policy's refusals while it has not heard every stream yet (worth asking again)
 NOT_READY_YET = ("no recent data", "no /robot_description received yet")
 # s of discovery before looking for other nodes on the domain: at load average 23 on the 2 cores a
@@ -78,9 +84,12 @@ class GraphProbe:
 
     def __init__(self):
         import rclpy
+        from geometry_msgs.msg import Twist
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
         from std_msgs.msg import String
+
+        from palm_common.qos import COMMAND_QOS
 
         rclpy.init(signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
         self.rclpy = rclpy
@@ -96,6 +105,10 @@ class GraphProbe:
         )
         self.node.create_subscription(String, "/refining_policy/result", self._on_result, latched)
         self.node.create_subscription(String, "/refining_policy/state", self._on_state, latched)
+        # made now, so the simulator has matched it when the zero command is sent (a publisher
+        # made at the end reaches no one before discovery: its message would be dropped)
+        self.cmd_vel = self.node.create_publisher(Twist, "/cmd_vel", COMMAND_QOS)
+        self.twist = Twist
 
     def _on_result(self, msg) -> None:
         self.result = msg.data
@@ -167,12 +180,8 @@ class GraphProbe:
     def stop_robot(self) -> None:
         """Zero /cmd_vel, before the children are stopped: a base whose controller died would
         otherwise drive on until the simulator's cmd_vel_timeout."""
-        from geometry_msgs.msg import Twist
-
-        publisher = self.node.create_publisher(Twist, "/cmd_vel", 10)
-        publisher.publish(Twist())
-        publisher.wait_for_all_acked(self.rclpy.duration.Duration(seconds=0.2))
-        self.node.destroy_publisher(publisher)
+        self.cmd_vel.publish(self.twist())
+        self.cmd_vel.wait_for_all_acked(self.rclpy.duration.Duration(seconds=STOP_ACK_WAIT))
 
     def close(self) -> None:
         self.node.destroy_node()
@@ -403,6 +412,7 @@ def run(args: argparse.Namespace) -> int:
     bag_dir = run_dir / "bag"
     summary: dict = {"scenario": args.scenario, "run_dir": str(run_dir)}
     grace = 10.0  # s the nodes get after SIGINT for a clean shutdown
+    recorder_lag = None  # the recorder stops after the nodes
     try:
         wait_domain_free(probe, graph, args.domain_wait)
         # All nodes start at once (each copes with partners that come later: latched robot
@@ -510,6 +520,7 @@ def run(args: argparse.Namespace) -> int:
         summary["error"] = str(died)
         code = died.code if died.code > 0 else 1
         grace = DEAD_CHILD_GRACE
+        recorder_lag = DEAD_CHILD_RECORDER_LAG
     except KeyboardInterrupt:
         name = signal.Signals(stopping["signal"]).name if stopping["signal"] else "SIGINT"
         print(f"[bringup] {name}: stopping all nodes", flush=True)
@@ -522,8 +533,9 @@ def run(args: argparse.Namespace) -> int:
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
-        probe.stop_robot()
-        graph.stop(grace)
+        if "sim" in graph.nodes and graph.nodes["sim"].poll() is None:
+            probe.stop_robot()  # (a dead simulator's reader would hold the wait to its bound)
+        graph.stop(grace, recorder_lag)
         probe.close()
 
     if not args.no_record and bag_dir.exists():
@@ -544,12 +556,22 @@ def run(args: argparse.Namespace) -> int:
 
 
 def bag_topic_counts(bag_dir: Path) -> dict[str, int] | str:
-    """Messages per topic in the run's bag, or why the bag could not be read."""
+    """Messages per topic in the run's bag from its metadata.yaml (written by the recorder or
+    bag_reindex), or why it could not be read. The file, not the chunks: reading every chunk
+    took 0.2-1.3 s after a short run and grows with the bag."""
     try:
-        topics = BagReader(bag_dir).summary().topics
+        metadata = BagReader(bag_dir).metadata
     except BagError as error:
         return f"unreadable: {error}"
-    return {name: topic.message_count for name, topic in sorted(topics.items())}
+    if metadata is None:
+        return "unreadable: no metadata.yaml"
+    return {
+        entry["topic_metadata"]["name"]: entry["message_count"]
+        for entry in sorted(
+            metadata.get("topics_with_message_count") or [],
+            key=lambda entry: entry["topic_metadata"]["name"],
+        )
+    }
 
 
 def print_summary(summary: dict) -> None:

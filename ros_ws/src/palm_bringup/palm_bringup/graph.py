@@ -8,13 +8,14 @@ benchmark runs exactly what the main job runs, with only what it says changed.
 from __future__ import annotations
 
 import signal
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 
 import yaml
 from ament_index_python.packages import get_package_share_directory
 
-from palm_common.process import NodeProcess, isolated_environment, stop_all
+from palm_common.process import NodeProcess, isolated_environment, stop_all, wait_all
 
 SCENARIOS = ("corner", "platform")
 
@@ -133,12 +134,27 @@ class Graph:
             if code is not None:
                 raise ChildDied(child.label, code)
 
-    def stop(self, grace: float = 10.0) -> None:
+    def stop(self, grace: float = 10.0, recorder_lag: float | None = None) -> None:
         """The nodes get `grace` seconds after SIGINT (then SIGTERM for a fifth of it, SIGKILL);
-        the recorder, last, its full 10 s, so the bag is closed complete."""
+        the recorder its full 10 s, so the bag is closed complete. The recorder is told to stop
+        once the nodes are gone (the bag holds their last messages), or with `recorder_lag` at
+        most that many seconds after them: when a child died, the bag closes while the nodes go
+        instead of after them (the close is the longest step: 0.3-1.5 s)."""
         recorders = [c for c in self.children if c.label == RECORDER.name]
-        stop_all([c for c in self.children if c not in recorders], grace, min(3.0, grace / 5))
-        stop_all(recorders)
+        nodes = [c for c in self.children if c not in recorders]
+        if recorder_lag is None:
+            stop_all(nodes, grace, min(3.0, grace / 5))
+            stop_all(recorders)
+            return
+
+        def close_bag() -> None:
+            wait_all(nodes, recorder_lag)
+            stop_all(recorders)
+
+        closing = threading.Thread(target=close_bag, name="close_bag")
+        closing.start()
+        stop_all(nodes, grace, min(3.0, grace / 5))
+        closing.join()
 
     def __enter__(self) -> "Graph":
         return self

@@ -114,12 +114,20 @@ def stop_all(children: list[NodeProcess], timeout: float = 10.0, term_wait: floa
                 process.send_signal(sig)
             except ProcessLookupError:
                 pass
-        deadline = time.monotonic() + wait
-        for process in running:
-            try:
-                process.wait(max(0.0, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                pass
+        wait_all(children, wait)
+
+
+def wait_all(children: list[NodeProcess], timeout: float) -> bool:
+    """Wait at most `timeout` seconds in all for every child to exit; True if all did."""
+    deadline = time.monotonic() + timeout
+    for child in children:
+        if child.process is None:
+            continue
+        try:
+            child.process.wait(max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            return False
+    return True
 
 
 def _stop_with_parent() -> None:
