@@ -105,8 +105,8 @@ class GraphProbe:
         )
         self.node.create_subscription(String, "/refining_policy/result", self._on_result, latched)
         self.node.create_subscription(String, "/refining_policy/state", self._on_state, latched)
-        # made now, so the simulator has matched it when the zero command is sent (a publisher
-        # made at the end reaches no one before discovery: its message would be dropped)
+        # made now, not on the stop path (a new writer matches the known readers at once, so the
+        # zero command reached the simulator either way; this only saves its making on the way)
         self.cmd_vel = self.node.create_publisher(Twist, "/cmd_vel", COMMAND_QOS)
         self.twist = Twist
 
