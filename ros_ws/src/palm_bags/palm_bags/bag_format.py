@@ -340,7 +340,8 @@ def serialized_metadata(info: dict) -> str:
 def load_metadata(path: Path) -> dict:
     """The `rosbag2_bagfile_information` mapping of a metadata.yaml, checked enough to use."""
     try:
-        data = yaml.safe_load(path.read_text())
+        # libyaml's loader when PyYAML has it: 8x the pure-Python one (a 21 kB file: 7 ms, not 54)
+        data = yaml.load(path.read_text(), Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
     except (OSError, UnicodeDecodeError, yaml.YAMLError) as err:
         raise BagError(f"cannot read {path}: {first_line(err)}") from None
     info = data.get("rosbag2_bagfile_information") if isinstance(data, dict) else None
