@@ -105,20 +105,39 @@ def test_ctrl_c_stops_every_child_and_closes_the_bag(tmp_path):
     assert "/joint_states" in info.stdout and "/clock" in info.stdout
 
 
-def test_a_dying_node_stops_the_others_and_is_named(tmp_path):
-    bringup = Bringup(
-        ["--scenario", "corner", "--nodes", "sim", "--real-time-factor", "1"], tmp_path
-    )
+@pytest.mark.parametrize(
+    "victim", ["sim_bridge", "controller", "palm_planner", "refining_policy", "bag_recorder"]
+)
+def test_a_killed_node_stops_the_others_and_is_named(tmp_path, victim):
+    """SIGKILL of any node of the full corner graph (issue 17): the bringup stops every other
+    child, exits non-zero naming the node, and the bag is closed complete (by the recorder, or
+    reindexed when the recorder was the one killed). How fast is benchmarks/kill_stop.py's."""
+    bringup = Bringup(["--scenario", "corner"], tmp_path)
     try:
-        assert bringup.wait_for(r"scenario 'corner' is up", 90), bringup.text
+        # the previous case's killed node stays on the domain for its 20 s DDS lease
+        assert bringup.wait_for(r"scenario 'corner' is up", 180), bringup.text
         pids = bringup.child_pids()
-        os.kill(pids["sim_bridge"], signal.SIGKILL)
-        code = bringup.finish()
+        assert set(pids) == {
+            "sim_bridge",
+            "controller",
+            "palm_planner",
+            "refining_policy",
+            "bag_recorder",
+        }, bringup.text
+        os.kill(pids[victim], signal.SIGKILL)
+        code = bringup.finish(60)
     finally:
         bringup.finish()
-    assert code != 0
-    assert "node 'sim_bridge' was killed by SIGKILL" in bringup.text
-    assert not alive(pids["bag_recorder"]), "the recorder was left running"
+    assert code != 0, bringup.text
+    assert f"node '{victim}' was killed by SIGKILL" in bringup.text
+    left = [name for name, pid in pids.items() if alive(pid)]
+    assert not left, f"left running: {left}"
+    (run_dir,) = tmp_path.iterdir()
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert summary["error"] == f"node '{victim}' was killed by SIGKILL"
+    assert summary["bag_reindexed"] == (victim == "bag_recorder")
+    assert (Path(summary["bag"]) / "metadata.yaml").is_file()
+    assert summary["bag_topics"]["/clock"] > 0, summary["bag_topics"]
 
 
 def test_unknown_node_subset_is_refused(tmp_path):
