@@ -26,8 +26,9 @@ MsgT = TypeVar("MsgT")
 class Polled(Generic[MsgT]):
     """One polled subscription: the messages received since the last take, at most `depth`."""
 
-    def __init__(self, subscription):
+    def __init__(self, subscription, node: Node):
         self._subscription = subscription
+        self._node = node
 
     @property
     def topic(self) -> str:
@@ -48,6 +49,10 @@ class Polled(Generic[MsgT]):
         """The newest message waiting (None if none arrived since the last take)."""
         messages = self.take_all()
         return messages[-1] if messages else None
+
+    def close(self) -> None:
+        """Ends the subscription: DDS stops delivering to it (a stream taken only for a while)."""
+        self._node.destroy_subscription(self._subscription)
 
 
 class PolledInputs:
@@ -80,7 +85,10 @@ class PolledInputs:
             reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
         )
         name = self._owner.resolve_topic_name(topic)
-        return Polled(self._reader.create_subscription(msg_type, name, _never_called, qos, raw=raw))
+        return Polled(
+            self._reader.create_subscription(msg_type, name, _never_called, qos, raw=raw),
+            self._reader,
+        )
 
     def destroy(self) -> None:
         self._reader.destroy_node()

@@ -1,7 +1,8 @@
-"""`palm_planner` node: serves /plan_pickup from the latest /joint_states and /odom.
+"""`palm_planner` node: serves /plan_pickup from the newest /joint_states and /odom.
 
-Both streams are only sampled at a call, so they are polled subscriptions (palm_common.inputs):
-the node runs no Python per message between calls.
+Both streams are only sampled at a call, so the node subscribes to them for the call alone
+(polled subscriptions, palm_common.inputs) and takes the first message of each: between calls
+no joint state or odometry is delivered to it (docs/performance.md, message budget).
 
 The distance from the wall is `wall_along_heading - (x cos yaw + y sin yaw)`: the robot's /odom pose
 projected on its heading, and `wall_along_heading` the wall plane's coordinate along that heading (a
@@ -12,6 +13,7 @@ the wall's normal is the heading, not odom +x). The robot is assumed to face the
 from __future__ import annotations
 
 import math
+import time
 
 from builtin_interfaces.msg import Duration
 from geometry_msgs.msg import Point
@@ -31,6 +33,8 @@ from palm_common.spin import spin_node
 from .configuration import RobotConfig, RobotGeometry, Task, palm_pose
 from .planner import Plan, plan_pickup
 from .search import SearchLimits
+
+STATE_POLL = 0.002  # s wall between takes while a call waits for its state
 
 # The node's parameter table (palm_common.param_spec)
 PARAMETERS: tuple[ParamSpec, ...] = (
@@ -113,6 +117,13 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("arm_speed", 0.1, "nominal LIFT/LOWER speed (rad/s)", 0.001, 1.0),
     ParamSpec("palm_speed", 0.1, "nominal TILT speed (rad/s)", 0.001, 1.5),
     ParamSpec(
+        "state_timeout",
+        2.0,
+        "wall seconds a call waits for the first /joint_states and /odom after subscribing",
+        0.05,
+        60.0,
+    ),
+    ParamSpec(
         "max_state_age",
         1.0,
         "a plan is refused when the newest /joint_states or /odom is "
@@ -148,8 +159,6 @@ class PalmPlannerNode(ProjectNode):
         super().__init__("palm_planner")
         self.declare_table(PARAMETERS, check=_cross_problem)
         self.inputs = PolledInputs(self)
-        self._joint_states = self.inputs.subscribe(JointState, "/joint_states", depth=1)
-        self._odometry = self.inputs.subscribe(Odometry, "/odom", depth=1)
         self._joints: JointState | None = None
         self._odom: Odometry | None = None
         self._plan_pub = self.create_publisher(JointTrajectory, "/palm_planner/plan", LATCHED_QOS)
@@ -163,17 +172,37 @@ class PalmPlannerNode(ProjectNode):
     def _p(self, name: str):
         return self.get_parameter(name).value
 
+    def _take_state(self) -> None:
+        """The first /joint_states and /odom after subscribing, waiting at most `state_timeout`
+        wall seconds (the new readers are matched by the publisher first); None where none came."""
+        streams = {
+            "joints": self.inputs.subscribe(JointState, "/joint_states", depth=1),
+            "odom": self.inputs.subscribe(Odometry, "/odom", depth=1),
+        }
+        got: dict[str, object] = {}
+        deadline = time.monotonic() + self._p("state_timeout")
+        try:
+            while len(got) < len(streams) and time.monotonic() < deadline:
+                for key, polled in streams.items():
+                    message = polled.take_latest() if key not in got else None
+                    if message is not None:
+                        got[key] = message
+                time.sleep(STATE_POLL)
+        finally:
+            for polled in streams.values():
+                polled.close()
+        self._joints, self._odom = got.get("joints"), got.get("odom")
+
     def _state_problem(self) -> str:
-        """Why the newest state cannot be planned from ('' when it can); takes what arrived."""
-        self._joints = self._joint_states.take_latest() or self._joints
-        self._odom = self._odometry.take_latest() or self._odom
+        """Why the state cannot be planned from ('' when it can); takes it first."""
+        self._take_state()
         if (
             self._odom is None
             or self._joints is None
             or not {"arm_joint", "palm_joint"} <= set(self._joints.name)
         ):
             return (
-                "no state received yet "
+                f"no state received within state_timeout {self._p('state_timeout')} s "
                 "(need /joint_states with arm_joint and palm_joint, and /odom)"
             )
         now = self.get_clock().now().nanoseconds * 1e-9

@@ -1,5 +1,5 @@
 """plan_pickup over real DDS: no state yet, success, stale state, invalid parameters, an
-unreachable task."""
+unreachable task; between calls the planner takes no state stream."""
 
 import time
 
@@ -72,8 +72,8 @@ def test_plan_pickup_service(ros):
     planner, node = ros
     client = node.create_client(Trigger, "/plan_pickup")
     assert client.wait_for_service(timeout_sec=20.0)
-    first = _call(node, client, Trigger.Request())
-    assert not first.success and "no state" in first.message
+    first = _call(node, client, Trigger.Request())  # nothing publishes yet
+    assert not first.success and "no state received within state_timeout" in first.message
 
     qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
     joints = node.create_publisher(JointState, "/joint_states", qos)
@@ -86,8 +86,10 @@ def test_plan_pickup_service(ros):
         QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL),
     )
 
-    def publish_state(age: float = 0.0):
-        stamp = (node.get_clock().now() - rclpy.duration.Duration(seconds=age)).to_msg()
+    state_age = [0.0]  # how old the published state's stamps are (s)
+
+    def publish_state():
+        stamp = (node.get_clock().now() - rclpy.duration.Duration(seconds=state_age[0])).to_msg()
         js = JointState(
             name=["arm_joint", "palm_joint"], position=[REFERENCE_START.arm, REFERENCE_START.palm]
         )
@@ -97,14 +99,21 @@ def test_plan_pickup_service(ros):
         joints.publish(js)
         odom.publish(od)
 
+    # a stream, as a simulator's: the planner subscribes at each call and takes the next message
+    node.create_timer(0.02, publish_state)
+
     def planned(age: float = 0.0):
-        publish_state(age)
-        rclpy.spin_once(node, timeout_sec=0.1)
+        state_age[0] = age
         return _call(node, client, Trigger.Request())
 
     assert wait_until(lambda: planned().success, timeout=30.0, period=0.2)
     answer = planned()
     assert answer.success and "PUSH" in answer.message and answer.message.endswith("deg")
+    # the call's subscriptions end with it: no state stream is delivered between calls
+    assert wait_until(
+        lambda: node.count_subscribers("/joint_states") + node.count_subscribers("/odom") == 0,
+        timeout=10.0,
+    )
     assert wait_until(lambda: rclpy.spin_once(node, timeout_sec=0.1) or bool(plans), timeout=10.0)
     traj = plans[-1]
     assert traj.joint_names == ["base_wall_distance", "arm_joint", "palm_joint"]
