@@ -1,11 +1,13 @@
 """Benchmark of the bag tools: recorder throughput with zero loss, and player timing accuracy.
 
-    python benchmarks/bag_throughput.py [--rates 2000,5000,10000] [--no-player]
+    python benchmarks/bag_throughput.py [--rates 2000,5000,10000] [--no-player] [--stall S]
     python benchmarks/bag_throughput.py --trial-bag RUN_DIR/bag   # a bringup trial's bag
 
 1. Recorder: this process publishes 64 B std_msgs/String messages at each target rate for 4 s
    to a `bag_record` child and, in the same run, a plain rclpy subscriber child; published vs
-   recorded (received) counts give the loss, /proc the CPU microseconds per message of each.
+   recorded (received) counts give the loss, /proc the CPU microseconds per message of each,
+   and the 1-minute load average at each run's start is printed beside them. `--stall S` stops
+   both subscriber processes for S s mid-run, as a loaded machine deschedules them.
 2. Player: a 3 s, 100 Hz bag is played by a `bag_play` child; arrival times here are compared
    with the recorded spacing (scaled by the rate).
 3. Full trial hook: `--trial-bag` prints per-topic counts, rates and losses of a bag that
@@ -85,11 +87,15 @@ def plain_subscriber(topic: str) -> None:
     print(f"received {count[0]}", flush=True)
 
 
-def recorder_run(node: Node, folder: Path, rate: float) -> dict:
+def recorder_run(node: Node, folder: Path, rate: float, index: int, stall: float = 0.0) -> dict:
     """Publishes 64 B messages at `rate` for SECONDS to a `bag_record` child and a plain rclpy
-    subscriber; returns sent, achieved rate, and for each: received, CPU us per message."""
-    bag = folder / f"rate_{int(rate)}"
-    topic = f"/bench_{int(rate)}"
+    subscriber; returns sent, achieved rate, and for each: received, CPU us per message. `index`
+    names this run's bag, topic and logs (a rate may be given more than once). `stall` > 0
+    stops both subscribers (SIGSTOP, every thread) that long mid-run: the descheduling a loaded
+    machine imposes, made repeatable."""
+    name = f"{index}_{int(rate)}"
+    bag = folder / f"rate_{name}"
+    topic = f"/bench_{name}"
     count = int(rate * SECONDS)
     publisher = node.create_publisher(String, topic, QoSProfile(depth=PUBLISHER_DEPTH))
     recorder = NodeProcess(
@@ -97,9 +103,9 @@ def recorder_run(node: Node, folder: Path, rate: float) -> dict:
         "bag_record",
         arguments=["-o", str(bag), topic],
         env=isolated_environment(),
-        log_path=folder / f"rec_{int(rate)}.log",
+        log_path=folder / f"rec_{name}.log",
     )
-    plain_log = folder / f"plain_{int(rate)}.log"
+    plain_log = folder / f"plain_{name}.log"
     plain = subprocess.Popen(
         [sys.executable, __file__, "--plain-subscriber", topic],
         env=isolated_environment(),
@@ -113,8 +119,14 @@ def recorder_run(node: Node, folder: Path, rate: float) -> dict:
         message = String(data=PAYLOAD)
         cpu_start = {"recorder": cpu_seconds(recorder.process.pid), "plain": cpu_seconds(plain.pid)}
         start = time.monotonic()
+        stall_at = [SECONDS / 2, SECONDS / 2 + stall] if stall > 0 else []
         sent = 0
         while sent < count:  # on schedule, in 1 ms batches: a busy loop would take a core
+            if stall_at and time.monotonic() - start >= stall_at[0]:
+                pause = signal.SIGSTOP if len(stall_at) == 2 else signal.SIGCONT
+                for pid in (recorder.process.pid, plain.pid):
+                    os.kill(pid, pause)
+                stall_at.pop(0)
             due = min(count, int((time.monotonic() - start) * rate) + 1)
             for _ in range(due - sent):
                 publisher.publish(message)
@@ -128,6 +140,8 @@ def recorder_run(node: Node, folder: Path, rate: float) -> dict:
             "plain": cpu_seconds(plain.pid) - cpu_start["plain"],
         }
     finally:
+        for pid in (recorder.process.pid, plain.pid):
+            os.kill(pid, signal.SIGCONT)  # if an error came during a stall
         recorder.stop(30)
         plain.send_signal(signal.SIGINT)
         plain.wait(30)
@@ -177,6 +191,13 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rates", default="2000,5000,10000")
     parser.add_argument("--no-player", action="store_true", help="only the recorder figures")
+    parser.add_argument(
+        "--stall",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="stop the recorder and the plain subscriber for S seconds in the middle of each run",
+    )
     parser.add_argument("--plain-subscriber", metavar="TOPIC", help=argparse.SUPPRESS)
     parser.add_argument("--trial-bag", help="report on a bag recorded by bringup instead")
     args = parser.parse_args()
@@ -199,19 +220,22 @@ def main() -> None:
         folder = Path(tmp)
         print(
             f"recorder beside a plain rclpy subscriber, std_msgs/String of 64 B for {SECONDS:g} s "
-            f"per rate, publisher depth {PUBLISHER_DEPTH}, load average {os.getloadavg()[0]:.1f}:"
+            f"per rate, publisher depth {PUBLISHER_DEPTH}, both stopped for {args.stall:g} s "
+            "mid-run; load: 1-min load average at the start of each run (2 cores, shared):"
         )
         print(
-            f"  {'target/s':>9} {'achieved/s':>11} {'published':>10} | {'recorded':>9} "
-            f"{'lost':>5} {'CPU us/msg':>10} | {'plain got':>9} {'lost':>5} {'CPU us/msg':>10}"
+            f"  {'load':>5} {'target/s':>9} {'achieved/s':>11} {'published':>10} | "
+            f"{'recorded':>9} {'lost':>5} {'CPU us/msg':>10} | {'plain got':>9} {'lost':>5} "
+            f"{'CPU us/msg':>10}"
         )
-        for rate in (float(r) for r in args.rates.split(",")):
-            run = recorder_run(node, folder, rate)
+        for index, rate in enumerate(float(r) for r in args.rates.split(",")):
+            load = os.getloadavg()[0]
+            run = recorder_run(node, folder, rate, index, args.stall)
             (kept, rec_us), (got, plain_us) = run["recorder"], run["plain"]
             print(
-                f"  {rate:9.0f} {run['achieved']:11.0f} {run['sent']:10d} | {kept:9d} "
-                f"{run['sent'] - kept:5d} {rec_us:10.1f} | {got:9d} {run['sent'] - got:5d} "
-                f"{plain_us:10.1f}",
+                f"  {load:5.2f} {rate:9.0f} {run['achieved']:11.0f} {run['sent']:10d} | "
+                f"{kept:9d} {run['sent'] - kept:5d} {rec_us:10.1f} | {got:9d} "
+                f"{run['sent'] - got:5d} {plain_us:10.1f}",
                 flush=True,
             )
         if args.no_player:
