@@ -6,7 +6,9 @@ discovery run on a SingleThreadedExecutor thread; the main thread waits on a wai
 data subscriptions only and, after each wake, takes everything DDS holds, at most every
 `take_period` seconds. Each message is stamped with the time DDS received it (not the time it is
 taken), so batching costs no accuracy: on system time that is the receipt time itself, under sim
-time the `/clock` value current at that receipt (`SimClock`).
+time the `/clock` value current at that receipt (`SimClock`), or the message's own header stamp
+when that is ahead of it (by at most MAX_STAMP_LEAD): a message stamped t in sim time was received
+when sim time had reached t, so `/clock` need not be as fast as the fastest stream.
 """
 
 from __future__ import annotations
@@ -34,6 +36,10 @@ from .bag_ros import qos_profile, qos_record
 from .bag_writer import QueuedBagWriter
 
 CLOCK_TOPIC = "/clock"
+#: How far (ns of sim time) a message's header stamp may be ahead of the last /clock to be its
+#: log_time: one period of the slowest /clock the simulator offers (1 Hz); a stamp further ahead
+#: is not trusted (a replayed or wrong stamp), and the message gets the /clock time.
+MAX_STAMP_LEAD = 1_000_000_000
 # The node's parameter table (palm_common.param_spec)
 PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("discovery_period", 0.1, "seconds between looks for new topics", 0.02, 10.0),
@@ -245,6 +251,7 @@ class TakeLoop:
         self._cut = math.inf  # system ns: messages received later belong to the next batch
         self._pending: dict[str, list] = {}  # topic -> items of the batch being taken
         self._held: dict[str, list] = {}  # topic -> items received after the cut
+        self._has_header: dict[str, bool] = {}  # topic -> its type begins with std_msgs/Header
         self._lag_ns = 0
         self._warned_at = -math.inf
         self._warned_lost = 0
@@ -277,6 +284,8 @@ class TakeLoop:
         for topic in topics:
             subscription = self.recorder.subscriptions_by_topic[topic]
             entry = (topic, subscription, self.recorder.selection.matches(topic))
+            fields = iter(subscription.msg_type.get_fields_and_field_types().items())
+            self._has_header[topic] = next(fields, None) == ("header", "std_msgs/Header")
             if topic == CLOCK_TOPIC and self.sim_clock is not None:
                 self.clock = entry
             else:
@@ -334,6 +343,7 @@ class TakeLoop:
         items = self._pending.setdefault(topic, [])
         append = items.append
         sim_clock = self.sim_clock
+        has_header = self._has_header.get(topic, False)
         cut = self._cut
         with subscription.handle:
             take = subscription.handle.take_message
@@ -351,6 +361,11 @@ class TakeLoop:
                     if received > self._clock_fresh_until and self.clock is not None:
                         self._take_clock()  # a /clock may have arrived before this message
                     stamp = sim_clock.at(received)
+                    if has_header and stamp:
+                        sec, nanosec = struct.unpack_from("<iI" if data[1] == 1 else ">iI", data, 4)
+                        stamped = sec * 1_000_000_000 + nanosec
+                        if stamp < stamped <= stamp + MAX_STAMP_LEAD:
+                            stamp = stamped
                 item = (
                     stamp,
                     info["source_timestamp"],

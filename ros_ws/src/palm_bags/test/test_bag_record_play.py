@@ -549,3 +549,36 @@ def test_use_sim_time_stamps_messages_with_the_clock_topic(node, tmp_path):
         recorder.stop()
     stamps = {sequence(m.data): m.log_time for m in BagReader(bag).messages()}
     assert stamps == {s: s * 1_000_000_000 for s in range(100, 105)}
+
+
+def test_a_header_stamp_ahead_of_the_last_clock_is_its_log_time(node, tmp_path):
+    """/clock slower than a stream: a message stamped after the last /clock was received when
+    sim time had reached its stamp, so that is its log_time; a stamp more than MAX_STAMP_LEAD
+    ahead is not trusted and gets the /clock time, as a message without a header does."""
+    bag = tmp_path / "bag"
+    clock = node.create_publisher(Clock, "/clock", QoSProfile(depth=10))
+    odom = node.create_publisher(Odometry, "/odom", RELIABLE)
+    chatter = node.create_publisher(String, "/chatter", RELIABLE)
+    recorder = tool("bag_record", tmp_path, ["-o", str(bag), "/odom", "/chatter", "--use-sim-time"])
+    try:
+        wait_subscribed(node, [odom, chatter])
+        assert spin_until(node, lambda: clock.get_subscription_count() > 0, 30)
+        end = time.monotonic() + 1.5
+        while time.monotonic() < end:  # sim time 50 s, held (a best-effort /clock may drop one)
+            clock.publish(Clock(clock=Time(sec=50)))
+            spin_until(node, lambda: False, 0.02)
+        for nanosec, sec in ((250_000_000, 50), (0, 53)):  # 0.25 s ahead; 3 s ahead
+            msg = Odometry()
+            msg.header.stamp = Time(sec=sec, nanosec=nanosec)
+            odom.publish(msg)
+        chatter.publish(String(data="no header"))
+        acked([odom, chatter])
+        assert stop(recorder) == 0, log(tmp_path, "bag_record")
+    finally:
+        recorder.stop()
+    log_times = [(m.topic, m.log_time) for m in BagReader(bag).messages()]
+    assert sorted(log_times) == [
+        ("/chatter", 50_000_000_000),
+        ("/odom", 50_000_000_000),
+        ("/odom", 50_250_000_000),
+    ]
