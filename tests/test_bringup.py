@@ -137,7 +137,9 @@ def test_a_killed_node_stops_the_others_and_is_named(tmp_path, victim):
     assert summary["error"] == f"node '{victim}' was killed by SIGKILL"
     assert summary["bag_reindexed"] == (victim == "bag_recorder")
     assert (Path(summary["bag"]) / "metadata.yaml").is_file()
-    assert summary["bag_topics"]["/clock"] > 0, summary["bag_topics"]
+    assert isinstance(summary["bag_topics"], dict), summary["bag_topics"]  # not "unreadable: ..."
+    if victim != "bag_recorder":  # a killed recorder's bag keeps only its closed chunks
+        assert summary["bag_topics"]["/clock"] > 0, summary["bag_topics"]
 
 
 def test_unknown_node_subset_is_refused(tmp_path):
