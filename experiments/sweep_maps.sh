@@ -13,7 +13,9 @@ TRIALS="${TRIALS:-3}"
 OUT="${OUT:-runs/sweeps}"
 declare -A SWEEPS=(
     [platform]="--sweep box_mass=0.5,1.0,2.0 --sweep palm_friction=0.5,1.0"
-    [corner]="--sweep palm_friction=0.1,0.2,0.4 --sweep box_mass=0.25,0.5"
+    # the corner box's mass within the supported 0.3-0.8 kg (palm_common.corner_box; the maps in
+    # results/sweeps/ were made with 0.25 before that range, which the simulator now refuses)
+    [corner]="--sweep palm_friction=0.1,0.2,0.4 --sweep box_mass=0.3,0.5"
 )
 scenarios=("${@:-platform corner}")
 read -r -a scenarios <<< "${scenarios[*]}"
