@@ -30,7 +30,7 @@ from tf2_msgs.msg import TFMessage
 
 from palm_common.params import ParamSpec, ProjectNode, exit_on_bad_parameter
 from palm_common.qos import COMMAND_QOS, LATCHED_QOS, STREAM_QOS
-from palm_common.spin import make_executor, spin_until_shutdown
+from palm_common.spin import exit_now, make_executor, spin_until_shutdown
 from palm_common.throttle import ReasonThrottle
 from sim_bridge import world_params
 from sim_bridge.pacing import Pacer
@@ -425,3 +425,4 @@ def main(args=None) -> None:
             spinner.join(timeout=2.0)
         if node is not None:
             node.world.close()
+    exit_now()  # counts logged, streams acknowledged, world closed: skip the finalization
