@@ -34,7 +34,7 @@ from palm_bags.bag_reader import BagReader
 from palm_bags.bag_reindex import (
     reindex_unclosed,
 )  # imported here: 2 s on a loaded machine, not at exit
-from palm_common.process import isolated_environment
+from palm_common.process import exit_now, isolated_environment
 
 # s the nodes get after SIGINT once a child died: the graph is broken and the robot already told
 # to stop, so a slow clean shutdown is not waited for (the recorder still closes its bag)
@@ -607,10 +607,11 @@ def print_summary(summary: dict) -> None:
 def main(argv: list[str] | None = None) -> None:
     args = parse_args(sys.argv[1:] if argv is None else argv)
     try:
-        sys.exit(run(args))
+        code = run(args)
     except ValueError as error:
         print(f"bringup: {error}", file=sys.stderr)
         sys.exit(2)
+    exit_now(code)  # every child stopped, the summary written: skip the finalization
 
 
 if __name__ == "__main__":

@@ -9,6 +9,7 @@ import ctypes
 import os
 import signal
 import subprocess
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -156,3 +157,16 @@ def wait_until(predicate, timeout: float, period: float = 0.05) -> bool:
         if time.monotonic() >= deadline:
             return False
         time.sleep(period)
+
+
+def exit_now(code: int = 0) -> None:
+    """Ends the process after a clean shutdown without Python's interpreter finalization.
+
+    The node has left the graph (its context is shut down) and closed what it wrote; tearing
+    down every module and object then took 0.2-0.7 s under load, most of what stopping a graph
+    after a node died cost (docs/bringup.md, "When a node is killed"). Only reached when no
+    exception is propagating, so a real error still ends the process with its traceback.
+    """
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)

@@ -10,8 +10,6 @@ a 100 Hz timer never fired, `rclpy.shutdown()` from a timer or a thread did not 
 
 from __future__ import annotations
 
-import os
-import sys
 from collections.abc import Callable
 
 import rclpy
@@ -20,6 +18,7 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 
 from palm_common.params import exit_on_bad_parameter
+from palm_common.process import exit_now
 
 
 def make_executor() -> EventsExecutor:
@@ -63,16 +62,3 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None) -> N
         node.destroy_node()
         rclpy.try_shutdown()
     exit_now()
-
-
-def exit_now(code: int = 0) -> None:
-    """Ends the process after a clean shutdown without Python's interpreter finalization.
-
-    The node has left the graph (its context is shut down) and closed what it wrote; tearing
-    down every module and object then took 0.2-0.7 s under load, most of what stopping a graph
-    after a node died cost (docs/bringup.md, "When a node is killed"). Only reached when no
-    exception is propagating, so a real error still ends the process with its traceback.
-    """
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(code)

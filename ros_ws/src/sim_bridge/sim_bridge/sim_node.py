@@ -30,7 +30,8 @@ from tf2_msgs.msg import TFMessage
 
 from palm_common.params import ParamSpec, ProjectNode, exit_on_bad_parameter
 from palm_common.qos import COMMAND_QOS, LATCHED_QOS, STREAM_QOS
-from palm_common.spin import exit_now, make_executor, spin_until_shutdown
+from palm_common.process import exit_now
+from palm_common.spin import make_executor, spin_until_shutdown
 from palm_common.throttle import ReasonThrottle
 from sim_bridge import world_params
 from sim_bridge.pacing import Pacer
