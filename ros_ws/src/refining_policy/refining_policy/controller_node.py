@@ -247,8 +247,8 @@ PARAMETERS: tuple[ParamSpec, ...] = (
         100.0,
     ),
     # the task's name: at the plan's end the palm carries the box alone, so the palm force the plan
-    # keeps is its weight; a fixed 5 N pushed a 0.3 kg box into the wall (the base crept forward to
-    # raise the force) and backed off a 0.8 kg one mid TILT-UP, leaving it tilted on the wall
+    # keeps is its weight; a force above it drives the base on until the box presses the wall, one
+    # below it lets the base back off before the final TILT-UP breaks the wall contact
     ParamSpec("box_mass", 0.5, "box mass (kg): the plan's palm force (plan_force)", 0.01, 20.0),
     _setting(
         "plan_force_gain", "plan.force_gain", "execute_plan: base admittance (m/s per N)", 0.0, 0.1
