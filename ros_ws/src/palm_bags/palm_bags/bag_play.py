@@ -20,7 +20,7 @@ from rclpy.qos import QoSProfile
 from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
-from palm_common.params import ParamSpec, ProjectNode
+from palm_common.params import ParamSpec, ProjectNode, exit_on_bad_parameter
 
 from .bag_format import BagError, TopicRecord, message_class, replay_qos
 from .bag_playback import PlaybackClock, unknown_topics
@@ -210,7 +210,8 @@ def main(argv: list[str] | None = None) -> int:
     rclpy.init(
         args=sys.argv if argv is None else argv, signal_handler_options=SignalHandlerOptions.NO
     )
-    node = BagPlayer(topics, args.rate, args.clock)
+    with exit_on_bad_parameter(rclpy.try_shutdown):
+        node = BagPlayer(topics, args.rate, args.clock)
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     played_out = threading.Event()

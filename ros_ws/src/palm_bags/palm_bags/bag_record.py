@@ -110,6 +110,8 @@ def main(argv: list[str] | None = None) -> int:
     import rclpy  # noqa: PLC0415 - after the signal handlers and the bag exist (see module doc)
     from rclpy.signals import SignalHandlerOptions  # noqa: PLC0415
 
+    from palm_common.params import exit_on_bad_parameter  # noqa: PLC0415
+
     from .recorder import BagRecorder  # noqa: PLC0415
 
     rclpy.init(
@@ -118,7 +120,8 @@ def main(argv: list[str] | None = None) -> int:
     node = None
     try:
         if not stop:
-            node = BagRecorder(selection, writer, use_sim_time=args.use_sim_time)
+            with exit_on_bad_parameter():  # one line and exit 2; the bag is closed (empty)
+                node = BagRecorder(selection, writer, use_sim_time=args.use_sim_time)
             node.record(stop)
     finally:
         subscribed = set(node.subscriptions_by_topic) if node is not None else set()

@@ -461,6 +461,24 @@ def test_bad_input_gives_one_line_errors_and_non_zero_exits(tmp_path, small_bag)
         (run_tool("bag_record", "-o", str(small_bag), "--all"), 1, "already exists"),
         (run_tool("bag_record", "-o", str(tmp_path / "new")), 2, "choose topics"),
         (run_tool("bag_play", str(small_bag), "--rate", "0"), 2, "--rate must be in"),
+        (
+            run_tool(
+                "bag_record",
+                "-o",
+                str(tmp_path / "p"),
+                "--all",
+                "--ros-args",
+                "-p",
+                "discovery_period:=-1.0",
+            ),
+            2,
+            "parameter 'discovery_period' must be a number in [0.02, 10], got -1.0",
+        ),
+        (
+            run_tool("bag_play", str(small_bag), "--ros-args", "-p", "rate:=-3.0"),
+            2,
+            "parameter 'rate' must be a number in [0.01, 100], got -3.0",
+        ),
     ]
     for result, code, text in cases:
         assert result.returncode == code, (result.args, result.stderr)
