@@ -1,6 +1,7 @@
 """Benchmark of the bag tools: recorder throughput with zero loss, and player timing accuracy.
 
     python benchmarks/bag_throughput.py [--rates 2000,5000,10000] [--no-player] [--stall S]
+                                        [--depth N]
     python benchmarks/bag_throughput.py --trial-bag RUN_DIR/bag   # a bringup trial's bag
 
 1. Recorder: this process publishes 64 B std_msgs/String messages at each target rate for 4 s
@@ -68,7 +69,7 @@ def cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def plain_subscriber(topic: str) -> None:
+def plain_subscriber(topic: str, depth: int) -> None:
     """A plain rclpy subscriber (SingleThreadedExecutor, one callback per message), the baseline
     the recorder runs beside; prints how many it received when interrupted."""
     rclpy.init()
@@ -78,7 +79,7 @@ def plain_subscriber(topic: str) -> None:
         String,
         topic,
         lambda _m: count.__setitem__(0, count[0] + 1),
-        QoSProfile(depth=PUBLISHER_DEPTH),
+        QoSProfile(depth=depth),
     )
     try:
         rclpy.spin(node)
@@ -87,7 +88,14 @@ def plain_subscriber(topic: str) -> None:
     print(f"received {count[0]}", flush=True)
 
 
-def recorder_run(node: Node, folder: Path, rate: float, index: int, stall: float = 0.0) -> dict:
+def recorder_run(
+    node: Node,
+    folder: Path,
+    rate: float,
+    index: int,
+    stall: float = 0.0,
+    depth: int = PUBLISHER_DEPTH,
+) -> dict:
     """Publishes 64 B messages at `rate` for SECONDS to a `bag_record` child and a plain rclpy
     subscriber; returns sent, achieved rate, and for each: received, CPU us per message. `index`
     names this run's bag, topic and logs (a rate may be given more than once). `stall` > 0
@@ -97,7 +105,7 @@ def recorder_run(node: Node, folder: Path, rate: float, index: int, stall: float
     bag = folder / f"rate_{name}"
     topic = f"/bench_{name}"
     count = int(rate * SECONDS)
-    publisher = node.create_publisher(String, topic, QoSProfile(depth=PUBLISHER_DEPTH))
+    publisher = node.create_publisher(String, topic, QoSProfile(depth=depth))
     recorder = NodeProcess(
         "palm_bags",
         "bag_record",
@@ -107,7 +115,7 @@ def recorder_run(node: Node, folder: Path, rate: float, index: int, stall: float
     )
     plain_log = folder / f"plain_{name}.log"
     plain = subprocess.Popen(
-        [sys.executable, __file__, "--plain-subscriber", topic],
+        [sys.executable, __file__, "--plain-subscriber", topic, "--depth", str(depth)],
         env=isolated_environment(),
         stdout=open(plain_log, "wb"),
     )
@@ -198,11 +206,18 @@ def main() -> None:
         metavar="S",
         help="stop the recorder and the plain subscriber for S seconds in the middle of each run",
     )
+    parser.add_argument(
+        "--depth",
+        type=int,
+        default=PUBLISHER_DEPTH,
+        help="the publisher's keep-last history (and the plain subscriber's); default the "
+        "simulator's streams' 1000",
+    )
     parser.add_argument("--plain-subscriber", metavar="TOPIC", help=argparse.SUPPRESS)
     parser.add_argument("--trial-bag", help="report on a bag recorded by bringup instead")
     args = parser.parse_args()
     if args.plain_subscriber:
-        plain_subscriber(args.plain_subscriber)
+        plain_subscriber(args.plain_subscriber, args.depth)
         return
     if args.trial_bag:
         from trial_loss import bag_report  # beside this script
@@ -220,7 +235,7 @@ def main() -> None:
         folder = Path(tmp)
         print(
             f"recorder beside a plain rclpy subscriber, std_msgs/String of 64 B for {SECONDS:g} s "
-            f"per rate, publisher depth {PUBLISHER_DEPTH}, both stopped for {args.stall:g} s "
+            f"per rate, publisher depth {args.depth}, both stopped for {args.stall:g} s "
             "mid-run; load: 1-min load average at the start of each run (2 cores, shared):"
         )
         print(
@@ -230,7 +245,7 @@ def main() -> None:
         )
         for index, rate in enumerate(float(r) for r in args.rates.split(",")):
             load = os.getloadavg()[0]
-            run = recorder_run(node, folder, rate, index, args.stall)
+            run = recorder_run(node, folder, rate, index, args.stall, args.depth)
             (kept, rec_us), (got, plain_us) = run["recorder"], run["plain"]
             print(
                 f"  {load:5.2f} {rate:9.0f} {run['achieved']:11.0f} {run['sent']:10d} | "
