@@ -31,20 +31,14 @@ import time
 from collections import defaultdict
 from pathlib import Path
 
+from refining_policy.state_table import TABLES
+
 CLK_TCK = os.sysconf("SC_CLK_TCK")
 SAMPLE_PERIOD = 0.1  # s wall between /proc samples
 NODE_NAME = re.compile(r"__node:=(\S+)")
 TERMINAL = re.compile(r"\[bringup\] state: (\S+)")
-ACTIVE_STATES = {
-    "approach_region",
-    "approach_object",
-    "reach",
-    "guarded_move",
-    "comply",
-    "lift",
-    "plan_pickup",
-    "execute_plan",
-}
+# the trial runs while the policy is in a state of its scenario's table (docs/policy.md)
+ACTIVE_STATES = {state.name for make in TABLES.values() for state in make().states}
 ANCHOR_SECONDS = 20.0  # sim seconds of the anchor and the core
 
 
