@@ -359,16 +359,8 @@ class ControlLoop:
             if starting:
                 self.follower.reset(self.path)
             cmd = self.follower.step(self.pose, dt)
-            return (
-                self.q_entry,
-                cmd.v,
-                cmd.w,
-                cmd.converged,
-                {
-                    "distance_error": cmd.distance_error,
-                    "heading_error": cmd.heading_error,
-                    "path_progress": self.follower.progress / max(self.follower.length, 1e-9),
-                },
+            return self._base_output(
+                cmd, path_progress=self.follower.progress / max(self.follower.length, 1e-9)
             )
         if mode == "turn_drive_turn":
             if self.target is None:
@@ -377,17 +369,7 @@ class ControlLoop:
                 p, rot = self.target
                 self.tdt.reset((p[0], p[1], float(np.arctan2(rot[1, 0], rot[0, 0]))))
             cmd = self.tdt.step(self.pose)
-            return (
-                self.q_entry,
-                cmd.v,
-                cmd.w,
-                cmd.converged,
-                {
-                    "distance_error": cmd.distance_error,
-                    "heading_error": cmd.heading_error,
-                    "tdt_state": self.tdt.state,
-                },
-            )
+            return self._base_output(cmd, tdt_state=self.tdt.state)
         if mode == "execute_plan":
             return self._run_plan(forces, starting, dt)
         if self.target is None:
@@ -419,6 +401,16 @@ class ControlLoop:
             self.kin, self.pose, p[:2], math.atan2(rot[1, 0], rot[0, 0]), forces["palm"].total, dt
         )
         return self._integrate(cmd.qdot, dt), cmd.v, cmd.w, cmd.converged, cmd.errors
+
+    def _base_output(self, cmd, **values) -> tuple:
+        """A base controller's cycle: the arm held where the mode began, its twist, its errors."""
+        return (
+            self.q_entry,
+            cmd.v,
+            cmd.w,
+            cmd.converged,
+            {"distance_error": cmd.distance_error, "heading_error": cmd.heading_error, **values},
+        )
 
     def _run_plan(self, forces: dict[str, PalmForces], starting: bool, dt: float):
         if self.plan_fault:
