@@ -30,6 +30,8 @@ SENSOR_TOPICS = [
     "/clock",
     "/robot_description",
     "/joint_states",
+    "/tf",
+    "/tf_static",
     "/odom",
     "/scan",
     "/object/detection",

@@ -124,6 +124,18 @@ def pose_with_covariance_stamped(data: bytes) -> tuple[float, tuple[float, ...],
     return stamp, r.float64s(7), r.float64s(36)
 
 
+def transforms(data: bytes) -> list[tuple[float, str, str, tuple[float, ...]]]:
+    """tf2_msgs/TFMessage: each transform as (stamp, frame_id, child_frame_id, (x, y, z, qx, qy,
+    qz, qw))."""
+    r = CdrReader(data)
+    out = []
+    for _ in range(r.uint32()):
+        stamp, parent = r.header()
+        child = r.string()
+        out.append((stamp, parent, child, r.float64s(7)))
+    return out
+
+
 def diagnostic_status(data: bytes) -> tuple[int, str, str, dict[str, str]]:
     """diagnostic_msgs/DiagnosticStatus: (level, name, message, values as a dict)."""
     r = CdrReader(data)

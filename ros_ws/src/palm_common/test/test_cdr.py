@@ -7,10 +7,11 @@ import numpy as np
 import pytest
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
-from geometry_msgs.msg import PoseWithCovarianceStamped, WrenchStamped
+from geometry_msgs.msg import PoseWithCovarianceStamped, TransformStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState, LaserScan
+from tf2_msgs.msg import TFMessage
 
 from palm_common import cdr
 
@@ -99,6 +100,23 @@ def test_laser_scan(frame):
     )
     assert fields == tuple(float(np.float32(v)) for v in sent)  # float32 on the wire
     assert ranges.tolist() == np.float32(m.ranges).tolist()
+
+
+@pytest.mark.parametrize("count", [0, 1, 3, 17])
+def test_transforms(count):
+    m = TFMessage()
+    for i in range(count):
+        t = TransformStamped(child_frame_id=FRAMES[(i + 1) % len(FRAMES)] + "_x" * i)
+        t.header.stamp, t.header.frame_id = stamp(), FRAMES[i % len(FRAMES)]
+        v, q = t.transform.translation, t.transform.rotation
+        v.x, v.y, v.z, q.x, q.y, q.z, q.w = RNG.normal(size=7).tolist()
+        m.transforms.append(t)
+    expected = []
+    for t in m.transforms:
+        v, q = t.transform.translation, t.transform.rotation
+        pose = (v.x, v.y, v.z, q.x, q.y, q.z, q.w)
+        expected.append((seconds(t.header.stamp), t.header.frame_id, t.child_frame_id, pose))
+    assert cdr.transforms(serialize_message(m)) == expected
 
 
 def test_diagnostic_status():

@@ -18,7 +18,8 @@ from std_msgs.msg import Header
 
 from palm_common import cdr
 from palm_common.angles import yaw_of
-from refining_policy.policy import Detection, JointSample, OdomSample, ScanSample, WrenchSample
+from refining_policy.frames import FrameTransform
+from refining_policy.policy import Detection, OdomSample, ScanSample, TfSample, WrenchSample
 from refining_policy.policy.data import Estimate, GridCommand, PathCommand
 
 POSE_INDEX = [0, 1, 2, 5]  # x, y, z, yaw of a 6x6 pose covariance
@@ -30,11 +31,15 @@ def odom_sample(data: bytes) -> OdomSample:
     return OdomSample(stamp, pose[0], pose[1], yaw_of(*pose[3:]), v, w)
 
 
-def joint_sample(data: bytes | None) -> JointSample | None:
+def tf_sample(data: bytes | None) -> TfSample | None:
+    """A /tf or /tf_static message, stamped with its newest transform's stamp."""
     if data is None:
         return None
-    stamp, names, positions = cdr.joint_state(data)
-    return JointSample(tuple(names), tuple(positions.tolist()), stamp)
+    transforms = cdr.transforms(data)
+    return TfSample(
+        max((t[0] for t in transforms), default=0.0),
+        tuple(FrameTransform(parent, child, pose) for _, parent, child, pose in transforms),
+    )
 
 
 def detection_sample(data: bytes) -> Detection:

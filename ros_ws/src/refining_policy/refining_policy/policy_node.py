@@ -21,9 +21,10 @@ from nav_msgs.msg import Odometry, Path
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.task import Future
-from sensor_msgs.msg import JointState, LaserScan
+from sensor_msgs.msg import LaserScan
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
+from tf2_msgs.msg import TFMessage
 
 from palm_common import cdr
 from palm_common.inputs import Polled, PolledInputs
@@ -45,10 +46,10 @@ from refining_policy.policy_messages import (
     path_message,
     estimate_message,
     grid_message,
-    joint_sample,
     odom_sample,
     pose_message,
     scan_sample,
+    tf_sample,
     wrench_sample,
 )
 
@@ -74,16 +75,25 @@ class RefiningPolicy(ProjectNode):
         self.cmd_pub = publish(Twist, "/cmd_vel", PUBLISH_QOS)
 
         # Depths: every odometry sample counts (speeds, drift, the pose history), so does every
-        # wrench sample (the contact switches' release time); joints and scan are only sampled.
+        # wrench sample (the contact switches' release time); /tf and scan are only sampled.
+        # The palms come from /tf (20 Hz) and /tf_static, not from the 100 Hz /joint_states: DDS
+        # would deliver all 100 a second to a node that takes one of ten (docs/performance.md).
         self.inputs = PolledInputs(self)
         subscribe = self.inputs.subscribe
         self.odom = subscribe(Odometry, "/odom", 50, raw=True)
-        self.joints = subscribe(JointState, "/joint_states", 1, raw=True)
+        self.tf = subscribe(TFMessage, "/tf", 1, raw=True)
         self.scan = subscribe(LaserScan, "/scan", 1, raw=True)
         self.detections = subscribe(PoseWithCovarianceStamped, "/object/detection", 10, raw=True)
         self.status = subscribe(DiagnosticStatus, "/controller/status", 20, reliable=True, raw=True)
         self.wrenches: dict[str, Polled] = {}  # after /robot_description names the palms
         self.create_subscription(String, "/robot_description", self._on_description, LATCHED_QOS)
+        self.create_subscription(
+            TFMessage,
+            "/tf_static",
+            lambda data: self.core.set_static_transforms(tf_sample(data)),
+            LATCHED_QOS,
+            raw=True,
+        )
         self.create_service(Trigger, "/refining_policy/start", self._on_start)
         self.create_service(Trigger, "/refining_policy/cancel", self._on_cancel)
         self.plan_client = self.create_client(Trigger, "/plan_pickup")
@@ -134,7 +144,7 @@ class RefiningPolicy(ProjectNode):
         inputs = Inputs(
             wall_time=time.monotonic(),
             odom=[odom_sample(m) for m in self.odom.take_all()],
-            joints=joint_sample(self.joints.take_latest()),
+            tf=tf_sample(self.tf.take_latest()),
             wrenches=[
                 wrench_sample(sensor, m)
                 for sensor, polled in self.wrenches.items()

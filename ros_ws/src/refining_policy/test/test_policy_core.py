@@ -5,20 +5,24 @@ tables, with a scripted robot whose inputs the test writes."""
 from __future__ import annotations
 
 import math
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from refining_policy.approach_object import approach_reference
+from refining_policy.frames import FrameTransform, FrameTree
+from refining_policy.kinematics import Kinematics
 from refining_policy.policy import (
     Answer,
     Detection,
     Inputs,
-    JointSample,
     OdomSample,
     PolicyCore,
     ScanSample,
+    TfSample,
     WrenchSample,
     make_config,
 )
@@ -54,19 +58,53 @@ CORNER = dict(
 )
 
 
+class RobotFrames:
+    """/tf_static and /tf of a robot at joint positions q, as robot_state_publisher sends them:
+    one transform per URDF joint, parent link to child link (from the kinematics' link poses), and
+    odom -> base_link at the odometry pose."""
+
+    def __init__(self, urdf: str) -> None:
+        self.kin = Kinematics(urdf)
+        self.joints = [
+            (j.find("parent").get("link"), j.find("child").get("link"), j.get("type") == "fixed")
+            for j in ET.fromstring(urdf).iter("joint")
+        ]
+
+    def transforms(self, q: np.ndarray, fixed: bool) -> list[FrameTransform]:
+        self.kin.update(q)
+        out = []
+        for parent, child, is_fixed in self.joints:
+            if is_fixed == fixed:
+                (p0, r0), (p1, r1) = self.kin.pose(parent), self.kin.pose(child)
+                pose = (*(r0.T @ (p1 - p0)), *Rotation.from_matrix(r0.T @ r1).as_quat())
+                out.append(FrameTransform(parent, child, tuple(float(v) for v in pose)))
+        return out
+
+    def static(self) -> TfSample:
+        return TfSample(0.0, tuple(self.transforms(self.kin.q, fixed=True)))
+
+    def tf(self, stamp: float, q: np.ndarray, pose: tuple[float, float, float]) -> TfSample:
+        x, y, yaw = pose
+        base = (x, y, 0.0, 0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))
+        return TfSample(
+            stamp, (FrameTransform("odom", "base_link", base), *self.transforms(q, fixed=False))
+        )
+
+
 class Scene:
     """A scripted robot (at rest at `pose`) and box: each `cycle` feeds the core one cycle's
-    inputs (odometry and wrenches at 50 Hz, the latest joints and scan, one detection, the
-    controller's status)."""
+    inputs (odometry and wrenches at 50 Hz, the latest /tf and scan, one detection, the
+    controller's status), after /tf_static once."""
 
     def __init__(self, scenario: str, box=BOX_AT_PALMS, **params) -> None:
         urdf = URDF / ("platform_robot.urdf" if scenario == "platform" else "corner_robot.urdf")
         # the scripted robot is moved from pose to pose: no odometry jump up to 5 m is a reset here
         self.core = PolicyCore(make_config({**defaults(scenario), "odom_jump": 5.0, **params}))
         assert self.core.set_robot(urdf.read_text()) == ""
-        kin = self.core.world.kin
+        self.frames = RobotFrames(urdf.read_text())
+        self.core.set_static_transforms(self.frames.static())
         self.t, self.pose = 0.0, (0.0, 0.0, 0.0)
-        self.q = np.zeros(kin.dof)
+        self.q = np.zeros(self.frames.kin.dof)
         self.forces = {s: 0.0 for s in self.core.world.sensors}
         self.box = box
         self.wall: float | None = None  # distance of a wall straight ahead of the laser (m)
@@ -87,14 +125,12 @@ class Scene:
             self.wall is not None
         ):  # a plane `wall` ahead of the laser, seen by the rays within 10 deg
             ranges[170:191] = self.wall / np.cos(np.radians(np.arange(-10, 11)))
-        kin, skip = self.core.world.kin, self.silent
+        skip = self.silent
         answers, self.answers = self.answers, []
         return Inputs(
             wall_time=self.wall_time,
             odom=[] if "odom" in skip else [OdomSample(st, x, y, yaw, 0.0, 0.0) for st in stamps],
-            joints=None
-            if "joints" in skip
-            else JointSample(tuple(kin.joint_names), tuple(self.q), self.t),
+            tf=None if "tf" in skip else self.frames.tf(self.t, self.q, self.pose),
             wrenches=[]
             if "wrench" in skip
             else [WrenchSample(k, st, f) for k, f in self.forces.items() for st in stamps],
@@ -148,7 +184,7 @@ def corner(**params) -> Scene:
 def test_start_is_refused_without_recent_data_without_a_robot_and_during_a_trial():
     core = PolicyCore(make_config(defaults("platform")))
     ok, message = core.start(0.0)
-    assert not ok and message == "no recent data on: odom, joint_states, detection, controller"
+    assert not ok and message == "no recent data on: odom, tf, detection, controller"
     scene = platform()
     scene.silent = {"status"}
     scene.cycle()
@@ -159,6 +195,44 @@ def test_start_is_refused_without_recent_data_without_a_robot_and_during_a_trial
     bare = PolicyCore(make_config(defaults("platform")))
     bare.world.seen = dict(scene.core.world.seen)
     assert bare.start(scene.t) == (False, "no /robot_description received yet")
+
+
+def test_palms_come_from_tf_and_tf_static_and_without_them_a_start_is_refused_with_why():
+    """The palms are placed from /tf only with /tf_static's fixed joints (wrist -> palm face): a
+    /tf that cannot place them does not count as seen, and the refusal says what is missing."""
+    scene = platform()
+    scene.core.world.frames = FrameTree()  # as if /tf_static never came
+    for _ in range(6):
+        scene.cycle()
+    assert scene.core.start(scene.t) == (
+        False,
+        "no recent data on: tf (no transform to 'left_palm_link' (on the way to 'base_link'))",
+    )
+    scene.core.set_static_transforms(scene.frames.static())
+    scene.start()
+    kin = scene.frames.kin
+    kin.update(scene.q)
+    for name, centre, normal in scene.core.world.palms_base():
+        p, r = kin.pose(f"{name}_link")
+        assert np.allclose(centre, p, atol=1e-12) and np.allclose(normal, r[:, 2], atol=1e-12)
+
+
+def test_the_palms_in_odom_are_at_the_tf_stamp_not_at_the_newest_odometry():
+    """Base and arms of one instant: the /tf's odom -> base_link (/odom's pose at that stamp),
+    not the newest /odom taken with it, which may be up to a /tf period later."""
+    scene = platform()
+    scene.cycle()
+    world = scene.core.world
+    tf = scene.frames.tf(scene.t, scene.q, (1.0, 2.0, math.pi / 2))
+    world.take(
+        scene.t,
+        Inputs(odom=[OdomSample(scene.t + 0.04, 5.0, 5.0, 0.0, 0.0, 0.0)], tf=tf),
+        scene.core.cfg,
+    )
+    assert world.robot == (5.0, 5.0, 0.0) and world.seen["tf"] == scene.t
+    for (_, p_base, n_base), (_, p_odom, n_odom) in zip(world.palms_base(), world.palms_odom()):
+        assert np.allclose(p_odom, [1.0 - p_base[1], 2.0 + p_base[0], p_base[2]], atol=1e-12)
+        assert np.allclose(n_odom, [-n_base[1], n_base[0], n_base[2]], atol=1e-12)
 
 
 def test_a_bad_robot_description_is_reported_and_the_first_good_one_kept():
@@ -380,6 +454,8 @@ def test_each_state_ends_the_trial_after_its_own_timeout(state, pose, box_y):
         ("detection", "approach_region", "sensor_lost", "no detection data for"),
         ("scan", "approach_region", "sensor_lost", "no scan data for"),
         ("wrench", "reach", "sensor_lost", "no wrench data for"),
+        ("tf", "reach", "sensor_lost", "no tf data for"),
+        ("tf", "approach_object", "sensor_lost", "no tf data for"),
     ],
 )
 def test_a_silent_stream_the_state_needs_ends_the_trial_on_the_second_cycle(

@@ -88,8 +88,10 @@ NODE_PARAMETERS: tuple[ParamSpec, ...] = (
         20.0,
         0.0,
         240.0,
-        "/tf rate [Hz sim time]: one TFMessage of world -> odom -> "
-        "base_link, every moving joint and world -> box (viewers and bags only; 0 publishes none)",
+        "/tf rate [Hz sim time]: one TFMessage of world -> odom -> base_link, every moving joint "
+        "and world -> box; the refining policy places its palms from it, so with a policy keep it "
+        "at or above the policy's rate (0 publishes none: the policy then refuses every start, "
+        "'no recent data on: tf'; for measuring the simulator without /tf)",
     ),
     float_param(
         "ground_truth_rate",

@@ -4,8 +4,8 @@ Frames (REP 105): `world` (ground truth) -> `odom` -> `base_link` -> every URDF 
 `world` -> `box` (the box's ground truth). world -> odom is the ground-truth base pose times the
 inverse of the odometry pose, so world -> odom -> base_link is the true base pose and odom ->
 base_link is exactly `/odom`'s pose. Fixed URDF joints go once to /tf_static; the moving joints,
-the base and the box go to /tf in one TFMessage per publish (viewers and bags only: no
-controller reads /tf, so a modest rate keeps its cost small).
+the base and the box go to /tf in one TFMessage per publish (viewers, bags, and the 10 Hz policy,
+which places its palms from it: no controller reads /tf, so a modest rate keeps its cost small).
 
 No rclpy here. Pinocchio parses the URDF once: each moving joint is a constant placement (its
 origin, from the parent link's frame) times a rotation about its axis, so a publish is a few

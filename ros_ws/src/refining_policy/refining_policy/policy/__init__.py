@@ -11,9 +11,9 @@ from refining_policy.policy.data import (
     Commands,
     Detection,
     Inputs,
-    JointSample,
     OdomSample,
     ScanSample,
+    TfSample,
     WrenchSample,
 )
 
@@ -26,10 +26,10 @@ __all__ = [
     "Config",
     "Detection",
     "Inputs",
-    "JointSample",
     "OdomSample",
     "PolicyCore",
     "ScanSample",
+    "TfSample",
     "WrenchSample",
     "make_config",
 ]

@@ -14,14 +14,14 @@ from dataclasses import dataclass
 
 from refining_policy.policy.config import Config
 from refining_policy.policy.corner import CORNER_STATES
-from refining_policy.policy.data import Commands, Estimate, Inputs
+from refining_policy.policy.data import Commands, Estimate, Inputs, TfSample
 from refining_policy.policy.platform import PLATFORM_STATES
 from refining_policy.policy.states import STARTING_NEEDS, Cycle, StateBehaviour, Trial
 from refining_policy.policy.world import World
 from refining_policy.state_table import RefinementMonitor
 
 #: streams that must have been taken recently for a trial to start
-START_NEEDS = ("odom", "joint_states", "detection", "controller")
+START_NEEDS = ("odom", "tf", "detection", "controller")
 #: controller faults (controllers_loop.FAULTS) that sending mode, target and path again repairs
 REPAIRABLE = ("command", "reference")
 #: faults bounded by `sensor_timeout` (a stream late under load, a reference on its way), not by
@@ -105,6 +105,10 @@ class PolicyCore:
         self.robot_problem = ""
         return ""
 
+    def set_static_transforms(self, sample: TfSample) -> None:
+        """/tf_static (latched): the fixed joints between the moving links /tf gives."""
+        self.world.set_static(sample)
+
     # -- trials -------------------------------------------------------------------------------
     def start(self, t: float) -> tuple[bool, str]:
         """Start a trial at sim time t, or refuse with the reason."""
@@ -114,7 +118,7 @@ class PolicyCore:
         if self.robot_problem:
             return False, self.robot_problem
         if missing:
-            return False, "no recent data on: " + ", ".join(missing)
+            return False, "no recent data on: " + ", ".join(n + self.world.why(n) for n in missing)
         if self.world.kin is None:
             return False, "no /robot_description received yet"
         table = self.cfg.table

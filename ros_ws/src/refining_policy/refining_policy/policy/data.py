@@ -12,6 +12,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from refining_policy.frames import FrameTransform
+
 
 @dataclass(frozen=True)
 class OdomSample:
@@ -26,10 +28,11 @@ class OdomSample:
 
 
 @dataclass(frozen=True)
-class JointSample:
-    names: tuple[str, ...]
-    positions: tuple[float, ...]
-    stamp: float = 0.0  # s, sim
+class TfSample:
+    """One /tf (or /tf_static) message: its transforms and the newest of their stamps (s, sim)."""
+
+    stamp: float
+    transforms: tuple[FrameTransform, ...]
 
 
 @dataclass(frozen=True)
@@ -78,7 +81,7 @@ class Inputs:
 
     wall_time: float = 0.0
     odom: list[OdomSample] = field(default_factory=list)
-    joints: JointSample | None = None
+    tf: TfSample | None = None
     wrenches: list[WrenchSample] = field(default_factory=list)
     scan: ScanSample | None = None
     detections: list[Detection] = field(default_factory=list)

@@ -25,7 +25,7 @@ from refining_policy.state_table import Predicate, RefinementMonitor, Situation,
 from palm_common.angles import wrap
 
 #: streams needed before the first state is known (the first detection places the box)
-STARTING_NEEDS = ("odom", "joint_states", "detection")
+STARTING_NEEDS = ("odom", "tf", "detection")
 
 
 @dataclass
@@ -85,7 +85,7 @@ class StateBehaviour:
     """A row of the table at run time; by default it runs the row's controller, nothing else."""
 
     #: streams whose silence ends the trial in this state
-    needs: tuple[str, ...] = ("odom", "joint_states", "wrench")
+    needs: tuple[str, ...] = ("odom", "tf", "wrench")
 
     def __init__(self, row: State) -> None:
         self.row = row
@@ -126,7 +126,7 @@ class StateBehaviour:
 class ApproachRegion(StateBehaviour):
     """Grid from this cycle's scan, a NURBS path to the region around the object, both in odom."""
 
-    needs = ("odom", "joint_states", "detection", "scan")
+    needs = ("odom", "tf", "detection", "scan")
 
     def step(self, ctx: Cycle, situation: Situation) -> str:
         world, cfg = ctx.world, ctx.cfg
@@ -173,7 +173,7 @@ class ApproachRegion(StateBehaviour):
 class ApproachObject(StateBehaviour):
     """Table II: a turn-drive-turn to each via pose in turn; never back to an earlier one."""
 
-    needs = ("odom", "joint_states")
+    needs = ("odom", "tf")
 
     def __init__(self, row: State) -> None:
         super().__init__(row)

@@ -1,11 +1,12 @@
 """What the policy knows of the robot and the box, from every input taken so far.
 
 Odometry feeds the pose history (detections and scans are placed with the pose at their stamps),
-the motion window (the stopped-base predicate) and the estimator's drift; the palm sensors feed
-one `ContactSwitch` each, by their stamps; /controller/status feeds the arrival watch and the
-controller's error, if it reports one. Inputs are taken at the policy's cycle, so "seen" means taken
-at that cycle's sim time. Odometry that jumps further than the base can drive (a /sim/reset zeroes
-it, a teleport moves it) is reported in `jump`.
+the motion window (the stopped-base predicate) and the estimator's drift; /tf (with /tf_static)
+places the palms; the palm sensors feed one `ContactSwitch` each, by their stamps;
+/controller/status feeds the arrival watch and the controller's error, if it reports one. Inputs
+are taken at the policy's cycle, so "seen" means taken at that cycle's sim time. Odometry that
+jumps further than the base can drive (a /sim/reset zeroes it, a teleport moves it) is reported
+in `jump`.
 """
 
 from __future__ import annotations
@@ -20,10 +21,11 @@ from refining_policy.approach_object import ArrivalWatch, facing_frame, front_po
 from refining_policy.base_control import MotionWindow
 from refining_policy.controllers import box_in_base, palm_references, squeeze_frame
 from refining_policy.estimator import EstimatorParams, ObjectEstimator, PoseHistory
+from refining_policy.frames import FrameTree
 from refining_policy.kinematics import Kinematics
 from refining_policy.occupancy import Scan
 from refining_policy.policy.config import Config
-from refining_policy.policy.data import Inputs, JointSample, OdomSample, ScanSample
+from refining_policy.policy.data import Inputs, OdomSample, ScanSample, TfSample
 from refining_policy.state_table import ContactSwitch, Predicate, Situation
 from palm_common.angles import wrap
 
@@ -34,7 +36,8 @@ PalmPose = tuple[str, np.ndarray, np.ndarray]  # name, centre, face normal
 #: m/s (turning counted at the half width): faster than either base drives (0.5 m/s, the
 #: controller's and the simulator's limit), for odometry samples a stall of this process spaced out
 MAX_BASE_SPEED = 1.0
-SENSOR_STREAMS = ("odom", "joint_states", "wrench", "scan", "detection")  # the simulator's, stamped
+SENSOR_STREAMS = ("odom", "tf", "wrench", "scan", "detection")  # the simulator's, stamped
+BASE_FRAME, ODOM_FRAME = "base_link", "odom"  # REP 105 (docs/conventions.md, "Frames")
 
 
 def palm_face_distance(
@@ -58,7 +61,7 @@ def palm_face_distance(
 
 
 class World:
-    """The robot (odometry, joints, palm contacts, laser, controller status) and the box
+    """The robot (odometry, palm poses, palm contacts, laser, controller status) and the box
     estimate."""
 
     def __init__(self, estimator: EstimatorParams) -> None:
@@ -74,7 +77,10 @@ class World:
         self.switches: dict[str, ContactSwitch] = {}
         self.contacts: dict[str, bool] = {}
         self.robot: Pose | None = None
-        self.joints: JointSample | None = None
+        self.frames = FrameTree()  # /tf_static and the newest /tf
+        self._palms_base: list[PalmPose] = []  # at the stamp of the /tf that placed them
+        self._palms_odom: list[PalmPose] = []  # the same instant's
+        self.unplaced = ""  # why the last /tf taken placed no palms ('' when it did)
         self.scan: ScanSample | None = None
         self.status: dict[str, str] = {}
         self.seen: dict[str, float] = {}  # stream -> sim time of the cycle that last took from it
@@ -93,6 +99,10 @@ class World:
     def set_robot(self, urdf: str) -> None:
         """Palms and the laser from the URDF; raises on a URDF that cannot be used."""
         self.kin = Kinematics(urdf)
+
+    def set_static(self, sample: TfSample) -> None:
+        """/tf_static: the fixed joints (each palm's face on its wrist among them)."""
+        self.frames.update(sample.transforms)
 
     @property
     def sensors(self) -> list[str]:
@@ -128,8 +138,9 @@ class World:
             self.robot = pose
             self.history.add(o.stamp, pose)
             self.seen["odom"] = o.stamp
-        if inputs.joints is not None:
-            self.joints, self.seen["joint_states"] = inputs.joints, inputs.joints.stamp
+        if inputs.tf is not None:
+            self.frames.update(inputs.tf.transforms)
+            self._place_palms(inputs.tf.stamp)
         for w in inputs.wrenches:
             switch = self.switches.setdefault(w.sensor, ContactSwitch())
             self.contacts[w.sensor] = switch.update(
@@ -159,6 +170,24 @@ class World:
                 self.fault_since = t
             self.fault = fault
 
+    def _place_palms(self, stamp: float) -> None:
+        """Each palm's centre and face normal in base_link and in odom from the frames, both of
+        one instant (odom -> base_link in /tf is /odom's pose at its stamp); /tf counts as seen
+        only once it places every palm (a trial needs them from its first cycle)."""
+        if self.kin is None:
+            return
+        try:
+            in_base = []
+            for palm in self.kin.palms:
+                p, r = self.frames.pose(BASE_FRAME, palm.centre)
+                in_base.append((palm.name, p, r[:, 2]))
+            p_base, r_base = self.frames.pose(ODOM_FRAME, BASE_FRAME)
+        except LookupError as exc:
+            self.unplaced = str(exc)
+            return
+        self._palms_base, self.unplaced, self.seen["tf"] = in_base, "", stamp
+        self._palms_odom = [(name, r_base @ p + p_base, r_base @ n) for name, p, n in in_base]
+
     def _odom_jump(self, o: OdomSample, cfg: Config) -> str:
         """Why odometry sample `o` cannot follow the previous one ('' if it can)."""
         last, self.last_odom = self.last_odom, o
@@ -182,6 +211,10 @@ class World:
         """The streams among `names` not taken within `timeout` before t."""
         return [n for n in names if t - self.seen.get(n, -math.inf) > timeout]
 
+    def why(self, name: str) -> str:
+        """Why stream `name` taken is not usable, in brackets ('' when nothing is known)."""
+        return f" ({self.unplaced})" if name == "tf" and self.unplaced else ""
+
     def stale(
         self, needs: tuple[str, ...], state: str, t: float, since: float, cfg: Config
     ) -> tuple[str, str] | None:
@@ -200,7 +233,10 @@ class World:
         for name in needs:
             age = now - self.seen.get(name, since)
             if age > cfg["detection_timeout" if name == "detection" else "sensor_timeout"]:
-                return "sensor_lost", f"no {name} data for {age:.1f} s in state '{state}'"
+                return (
+                    "sensor_lost",
+                    f"no {name} data for {age:.1f} s in state '{state}'{self.why(name)}",
+                )
         return None
 
     # -- what the inputs say ------------------------------------------------------------------
@@ -215,24 +251,12 @@ class World:
         return self.status.get("mode", "")
 
     def palms_base(self) -> list[PalmPose]:
-        """(name, centre, face normal) of each palm in base_link, from the joint states."""
-        kin = self.kin
-        kin.update(kin.positions_from(list(self.joints.names), list(self.joints.positions)))
-        out = []
-        for palm in kin.palms:
-            p, r = kin.pose(palm.centre)
-            out.append((palm.name, p, r[:, 2]))
-        return out
+        """(name, centre, face normal) of each palm in base_link, from the newest /tf."""
+        return self._palms_base
 
-    def palms_odom(self, palms_base: list[PalmPose] | None = None) -> list[PalmPose]:
-        """(name, centre, face normal) of each palm in odom, from the joint states (or from
-        `palms_base` already computed this cycle: the kinematics are the costly part)."""
-        x, y, yaw = self.robot
-        rot = Rotation.from_euler("z", yaw).as_matrix()
-        return [
-            (name, rot @ p + np.array([x, y, 0.0]), rot @ n)
-            for name, p, n in (palms_base if palms_base is not None else self.palms_base())
-        ]
+    def palms_odom(self) -> list[PalmPose]:
+        """(name, centre, face normal) of each palm in odom, from the newest /tf."""
+        return self._palms_odom
 
     def touching(self) -> list[PalmPose]:
         """The palms (odom) whose heel or tips is in contact."""
@@ -301,8 +325,7 @@ class World:
         first state)."""
         robot, obj = self.robot, self.object()
         front = front_pose(facing_frame(obj, cfg.approach), cfg["standoff"])
-        palms_base = self.palms_base()
-        palms = self.palms_odom(palms_base)
+        palms_base, palms = self.palms_base(), self.palms_odom()
         d_palms = palm_face_distance(
             {n: p for n, p, _ in palms_base},
             self.estimator.mean[:3],
