@@ -9,6 +9,7 @@ import re
 import signal
 import subprocess
 import threading
+import time
 from pathlib import Path
 
 import pytest
@@ -154,17 +155,25 @@ def test_a_domain_where_another_graph_runs_is_refused(tmp_path):
     context = rclpy.Context()  # its own: other tests of this process may hold the default one
     context.init()
     squatter = rclpy.create_node("other_graph_node", context=context)
+    seen: set[str] = set()  # every node the squatter's graph ever showed
     try:
         bringup = Bringup(
             ["--scenario", "platform", "--nodes", "sim", "--domain-wait", "2"], tmp_path
         )
+        deadline = time.monotonic() + 60.0
+        while bringup.process.poll() is None and time.monotonic() < deadline:
+            seen.update(name for name, _ in squatter.get_node_names_and_namespaces())
+            time.sleep(0.05)
         code = bringup.finish(60)
+        pids = bringup.child_pids()
     finally:
         squatter.destroy_node()
         context.try_shutdown()
     assert code == 1, bringup.text
     assert "is in use by ['/other_graph_node']" in bringup.text
-    assert "started" not in bringup.text, "no node may start on a busy domain"
+    # The children imported while the domain was checked, but none joined it, and none is left.
+    assert "sim_bridge" in pids and not any(alive(pid) for pid in pids.values()), bringup.text
+    assert seen <= {"other_graph_node", "bringup"}, f"a node joined a busy domain: {seen}"
 
 
 def test_a_hidden_node_such_as_the_ros2_daemon_is_not_another_graph(tmp_path):

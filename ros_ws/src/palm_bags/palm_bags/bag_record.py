@@ -111,8 +111,12 @@ def main(argv: list[str] | None = None) -> int:
     from rclpy.signals import SignalHandlerOptions  # noqa: PLC0415
 
     from palm_common.params import exit_on_bad_parameter  # noqa: PLC0415
+    from palm_common.process import wait_for_start_gate  # noqa: PLC0415
 
     from .recorder import BagRecorder  # noqa: PLC0415
+
+    if not wait_for_start_gate():  # a gated start its parent called off: the bag stays empty
+        return _close(writer, selection, output, subscribed=set())
 
     rclpy.init(
         args=sys.argv if argv is None else argv, signal_handler_options=SignalHandlerOptions.NO

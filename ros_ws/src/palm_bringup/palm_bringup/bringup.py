@@ -50,6 +50,9 @@ NOT_READY_YET = ("no recent data", "no /robot_description received yet")
 # s of discovery before looking for other nodes on the domain: at load average 23 on the 2 cores a
 # plain node on the domain was first seen after 1.4 s (1 s let the bringup start next to it)
 DISCOVERY_WAIT = 3.0
+# s between two /refining_policy/start calls while the policy has not heard every stream yet
+# (its controller status comes at 20 Hz sim once the controller has the robot and joint states)
+START_RETRY = 0.25
 
 
 def parameter_overrides(entries: list[str], specs: list[NodeSpec]) -> dict[str, dict[str, str]]:
@@ -260,7 +263,7 @@ def start_trial(probe: GraphProbe, graph: Graph, timeout: float) -> None:
             return
         if not message.startswith(NOT_READY_YET) or time.monotonic() > deadline:
             raise RuntimeError(f"/refining_policy/start refused: {message}")
-        run_graph(probe, graph, 1.0)
+        run_graph(probe, graph, START_RETRY)
 
 
 def non_negative(text: str) -> float:
@@ -370,9 +373,9 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser.add_argument(
         "--drain",
         type=non_negative,
-        default=2.0,
-        help="wall-clock seconds the graph keeps running after the trial result, "
-        "so the recorder has every last message",
+        default=0.5,
+        help="wall-clock seconds the graph keeps running after the trial result (the recorder "
+        "takes what DDS holds for it when it stops, so this is only the tail after the result)",
     )
     return parser.parse_args(argv)
 
@@ -414,9 +417,10 @@ def run(args: argparse.Namespace) -> int:
     grace = 10.0  # s the nodes get after SIGINT for a clean shutdown
     recorder_lag = None  # the recorder stops after the nodes
     try:
-        wait_domain_free(probe, graph, args.domain_wait)
         # All nodes start at once (each copes with partners that come later: latched robot
         # description, NOT_READY_YET), so the start-up costs the slowest node's, not the sum.
+        # They start gated: each imports, then waits to join the graph until discovery has shown
+        # the domain free, so the check and the imports overlap (docs/bringup.md, "Start-up").
         sim = {
             name: value
             for name, value in (
@@ -444,7 +448,10 @@ def run(args: argparse.Namespace) -> int:
                 scenario_file(args.scenario),
                 *normalized_copies(args.params_file, run_dir / "params"),
             ],
+            gated=True,
         )
+        wait_domain_free(probe, graph, args.domain_wait)
+        graph.open_gates()
         if args.foxglove is not None:
             graph.start(
                 FOXGLOVE_RELAY,
@@ -533,7 +540,7 @@ def run(args: argparse.Namespace) -> int:
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
-        if "sim" in graph.nodes and graph.nodes["sim"].poll() is None:
+        if graph.joined and "sim" in graph.nodes and graph.nodes["sim"].poll() is None:
             probe.stop_robot()  # (a dead simulator's reader would hold the wait to its bound)
         graph.stop(grace, recorder_lag)
         probe.close()

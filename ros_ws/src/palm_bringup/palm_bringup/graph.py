@@ -98,10 +98,11 @@ class Graph:
     A context manager: leaving the `with` block stops everything it started.
     """
 
-    def __init__(self, env: dict, log_dir: Path, quiet: bool = False):
+    def __init__(self, env: dict, log_dir: Path, quiet: bool = False, gated: bool = False):
         self.env = env
         self.log_dir = log_dir
         self.quiet = quiet
+        self.gated = gated  # children wait for open_gates() before joining the graph
         self.children: list[NodeProcess] = []
         self.nodes: dict[str, NodeProcess] = {}  # by graph key
 
@@ -121,12 +122,24 @@ class Graph:
             arguments=arguments or [],
             env=self.env,
             log_path=self.log_dir / f"{spec.name}.log",
+            gated=self.gated,
         )
         self.children.append(child.start())
         self.nodes[spec.key] = child
         if not self.quiet:
             print(f"[bringup] started {spec.name} (pid {child.process.pid})", flush=True)
         return child
+
+    @property
+    def joined(self) -> bool:
+        """Whether the children may be on the graph (started ungated, or their gates opened)."""
+        return not self.gated
+
+    def open_gates(self) -> None:
+        """Let every gated child join the graph; children started from now on are not gated."""
+        for child in self.children:
+            child.open_gate()
+        self.gated = False
 
     def check_alive(self) -> None:
         for child in self.children:
@@ -172,12 +185,14 @@ def start_graph(
     record: Path | None = None,
     params_files: list[Path] | None = None,
     quiet: bool = True,
+    gated: bool = False,
 ) -> Graph:
     """Start the scenario's nodes with the shipped configuration plus `overrides` (by graph key:
     {"sim": {"seed": 3}}), optionally only the `nodes` keys, optionally recording every topic to
     `record` (the recorder first, so it is subscribed when the streams begin). `params_files`
     replaces the scenario's file (a later file wins, as with ros2 launch). Nothing is waited for:
-    the caller decides what "up" means. Raises ValueError for an unknown node key."""
+    the caller decides what "up" means. `gated`: the children import and then wait for
+    `Graph.open_gates()` before joining the graph. Raises ValueError for an unknown node key."""
     specs = load_graph(scenario)
     keys = [spec.key for spec in specs]
     unknown = sorted((set(nodes or ()) | set(overrides or ())) - set(keys))
@@ -185,7 +200,9 @@ def start_graph(
         raise ValueError(
             f"unknown node(s) {unknown} for scenario '{scenario}' (choose from {keys})"
         )
-    graph = Graph(env if env is not None else isolated_environment(), log_dir, quiet=quiet)
+    graph = Graph(
+        env if env is not None else isolated_environment(), log_dir, quiet=quiet, gated=gated
+    )
     try:
         if record is not None:
             graph.start(RECORDER, [], arguments=["-o", str(record), "--all", "--use-sim-time"])

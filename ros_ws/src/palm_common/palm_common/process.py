@@ -19,6 +19,11 @@ from ament_index_python.packages import get_package_prefix
 from palm_common.dds_profile import with_stream_profile
 
 PR_SET_PDEATHSIG = 1  # linux/prctl.h
+# The environment variable naming the file descriptor a gated child waits on before it joins the
+# ROS graph (NodeProcess(gated=True), wait_for_start_gate)
+START_GATE_ENV = "PALM_START_GATE"
+# s a gated child still waiting gets to end by itself once its gate closes, before any signal
+GATE_CLOSE_WAIT = 1.0
 
 
 def executable_path(package: str, executable: str) -> Path:
@@ -56,7 +61,9 @@ class NodeProcess:
     arguments: list[str] = field(default_factory=list)
     env: dict | None = None
     log_path: Path | None = None
+    gated: bool = False  # imports, then waits for open_gate() before joining the graph
     process: subprocess.Popen | None = None
+    gate: int | None = None  # the write end of a gated child's start pipe, until used
 
     @property
     def label(self) -> str:
@@ -80,16 +87,46 @@ class NodeProcess:
         if self.log_path is not None:
             self.log_path.parent.mkdir(parents=True, exist_ok=True)
             stdout = open(self.log_path, "wb")  # noqa: SIM115 - owned by the child for its life
+        env, pass_fds = self.env, ()
+        if self.gated:
+            read_end, self.gate = os.pipe()
+            env = {**(os.environ if env is None else env), START_GATE_ENV: str(read_end)}
+            pass_fds = (read_end,)
         # A new session: Ctrl-C at the terminal reaches only the parent, which forwards it.
-        self.process = subprocess.Popen(
-            self.command(),
-            env=self.env,
-            stdout=stdout,
-            stderr=subprocess.STDOUT if stdout else None,
-            start_new_session=True,
-            preexec_fn=_stop_with_parent,
-        )
+        try:
+            self.process = subprocess.Popen(
+                self.command(),
+                env=env,
+                stdout=stdout,
+                stderr=subprocess.STDOUT if stdout else None,
+                start_new_session=True,
+                preexec_fn=_stop_with_parent,
+                pass_fds=pass_fds,
+            )
+        finally:
+            for fd in pass_fds:
+                os.close(fd)
         return self
+
+    def open_gate(self) -> None:
+        """Lets a gated child join the graph (no-op for an ungated or already released one)."""
+        self._release(b"1")
+
+    def close_gate(self) -> None:
+        """Tells a gated child still waiting to exit without joining the graph."""
+        self._release(b"")
+
+    def _release(self, data: bytes) -> None:
+        if self.gate is None:
+            return
+        try:
+            if data:
+                os.write(self.gate, data)
+        except BrokenPipeError:
+            pass  # the child is gone already
+        finally:
+            os.close(self.gate)
+            self.gate = None
 
     def poll(self) -> int | None:
         return None if self.process is None else self.process.poll()
@@ -104,6 +141,10 @@ def stop_all(children: list[NodeProcess], timeout: float = 10.0, term_wait: floa
     """Stop the children together: SIGINT to all, then SIGTERM, then SIGKILL to those still
     running, each step waiting at most its bound for all of them (not the sum over children):
     `timeout` for SIGINT, `term_wait` for SIGTERM."""
+    waiting = [child for child in children if child.gate is not None]
+    for child in waiting:
+        child.close_gate()  # one still waiting to start ends by itself, without a signal
+    wait_all(waiting, GATE_CLOSE_WAIT)
     for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, term_wait), (signal.SIGKILL, 3.0)):
         running = [
             c.process for c in children if c.process is not None and c.process.poll() is None
@@ -157,6 +198,29 @@ def wait_until(predicate, timeout: float, period: float = 0.05) -> bool:
         if time.monotonic() >= deadline:
             return False
         time.sleep(period)
+
+
+def wait_for_start_gate() -> bool:
+    """In a child started with NodeProcess(gated=True): wait, after the imports and before
+    joining the ROS graph, until the parent opens the gate. False when it closed it instead (it
+    found the domain taken, or it stopped or died): the child then ends without having been on
+    the domain. True at once for a node started any other way (`ros2 run`).
+
+    The bringup checks the domain for another graph (3 s of discovery) while its children
+    import (1.5-4 s each), instead of one after the other (docs/bringup.md, "Start-up").
+    """
+    fd = os.environ.pop(START_GATE_ENV, None)
+    if fd is None:
+        return True
+    try:
+        return os.read(int(fd), 1) == b"1"
+    except (KeyboardInterrupt, OSError):
+        return False
+    finally:
+        try:
+            os.close(int(fd))
+        except OSError:
+            pass
 
 
 def exit_now(code: int = 0) -> None:

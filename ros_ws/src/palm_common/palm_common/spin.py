@@ -18,7 +18,7 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 
 from palm_common.params import exit_on_bad_parameter
-from palm_common.process import exit_now
+from palm_common.process import exit_now, wait_for_start_gate
 
 
 def make_executor() -> EventsExecutor:
@@ -44,7 +44,10 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None) -> N
     RuntimeError from `take_message` (also seen in ros/joint_state_publisher#117). Once the
     context is gone that is the shutdown, not a fault; while it is alive the error is real.
     A start parameter the node refuses ends the process with its one line (palm_common.params).
+    A gated child (palm_common.process) joins the graph only when its parent lets it.
     """
+    if not wait_for_start_gate():
+        exit_now()
     rclpy.init(args=args)
     with exit_on_bad_parameter(rclpy.try_shutdown):
         node = make_node()

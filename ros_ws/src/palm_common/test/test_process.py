@@ -9,7 +9,14 @@ from pathlib import Path
 import pytest
 
 from palm_common.dds_profile import PROFILE_VARIABLES
-from palm_common.process import NodeProcess, isolated_environment, stop_all
+from palm_common.process import (
+    START_GATE_ENV,
+    NodeProcess,
+    isolated_environment,
+    stop_all,
+    wait_for_start_gate,
+    wait_until,
+)
 
 
 def test_children_get_localhost_discovery_the_domain_and_the_stream_profile():
@@ -52,3 +59,57 @@ def test_stop_all_escalates_per_child_until_every_one_has_stopped():
     assert polite.poll() == -signal.SIGINT
     assert stubborn.poll() == -signal.SIGTERM
     assert deaf.poll() == -signal.SIGKILL
+
+
+def _gated_child(tmp_path: Path) -> NodeProcess:
+    """A real gated child: it writes what its gate said (or nothing, if it never got there)."""
+    script = tmp_path / "gated.py"
+    script.write_text(
+        "import sys\n"
+        "from palm_common.process import wait_for_start_gate\n"
+        "print('imported', flush=True)\n"
+        "print('joined' if wait_for_start_gate() else 'called off', flush=True)\n"
+    )
+    script.chmod(0o755)
+    child = NodeProcess("none", "none", gated=True, log_path=tmp_path / "gated.log")
+    child.command = lambda: [sys.executable, str(script)]  # type: ignore[method-assign]
+    return child.start()
+
+
+def _output_when_done(child: NodeProcess, tmp_path: Path) -> list[str]:
+    child.process.wait(10)
+    return (tmp_path / "gated.log").read_text().split("\n")[:-1]
+
+
+def test_a_gated_child_waits_after_its_imports_until_the_gate_opens(tmp_path):
+    child = _gated_child(tmp_path)
+    try:
+        assert wait_until(lambda: (tmp_path / "gated.log").read_text() == "imported\n", 10.0)
+        with pytest.raises(subprocess.TimeoutExpired):
+            child.process.wait(0.5)  # imported, and waiting
+        assert (tmp_path / "gated.log").read_text() == "imported\n"
+        child.open_gate()
+        assert _output_when_done(child, tmp_path) == ["imported", "joined"]
+        assert child.process.returncode == 0 and child.gate is None
+    finally:
+        stop_all([child], timeout=1.0)
+
+
+def test_stopping_a_gated_child_calls_its_start_off_without_a_signal(tmp_path):
+    child = _gated_child(tmp_path)
+    assert wait_until(lambda: (tmp_path / "gated.log").read_text() == "imported\n", 10.0)
+    stop_all([child], timeout=5.0)
+    assert _output_when_done(child, tmp_path)[-1] == "called off"
+    assert child.process.returncode == 0  # it ended by itself: the gate closed, no signal
+
+
+def test_a_gated_child_whose_parent_is_gone_does_not_start(tmp_path):
+    """The write end closes with its owner (a bringup killed with SIGKILL): EOF, not a hang."""
+    child = _gated_child(tmp_path)
+    child.close_gate()
+    assert _output_when_done(child, tmp_path)[-1] == "called off"
+
+
+def test_a_node_started_without_a_gate_goes_on_at_once(monkeypatch):
+    monkeypatch.delenv(START_GATE_ENV, raising=False)
+    assert wait_for_start_gate() is True

@@ -30,7 +30,7 @@ from tf2_msgs.msg import TFMessage
 
 from palm_common.params import ParamSpec, ProjectNode, exit_on_bad_parameter
 from palm_common.qos import COMMAND_QOS, LATCHED_QOS, STREAM_QOS
-from palm_common.process import exit_now
+from palm_common.process import exit_now, wait_for_start_gate
 from palm_common.spin import make_executor, spin_until_shutdown
 from palm_common.throttle import ReasonThrottle
 from sim_bridge import world_params
@@ -408,6 +408,8 @@ def main(args=None) -> None:
     signal.signal(signal.SIGINT, request_stop)
     signal.signal(signal.SIGTERM, request_stop)
     with_stream_profile(os.environ)
+    if not wait_for_start_gate():
+        exit_now()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     executor = make_executor()
     spinner = threading.Thread(target=spin_until_shutdown, args=(executor,), daemon=True)
