@@ -62,6 +62,37 @@ def topic_losses(messages: Iterable[BagMessage]) -> dict[str, TopicLoss]:
     return losses
 
 
+@dataclass(frozen=True)
+class Delivery:
+    """How one publisher's messages reached the recorder, from their sequence numbers and DDS
+    times: `repaired` came after a message published later (dropped on the way, e.g. by a full
+    shared-memory port queue, and resent from the publisher's history), `gaps` were never
+    filled, and `longest_wait_ns` is the longest a message that came in order took from its
+    publication to its receipt by the recorder's DDS: the longest time that process did not
+    receive, e.g. because it was not scheduled."""
+
+    received: int
+    repaired: int
+    gaps: int
+    longest_wait_ns: int
+
+
+def delivery(messages: Iterable[BagMessage]) -> Delivery:
+    """The Delivery of the messages of one topic with one publisher (log_time the receipt time,
+    publish_time the source time, as bag_record on system time writes them)."""
+    ordered = sorted((m.sequence, m.log_time, m.publish_time) for m in messages)
+    first_later_receipt = None  # the earliest receipt of a message published after this one
+    repaired = longest = 0
+    for _, received, published in reversed(ordered):
+        if first_later_receipt is not None and received > first_later_receipt:
+            repaired += 1
+        else:
+            longest = max(longest, received - published)
+            first_later_receipt = received
+    gaps = sum(1 for a, b in zip(ordered, ordered[1:]) if b[0] > a[0] + 1)
+    return Delivery(len(ordered), repaired, gaps, longest)
+
+
 def parse_published(log_text: str) -> dict[str, int]:
     """The counts of the last `published: /topic=N ...` line in a log ({} if there is none)."""
     found = _PUBLISHED.findall(log_text)

@@ -23,7 +23,7 @@ from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 
 from palm_common.process import NodeProcess, isolated_environment, wait_until
-from palm_bags.bag_loss import parse_published, topic_losses
+from palm_bags.bag_loss import Delivery, delivery, parse_published, topic_losses
 from palm_bags.bag_reader import BagMessage, BagReader
 from sim_bridge.physics import DT
 from sim_bridge.published import published_line
@@ -51,6 +51,16 @@ def test_topic_losses_counts_jumps_per_topic():
 def test_topic_losses_refuses_interleaved_publishers():
     losses = topic_losses([message("/rosout", s) for s in (1, 2, 1, 3, 2)])
     assert not losses["/rosout"].checked
+
+
+def test_delivery_tells_repaired_from_lost_and_the_longest_wait():
+    ms = 1_000_000
+    # (sequence, published, received): 3 and 4 dropped and resent after 5 arrived; 7 never came;
+    # 6 waited 40 ms (its receiver was not running) and came in order
+    timeline = [(1, 0, 1), (2, 1, 2), (3, 2, 30), (4, 3, 31), (5, 4, 5), (6, 5, 45), (8, 7, 46)]
+    messages = [BagMessage("/a", r * ms, p * ms, b"", s) for s, p, r in timeline]
+    assert delivery(reversed(messages)) == Delivery(7, 2, 1, 40 * ms)
+    assert delivery([]) == Delivery(0, 0, 0, 0)
 
 
 def test_published_line_round_trip():
