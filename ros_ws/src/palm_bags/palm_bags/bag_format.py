@@ -212,11 +212,17 @@ def _nanoseconds(value) -> int:
     return min(ns, INFINITE_NS)
 
 
+def _dump(data) -> str:
+    """Block-style YAML in insertion order, with LibYAML's emitter when PyYAML has it: the pure
+    Python one took most of a bag's close (metadata.yaml of 30 topics), which a stopping graph
+    waits for."""
+    dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+    return yaml.dump(data, Dumper=dumper, sort_keys=False, default_flow_style=False)
+
+
 def qos_yaml(profiles: list[QosRecord]) -> str:
     """The `offered_qos_profiles` string of an MCAP channel (a YAML list, as rosbag2 dumps it)."""
-    return yaml.safe_dump(
-        [p.to_dict() for p in profiles], sort_keys=False, default_flow_style=False
-    )
+    return _dump([p.to_dict() for p in profiles])
 
 
 def parse_qos(value) -> list[QosRecord]:
@@ -327,14 +333,12 @@ def metadata_dict(topics: list[TopicRecord], files: list[FileRecord]) -> dict:
 
 def dump_metadata(info: dict) -> str:
     """metadata.yaml text for a `rosbag2_bagfile_information` mapping."""
-    return yaml.safe_dump(
-        {"rosbag2_bagfile_information": info}, sort_keys=False, default_flow_style=False
-    )
+    return _dump({"rosbag2_bagfile_information": info})
 
 
 def serialized_metadata(info: dict) -> str:
     """The same mapping unwrapped, as rosbag2 stores it in each MCAP file's metadata record."""
-    return yaml.safe_dump(info, sort_keys=False, default_flow_style=False)
+    return _dump(info)
 
 
 def load_metadata(path: Path) -> dict:
