@@ -36,10 +36,10 @@ from palm_bags.bag_reindex import (
 )  # imported here: 2 s on a loaded machine, not at exit
 from palm_common.process import exit_now, isolated_environment
 
-# s the nodes get after SIGINT once a child died: the graph is broken and the robot already told
+# s the nodes get after SIGTERM once a child died: the graph is broken and the robot already told
 # to stop, so a slow clean shutdown is not waited for (the recorder still closes its bag)
 DEAD_CHILD_GRACE = 0.6
-# s after the nodes' SIGINT that the recorder gets its own once a child died: their last messages
+# s after the nodes' SIGTERM that the recorder gets its SIGINT once a child died: their last messages
 # (and a repair of one it missed: the writers heartbeat every 0.1 s) reach it, and its close, the
 # longest step, overlaps their shutdown
 DEAD_CHILD_RECORDER_LAG = 0.2

@@ -152,7 +152,9 @@ class Graph:
         the recorder its full 10 s, so the bag is closed complete. The recorder is told to stop
         once the nodes are gone (the bag holds their last messages), or with `recorder_lag` at
         most that many seconds after them: when a child died, the bag closes while the nodes go
-        instead of after them (the close is the longest step: 0.3-1.5 s)."""
+        instead of after them (the close is the longest step: 0.3-1.5 s), and the nodes get
+        SIGTERM, not SIGINT (the simulator then waits for no acknowledgement from a recorder
+        that may be the dead child), then SIGKILL after `grace`."""
         recorders = [c for c in self.children if c.label == RECORDER.name]
         nodes = [c for c in self.children if c not in recorders]
         if recorder_lag is None:
@@ -166,7 +168,7 @@ class Graph:
 
         closing = threading.Thread(target=close_bag, name="close_bag")
         closing.start()
-        stop_all(nodes, grace, min(3.0, grace / 5))
+        stop_all(nodes, grace, first=signal.SIGTERM)
         closing.join()
 
     def __enter__(self) -> "Graph":

@@ -137,15 +137,25 @@ class NodeProcess:
         return self.poll()
 
 
-def stop_all(children: list[NodeProcess], timeout: float = 10.0, term_wait: float = 3.0) -> None:
+def stop_all(
+    children: list[NodeProcess],
+    timeout: float = 10.0,
+    term_wait: float = 3.0,
+    first: signal.Signals = signal.SIGINT,
+) -> None:
     """Stop the children together: SIGINT to all, then SIGTERM, then SIGKILL to those still
     running, each step waiting at most its bound for all of them (not the sum over children):
-    `timeout` for SIGINT, `term_wait` for SIGTERM."""
+    `timeout` for SIGINT, `term_wait` for SIGTERM. With `first=SIGTERM` the SIGINT step is
+    skipped and SIGTERM gets `timeout` (a stop in a hurry: the simulator then waits for no
+    acknowledgement)."""
     waiting = [child for child in children if child.gate is not None]
     for child in waiting:
         child.close_gate()  # one still waiting to start ends by itself, without a signal
     wait_all(waiting, GATE_CLOSE_WAIT)
-    for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, term_wait), (signal.SIGKILL, 3.0)):
+    steps = [(signal.SIGINT, timeout), (signal.SIGTERM, term_wait), (signal.SIGKILL, 3.0)]
+    if first == signal.SIGTERM:
+        steps = [(signal.SIGTERM, timeout), (signal.SIGKILL, 3.0)]
+    for sig, wait in steps:
         running = [
             c.process for c in children if c.process is not None and c.process.poll() is None
         ]

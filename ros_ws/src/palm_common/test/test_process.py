@@ -113,3 +113,10 @@ def test_a_gated_child_whose_parent_is_gone_does_not_start(tmp_path):
 def test_a_node_started_without_a_gate_goes_on_at_once(monkeypatch):
     monkeypatch.delenv(START_GATE_ENV, raising=False)
     assert wait_for_start_gate() is True
+
+
+def test_a_stop_in_a_hurry_begins_with_sigterm_and_ends_with_sigkill():
+    polite, stubborn = _child(()), _child(("SIGTERM",))
+    stop_all([polite, stubborn], timeout=0.5, first=signal.SIGTERM)
+    assert polite.poll() == -signal.SIGTERM
+    assert stubborn.poll() == -signal.SIGKILL

@@ -109,6 +109,7 @@ NODE_PARAMETERS: tuple[ParamSpec, ...] = (
     ),
 )
 PLANAR = (0, 1, 5)  # x, y, yaw in a 6x6 pose covariance
+ACK_WAIT = 2.0  # s a clean stop (SIGINT) waits for the streams' reliable subscribers' acks
 STREAMS = ("clock", "joint_state", "odom", "scan", "detection", "wrench", "ground_truth", "tf")
 
 
@@ -396,11 +397,17 @@ class SimBridge(ProjectNode):
 def main(args=None) -> None:
     # SIGINT and SIGTERM end the stepping loop between two steps, so every stream message is
     # both published and counted (set explicitly: a background shell start would otherwise
-    # leave SIGINT ignored). Before the loop runs, they still interrupt the start-up.
+    # leave SIGINT ignored). Before the loop runs, they still interrupt the start-up. SIGINT
+    # then waits (bounded) for the subscribers' acknowledgements; SIGTERM, the bringup's stop of
+    # a graph that lost a node, does not: the dead node may be the recorder, whose
+    # acknowledgements never come (docs/bringup.md, "When a node is killed").
     stop = threading.Event()
+    hurry = threading.Event()
     node = None
 
-    def request_stop(_signum, _frame) -> None:
+    def request_stop(signum, _frame) -> None:
+        if signum == signal.SIGTERM:
+            hurry.set()
         if node is None:
             raise KeyboardInterrupt
         stop.set()
@@ -423,7 +430,7 @@ def main(args=None) -> None:
         pass
     finally:
         if node is not None and rclpy.ok():
-            node.finish_streams(timeout=2.0)
+            node.finish_streams(timeout=0.0 if hurry.is_set() else ACK_WAIT)
         executor.shutdown(timeout_sec=2.0)
         rclpy.try_shutdown()  # wakes the spinning thread so it can be joined
         if spinner.is_alive():
