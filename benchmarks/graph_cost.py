@@ -186,6 +186,7 @@ def run_trial(
     reader = threading.Thread(target=read_output, daemon=True)
     reader.start()
     endpoints: dict = {}
+    queried = 0.0  # monotonic time of the last endpoints query (at most one a second)
     labels: dict[int, str] = {}
     while proc.poll() is None:
         clock_now[0] = clock.sample()
@@ -198,8 +199,12 @@ def run_trial(
             cpu = cpu_seconds(pid)
             if cpu is not None:
                 last[labels[pid]] = cpu
-        if "start" in marks and not endpoints and time.monotonic() - marks["start"][2] > 1.0:
-            endpoints = clock.endpoints()
+        if (
+            "start" in marks
+            and not set(labels.values()) <= set(endpoints)  # until discovery shows every node
+            and time.monotonic() - max(marks["start"][2], queried) > 1.0
+        ):
+            endpoints, queried = clock.endpoints(), time.monotonic()
         time.sleep(SAMPLE_PERIOD)
     reader.join(timeout=5.0)
     clock.close()
