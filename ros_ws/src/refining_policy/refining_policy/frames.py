@@ -10,7 +10,7 @@ interpolated: a tf2 `lookupTransform(target, frame, Time())`.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -35,26 +35,62 @@ def rotation_matrix(qx: float, qy: float, qz: float, qw: float) -> np.ndarray:
     )
 
 
+def _multiply(a: Sequence[float], b: Sequence[float]) -> tuple[float, float, float, float]:
+    """The Hamilton product a b of quaternions (x, y, z, w)."""
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    return (
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+        aw * bw - ax * bx - ay * by - az * bz,
+    )
+
+
+def _rotate(q: Sequence[float], v: Sequence[float]) -> tuple[float, float, float]:
+    """The vector v rotated by the unit quaternion q: v + w t + u x t, t = 2 u x v (u: q's xyz)."""
+    qx, qy, qz, qw = q
+    tx, ty, tz = (
+        2 * (qy * v[2] - qz * v[1]),
+        2 * (qz * v[0] - qx * v[2]),
+        2 * (qx * v[1] - qy * v[0]),
+    )
+    return (
+        v[0] + qw * tx + qy * tz - qz * ty,
+        v[1] + qw * ty + qz * tx - qx * tz,
+        v[2] + qw * tz + qx * ty - qy * tx,
+    )
+
+
 class FrameTree:
-    """The newest transform to every frame from its parent; poses of frames in their ancestors."""
+    """The newest transform to every frame from its parent; poses of frames in their ancestors.
+
+    Transforms are kept as they come and composed in plain floats when a pose is asked for: a
+    policy cycle looks up a chain of up to seven transforms per palm, for which numpy's per-call
+    overhead cost several times the arithmetic (placing both palms took 0.6 ms with a matrix per
+    transform, 0.04 ms so)."""
 
     def __init__(self) -> None:
-        self._up: dict[str, tuple[str, np.ndarray, np.ndarray]] = {}  # child -> parent, p, R
+        self._up: dict[str, tuple[str, tuple[float, ...]]] = {}  # child -> parent, pose
 
     def update(self, transforms: Iterable[FrameTransform]) -> None:
         """Take a /tf or /tf_static message's transforms (each replaces its child's)."""
-        for parent, child, (x, y, z, qx, qy, qz, qw) in transforms:
-            self._up[child] = (parent, np.array([x, y, z]), rotation_matrix(qx, qy, qz, qw))
+        for parent, child, pose in transforms:
+            self._up[child] = (parent, pose)
 
     def pose(self, target: str, frame: str) -> tuple[np.ndarray, np.ndarray]:
         """(position, rotation) of `frame` in `target`, an ancestor of it; LookupError naming the
         frame whose parent is unknown (its transform not received yet) or a loop of parents."""
-        p, r, start = np.zeros(3), np.eye(3), frame
+        p, q, start = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0), frame
         for _ in range(len(self._up) + 1):
             if frame == target:
-                return p, r
+                return np.array(p), rotation_matrix(*q)
             if frame not in self._up:
                 raise LookupError(f"no transform to '{frame}' (on the way to '{target}')")
-            frame, p_up, r_up = self._up[frame]
-            p, r = r_up @ p + p_up, r_up @ r
+            frame, up = self._up[frame]
+            shifted = _rotate(up[3:], p)
+            p, q = (
+                (up[0] + shifted[0], up[1] + shifted[1], up[2] + shifted[2]),
+                _multiply(up[3:], q),
+            )
         raise LookupError(f"the parents of '{start}' loop without reaching '{target}'")
