@@ -97,3 +97,22 @@ class PolledInputs:
 def _never_called(_msg) -> None:
     """The callback rclpy requires; no executor spins the companion node, so it never runs."""
     raise AssertionError("a polled subscription's callback ran: its node is being spun")
+
+
+def stop_following_clock(node: Node) -> bool:
+    """Stops `node`'s clock from following /clock between the node's own takes of it; True when
+    the node is on sim time (its clock stays a ROS-time clock, set by the caller with
+    `set_ros_time_override` from a /clock it takes), False when it is on system time (nothing
+    changed).
+
+    For a node that needs the time only at a call (the planner): rclpy's TimeSource subscribes
+    to /clock for the node's whole life and every message wakes the process, about 0.2 ms of CPU
+    each on the 2 cores (docs/performance.md). rclpy has no public way to drop that subscription
+    and keep the clock on ROS time, hence its TimeSource's attribute.
+    """
+    source = node._time_source  # noqa: SLF001 - see the docstring
+    if not source.ros_time_is_active or source._clock_sub is None:  # noqa: SLF001
+        return False
+    node.destroy_subscription(source._clock_sub)  # noqa: SLF001
+    source._clock_sub = None  # noqa: SLF001
+    return True

@@ -18,6 +18,8 @@ import time
 from builtin_interfaces.msg import Duration
 from geometry_msgs.msg import Point
 from nav_msgs.msg import Odometry
+from rclpy.time import Time
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
@@ -25,7 +27,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from palm_common.angles import yaw_of
 from palm_common.corner_box import box_problem
-from palm_common.inputs import PolledInputs
+from palm_common.inputs import PolledInputs, stop_following_clock
 from palm_common.params import ParamSpec, ProjectNode
 from palm_common.qos import LATCHED_QOS
 from palm_common.spin import spin_node
@@ -159,6 +161,11 @@ class PalmPlannerNode(ProjectNode):
         super().__init__("palm_planner")
         self.declare_table(PARAMETERS, check=_cross_problem)
         self.inputs = PolledInputs(self)
+        # Under sim time the clock is taken at a call with the state, not followed between
+        # calls: /clock (100 Hz sim) was all the planner received between them, and each message
+        # woke the process (about 0.2 ms of CPU; 0.025 CPU-s per sim s, docs/performance.md).
+        stop_following_clock(self)
+        self._clock_missing = False
         self._joints: JointState | None = None
         self._odom: Odometry | None = None
         self._plan_pub = self.create_publisher(JointTrajectory, "/palm_planner/plan", LATCHED_QOS)
@@ -173,12 +180,17 @@ class PalmPlannerNode(ProjectNode):
         return self.get_parameter(name).value
 
     def _take_state(self) -> None:
-        """The first /joint_states and /odom after subscribing, waiting at most `state_timeout`
-        wall seconds (the new readers are matched by the publisher first); None where none came."""
+        """The first /joint_states and /odom (and, under sim time, /clock) after subscribing,
+        waiting at most `state_timeout` wall seconds (the new readers are matched by the
+        publisher first); None where none came. The /clock taken sets the node's clock: the
+        call's sim time, for the state's age and the plan's stamps."""
         streams = {
             "joints": self.inputs.subscribe(JointState, "/joint_states", depth=1),
             "odom": self.inputs.subscribe(Odometry, "/odom", depth=1),
         }
+        sim_time = self.get_parameter("use_sim_time").value
+        if sim_time:
+            streams["clock"] = self.inputs.subscribe(Clock, "/clock", depth=1)
         got: dict[str, object] = {}
         deadline = time.monotonic() + self._p("state_timeout")
         try:
@@ -192,6 +204,9 @@ class PalmPlannerNode(ProjectNode):
             for polled in streams.values():
                 polled.close()
         self._joints, self._odom = got.get("joints"), got.get("odom")
+        if "clock" in got:
+            self.get_clock().set_ros_time_override(Time.from_msg(got["clock"].clock))
+        self._clock_missing = sim_time and "clock" not in got
 
     def _state_problem(self) -> str:
         """Why the state cannot be planned from ('' when it can); takes it first."""
@@ -204,6 +219,11 @@ class PalmPlannerNode(ProjectNode):
             return (
                 f"no state received within state_timeout {self._p('state_timeout')} s "
                 "(need /joint_states with arm_joint and palm_joint, and /odom)"
+            )
+        if self._clock_missing:
+            return (
+                f"no /clock received within state_timeout {self._p('state_timeout')} s "
+                "(use_sim_time is true: the state's age is taken in sim time)"
             )
         now = self.get_clock().now().nanoseconds * 1e-9
         for topic, msg in (("/joint_states", self._joints), ("/odom", self._odom)):

@@ -140,3 +140,68 @@ def test_plan_pickup_service(ros):
     assert _set(node, "max_states", 2000).successful
     assert planned().success  # the node keeps serving
     assert planner.poll() is None
+
+
+def test_on_sim_time_the_planner_takes_the_clock_at_a_call_and_does_not_follow_it(tmp_path):
+    """/clock was all the planner received between calls (100 Hz sim, each message a wake-up of
+    its process): under sim time it now subscribes to /clock only for a call, with the state,
+    and the state's age is measured against the /clock taken there."""
+    from rosgraph_msgs.msg import Clock
+
+    context = rclpy.Context()
+    context.init()
+    planner = NodeProcess("palm_planner", "palm_planner", env=isolated_environment())
+    node = rclpy.create_node("sim_time_planner_client", context=context)
+    executor = rclpy.executors.SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    try:
+        planner.start()
+        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+        clock_pub = node.create_publisher(Clock, "/clock", qos)
+        joints = node.create_publisher(JointState, "/joint_states", qos)
+        odom = node.create_publisher(Odometry, "/odom", qos)
+        sim = {"now": 1000.0, "age": 0.0}  # a simulated clock far from the system clock
+
+        def tick():
+            sim["now"] += 0.02
+            clock_pub.publish(Clock(clock=_time_msg(sim["now"])))
+            js = JointState(
+                name=["arm_joint", "palm_joint"],
+                position=[REFERENCE_START.arm, REFERENCE_START.palm],
+            )
+            od = Odometry()
+            od.pose.pose.position.x = 2.5 - REFERENCE_START.distance
+            js.header.stamp = od.header.stamp = _time_msg(sim["now"] - sim["age"])
+            joints.publish(js)
+            odom.publish(od)
+
+        node.create_timer(0.02, tick)
+        client = node.create_client(Trigger, "/plan_pickup")
+        assert client.wait_for_service(timeout_sec=20.0)
+
+        def call():
+            future = client.call_async(Trigger.Request())
+            executor.spin_until_future_complete(future, timeout_sec=30.0)
+            assert future.done(), "service call timed out"
+            return future.result()
+
+        assert wait_until(lambda: call().success, timeout=30.0, period=0.2)
+        sim["age"] = 5.0  # stamps 5 s of sim time old, though fresh on the system clock
+        stale = call()
+        assert not stale.success and "max_state_age" in stale.message, stale.message
+        sim["age"] = 0.0
+        # between calls nothing of the planner's subscribes to /clock (this client publishes it)
+        assert wait_until(
+            lambda: executor.spin_once(timeout_sec=0.05) or node.count_subscribers("/clock") == 0,
+            timeout=10.0,
+        )
+    finally:
+        node.destroy_node()
+        context.try_shutdown()
+        planner.stop()
+
+
+def _time_msg(seconds: float):
+    from builtin_interfaces.msg import Time
+
+    return Time(sec=int(seconds), nanosec=int(round((seconds % 1.0) * 1e9)) % 1_000_000_000)
