@@ -105,10 +105,12 @@ def stop_following_clock(node: Node) -> bool:
     `set_ros_time_override` from a /clock it takes), False when it is on system time (nothing
     changed).
 
-    For a node that needs the time only at a call (the planner): rclpy's TimeSource subscribes
-    to /clock for the node's whole life and every message wakes the process, about 0.2 ms of CPU
-    each on the 2 cores (docs/performance.md). rclpy has no public way to drop that subscription
-    and keep the clock on ROS time, hence its TimeSource's attribute.
+    For a node that needs the time only at a call (the planner) or takes it from its input's
+    stamps (the controller): rclpy's TimeSource subscribes to /clock for the node's whole life,
+    and every message costs a Python callback, and a wake-up of the process when nothing else
+    arrives with it (0.16-0.36 ms of CPU each for an idle node, docs/performance.md). rclpy has
+    no public way to drop that subscription and keep the clock on ROS time, hence its
+    TimeSource's attribute.
     """
     source = node._time_source  # noqa: SLF001 - see the docstring
     if not source.ros_time_is_active or source._clock_sub is None:  # noqa: SLF001

@@ -24,7 +24,7 @@ from trajectory_msgs.msg import JointTrajectory
 from refining_policy.controllers_loop import ControlLoop, LoopSettings
 from palm_common import cdr
 from palm_common.angles import yaw_of
-from palm_common.inputs import PolledInputs
+from palm_common.inputs import PolledInputs, stop_following_clock
 from palm_common.params import ParamSpec, ProjectNode
 from palm_common.qos import COMMAND_QOS, LATCHED_QOS, PUBLISH_QOS, SENSOR_QOS
 from palm_common.spin import spin_node
@@ -361,6 +361,9 @@ def settings_from(values: dict[str, float]) -> LoopSettings:
 class ControllerNode(ProjectNode):
     def __init__(self) -> None:
         super().__init__("controller")
+        # Its time is the joint states' stamps (the cycle's beat, below), never its node clock:
+        # rclpy's /clock subscription would only cost a Python callback per message (100 Hz sim).
+        stop_following_clock(self)
         self.values = self.declare_table(
             PARAMETERS, check=self._settings_problem, apply=self._apply_parameters
         )
