@@ -39,9 +39,9 @@ from palm_common.process import exit_now, isolated_environment
 # s the nodes get after SIGTERM once a child died: the graph is broken and the robot already told
 # to stop, so a slow clean shutdown is not waited for (the recorder still closes its bag)
 DEAD_CHILD_GRACE = 0.6
-# s after the nodes' SIGTERM that the recorder gets its SIGINT once a child died: their last messages
-# (and a repair of one it missed: the writers heartbeat every 0.1 s) reach it, and its close, the
-# longest step, overlaps their shutdown
+# s after the nodes' SIGTERM that the recorder gets its SIGINT once a child died: their last
+# messages (and a repair of one it missed: the writers heartbeat every 0.1 s) reach it, and its
+# close, the longest step, overlaps their shutdown
 DEAD_CHILD_RECORDER_LAG = 0.2
 # s the zero /cmd_vel waits for its acknowledgements before the nodes are stopped
 STOP_ACK_WAIT = 0.2
@@ -459,22 +459,6 @@ def run(args: argparse.Namespace) -> int:
                 arguments=["--port", str(args.foxglove)],
                 parameters={"use_sim_time": "sim" in graph.nodes},
             )
-        if not args.no_record and "sim" in graph.nodes:
-            # The bag holds the trial from its first message: the simulator, started paused,
-            # steps only once the recorder subscribes to every stream it publishes.
-            sim_spec = next(spec for spec in specs if spec.key == "sim")
-            wait_up(probe, graph, sim_spec, args.startup_timeout)
-            streams = lambda: probe.published_by(sim_spec.name)  # noqa: E731
-            run_graph(
-                probe,
-                graph,
-                args.startup_timeout,
-                lambda: probe.subscribed_by(RECORDER.name, streams()),
-                f"the recorder did not subscribe to the simulator's streams {streams()}",
-            )
-            ok, message = probe.call_trigger("/sim/resume", timeout=30.0)
-            if not ok:
-                raise RuntimeError(f"/sim/resume failed: {message}")
         for spec in specs:
             wait_up(probe, graph, spec, args.startup_timeout)
         refused = (
@@ -485,15 +469,25 @@ def run(args: argparse.Namespace) -> int:
         if refused:
             raise ValueError("; ".join(refused))
         if not args.no_record:
-            # Nothing of the run may be missed: wait until the recorder has found every topic.
-            topics = [topic for spec in specs for topic in spec.ready_topics]
+            # Nothing of the run may be missed: the recorder finds every topic of the nodes and
+            # every stream of the simulator, which, started paused, steps only then; so its
+            # stepping costs nothing while the other nodes start (1-2 CPU-s of a corner start).
+            sim_name = next((spec.name for spec in specs if spec.key == "sim"), None)
+            topics = lambda: [  # noqa: E731
+                *(topic for spec in specs for topic in spec.ready_topics),
+                *(probe.published_by(sim_name) if sim_name else []),
+            ]
             run_graph(
                 probe,
                 graph,
                 args.startup_timeout,
-                lambda: probe.subscribed_by(RECORDER.name, topics),
-                f"the recorder did not subscribe to {topics}",
+                lambda: probe.subscribed_by(RECORDER.name, topics()),
+                f"the recorder did not subscribe to {topics()}",
             )
+            if sim_name:
+                ok, message = probe.call_trigger("/sim/resume", timeout=30.0)
+                if not ok:
+                    raise RuntimeError(f"/sim/resume failed: {message}")
         print(f"[bringup] scenario '{args.scenario}' is up; logs in {graph.log_dir}", flush=True)
 
         if args.trial:
