@@ -10,10 +10,12 @@ interpolated: a tf2 `lookupTransform(target, frame, Time())`.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable
 from typing import NamedTuple
 
 import numpy as np
+
+from palm_common.angles import quaternion_product, quaternion_rotate
 
 
 class FrameTransform(NamedTuple):
@@ -32,33 +34,6 @@ def rotation_matrix(qx: float, qy: float, qz: float, qw: float) -> np.ndarray:
             [2 * (qx * qy + qz * qw), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qx * qw)],
             [2 * (qx * qz - qy * qw), 2 * (qy * qz + qx * qw), 1 - 2 * (qx * qx + qy * qy)],
         ]
-    )
-
-
-def _multiply(a: Sequence[float], b: Sequence[float]) -> tuple[float, float, float, float]:
-    """The Hamilton product a b of quaternions (x, y, z, w)."""
-    ax, ay, az, aw = a
-    bx, by, bz, bw = b
-    return (
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-        aw * bw - ax * bx - ay * by - az * bz,
-    )
-
-
-def _rotate(q: Sequence[float], v: Sequence[float]) -> tuple[float, float, float]:
-    """The vector v rotated by the unit quaternion q: v + w t + u x t, t = 2 u x v (u: q's xyz)."""
-    qx, qy, qz, qw = q
-    tx, ty, tz = (
-        2 * (qy * v[2] - qz * v[1]),
-        2 * (qz * v[0] - qx * v[2]),
-        2 * (qx * v[1] - qy * v[0]),
-    )
-    return (
-        v[0] + qw * tx + qy * tz - qz * ty,
-        v[1] + qw * ty + qz * tx - qx * tz,
-        v[2] + qw * tz + qx * ty - qy * tx,
     )
 
 
@@ -88,9 +63,9 @@ class FrameTree:
             if frame not in self._up:
                 raise LookupError(f"no transform to '{frame}' (on the way to '{target}')")
             frame, up = self._up[frame]
-            shifted = _rotate(up[3:], p)
+            shifted = quaternion_rotate(up[3:], p)
             p, q = (
                 (up[0] + shifted[0], up[1] + shifted[1], up[2] + shifted[2]),
-                _multiply(up[3:], q),
+                quaternion_product(up[3:], q),
             )
         raise LookupError(f"the parents of '{start}' loop without reaching '{target}'")

@@ -25,6 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from palm_common.angles import quaternion_product, quaternion_rotate
+
 Pose = tuple[Sequence[float], Sequence[float]]  # (x, y, z), quaternion (x, y, z, w)
 
 
@@ -54,33 +56,20 @@ def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     )
 
 
-def _mul(a: Sequence[float], b: Sequence[float]) -> tuple[float, float, float, float]:
-    ax, ay, az, aw = a
-    bx, by, bz, bw = b
-    return (
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-        aw * bw - ax * bx - ay * by - az * bz,
-    )
-
-
-def _rotate(q: Sequence[float], v: Sequence[float]) -> tuple[float, float, float]:
-    x, y, z, _ = _mul(_mul(q, (v[0], v[1], v[2], 0.0)), (-q[0], -q[1], -q[2], q[3]))
-    return x, y, z
-
-
 def compose(first: Pose, second: Pose) -> Pose:
     """`first * second` as (translation, quaternion), in plain floats (one pose: numpy's call
     overhead would cost more than the arithmetic)."""
-    shifted = _rotate(first[1], second[0])
-    return (tuple(a + b for a, b in zip(first[0], shifted)), _mul(first[1], second[1]))
+    shifted = quaternion_rotate(first[1], second[0])
+    return (
+        tuple(a + b for a, b in zip(first[0], shifted)),
+        quaternion_product(first[1], second[1]),
+    )
 
 
 def invert(pose: Pose) -> Pose:
     """The inverse transform of pose."""
     conj = (-pose[1][0], -pose[1][1], -pose[1][2], pose[1][3])
-    return tuple(-v for v in _rotate(conj, pose[0])), conj
+    return tuple(-v for v in quaternion_rotate(conj, pose[0])), conj
 
 
 def _transform(parent: str, child: str, translation, rotation) -> Transform:
