@@ -180,10 +180,10 @@ class PalmPlannerNode(ProjectNode):
         return self.get_parameter(name).value
 
     def _take_state(self) -> None:
-        """The first /joint_states and /odom (and, under sim time, /clock) after subscribing,
-        waiting at most `state_timeout` wall seconds (the new readers are matched by the
-        publisher first); None where none came. The /clock taken sets the node's clock: the
-        call's sim time, for the state's age and the plan's stamps."""
+        """The newest /joint_states and /odom (and, under sim time, /clock) once each has come
+        after subscribing, waiting at most `state_timeout` wall seconds (the new readers are
+        matched by the publisher first); None where none came. The /clock taken sets the node's
+        clock: the call's sim time, for the state's age and the plan's stamps."""
         streams = {
             "joints": self.inputs.subscribe(JointState, "/joint_states", depth=1),
             "odom": self.inputs.subscribe(Odometry, "/odom", depth=1),
@@ -194,9 +194,12 @@ class PalmPlannerNode(ProjectNode):
         got: dict[str, object] = {}
         deadline = time.monotonic() + self._p("state_timeout")
         try:
+            # Each stream's newest until every one has come: the readers are matched one by one,
+            # so a first message kept while another stream's reader was still being matched
+            # would be older than the clock taken last (1.9 s of sim time once, at load 12).
             while len(got) < len(streams) and time.monotonic() < deadline:
                 for key, polled in streams.items():
-                    message = polled.take_latest() if key not in got else None
+                    message = polled.take_latest()
                     if message is not None:
                         got[key] = message
                 time.sleep(STATE_POLL)

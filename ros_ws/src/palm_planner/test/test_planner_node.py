@@ -20,8 +20,8 @@ from palm_planner.planner import REFERENCE_START
 pytestmark = pytest.mark.ros
 
 
-@pytest.fixture(scope="module")
-def ros():
+@pytest.fixture
+def ros():  # per test: two planners on the domain would both answer /plan_pickup
     rclpy.init()  # first: if it fails, nothing has been started that would outlive the test
     # no simulator here: the planner (on sim time by default) is put on the system clock, the
     # clock this test's state stamps are taken from
