@@ -99,11 +99,10 @@ def _never_called(_msg) -> None:
     raise AssertionError("a polled subscription's callback ran: its node is being spun")
 
 
-def stop_following_clock(node: Node) -> bool:
-    """Stops `node`'s clock from following /clock between the node's own takes of it; True when
-    the node is on sim time (its clock stays a ROS-time clock, set by the caller with
-    `set_ros_time_override` from a /clock it takes), False when it is on system time (nothing
-    changed).
+def stop_following_clock(node: Node) -> None:
+    """Stops `node`'s clock from following /clock, when it is on sim time (on system time
+    nothing changes): the clock stays a ROS-time clock, which the node may set with
+    `set_ros_time_override` from a /clock it takes itself.
 
     For a node that needs the time only at a call (the planner) or takes it from its input's
     stamps (the controller): rclpy's TimeSource subscribes to /clock for the node's whole life,
@@ -113,8 +112,6 @@ def stop_following_clock(node: Node) -> bool:
     TimeSource's attribute.
     """
     source = node._time_source  # noqa: SLF001 - see the docstring
-    if not source.ros_time_is_active or source._clock_sub is None:  # noqa: SLF001
-        return False
-    node.destroy_subscription(source._clock_sub)  # noqa: SLF001
-    source._clock_sub = None  # noqa: SLF001
-    return True
+    if source.ros_time_is_active and source._clock_sub is not None:  # noqa: SLF001
+        node.destroy_subscription(source._clock_sub)  # noqa: SLF001
+        source._clock_sub = None  # noqa: SLF001

@@ -165,7 +165,6 @@ class PalmPlannerNode(ProjectNode):
         # calls: /clock (100 Hz sim) was all the planner received between them, and each message
         # woke the process (about 0.2 ms of CPU; 0.025 CPU-s per sim s, docs/performance.md).
         stop_following_clock(self)
-        self._clock_missing = False
         self._joints: JointState | None = None
         self._odom: Odometry | None = None
         self._plan_pub = self.create_publisher(JointTrajectory, "/palm_planner/plan", LATCHED_QOS)
@@ -179,11 +178,12 @@ class PalmPlannerNode(ProjectNode):
     def _p(self, name: str):
         return self.get_parameter(name).value
 
-    def _take_state(self) -> None:
+    def _take_state(self) -> bool:
         """The newest /joint_states and /odom (and, under sim time, /clock) once each has come
         after subscribing, waiting at most `state_timeout` wall seconds (the new readers are
         matched by the publisher first); None where none came. The /clock taken sets the node's
-        clock: the call's sim time, for the state's age and the plan's stamps."""
+        clock: the call's sim time, for the state's age and the plan's stamps. False when the
+        node is on sim time and no /clock came."""
         streams = {
             "joints": self.inputs.subscribe(JointState, "/joint_states", depth=1),
             "odom": self.inputs.subscribe(Odometry, "/odom", depth=1),
@@ -209,11 +209,11 @@ class PalmPlannerNode(ProjectNode):
         self._joints, self._odom = got.get("joints"), got.get("odom")
         if "clock" in got:
             self.get_clock().set_ros_time_override(Time.from_msg(got["clock"].clock))
-        self._clock_missing = sim_time and "clock" not in got
+        return not sim_time or "clock" in got
 
     def _state_problem(self) -> str:
         """Why the state cannot be planned from ('' when it can); takes it first."""
-        self._take_state()
+        has_clock = self._take_state()
         if (
             self._odom is None
             or self._joints is None
@@ -223,7 +223,7 @@ class PalmPlannerNode(ProjectNode):
                 f"no state received within state_timeout {self._p('state_timeout')} s "
                 "(need /joint_states with arm_joint and palm_joint, and /odom)"
             )
-        if self._clock_missing:
+        if not has_clock:
             return (
                 f"no /clock received within state_timeout {self._p('state_timeout')} s "
                 "(use_sim_time is true: the state's age is taken in sim time)"
