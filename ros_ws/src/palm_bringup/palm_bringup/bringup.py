@@ -50,6 +50,9 @@ NOT_READY_YET = ("no recent data", "no /robot_description received yet")
 # s of discovery before looking for other nodes on the domain: at load average 23 on the 2 cores a
 # plain node on the domain was first seen after 1.4 s (1 s let the bringup start next to it)
 DISCOVERY_WAIT = 3.0
+# s of discovery more once the gated children are done importing: their imports take the cores
+# the probe's discovery needs (once a node on the domain went unseen for the whole 3 s)
+DISCOVERY_AFTER_IMPORTS = 1.0
 # s between two /refining_policy/start calls while the policy has not heard every stream yet
 # (its controller status comes at 20 Hz sim once the controller has the robot and joint states)
 START_RETRY = 0.25
@@ -225,13 +228,23 @@ def wait_up(probe: GraphProbe, graph: Graph, spec: NodeSpec, timeout: float) -> 
     print(f"[bringup] {spec.name} is up", flush=True)
 
 
-def wait_domain_free(probe: GraphProbe, graph: Graph, timeout: float) -> None:
+def wait_domain_free(probe: GraphProbe, graph: Graph, timeout: float, imports: float) -> None:
     """Refuses to start on a domain where another graph runs: its nodes would answer ours.
 
-    Discovery gets DISCOVERY_WAIT seconds first. Nodes of a process that was killed stay
-    discoverable until their DDS lease runs out (Fast DDS: 20 s), hence the wait before refusing.
+    Discovery gets DISCOVERY_WAIT seconds first, then until the gated children are done importing
+    (at most `imports` seconds), then DISCOVERY_AFTER_IMPORTS more. Nodes of a process that was
+    killed stay discoverable until their DDS lease runs out (Fast DDS: 20 s), hence the wait of
+    up to `timeout` before refusing.
     """
     run_graph(probe, graph, DISCOVERY_WAIT)
+    run_graph(
+        probe,
+        graph,
+        imports,
+        graph.at_gates,
+        f"the nodes did not finish importing within {imports:.0f} s",
+    )
+    run_graph(probe, graph, DISCOVERY_AFTER_IMPORTS)
     if not probe.other_nodes():
         return
     print(
@@ -450,7 +463,7 @@ def run(args: argparse.Namespace) -> int:
             ],
             gated=True,
         )
-        wait_domain_free(probe, graph, args.domain_wait)
+        wait_domain_free(probe, graph, args.domain_wait, args.startup_timeout)
         graph.open_gates()
         if args.foxglove is not None:
             graph.start(

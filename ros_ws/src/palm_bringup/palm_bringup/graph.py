@@ -135,6 +135,10 @@ class Graph:
         """Whether the children may be on the graph (started ungated, or their gates opened)."""
         return not self.gated
 
+    def at_gates(self) -> bool:
+        """Whether every child is done importing (at its gate, through it, or gone)."""
+        return all(child.at_gate() for child in self.children)
+
     def open_gates(self) -> None:
         """Let every gated child join the graph; children started from now on are not gated."""
         for child in self.children:

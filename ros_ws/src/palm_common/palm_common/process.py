@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import ctypes
 import os
+import select
 import signal
 import subprocess
 import sys
@@ -19,8 +20,9 @@ from ament_index_python.packages import get_package_prefix
 from palm_common.dds_profile import with_stream_profile
 
 PR_SET_PDEATHSIG = 1  # linux/prctl.h
-# The environment variable naming the file descriptor a gated child waits on before it joins the
-# ROS graph (NodeProcess(gated=True), wait_for_start_gate)
+# The environment variable naming the file descriptors of a gated child: the one it waits on
+# before it joins the ROS graph, and the one it tells its parent on that it waits there
+# (NodeProcess(gated=True), wait_for_start_gate)
 START_GATE_ENV = "PALM_START_GATE"
 # s a gated child still waiting gets to end by itself once its gate closes, before any signal
 GATE_CLOSE_WAIT = 1.0
@@ -64,6 +66,7 @@ class NodeProcess:
     gated: bool = False  # imports, then waits for open_gate() before joining the graph
     process: subprocess.Popen | None = None
     gate: int | None = None  # the write end of a gated child's start pipe, until used
+    waiting: int | None = None  # the read end of the pipe it says "at the gate" on, until heard
 
     @property
     def label(self) -> str:
@@ -90,8 +93,12 @@ class NodeProcess:
         env, pass_fds = self.env, ()
         if self.gated:
             read_end, self.gate = os.pipe()
-            env = {**(os.environ if env is None else env), START_GATE_ENV: str(read_end)}
-            pass_fds = (read_end,)
+            self.waiting, waiting_end = os.pipe()
+            env = {
+                **(os.environ if env is None else env),
+                START_GATE_ENV: f"{read_end},{waiting_end}",
+            }
+            pass_fds = (read_end, waiting_end)
         # A new session: Ctrl-C at the terminal reaches only the parent, which forwards it.
         try:
             self.process = subprocess.Popen(
@@ -107,6 +114,14 @@ class NodeProcess:
             for fd in pass_fds:
                 os.close(fd)
         return self
+
+    def at_gate(self) -> bool:
+        """Whether the child is done importing: waiting at its gate, through it, or gone (an
+        ungated child always is)."""
+        if self.waiting is not None and select.select([self.waiting], [], [], 0.0)[0]:
+            os.close(self.waiting)  # its word, or EOF: either way no longer importing
+            self.waiting = None
+        return self.waiting is None
 
     def open_gate(self) -> None:
         """Lets a gated child join the graph (no-op for an ungated or already released one)."""
@@ -127,6 +142,9 @@ class NodeProcess:
         finally:
             os.close(self.gate)
             self.gate = None
+            if self.waiting is not None:
+                os.close(self.waiting)
+                self.waiting = None
 
     def poll(self) -> int | None:
         return None if self.process is None else self.process.poll()
@@ -219,16 +237,19 @@ def wait_for_start_gate() -> bool:
     The bringup checks the domain for another graph (3 s of discovery) while its children
     import (1.5-4 s each), instead of one after the other (docs/bringup.md, "Start-up").
     """
-    fd = os.environ.pop(START_GATE_ENV, None)
-    if fd is None:
+    fds = os.environ.pop(START_GATE_ENV, None)
+    if fds is None:
         return True
+    gate, waiting = (int(fd) for fd in fds.split(","))
     try:
-        return os.read(int(fd), 1) == b"1"
+        os.write(waiting, b"w")
+        os.close(waiting)
+        return os.read(gate, 1) == b"1"
     except (KeyboardInterrupt, OSError):
         return False
     finally:
         try:
-            os.close(int(fd))
+            os.close(gate)
         except OSError:
             pass
 

@@ -84,7 +84,8 @@ def _output_when_done(child: NodeProcess, tmp_path: Path) -> list[str]:
 def test_a_gated_child_waits_after_its_imports_until_the_gate_opens(tmp_path):
     child = _gated_child(tmp_path)
     try:
-        assert wait_until(lambda: (tmp_path / "gated.log").read_text() == "imported\n", 10.0)
+        assert wait_until(child.at_gate, 10.0)  # it says so once it waits there
+        assert (tmp_path / "gated.log").read_text() == "imported\n"
         with pytest.raises(subprocess.TimeoutExpired):
             child.process.wait(0.5)  # imported, and waiting
         assert (tmp_path / "gated.log").read_text() == "imported\n"
