@@ -59,8 +59,16 @@ class Bringup:
         )
 
     def finish(self, timeout: float = 60.0) -> int:
+        """The bringup's exit code; past `timeout`, a failure with its output and where each of
+        its threads was (its SIGUSR1 traceback dump)."""
         try:
             return self.process.wait(timeout)
+        except subprocess.TimeoutExpired:
+            self.process.send_signal(signal.SIGUSR1)
+            time.sleep(2.0)
+            raise AssertionError(
+                f"the bringup did not exit within {timeout:.0f} s:\n{self.text}"
+            ) from None
         finally:
             if self.process.poll() is None:
                 os.killpg(self.process.pid, signal.SIGKILL)

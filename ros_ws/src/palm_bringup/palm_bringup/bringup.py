@@ -10,6 +10,7 @@ dies (then it names the node and its exit code and exits non-zero).
 from __future__ import annotations
 
 import argparse
+import faulthandler
 import json
 import os
 import signal
@@ -619,6 +620,8 @@ def print_summary(summary: dict) -> None:
 
 
 def main(argv: list[str] | None = None) -> None:
+    # `kill -USR1 <pid>` prints where every thread of the bringup is (a stop that hangs)
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
     args = parse_args(sys.argv[1:] if argv is None else argv)
     try:
         code = run(args)
