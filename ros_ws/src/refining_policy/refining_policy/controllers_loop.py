@@ -53,6 +53,10 @@ TARGET_FRAMES = ("odom", "base_link")
 #: |coordinate| of a target beyond this (m) is a malformed message, not a task of this robot
 MAX_TARGET_RANGE = 1000.0
 OK, ERROR = 0, 2
+#: rad, rad/s: a joint that moved more than TELEPORT_JUMP + TELEPORT_SPEED * dt between two
+#: /joint_states was moved by the simulator, not driven (a /sim/reset, a teleport): twice the
+#: fastest arm joint's 2.5 rad/s limit
+TELEPORT_JUMP, TELEPORT_SPEED = 0.1, 5.0
 #: the status value `fault` of an ERROR, so the policy knows whether sending again repairs it:
 #: "command" (a /controller/mode, /target or /path refused), "reference" (the mode's reference not
 #: received), "input" (a sensor stream stale or unusable), "plan" (the /palm_planner/plan
@@ -222,6 +226,13 @@ class ControlLoop:
         if not np.all(np.isfinite(q)):
             self.q_fault = "NaN in /joint_states"
             return
+        if self.q is not None and np.abs(q - self.q).max() > TELEPORT_JUMP + TELEPORT_SPEED * abs(
+            t - self.q_time
+        ):
+            # Teleported: the running controller and every held pose start again from where the
+            # joints are now (held at the old pose, the arms would drive back to it after a reset).
+            self.q_out = None
+            self._restart()
         self.q, self.q_time, self.q_fault = q, t, ""
 
     def on_odom(self, x: float, y: float, yaw: float, t: float) -> None:

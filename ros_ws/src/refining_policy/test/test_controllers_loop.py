@@ -52,6 +52,28 @@ def test_unknown_mode_stops_and_says_why_until_a_known_mode(loop):
     assert loop.step(0.03, DT).level == OK
 
 
+def test_a_teleport_restarts_the_hold_from_where_the_joints_are(loop):
+    """After a /sim/reset the joints jump to the start pose: holding the pose of the mode's
+    entry (the lifted box of the last trial) would drive the arms back to it."""
+    lifted = np.full(loop.kin.dof, 0.6)
+    feed(loop, 0.0, lifted)
+    loop.set_mode("hold")
+    assert np.allclose(loop.step(0.0, DT).joint_positions, lifted)
+    start = np.full(loop.kin.dof, 0.1)
+    feed(loop, 0.01, start)
+    out = loop.step(0.01, DT)
+    assert out.level == OK and np.allclose(out.joint_positions, start)
+
+
+def test_driven_joints_are_no_teleport(loop):
+    """A joint at twice its speed limit over a stall of the stream keeps the held pose."""
+    feed(loop, 0.0)
+    loop.set_mode("hold")
+    loop.step(0.0, DT)
+    feed(loop, 0.5, np.full(loop.kin.dof, 0.1 + 2.5 * 0.5))  # 2.5 rad/s for 0.5 s
+    assert np.allclose(loop.step(0.5, DT).joint_positions, 0.1)
+
+
 @pytest.mark.parametrize(
     "frame,position,quat,reason",
     [
