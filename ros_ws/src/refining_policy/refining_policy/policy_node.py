@@ -141,7 +141,12 @@ class RefiningPolicy(ProjectNode):
     def _tick(self) -> None:
         done = [p for p in self.pending if p[1].done()]
         self.pending = [p for p in self.pending if p not in done]
-        inputs = Inputs(
+        answers = [Answer(request, *decode(future.result())) for request, future, decode in done]
+        self._publish(self.core.step(self.now(), self._take_inputs(answers)))
+
+    def _take_inputs(self, answers: list[Answer]) -> Inputs:
+        """Everything polled since the last take, as the core's Inputs."""
+        return Inputs(
             wall_time=time.monotonic(),
             odom=[odom_sample(m) for m in self.odom.take_all()],
             tf=tf_sample(self.tf.take_latest()),
@@ -154,12 +159,11 @@ class RefiningPolicy(ProjectNode):
             detections=[detection_sample(m) for m in self.detections.take_all()],
             status=[cdr.diagnostic_status(m)[3] for m in self.status.take_all()],
             plan_service_ready=self.plan_client.service_is_ready(),
-            answers=[Answer(request, *decode(future.result())) for request, future, decode in done],
+            answers=answers,
         )
-        self._publish(self.core.step(self.now(), inputs))
 
     def _on_start(self, _req, response):
-        response.success, response.message = self.core.start(self.now())
+        response.success, response.message = self.core.start(self.now(), self._take_inputs([]))
         if response.success:
             self.get_logger().info(response.message)
         else:

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))  # the scripted scene beside this file
-from test_policy_core import platform  # noqa: E402
+from test_policy_core import DT, platform  # noqa: E402
 
 REFUSED = {
     "mode": "turn_drive_turn",
@@ -166,6 +166,22 @@ def test_odometry_jumping_to_zero_at_a_reset_ends_the_trial():
         "odometry jumped 0.67 m in 0.02 s, from (-0.60, 0.30) to (0.00, 0.00)"
         in out.result["reason"]
     )
+
+
+def test_a_reset_just_before_the_start_is_no_jump_of_the_trial():
+    """The next trial of a graph kept up: the simulator was reset, and the start comes before
+    the policy's next cycle has taken the odometry from zero."""
+    scene = platform(box_size_y=0.2, odom_jump=0.1)
+    scene.pose = (-0.6, 0.3, 0.0)
+    for _ in range(6):
+        scene.cycle()
+    scene.pose = (0.0, 0.0, 0.0)  # /sim/reset
+    scene.t += DT
+    ok, message = scene.core.start(scene.t, scene.inputs())
+    assert ok, message
+    for _ in range(5):
+        assert scene.cycle().result is None
+    assert scene.core.running
 
 
 def test_odometry_driving_at_the_bases_speed_or_spaced_by_a_stall_is_no_jump():

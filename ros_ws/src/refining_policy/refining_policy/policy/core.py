@@ -110,8 +110,14 @@ class PolicyCore:
         self.world.set_static(sample)
 
     # -- trials -------------------------------------------------------------------------------
-    def start(self, t: float) -> tuple[bool, str]:
-        """Start a trial at sim time t, or refuse with the reason."""
+    def start(self, t: float, inputs: Inputs | None = None) -> tuple[bool, str]:
+        """Start a trial at sim time t, or refuse with the reason.
+
+        `inputs`, what arrived since the last cycle, are taken first: the trial starts from
+        where the robot is now, so a /sim/reset just before the start is no odometry jump of
+        the trial."""
+        if inputs is not None and not self.running:
+            self.world.take(t, inputs, self.cfg)
         missing = self.world.missing(START_NEEDS, t, self.cfg["sensor_timeout"])
         if self.running:
             return False, "a trial is already running (cancel it first)"
