@@ -166,23 +166,44 @@ class GraphProbe:
             for topic in topics
         )
 
-    def call_trigger(self, service: str, timeout: float) -> tuple[bool, str]:
-        from std_srvs.srv import Trigger
-
-        client = self.node.create_client(Trigger, service)
+    def call(self, service_type, service: str, request, timeout: float):
+        """The service's answer, or TimeoutError when it is not there or does not answer."""
+        client = self.node.create_client(service_type, service)
         try:
             if not client.wait_for_service(timeout_sec=timeout):
-                return False, f"service {service} not available after {timeout:.0f} s"
-            future = client.call_async(Trigger.Request())
+                raise TimeoutError(f"service {service} not available after {timeout:.0f} s")
+            future = client.call_async(request)
             deadline = time.monotonic() + timeout
             while not future.done() and time.monotonic() < deadline:
                 self.executor.spin_once(timeout_sec=0.1)
             if not future.done():
-                return False, f"service {service} did not answer within {timeout:.0f} s"
-            answer = future.result()
-            return answer.success, answer.message
+                raise TimeoutError(f"service {service} did not answer within {timeout:.0f} s")
+            return future.result()
         finally:
             self.node.destroy_client(client)
+
+    def call_trigger(self, service: str, timeout: float) -> tuple[bool, str]:
+        from std_srvs.srv import Trigger
+
+        try:
+            answer = self.call(Trigger, service, Trigger.Request(), timeout)
+        except TimeoutError as error:
+            return False, str(error)
+        return answer.success, answer.message
+
+    def set_parameter(self, node_name: str, name: str, value, timeout: float) -> None:
+        """Sets one parameter of a node; RuntimeError with the node's reason if it refuses."""
+        from rcl_interfaces.srv import SetParameters
+        from rclpy.parameter import Parameter
+
+        request = SetParameters.Request(
+            parameters=[Parameter(name, value=value).to_parameter_msg()]
+        )
+        (result,) = self.call(
+            SetParameters, f"/{node_name}/set_parameters", request, timeout
+        ).results
+        if not result.successful:
+            raise RuntimeError(f"{node_name} refused {name} = {value}: {result.reason}")
 
     def stop_robot(self) -> None:
         """Zero /cmd_vel, before the children are stopped: a base whose controller died would
@@ -296,6 +317,17 @@ def domain_id(text: str) -> int:
     return value
 
 
+def seed_list(text: str) -> list[int]:
+    """Comma-separated distinct seeds >= 0 for argparse."""
+    try:
+        seeds = [int(part) for part in text.split(",") if part.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated integers, got '{text}'")
+    if not seeds or min(seeds) < 0 or len(set(seeds)) != len(seeds):
+        raise argparse.ArgumentTypeError(f"expected distinct seeds >= 0, got '{text}'")
+    return seeds
+
+
 def parse_args(argv: list[str]) -> argparse.Namespace:
     parser = argparse.ArgumentParser(
         prog="bringup",
@@ -354,6 +386,14 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         "--trial", action="store_true", help="start one trial and stop when its result arrives"
     )
     parser.add_argument(
+        "--seeds",
+        type=seed_list,
+        default=None,
+        metavar="S1,S2,...",
+        help="a trial per seed, one after the other in the same graph (the simulator reset "
+        "between them); each trial's bag and summary in seed_NNN/ of the run folder",
+    )
+    parser.add_argument(
         "--trial-timeout",
         type=non_negative,
         default=600.0,
@@ -391,7 +431,12 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         help="wall-clock seconds the graph keeps running after the trial result (the recorder "
         "takes what DDS holds for it when it stops, so this is only the tail after the result)",
     )
-    return parser.parse_args(argv)
+    args = parser.parse_args(argv)
+    if args.seeds is not None and args.seed is not None:
+        parser.error("--seeds and --seed exclude each other")
+    if args.seeds is not None and args.nodes is not None:
+        parser.error("--seeds runs trials: it needs the whole graph (no --nodes)")
+    return args
 
 
 def run(args: argparse.Namespace) -> int:
@@ -426,8 +471,13 @@ def run(args: argparse.Namespace) -> int:
     signal.signal(signal.SIGTERM, on_signal)
 
     probe = GraphProbe()
-    bag_dir = run_dir / "bag"
+    # the trials' seeds: --seeds, one --trial (its seed may be the scenario's), or none
+    seeds = args.seeds or ([args.seed] if args.trial else [])
+    bag_dir = trial_folder(run_dir, seeds[0] if seeds else None, args.seeds is not None) / "bag"
     summary: dict = {"scenario": args.scenario, "run_dir": str(run_dir)}
+    if args.seeds is not None:
+        summary["trials"] = []
+    current: dict | None = None  # the trial running, which an error ends
     grace = 10.0  # s the nodes get after SIGINT for a clean shutdown
     recorder_lag = None  # the recorder stops after the nodes
     try:
@@ -438,7 +488,7 @@ def run(args: argparse.Namespace) -> int:
         sim = {
             name: value
             for name, value in (
-                ("seed", args.seed),
+                ("seed", seeds[0] if seeds else args.seed),
                 ("real_time_factor", args.real_time_factor),
                 ("gui", args.gui or None),
             )
@@ -483,48 +533,33 @@ def run(args: argparse.Namespace) -> int:
         if refused:
             raise ValueError("; ".join(refused))
         if not args.no_record:
-            # Nothing of the run may be missed: the recorder finds every topic of the nodes and
-            # every stream of the simulator, which, started paused, steps only then; so its
-            # stepping costs nothing while the other nodes start (1-2 CPU-s of a corner start).
-            sim_name = next((spec.name for spec in specs if spec.key == "sim"), None)
-            topics = lambda: [  # noqa: E731
-                *(topic for spec in specs for topic in spec.ready_topics),
-                *(probe.published_by(sim_name) if sim_name else []),
-            ]
-            run_graph(
-                probe,
-                graph,
-                args.startup_timeout,
-                lambda: probe.subscribed_by(RECORDER.name, topics()),
-                f"the recorder did not subscribe to {topics()}",
-            )
-            if sim_name:
+            # Nothing of the run may be missed: the simulator, started paused, steps only once
+            # the recorder has every stream; so its stepping costs nothing while the other nodes
+            # start (1-2 CPU-s of a corner start).
+            wait_recording(probe, graph, specs, args.startup_timeout)
+            if "sim" in graph.nodes:
                 ok, message = probe.call_trigger("/sim/resume", timeout=30.0)
                 if not ok:
                     raise RuntimeError(f"/sim/resume failed: {message}")
         print(f"[bringup] scenario '{args.scenario}' is up; logs in {graph.log_dir}", flush=True)
 
-        if args.trial:
-            start_trial(probe, graph, args.startup_timeout)
-            trial_began = time.monotonic()
-            run_graph(
-                probe,
-                graph,
-                args.trial_timeout,
-                lambda: probe.result is not None,
-                f"no trial result after {args.trial_timeout:.0f} s",
-            )
-            summary["result"] = json.loads(probe.result)
-            summary["trial_wall_time"] = time.monotonic() - trial_began
-            summary["achieved_rtf"] = (
-                summary["result"].get("duration", 0.0) / summary["trial_wall_time"]
-            )
-            summary["states"] = probe.states
-            # The recorder takes the last messages (the result among them) before the graph stops.
-            run_graph(probe, graph, args.drain)
+        if seeds:
+            for number, seed in enumerate(seeds):
+                folder = trial_folder(run_dir, seed, args.seeds is not None)
+                current = summary if args.seeds is None else {"seed": seed, "run_dir": str(folder)}
+                if args.seeds is not None:
+                    summary["trials"].append(current)
+                began = graph.cpu_seconds()
+                if number:
+                    next_trial(probe, graph, specs, seed, folder, args)
+                run_trial(probe, graph, args, current)
+                current["cpu_time"] = graph.cpu_seconds() - began
+                if args.seeds is not None:
+                    write_summary(folder, current)  # complete but for the bag, written at the end
+                current = None
         else:
             run_graph(probe, graph, args.duration)
-        code = 0 if summary.get("result", {}).get("success", True) else 1
+        code = 0 if all(t.get("result", {}).get("success", True) for t in trials(summary)) else 1
     except ChildDied as died:
         print(
             f"[bringup] error: {died}; stopping the other nodes "
@@ -533,6 +568,8 @@ def run(args: argparse.Namespace) -> int:
             flush=True,
         )
         summary["error"] = str(died)
+        if current is not None:
+            current["error"] = summary["error"]
         code = died.code if died.code > 0 else 1
         grace = DEAD_CHILD_GRACE
         recorder_lag = DEAD_CHILD_RECORDER_LAG
@@ -540,10 +577,14 @@ def run(args: argparse.Namespace) -> int:
         name = signal.Signals(stopping["signal"]).name if stopping["signal"] else "SIGINT"
         print(f"[bringup] {name}: stopping all nodes", flush=True)
         summary["error"] = f"interrupted by {name}"
+        if current is not None:
+            current["error"] = summary["error"]
         code = 130
     except (TimeoutError, RuntimeError) as error:
         print(f"[bringup] error: {error}", file=sys.stderr, flush=True)
         summary["error"] = str(error)
+        if current is not None:
+            current["error"] = summary["error"]
         code = 1
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -553,21 +594,113 @@ def run(args: argparse.Namespace) -> int:
         graph.stop(grace, recorder_lag)
         probe.close()
 
-    if not args.no_record and bag_dir.exists():
-        summary["bag"] = str(bag_dir)
-        summary["bag_reindexed"] = reindex_unclosed(bag_dir)
-        summary["bag_topics"] = bag_topic_counts(bag_dir)
-        if args.render:
-            from palm_bringup.bag_render import render
+    for trial in trials(summary):
+        folder = Path(trial["run_dir"])
+        bag = folder / "bag"
+        if not args.no_record and bag.exists():
+            trial["bag"] = str(bag)
+            trial["bag_reindexed"] = reindex_unclosed(bag)
+            trial["bag_topics"] = bag_topic_counts(bag)
+            if args.render:
+                from palm_bringup.bag_render import render
 
-            try:
-                render(bag_dir, run_dir / "trial.gif", args.scenario)
-                summary["video"] = str(run_dir / "trial.gif")
-            except ValueError as error:
-                summary["video"] = f"not rendered: {error}"
-    (run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
+                try:
+                    render(bag, folder / "trial.gif", args.scenario)
+                    trial["video"] = str(folder / "trial.gif")
+                except ValueError as error:
+                    trial["video"] = f"not rendered: {error}"
+        if trial is not summary:
+            write_summary(folder, trial)
+    write_summary(run_dir, summary)
     print_summary(summary)
     return code
+
+
+def trial_folder(run_dir: Path, seed: int | None, several: bool) -> Path:
+    """Where a trial's bag and summary go: the run's folder, or seed_NNN in it with --seeds."""
+    return run_dir / f"seed_{seed:03d}" if several else run_dir
+
+
+def trials(summary: dict) -> list[dict]:
+    """The trials of a run's summary: those of --seeds, else the run itself."""
+    return summary.get("trials", [summary])
+
+
+def write_summary(folder: Path, summary: dict) -> None:
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "summary.json").write_text(json.dumps(summary, indent=2))
+
+
+def run_trial(probe: GraphProbe, graph: Graph, args: argparse.Namespace, trial: dict) -> None:
+    """One trial through /refining_policy/start, its result and pace into `trial`, then the
+    drain (the recorder takes the last messages, the result among them)."""
+    probe.result, probe.states = None, []
+    start_trial(probe, graph, args.startup_timeout)
+    began = time.monotonic()
+    run_graph(
+        probe,
+        graph,
+        args.trial_timeout,
+        lambda: probe.result is not None,
+        f"no trial result after {args.trial_timeout:.0f} s",
+    )
+    trial["result"] = json.loads(probe.result)
+    trial["trial_wall_time"] = time.monotonic() - began
+    trial["achieved_rtf"] = trial["result"].get("duration", 0.0) / trial["trial_wall_time"]
+    trial["states"] = probe.states
+    print(
+        f"[bringup] trial {'succeeded' if trial['result'].get('success') else 'failed'} "
+        f"in {trial['trial_wall_time']:.1f} s ({trial['achieved_rtf']:.1f}x real time)",
+        flush=True,
+    )
+    run_graph(probe, graph, args.drain)
+
+
+def wait_recording(probe: GraphProbe, graph: Graph, specs: list[NodeSpec], timeout: float) -> None:
+    """Until the recorder subscribes to every topic of the nodes and every stream of the
+    simulator."""
+    sim_name = next((spec.name for spec in specs if spec.key == "sim"), None)
+    topics = lambda: [  # noqa: E731
+        *(topic for spec in specs for topic in spec.ready_topics),
+        *(probe.published_by(sim_name) if sim_name else []),
+    ]
+    run_graph(
+        probe,
+        graph,
+        timeout,
+        lambda: probe.subscribed_by(RECORDER.name, topics()),
+        f"the recorder did not subscribe to {topics()}",
+    )
+
+
+def next_trial(
+    probe: GraphProbe,
+    graph: Graph,
+    specs: list[NodeSpec],
+    seed: int,
+    folder: Path,
+    args: argparse.Namespace,
+) -> None:
+    """The same graph, ready for the next trial: the simulator paused, the last trial's bag
+    closed and the next one's recorder subscribed to every stream, the world rebuilt from
+    `seed` (sim time keeps counting; the controller holds where the reset put the joints),
+    then resumed. Costs a fraction of a second where a new graph costs 10-13 CPU-s."""
+    ok, message = probe.call_trigger("/sim/pause", timeout=30.0)
+    if not ok:
+        raise RuntimeError(f"/sim/pause failed: {message}")
+    if not args.no_record:
+        graph.restart_recorder(folder / "bag", f"{RECORDER.name}.seed_{seed:03d}")
+    sim_name = next(spec.name for spec in specs if spec.key == "sim")
+    probe.set_parameter(sim_name, "seed", seed, timeout=30.0)
+    ok, reset = probe.call_trigger("/sim/reset", timeout=30.0)
+    if not ok:
+        raise RuntimeError(f"/sim/reset for seed {seed} failed: {reset}")
+    if not args.no_record:
+        wait_recording(probe, graph, specs, args.startup_timeout)
+    ok, message = probe.call_trigger("/sim/resume", timeout=30.0)
+    if not ok:
+        raise RuntimeError(f"/sim/resume failed: {message}")
+    print(f"[bringup] next trial: {reset}", flush=True)
 
 
 def bag_topic_counts(bag_dir: Path) -> dict[str, int] | str:
@@ -593,30 +726,42 @@ def print_summary(summary: dict) -> None:
     """The run's outcome in a few lines a person reads at the end of the main job."""
     print("=" * 72)
     print(f"scenario: {summary['scenario']}")
-    result = summary.get("result")
+    several = "trials" in summary
+    for trial in trials(summary):
+        if several:
+            print(f"seed {trial['seed']}: {trial['run_dir']}")
+        print_trial(trial)
+    if (
+        several
+        and "error" in summary
+        and summary["error"] != (summary["trials"] or [{}])[-1].get("error")
+    ):
+        print(f"error:    {summary['error']}")  # (between trials: no trial of its own)
+    print(f"summary:  {summary['run_dir']}/summary.json")
+    print("=" * 72, flush=True)
+
+
+def print_trial(trial: dict) -> None:
+    result = trial.get("result")
     if result is not None:
         verdict = "SUCCESS" if result.get("success") else f"FAILED in {result.get('failure_state')}"
         print(f"trial:    {verdict}" + (f" ({result['reason']})" if result.get("reason") else ""))
         for state, seconds in result.get("durations", {}).items():
             print(f"  {state:<24} {seconds:8.2f} s sim time")
-        if "achieved_rtf" in summary:
+        if "achieved_rtf" in trial:
             print(
                 f"pace:     {result.get('duration', 0.0):.1f} s sim in "
-                f"{summary['trial_wall_time']:.1f} s wall: {summary['achieved_rtf']:.1f}x real time"
+                f"{trial['trial_wall_time']:.1f} s wall: {trial['achieved_rtf']:.1f}x real time"
             )
-    if "error" in summary:
-        print(f"error:    {summary['error']}")
-    if "bag" in summary:
-        print(
-            f"bag:      {summary['bag']}  (inspect: ros2 run palm_bags bag_info {summary['bag']})"
-        )
-        counts = summary["bag_topics"]
+    if "error" in trial:
+        print(f"error:    {trial['error']}")
+    if "bag" in trial:
+        print(f"bag:      {trial['bag']}  (inspect: ros2 run palm_bags bag_info {trial['bag']})")
+        counts = trial["bag_topics"]
         if isinstance(counts, str):
             print(f"          {counts}")
         else:
             print(f"          {sum(counts.values())} messages on {len(counts)} topics")
-    print(f"summary:  {summary['run_dir']}/summary.json")
-    print("=" * 72, flush=True)
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -7,6 +7,8 @@ benchmark runs exactly what the main job runs, with only what it says changed.
 
 from __future__ import annotations
 
+import os
+import resource
 import signal
 import threading
 from dataclasses import dataclass
@@ -35,6 +37,11 @@ class NodeSpec:
 RECORDER = NodeSpec("recorder", "palm_bags", "bag_record", "bag_recorder")
 # the live view (`bringup --foxglove`): every topic to the Foxglove app over a local WebSocket
 FOXGLOVE_RELAY = NodeSpec("foxglove", "palm_bags", "foxglove_relay", "foxglove_relay")
+
+
+def recorder_arguments(bag: Path) -> list[str]:
+    """The recorder's command line: every topic to `bag`, logged on sim time."""
+    return ["-o", str(bag), "--all", "--use-sim-time"]
 
 
 def _config_dir() -> Path:
@@ -112,6 +119,7 @@ class Graph:
         params_files: list[Path],
         arguments: list[str] | None = None,
         parameters: dict | None = None,
+        log_name: str | None = None,
     ) -> NodeProcess:
         child = NodeProcess(
             package=spec.package,
@@ -121,7 +129,7 @@ class Graph:
             parameters=parameters or {},
             arguments=arguments or [],
             env=self.env,
-            log_path=self.log_dir / f"{spec.name}.log",
+            log_path=self.log_dir / f"{log_name or spec.name}.log",
             gated=self.gated,
         )
         self.children.append(child.start())
@@ -144,6 +152,35 @@ class Graph:
         for child in self.children:
             child.open_gate()
         self.gated = False
+
+    def restart_recorder(self, bag: Path, log_name: str) -> None:
+        """Closes the running recorder's bag (a clean stop) and starts one recording to `bag`:
+        the next trial's, in a graph kept up across trials. The caller pauses the simulator
+        around it, so nothing of either trial falls between the two bags."""
+        old = self.nodes.pop(RECORDER.key)
+        self.children.remove(old)
+        stop_all([old])
+        self.start(RECORDER, [], arguments=recorder_arguments(bag), log_name=log_name)
+
+    def cpu_seconds(self) -> float:
+        """CPU seconds used so far by this process and every child it started, stopped ones
+        included (a reaped child's time moves from /proc into RUSAGE_CHILDREN)."""
+        total = sum(
+            getattr(resource.getrusage(who), field)
+            for who in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)
+            for field in ("ru_utime", "ru_stime")
+        )
+        tick = os.sysconf("SC_CLK_TCK")
+        for child in self.children:
+            if child.process is None or child.process.returncode is not None:
+                continue
+            try:
+                fields = Path(f"/proc/{child.process.pid}/stat").read_text().rsplit(")", 1)[1]
+            except OSError:
+                continue  # gone this instant; its time is in RUSAGE_CHILDREN once reaped
+            utime, stime = fields.split()[11:13]
+            total += (int(utime) + int(stime)) / tick
+        return total
 
     def check_alive(self) -> None:
         for child in self.children:
@@ -211,7 +248,7 @@ def start_graph(
     )
     try:
         if record is not None:
-            graph.start(RECORDER, [], arguments=["-o", str(record), "--all", "--use-sim-time"])
+            graph.start(RECORDER, [], arguments=recorder_arguments(record))
         for spec in specs:
             if nodes is None or spec.key in nodes:
                 graph.start(
