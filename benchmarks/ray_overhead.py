@@ -23,21 +23,22 @@ from dataclasses import replace
 from pathlib import Path
 
 from palm_bringup.trials import (
+    Batch,
     DomainLease,
     TrialRecord,
     TrialRunner,
-    TrialSpec,
     parse_args,
     run_on_host,
     start_ray,
 )
 
 
-def held_trial(spec: TrialSpec, lease: DomainLease, folder: Path, record: TrialRecord) -> None:
-    """A stand-in trial: a child process, then `--work` seconds."""
+def held_trial(batch: Batch, lease: DomainLease, folder: Path, records: list[TrialRecord]) -> None:
+    """A stand-in batch of one trial: a child process, then `--work` seconds."""
     subprocess.run(["true"], check=True)
-    time.sleep(float(spec.bringup_arguments[-1]))
-    record.status = "succeeded"
+    time.sleep(float(batch.bringup_arguments[-1]))
+    for record in records:
+        record.status = "succeeded"
 
 
 def main() -> None:
@@ -51,6 +52,8 @@ def main() -> None:
                 "--trials",
                 str(options.trials),
                 "--workers",
+                "1",
+                "--trials-per-graph",
                 "1",
                 "--output",
                 str(Path(tmp) / "ray"),
@@ -67,9 +70,9 @@ def main() -> None:
 
         runner = TrialRunner(args, trial=held_trial)
         direct = []
-        for spec in runner.specs:
+        for batch in runner.batches:
             t = time.monotonic()
-            run_on_host(replace(spec, output=str(Path(tmp) / "direct")), trial=held_trial)
+            run_on_host(replace(batch, output=str(Path(tmp) / "direct")), trial=held_trial)
             direct.append(time.monotonic() - t)
 
         t = time.monotonic()

@@ -159,7 +159,7 @@ def test_run_trials_passes_files_and_params_on_to_every_bringup(tmp_path):
             "box_mass=1.0,2.0",
         ]
     )
-    command = TrialRunner(args).bringup_arguments(3, {"box_mass": "2.0"})
+    command = TrialRunner(args).bringup_arguments({"box_mass": "2.0"})
     files = [command[i + 1] for i, a in enumerate(command) if a == "--params-file"]
     assert files[0] == str(params.resolve())
     params_given = [command[i + 1] for i, a in enumerate(command) if a == "--param"]

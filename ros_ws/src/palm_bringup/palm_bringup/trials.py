@@ -1,7 +1,9 @@
 """`run_trials`: seeded trials of a scenario, or of every cell of a parameter sweep, as Ray tasks.
 
-Each trial is one `bringup --trial` child process (its own graph of nodes and recorder, one bag)
-run by a Ray task that reserves `--cpus-per-trial` CPUs. A local Ray instance is started by
+Each Ray task runs a batch of trials of one cell (`--trials-per-graph`) in one `bringup --seeds`
+child process: one graph of nodes kept up across the batch, the simulator reset between trials,
+one bag per trial. It reserves `--cpus-per-trial` CPUs. A graph's start costs 10-13 CPU-s,
+as much as half a trial; a batch pays it once. A local Ray instance is started by
 default (listening on localhost only, no dashboard unless asked); `--address` submits to an
 existing cluster, whose nodes must share the output folder. On each host a trial holds a
 ROS_DOMAIN_ID through a file lock no other trial on that host holds at the same time, so parallel
@@ -39,8 +41,10 @@ from palm_bringup.bringup import SCENARIOS, load_graph
 from palm_bringup.graph import scenario_file
 from palm_common.process import NodeProcess, executable_path, isolated_environment
 
-# Wall seconds a bringup gets beyond its trial timeout to start its nodes and stop them again.
+# Wall seconds a bringup gets beyond its trials' timeouts to start its nodes and stop them again.
 STARTUP_AND_STOP = 120.0
+# Wall seconds each trial of a batch gets beyond its timeout (reset, recorder, start, drain).
+BETWEEN_TRIALS = 30.0
 # A trial's processes (simulator, controller, policy, recorder, bringup) took 1.2 cores at the
 # scenarios' real-time factor of 3 (docs/experiments.md, "Ray overhead"): one trial per CPU keeps
 # today's two trials at once on a 2-core machine.
@@ -82,16 +86,28 @@ class TrialRecord:
 
 @dataclass(frozen=True)
 class TrialSpec:
-    """What a task needs to run one trial; `folder` is relative to `output`."""
+    """One trial of a batch."""
 
     seed: int
     cell: int
     parameters: dict[str, str]
+
+
+@dataclass(frozen=True)
+class Batch:
+    """What a task needs to run trials of one cell in one graph; `folder` is relative to
+    `output`."""
+
+    specs: tuple[TrialSpec, ...]
     output: str
     folder: str
     run_id: str
     bringup_arguments: tuple[str, ...]
-    timeout: float  # wall seconds the bringup may run in all
+    timeout: float  # wall seconds each trial may take, its share of start and stop included
+
+    @property
+    def seeds(self) -> list[int]:
+        return [spec.seed for spec in self.specs]
 
 
 class DomainsExhausted(RuntimeError):
@@ -191,55 +207,97 @@ def classify(summary: dict | None, exit_code: int | None, timed_out: bool) -> tu
     return ("timeout" if "no trial result" in error else "error"), error
 
 
-Trial = Callable[[TrialSpec, DomainLease, Path, TrialRecord], None]
+Trial = Callable[["Batch", DomainLease, Path, list[TrialRecord]], None]
 
 
-def bringup_trial(spec: TrialSpec, lease: DomainLease, folder: Path, record: TrialRecord) -> None:
-    """One `bringup --trial` on the lease's domain, its run folder in `folder`; fills `record`."""
-    output = Path(spec.output)
+def bringup_batch(
+    batch: Batch, lease: DomainLease, folder: Path, records: list[TrialRecord]
+) -> None:
+    """The batch's trials through `bringup --seeds` on the lease's domain, in `folder`; fills
+    `records`. A bringup that ends before its last trial (a node died, a trial timed out) leaves
+    the seeds it did not begin to another bringup in `folder`/rest_K."""
+    remaining = list(range(len(batch.specs)))
+    part = 0
+    while remaining:
+        output = folder if part == 0 else folder / f"rest_{part}"
+        done = _bringup_part(batch, lease, output, [(i, records[i]) for i in remaining])
+        remaining = [i for i in remaining if i not in done]
+        part += 1
+
+
+def _bringup_part(
+    batch: Batch,
+    lease: DomainLease,
+    output: Path,
+    todo: list[tuple[int, TrialRecord]],
+) -> set[int]:
+    """One bringup for the trials `todo`; returns the indices it ended (at least the first)."""
+    seeds = [batch.specs[i].seed for i, _ in todo]
     child = BringupProcess(
         package="palm_bringup",
         executable="bringup",
         arguments=[
-            *spec.bringup_arguments,
+            *batch.bringup_arguments,
+            "--seeds",
+            ",".join(map(str, seeds)),
             "--domain-id",
             str(lease.domain_id),
             "--output",
-            str(folder),
+            str(output),
         ],
         env=isolated_environment(lease.domain_id),
-        log_path=folder / "bringup.log",
+        log_path=output / "bringup.log",
         keep_fds=(lease.fd,),
     )
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    began = time.monotonic()
     child.start()
-    deadline = time.monotonic() + spec.timeout
+    deadline = began + batch.timeout * len(todo)
     try:
         while child.poll() is None and time.monotonic() < deadline:
             time.sleep(0.5)
         timed_out = child.poll() is None
     finally:  # also when Ray cancels the task (KeyboardInterrupt): the bringup stops cleanly
-        record.exit_code = child.stop(timeout=60.0)
+        exit_code = child.stop(timeout=60.0)
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    record.cpu_time = (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
-    summaries = sorted(folder.glob("*/summary.json"))
-    summary = json.loads(summaries[-1].read_text()) if summaries else None
-    record.status, record.reason = classify(summary, record.exit_code, timed_out)
-    record.achieved_rtf = (summary or {}).get("achieved_rtf", 0.0)
-    if summaries:
-        run_dir = summaries[-1].parent
-        record.run_dir = str(run_dir.relative_to(output))
-        if (run_dir / "bag").is_dir():
-            record.bag = str((run_dir / "bag").relative_to(output))
+    cpu = (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
+    wall = time.monotonic() - began
+    runs = sorted(output.glob("*/summary.json"))
+    run_dir = runs[-1].parent if runs else None
+    done: dict[int, dict] = {}
+    for i, record in todo:
+        path = run_dir / f"seed_{record.seed:03d}" / "summary.json" if run_dir else None
+        if path is not None and path.is_file():
+            done[i] = json.loads(path.read_text())
+    if not done:  # nothing began (the start failed) or the first trial was stopped: it ends here
+        first = todo[0][0]
+        done[first] = json.loads(runs[-1].read_text()) if runs else None
+    ended = [(i, record) for i, record in todo if i in done]
+    # the start and stop of the graph shared by the trials it ran (each trial's own CPU is its)
+    own = sum((done[i] or {}).get("cpu_time", 0.0) for i, _ in ended)
+    for i, record in ended:
+        summary = done[i]
+        stopped = timed_out and (summary is None or "result" not in summary)
+        record.exit_code = exit_code
+        record.status, record.reason = classify(summary, exit_code, stopped)
+        record.achieved_rtf = (summary or {}).get("achieved_rtf", 0.0)
+        record.cpu_time = (summary or {}).get("cpu_time", 0.0) + max(cpu - own, 0.0) / len(ended)
+        record.wall_time = wall / len(ended)
+        if summary and "run_dir" in summary:
+            trial_dir = Path(summary["run_dir"])
+            record.run_dir = str(trial_dir.relative_to(batch.output))
+            if (trial_dir / "bag").is_dir():
+                record.bag = str((trial_dir / "bag").relative_to(batch.output))
+    return set(done)
 
 
-def _attempt_folder(spec: TrialSpec) -> tuple[int, Path]:
-    """This attempt's number and folder: the trial's folder, then retry_K for a retried trial."""
-    base = Path(spec.output) / spec.folder
+def _attempt_folder(batch: Batch) -> tuple[int, Path]:
+    """This attempt's number and folder: the batch's folder, then retry_K for a retried batch."""
+    base = Path(batch.output) / batch.folder
     earlier = [
         p
         for p in [base / "attempt.json", *base.glob("retry_*/attempt.json")]
-        if p.is_file() and json.loads(p.read_text()).get("run_id") == spec.run_id
+        if p.is_file() and json.loads(p.read_text()).get("run_id") == batch.run_id
     ]
     attempt = len(earlier) + 1
     folder = base if attempt == 1 else base / f"retry_{attempt}"
@@ -248,46 +306,56 @@ def _attempt_folder(spec: TrialSpec) -> tuple[int, Path]:
 
 
 def run_on_host(
-    spec: TrialSpec, domains: range = DOMAINS, trial: Trial = bringup_trial
-) -> TrialRecord:
-    """A trial on this host under a domain id it holds alone; always returns its record.
+    batch: Batch, domains: range = DOMAINS, trial: Trial = bringup_batch
+) -> list[TrialRecord]:
+    """A batch on this host under a domain id it holds alone; always returns its records.
 
     Run as a Ray task by the runner, or called directly (the overhead benchmark). The attempt's
     start goes to its folder's attempt.json, which gives the runner its time left.
     """
-    attempt, folder = _attempt_folder(spec)
-    record = TrialRecord(
-        seed=spec.seed,
-        domain_id=-1,
-        cell=spec.cell,
-        parameters=spec.parameters,
-        host=socket.gethostname(),
-        attempts=attempt,
-        started=time.time(),
-    )
+    attempt, folder = _attempt_folder(batch)
+    records = [
+        TrialRecord(
+            seed=spec.seed,
+            domain_id=-1,
+            cell=spec.cell,
+            parameters=spec.parameters,
+            host=socket.gethostname(),
+            attempts=attempt,
+            started=time.time(),
+        )
+        for spec in batch.specs
+    ]
+    node = ""
     if "ray" in sys.modules and sys.modules["ray"].is_initialized():
-        record.node = sys.modules["ray"].get_runtime_context().get_node_id()[:12]
+        node = sys.modules["ray"].get_runtime_context().get_node_id()[:12]
+    for record in records:
+        record.node = node
     (folder / "attempt.json").write_text(
         json.dumps(
             {
-                "run_id": spec.run_id,
+                "run_id": batch.run_id,
                 "attempt": attempt,
-                "started": record.started,
-                "host": record.host,
-                "node": record.node,
+                "started": records[0].started,
+                "host": records[0].host,
+                "node": node,
+                "seeds": batch.seeds,
             }
         )
     )
     begin = time.monotonic()
     try:
         with DomainLease(domains) as lease:
-            record.domain_id = lease.domain_id
-            trial(spec, lease, folder, record)
+            for record in records:
+                record.domain_id = lease.domain_id
+            trial(batch, lease, folder, records)
     except DomainsExhausted as error:
-        record.status, record.reason = "error", str(error)
+        for record in records:
+            record.status, record.reason = "error", str(error)
     finally:
-        record.wall_time = time.monotonic() - begin
-    return record
+        for record in records:
+            record.wall_time = record.wall_time or (time.monotonic() - begin) / len(records)
+    return records
 
 
 def parse_sweep(entries: list[str], scenario: str) -> dict[str, list[str]]:
@@ -402,7 +470,7 @@ class TrialRunner:
     """Runs the trials of one experiment (every cell x every seed) and keeps its index up to
     date."""
 
-    def __init__(self, args: argparse.Namespace, trial: Trial = bringup_trial):
+    def __init__(self, args: argparse.Namespace, trial: Trial = bringup_batch):
         self.args = args
         self.trial = trial
         self.output: Path = args.output.resolve()
@@ -410,25 +478,34 @@ class TrialRunner:
         self.cells = sweep_cells(args.sweep)
         run_id = uuid.uuid4().hex
         self.records: list[TrialRecord] = []
-        self.specs: list[TrialSpec] = []
+        self.batches: list[Batch] = []
+        self.batch_records: list[list[int]] = []  # each batch's indices into self.records
+        seeds = list(range(args.first_seed, args.first_seed + args.trials))
+        size = args.trials_per_graph or max(1, math.ceil(args.trials / (2 * args.workers)))
         for cell, parameters in enumerate(self.cells):
-            for seed in range(args.first_seed, args.first_seed + args.trials):
-                folder = (
-                    f"seed_{seed:03d}" if not args.sweep else f"cell_{cell:03d}/seed_{seed:03d}"
+            prefix = "" if not args.sweep else f"cell_{cell:03d}/"
+            for start in range(0, len(seeds), size):
+                chunk = seeds[start : start + size]
+                self.batch_records.append(
+                    list(range(len(self.records), len(self.records) + len(chunk)))
                 )
-                self.records.append(
+                self.records += [
                     TrialRecord(seed=seed, domain_id=-1, cell=cell, parameters=parameters)
+                    for seed in chunk
+                ]
+                name = (
+                    f"seed_{chunk[0]:03d}"
+                    if len(chunk) == 1
+                    else f"seeds_{chunk[0]:03d}-{chunk[-1]:03d}"
                 )
-                self.specs.append(
-                    TrialSpec(
-                        seed=seed,
-                        cell=cell,
-                        parameters=parameters,
+                self.batches.append(
+                    Batch(
+                        specs=tuple(TrialSpec(seed, cell, parameters) for seed in chunk),
                         output=str(self.output),
-                        folder=folder,
+                        folder=prefix + name,
                         run_id=run_id,
-                        bringup_arguments=tuple(self.bringup_arguments(seed, parameters)),
-                        timeout=args.timeout + STARTUP_AND_STOP,
+                        bringup_arguments=tuple(self.bringup_arguments(parameters)),
+                        timeout=args.timeout + BETWEEN_TRIALS + STARTUP_AND_STOP / len(chunk),
                     )
                 )
         self.slots = 1
@@ -436,17 +513,9 @@ class TrialRunner:
         self.started = time.monotonic()
         self.started_at = ""
 
-    def bringup_arguments(self, seed: int, parameters: dict[str, str]) -> list[str]:
+    def bringup_arguments(self, parameters: dict[str, str]) -> list[str]:
         args = self.args
-        command = [
-            "--trial",
-            "--scenario",
-            args.scenario,
-            "--seed",
-            str(seed),
-            "--trial-timeout",
-            str(args.timeout),
-        ]
+        command = ["--scenario", args.scenario, "--trial-timeout", str(args.timeout)]
         if args.real_time_factor is not None:
             command += ["--real-time-factor", str(args.real_time_factor)]
         for path in args.params_file:  # absolute: a Ray worker may run elsewhere
@@ -486,62 +555,67 @@ class TrialRunner:
         tmp.write_text(json.dumps(index, indent=2))
         os.replace(tmp, self.output / "trials.json")
 
-    def running_for(self, pending: list[int]) -> list[float]:
-        """Seconds each pending trial that has begun has run (from its attempt.json)."""
-        now, times = time.time(), []
-        for i in pending:
-            spec = self.specs[i]
-            base = Path(spec.output) / spec.folder
+    def ended_in(self, pending: list[int]) -> tuple[int, int]:
+        """Trials of the running batches that have ended so far, and how many succeeded (each
+        trial's summary.json is written as it ends)."""
+        ended = ok = 0
+        for b in pending:
+            batch = self.batches[b]
+            base = Path(batch.output) / batch.folder
             for path in [base / "attempt.json", *base.glob("retry_*/attempt.json")]:
                 try:
-                    attempt = json.loads(path.read_text())
+                    if json.loads(path.read_text()).get("run_id") != batch.run_id:
+                        continue
                 except (OSError, ValueError):
                     continue
-                if attempt.get("run_id") == spec.run_id:
-                    times.append(now - attempt["started"])
-                    break
-        return times
+                for summary in path.parent.glob("**/seed_*/summary.json"):
+                    try:
+                        result = json.loads(summary.read_text()).get("result") or {}
+                    except (OSError, ValueError):
+                        continue
+                    ended += 1
+                    ok += bool(result.get("success"))
+                break
+        return ended, ok
 
     def progress(self, pending: list[int], final: bool = False) -> None:
         done = [r for r in self.records if r.status != "pending"]
-        ok = sum(r.status == "succeeded" for r in done)
+        ended, ended_ok = self.ended_in(pending) if pending else (0, 0)
+        count = len(done) + ended
+        ok = sum(r.status == "succeeded" for r in done) + ended_ok
         total = len(self.records)
         elapsed = time.monotonic() - self.started
-        eta = None
-        if done:
-            # Work left: a mean trial for each one waiting, the rest of one for each running.
-            mean = sum(r.wall_time for r in done) / len(done)
-            running = self.running_for(pending) if pending else []
-            waiting = total - len(done) - len(running)
-            eta = (waiting * mean + sum(max(mean - t, 0.0) for t in running)) / self.slots
+        # the pace so far: trials ended per wall second, all workers together
+        eta = (total - count) * elapsed / count if count else None
         width = 30
-        filled = int(width * len(done) / total) if total else width
+        filled = int(width * count / total) if total else width
         line = (
-            f"\r[{'#' * filled}{'.' * (width - filled)}] {len(done)}/{total} trials, "
-            f"{ok} ok, {len(done) - ok} failed, {_clock(elapsed)} elapsed, "
+            f"\r[{'#' * filled}{'.' * (width - filled)}] {count}/{total} trials, "
+            f"{ok} ok, {count - ok} failed, {_clock(elapsed)} elapsed, "
             f"ETA {_clock(eta) if eta is not None else '?'}  "
         )
         sys.stderr.write(line + ("\n" if final else ""))
         sys.stderr.flush()
 
     def collect(self, ray, refs: dict, ready: list) -> None:
-        """Records of finished tasks; a task that raised (its worker lost too often, or the
-        trial function failed) is an error with Ray's reason."""
+        """Records of finished batches; a task that raised (its worker lost too often, or the
+        trial function failed) is an error with Ray's reason for each of its trials."""
         for ref in ready:
-            i = refs.pop(ref)
+            b = refs.pop(ref)
+            indices = self.batch_records[b]
             try:
-                self.records[i] = ray.get(ref)
+                for i, record in zip(indices, ray.get(ref)):
+                    self.records[i] = record
+                continue
             except ray.exceptions.TaskCancelledError:
-                self.records[i].status, self.records[i].reason = (
-                    "interrupted",
-                    "the run was interrupted",
-                )
+                status, reason = "interrupted", "the run was interrupted"
             except ray.exceptions.RayError as error:
                 # A trial function's own exception is its cause; a lost worker has none.
                 cause = getattr(error, "cause", None) or error
                 lines = str(cause).strip().splitlines()
-                self.records[i].status = "error"
-                self.records[i].reason = f"{type(cause).__name__}: {lines[0] if lines else ''}"
+                status, reason = "error", f"{type(cause).__name__}: {lines[0] if lines else ''}"
+            for i in indices:
+                self.records[i].status, self.records[i].reason = status, reason
 
     def run(self) -> list[TrialRecord]:
         args = self.args
@@ -568,9 +642,10 @@ class TrialRunner:
             domains = range(args.domains[0], args.domains[1] + 1)
             # Seed-major order: every cell has trials early, so a stopped sweep still maps.
             order = sorted(
-                range(len(self.specs)), key=lambda i: (self.specs[i].seed, self.specs[i].cell)
+                range(len(self.batches)),
+                key=lambda b: (self.batches[b].seeds[0], self.batches[b].specs[0].cell),
             )
-            refs = {task.remote(self.specs[i], domains, self.trial): i for i in order}
+            refs = {task.remote(self.batches[b], domains, self.trial): b for b in order}
             try:
                 while refs:
                     ready, _ = ray.wait(list(refs), num_returns=1, timeout=5.0)
@@ -585,10 +660,11 @@ class TrialRunner:
                     ray.cancel(ref)
                 ready, _ = ray.wait(list(refs), num_returns=len(refs), timeout=90.0)
                 self.collect(ray, refs, ready)
-                for i in refs.values():
-                    self.records[i] = replace(
-                        self.records[i], status="interrupted", reason="the run was interrupted"
-                    )
+                for b in refs.values():
+                    for i in self.batch_records[b]:
+                        self.records[i] = replace(
+                            self.records[i], status="interrupted", reason="the run was interrupted"
+                        )
                 refs.clear()
         finally:
             self.write_index()
@@ -625,6 +701,14 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         help="swept parameter: a simulator world parameter (box_mass, "
         "floor_friction, start_distance, scan_noise, ...) or NODE:PARAM of a node "
         "of the graph (policy:..., controller:...); repeat for a grid",
+    )
+    parser.add_argument(
+        "--trials-per-graph",
+        type=int,
+        default=None,
+        metavar="K",
+        help="trials of a cell run one after the other in one graph (one Ray task); default: "
+        "the cell's trials / (2 x workers), so each worker starts about two graphs",
     )
     parser.add_argument(
         "--cpus-per-trial",
@@ -695,6 +779,8 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     args = parser.parse_args(argv)
     if args.trials < 1 or args.cpus_per_trial <= 0:
         parser.error("--trials must be at least 1 and --cpus-per-trial positive")
+    if args.trials_per_graph is not None and args.trials_per_graph < 1:
+        parser.error("--trials-per-graph must be at least 1")
     if args.address is not None and (args.workers is not None or args.dashboard):
         parser.error("--workers and --dashboard are for the local instance; a cluster has its own")
     if args.workers is None:

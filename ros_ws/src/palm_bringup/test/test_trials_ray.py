@@ -22,12 +22,12 @@ from ray.cluster_utils import Cluster  # noqa: E402
 
 from palm_bringup.analysis import read_trial  # noqa: E402
 from palm_bringup.bringup import load_graph, parameter_overrides  # noqa: E402
-from palm_bringup.trials import (
+from palm_bringup.trials import (  # noqa: E402
     LOCK_DIR,
+    Batch,
     DomainLease,
     TrialRecord,
-    TrialRunner,  # noqa: E402
-    TrialSpec,
+    TrialRunner,
     param_arguments,
     parse_args,
     parse_sweep,
@@ -38,8 +38,10 @@ from palm_bringup.trials import (
 ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
 
 
-def stand_in(spec: TrialSpec, lease: DomainLease, folder: Path, record: TrialRecord) -> None:
-    """Seed 1's first attempt kills its worker; seed 2 fails; seed 3 raises; others succeed."""
+def stand_in(batch: Batch, lease: DomainLease, folder: Path, records: list[TrialRecord]) -> None:
+    """Seed 1's first attempt kills its worker; seed 2 fails; seed 3 raises; others succeed
+    (one trial per batch)."""
+    ((spec, record),) = zip(batch.specs, records)
     if spec.seed == 1 and record.attempts == 1:
         os._exit(1)
     if spec.seed == 3:
@@ -86,6 +88,8 @@ def test_cluster_trials_spread_over_both_nodes_with_domains_unique_per_host(clus
             "10",
             "--domains",
             "221-224",
+            "--trials-per-graph",
+            "1",
             "--output",
             str(tmp_path),
         ]
@@ -192,3 +196,77 @@ def test_local_ray_runs_a_two_cell_sweep_of_real_trials(tmp_path):
         # The box stands on the 0.75 m platform: its centre is half its (swept) height above it.
         height = float(record["parameters"]["box_size_z"])
         assert box.values[0][2] == pytest.approx(0.75 + height / 2, abs=0.005)
+
+
+class FakeBringup:
+    """Stands in for the bringup child of `bringup_batch`: it ends the first seed it is given
+    with success and the second with a dead node, and never begins the others (as a bringup
+    whose node died in its second trial)."""
+
+    calls: list[list[int]] = []
+
+    def __init__(self, arguments: list[str], **_kwargs):
+        self.arguments = arguments
+
+    def start(self) -> "FakeBringup":
+        option = lambda name: self.arguments[self.arguments.index(name) + 1]  # noqa: E731
+        seeds = [int(s) for s in option("--seeds").split(",")]
+        FakeBringup.calls.append(seeds)
+        run_dir = Path(option("--output")) / "platform-20261217-120000"
+        trials = []
+        for number, seed in enumerate(seeds[:2]):
+            folder = run_dir / f"seed_{seed:03d}"
+            folder.mkdir(parents=True)
+            trial = {"seed": seed, "run_dir": str(folder), "cpu_time": 10.0}
+            if number == 0:
+                trial |= {"result": {"success": True}, "achieved_rtf": 7.5}
+            else:
+                trial["error"] = "node 'controller' was killed by SIGKILL"
+            (folder / "summary.json").write_text(json.dumps(trial))
+            trials.append(trial)
+        (run_dir / "summary.json").write_text(json.dumps({"trials": trials}))
+        return self
+
+    def poll(self) -> int:
+        return 1
+
+    def stop(self, timeout: float) -> int:
+        return 1
+
+
+def test_a_batch_runs_the_seeds_a_dead_graph_left_in_a_new_one(tmp_path, monkeypatch):
+    from palm_bringup import trials
+
+    monkeypatch.setattr(trials, "BringupProcess", FakeBringup)
+    FakeBringup.calls = []
+    args = parse_args(["--trials", "5", "--first-seed", "10", "--output", str(tmp_path)])
+    args.trials_per_graph = 5
+    runner = TrialRunner(args)
+    (batch,) = runner.batches
+    assert batch.folder == "seeds_010-014" and batch.seeds == [10, 11, 12, 13, 14]
+    records = trials.run_on_host(batch, domains=range(225, 229))
+    assert FakeBringup.calls == [[10, 11, 12, 13, 14], [12, 13, 14], [14]]
+    assert [r.status for r in records] == ["succeeded", "error", "succeeded", "error", "succeeded"]
+    assert "killed by SIGKILL" in records[1].reason
+    assert records[2].run_dir == "seeds_010-014/rest_1/platform-20261217-120000/seed_012"
+    assert all(r.attempts == 1 and 225 <= r.domain_id <= 228 for r in records)
+
+
+def test_batches_are_about_two_per_worker_and_never_mix_cells(tmp_path):
+    args = parse_args(
+        [
+            "--trials",
+            "20",
+            "--workers",
+            "2",
+            "--sweep",
+            "box_mass=0.5,1.0",
+            "--output",
+            str(tmp_path),
+        ]
+    )
+    runner = TrialRunner(args)
+    assert [len(b.specs) for b in runner.batches] == [5] * 8
+    assert all(len({s.cell for s in b.specs}) == 1 for b in runner.batches)
+    assert runner.batches[4].folder == "cell_001/seeds_001-005"
+    assert [runner.records[i].seed for i in runner.batch_records[5]] == [6, 7, 8, 9, 10]
