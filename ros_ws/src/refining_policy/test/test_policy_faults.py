@@ -184,6 +184,23 @@ def test_a_reset_just_before_the_start_is_no_jump_of_the_trial():
     assert scene.core.running
 
 
+def test_a_reset_whose_odometry_arrives_after_the_start_is_no_jump_of_the_trial():
+    """As above, but the start came before any odometry from zero reached the policy."""
+    scene = platform(box_size_y=0.2, odom_jump=0.1)
+    scene.pose = (-0.6, 0.3, 0.0)
+    for _ in range(6):
+        scene.cycle()
+    scene.t += 0.05
+    ok, message = scene.core.start(scene.t)
+    assert ok, message
+    scene.pose = (0.0, 0.0, 0.0)  # /sim/reset: its samples come after the start
+    for _ in range(5):
+        assert scene.cycle().result is None
+    assert scene.core.running
+    scene.pose = (0.6, 0.3, 0.0)  # and a jump within the trial still ends it
+    assert scene.cycle().result["outcome"] == "odom_jump"
+
+
 def test_odometry_driving_at_the_bases_speed_or_spaced_by_a_stall_is_no_jump():
     scene = platform(box_size_y=0.2, odom_jump=0.1)
     scene.pose = (-0.6, 0.3, 0.0)

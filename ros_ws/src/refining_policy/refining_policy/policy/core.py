@@ -192,8 +192,11 @@ class PolicyCore:
         trial = self.trial
         if not self.running:
             return out
-        if jump or self.world.jump:
-            outcome = ("clock_jump", jump) if jump else ("odom_jump", self.world.jump)
+        # A jump from odometry of before the trial (a /sim/reset just before the start, whose
+        # first samples came after it) is where the trial starts from, not a fault of it.
+        odom_jump = self.world.jump if self.world.jump_after >= trial.started else ""
+        if jump or odom_jump:
+            outcome = ("clock_jump", jump) if jump else ("odom_jump", odom_jump)
             self._finish(t, out, False, *outcome)
             return out
         trial.answers.update((a.request, a) for a in inputs.answers)
