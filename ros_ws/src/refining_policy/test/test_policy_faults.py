@@ -185,13 +185,13 @@ def test_a_reset_just_before_the_start_is_no_jump_of_the_trial():
 
 
 def test_a_reset_whose_odometry_arrives_after_the_start_is_no_jump_of_the_trial():
-    """As above, but the start came before any odometry from zero reached the policy."""
+    """As above, but the start came before any odometry from zero reached the policy, and at a
+    sim time before the last odometry's stamp (the policy's clock lags its streams)."""
     scene = platform(box_size_y=0.2, odom_jump=0.1)
     scene.pose = (-0.6, 0.3, 0.0)
     for _ in range(6):
         scene.cycle()
-    scene.t += 0.05
-    ok, message = scene.core.start(scene.t)
+    ok, message = scene.core.start(scene.t - 0.01)
     assert ok, message
     scene.pose = (0.0, 0.0, 0.0)  # /sim/reset: its samples come after the start
     for _ in range(5):

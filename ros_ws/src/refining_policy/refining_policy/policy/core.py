@@ -133,6 +133,7 @@ class PolicyCore:
             RefinementMonitor(table),
             t,
             [self.scenario.states[row.name](row) for row in table.states],
+            odom_before=self.world.last_odom,
         )
         self.running = True
         return True, f"trial started ({self.cfg['scenario']})"
@@ -192,9 +193,9 @@ class PolicyCore:
         trial = self.trial
         if not self.running:
             return out
-        # A jump from odometry of before the trial (a /sim/reset just before the start, whose
-        # first samples came after it) is where the trial starts from, not a fault of it.
-        odom_jump = self.world.jump if self.world.jump_after >= trial.started else ""
+        # A jump from the last odometry of before the trial (a /sim/reset just before the
+        # start, whose first samples came after it) is where the trial starts from.
+        odom_jump = self.world.jump if self.world.jump_from is not trial.odom_before else ""
         if jump or odom_jump:
             outcome = ("clock_jump", jump) if jump else ("odom_jump", odom_jump)
             self._finish(t, out, False, *outcome)

@@ -19,7 +19,14 @@ from refining_policy.approach_object import approach_reference, facing_frame, fr
 from refining_policy.nurbs_path import approach_path
 from refining_policy.occupancy import build_grid, to_ros_data
 from refining_policy.policy.config import Config
-from refining_policy.policy.data import Answer, Commands, GridCommand, PathCommand, Target
+from refining_policy.policy.data import (
+    Answer,
+    Commands,
+    GridCommand,
+    OdomSample,
+    PathCommand,
+    Target,
+)
 from refining_policy.policy.world import World
 from refining_policy.state_table import Predicate, RefinementMonitor, Situation, State
 from palm_common.angles import wrap
@@ -43,6 +50,9 @@ class Trial:
     fault_logged: str = ""  # the controller error last logged (once per run of it)
     sigma_at_exit: dict[str, float] = field(default_factory=dict)
     answers: dict[int, Answer] = field(default_factory=dict)
+    # the last odometry sample taken before the start: a jump from it (a reset just before the
+    # start) is where the trial starts from, not a fault of it
+    odom_before: OdomSample | None = None
 
 
 @dataclass

@@ -95,7 +95,7 @@ class World:
         ] = []  # every error status of this cycle, also one that ended in it
         self.last_odom: OdomSample | None = None
         self.jump = ""  # why this cycle's odometry is discontinuous ('' when it is not)
-        self.jump_after = -math.inf  # the stamp of the sample before that discontinuity
+        self.jump_from: OdomSample | None = None  # the sample before that discontinuity
 
     def set_robot(self, urdf: str) -> None:
         """Palms and the laser from the URDF; raises on a URDF that cannot be used."""
@@ -202,7 +202,7 @@ class World:
             + abs(wrap(o.yaw - last.yaw)) * cfg["robot_half_width"]
         )
         if moved > cfg["odom_jump"] + MAX_BASE_SPEED * dt:
-            self.jump_after = last.stamp
+            self.jump_from = last
             return (
                 f"odometry jumped {moved:.2f} m in {dt:.2f} s, from ({last.x:.2f}, {last.y:.2f}) "
                 f"to ({o.x:.2f}, {o.y:.2f}): the robot was reset or moved"
