@@ -67,6 +67,15 @@ def build_parser() -> argparse.ArgumentParser:
         help="start a new file after this many seconds of messages (0: never)",
     )
     parser.add_argument(
+        "--repeat-transient-local",
+        action="append",
+        default=[],
+        metavar="TOPIC[=DEPTH]",
+        help="at a split into a new bag (the `output` parameter set), begin it with the last "
+        "DEPTH (default 1) messages of TOPIC, as a latched topic's new subscriber gets them "
+        "(e.g. /tf_static); repeatable",
+    )
+    parser.add_argument(
         "--use-sim-time",
         action="store_true",
         help="stamp messages with the ROS clock from /clock (default: system time, like rosbag2)",
@@ -84,6 +93,10 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("sizes and durations must not be negative")
     output = args.output or Path(time.strftime("rosbag2_%Y_%m_%d-%H_%M_%S"))
     try:
+        repeat = repeat_depths(args.repeat_transient_local)
+    except ValueError as err:
+        parser.error(str(err))
+    try:
         selection = TopicSelection(
             all_topics=args.all,
             topics=tuple(args.topics),
@@ -98,7 +111,8 @@ def main(argv: list[str] | None = None) -> int:
                 chunk_size=args.chunk_size,
                 max_file_bytes=args.max_bag_size,
                 max_file_duration_ns=int(args.max_bag_duration * 1e9),
-            )
+            ),
+            repeat=repeat,
         )
     except BagError as err:
         print(f"bag_record: error: {err}", file=sys.stderr)
@@ -134,6 +148,19 @@ def main(argv: list[str] | None = None) -> int:
             node.destroy_node()
         rclpy.try_shutdown()
     return code
+
+
+def repeat_depths(entries: list[str]) -> dict[str, int]:
+    """`TOPIC[=DEPTH]` entries as topic -> depth (ValueError with the bad entry)."""
+    depths = {}
+    for entry in entries:
+        topic, _, depth = entry.partition("=")
+        if not topic.startswith("/") or (depth and not depth.isdigit()) or depth == "0":
+            raise ValueError(
+                f"--repeat-transient-local '{entry}': expected /TOPIC or /TOPIC=DEPTH (DEPTH >= 1)"
+            )
+        depths[topic] = int(depth or 1)
+    return depths
 
 
 def _close(

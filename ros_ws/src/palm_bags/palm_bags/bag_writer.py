@@ -6,11 +6,13 @@ only appends to a queue (chunk compression and disk writes never delay the subsc
 
 from __future__ import annotations
 
+import dataclasses
 import heapq
 import os
 import queue
 import threading
 import time
+from collections import deque
 from pathlib import Path
 from typing import BinaryIO
 
@@ -70,6 +72,7 @@ class BagWriter:
         except OSError as err:
             raise BagError(f"cannot create bag folder '{bag_dir}': {err.strerror}") from None
         self.bag_dir = bag_dir
+        self._compression_name = compression
         self._compression = COMPRESSIONS[compression]
         self._chunk_size = chunk_size
         self._max_file_bytes = max_file_bytes
@@ -132,6 +135,24 @@ class BagWriter:
         os.replace(tmp, path)
         return info
 
+    def successor(self, bag_dir: Path) -> "BagWriter":
+        """A new bag at `bag_dir` with this one's settings and topics (none of its messages)."""
+        successor = BagWriter(
+            bag_dir,
+            compression=self._compression_name,
+            chunk_size=self._chunk_size,
+            max_file_bytes=self._max_file_bytes,
+            max_file_duration_ns=self._max_file_duration_ns,
+        )
+        for topic in self.topics.values():
+            successor.add_topic(dataclasses.replace(topic, message_count=0))
+        return successor
+
+    @property
+    def end_ns(self) -> int:
+        """The latest log time written (0 before any message)."""
+        return max((f.end_ns for f in self.files if f.message_count), default=0)
+
     def _file_full(self, current: FileRecord, log_time: int) -> bool:
         too_big = self._max_file_bytes and self._stream.tell() >= self._max_file_bytes
         too_long = (
@@ -179,6 +200,16 @@ class BagWriter:
         self.unflushed = 0
 
 
+@dataclasses.dataclass
+class _Split:
+    """A request to the writer thread: close the bag, go on in a new one at `bag_dir`."""
+
+    bag_dir: Path
+    done: threading.Event = dataclasses.field(default_factory=threading.Event)
+    info: dict | None = None
+    error: str = ""
+
+
 class QueuedBagWriter:
     """A `BagWriter` driven from its own thread through a queue; `write_batches` never blocks.
 
@@ -186,14 +217,19 @@ class QueuedBagWriter:
     the chunk in progress whenever it is older than `chunk_interval` seconds. It also counts,
     per topic, the messages lost before they reached us (jumps in the publishers' sequence
     numbers, `bag_loss.TopicLoss`), so the recorder can warn while recording and report at the
-    end.
+    end. `split` closes the bag and goes on in a new one, which begins with the last `repeat`
+    messages of each topic named in it (the latched ones a new bag needs, such as /tf_static).
     """
 
     _STOP = object()
 
-    def __init__(self, writer: BagWriter, chunk_interval: float = 1.0):
+    def __init__(
+        self, writer: BagWriter, chunk_interval: float = 1.0, repeat: dict[str, int] | None = None
+    ):
         self.writer = writer
         self.chunk_interval = chunk_interval
+        self.repeat = dict(repeat or {})
+        self._latched: dict[str, deque] = {t: deque(maxlen=n) for t, n in self.repeat.items()}
         self.received = 0
         self.error: str | None = None
         self.losses: dict[str, TopicLoss] = {}
@@ -220,6 +256,18 @@ class QueuedBagWriter:
         self.received += sum(len(items) for _, items in batches)
         self._queue.put(batches)
 
+    def split(self, bag_dir: Path, timeout: float = 30.0) -> dict:
+        """Writes everything queued so far to the bag, closes it (complete, with metadata.yaml)
+        and goes on in a new bag at `bag_dir`; returns the closed bag's metadata. Raises
+        BagError when the new bag cannot be made (recording then stops) or on a write error."""
+        request = _Split(bag_dir)
+        self._queue.put(request)
+        if not request.done.wait(timeout):
+            raise BagError(f"the bag writer did not split within {timeout:.0f} s")
+        if request.error:
+            raise BagError(request.error)
+        return request.info
+
     def close(self, timeout: float = 60.0) -> dict:
         """Writes everything still queued, then closes the bag; raises BagError on a write error."""
         self._queue.put(self._STOP)
@@ -243,6 +291,11 @@ class QueuedBagWriter:
                     break
                 if isinstance(item, TopicRecord):
                     writer.add_topic(item)
+                elif isinstance(item, _Split):
+                    writer = self._split(item)
+                    if writer is None:
+                        return
+                    chunk_started = None
                 elif item is not None:
                     self._write(item)
                     chunk_started = chunk_started or time.monotonic()
@@ -253,6 +306,28 @@ class QueuedBagWriter:
         except (OSError, ValueError, KeyError) as err:
             self.error = f"writing the bag failed: {err}"
 
+    def _split(self, request: _Split) -> BagWriter | None:
+        """In the writer thread: the old bag closed, the new one begun (None if it could not
+        be made: the error is the recorder's)."""
+        old = self.writer
+        end = old.end_ns
+        try:
+            request.info = old.close()
+            self.writer = old.successor(request.bag_dir)
+        except (BagError, OSError) as err:
+            request.error = self.error = f"splitting the bag failed: {err}"
+            request.done.set()
+            return None
+        # the latched messages, logged as a recorder started at the split would have them
+        repeated = sorted(
+            ((item, topic) for topic, items in self._latched.items() for item in items),
+            key=lambda entry: entry[0][0],
+        )
+        for (_, publish_time, data, sequence), topic in repeated:
+            self.writer.write(topic, end, publish_time, data, sequence)
+        request.done.set()
+        return self.writer
+
     def _write(self, batches: list[tuple[str, list[tuple[int, int, bytes, int]]]]) -> None:
         write = self.writer.write
         for topic, items in batches:
@@ -261,6 +336,8 @@ class QueuedBagWriter:
             count = self.losses[topic].count
             for log_time, _, _, sequence in items:
                 count(sequence, log_time)
+            if topic in self._latched:
+                self._latched[topic].extend(items)
         if len(batches) == 1:
             topic, items = batches[0]
             merged = ((topic, item) for item in items)

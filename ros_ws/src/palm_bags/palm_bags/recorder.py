@@ -22,6 +22,9 @@ import threading
 import time
 from concurrent.futures import Future, ThreadPoolExecutor
 
+from pathlib import Path
+
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult
 from rclpy.callback_groups import CallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import SingleThreadedExecutor
@@ -116,6 +119,17 @@ class BagRecorder(ProjectNode):
         self.selection = selection
         self.writer = writer
         writer.chunk_interval = self.get_parameter("chunk_interval").value
+        self.declare_parameter(
+            "output",
+            str(writer.writer.bag_dir),
+            ParameterDescriptor(
+                type=ParameterType.PARAMETER_STRING,
+                description="the bag folder being written; set a new one (absent or empty) to "
+                "close this bag complete and go on in that one (a split, e.g. between trials)",
+            ),
+        )
+        self.add_on_set_parameters_callback(self._check_output)
+        self.add_post_set_parameters_callback(self._split)
         self.take_period = self.get_parameter("take_period").value
         self.sim_clock = (
             SimClock() if use_sim_time or self.get_parameter("use_sim_time").value else None
@@ -147,6 +161,32 @@ class BagRecorder(ProjectNode):
             self._timer = self.create_timer(
                 changes["discovery_period"], self.discover, clock=self._steady
             )
+
+    def _check_output(self, params) -> SetParametersResult:
+        for param in params:
+            if param.name != "output":
+                continue
+            if param.type_ != param.Type.STRING or not param.value:
+                return SetParametersResult(successful=False, reason="output: a folder path")
+            folder = Path(param.value)
+            if folder.exists() and (not folder.is_dir() or any(folder.iterdir())):
+                return SetParametersResult(
+                    successful=False,
+                    reason=f"output: '{folder}' already exists and is not an empty folder",
+                )
+        return SetParametersResult(successful=True)
+
+    def _split(self, params) -> None:
+        for param in params:
+            if param.name == "output":
+                try:
+                    info = self.writer.split(Path(param.value))
+                except BagError as err:
+                    self.get_logger().error(f"{err}: recording stopped")
+                    return
+                self.get_logger().info(
+                    f"closed the bag ({info['message_count']} messages); recording to {param.value}"
+                )
 
     def discover(self) -> None:
         """Subscribes to every newly seen selected topic that has a publisher (and, under sim

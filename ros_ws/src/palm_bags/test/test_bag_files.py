@@ -296,3 +296,45 @@ def test_queued_writer_keeps_order_and_closes_chunks_by_age(tmp_path):
     assert (queued.lost, queued.losses["/chatter"].gaps) == (1, [(chatter[skipped][1], 1)])
     assert [m.data for m in BagReader(bag).messages()] == [d for _, _, d in chatter]
     assert BagReader(bag).summary().files[0].chunks == 3  # 1 MiB chunks: closed by age only
+
+
+def test_a_split_closes_the_bag_and_the_next_begins_with_the_repeated_latched(tmp_path):
+    """The recorder's split between trials: every message in exactly one bag, in order; the new
+    bag declares every topic and begins with the last message of each repeated topic, logged
+    at the split; a topic not repeated (the policy's latched result) does not come back."""
+    queued = QueuedBagWriter(BagWriter(tmp_path / "first"), repeat={"/chatter": 1})
+    queued.add_topic(TopicRecord("/chatter", "std_msgs/msg/String", LATCHED))
+    queued.add_topic(TopicRecord("/cmd_vel", "geometry_msgs/msg/Twist", LATCHED))
+    messages = stream(30)
+
+    def write(part):
+        for topic, stamp, data in part:
+            queued.write_batches([(topic, [(stamp, stamp - 5, data, 0)])])
+
+    write(messages[:20])
+    closed = queued.split(tmp_path / "second")
+    write(messages[20:])
+    info = queued.close()
+    assert closed["message_count"] == 20
+    first = [(m.topic, m.log_time, m.data) for m in BagReader(tmp_path / "first").messages()]
+    assert first == messages[:20]
+    second = [(m.topic, m.log_time, m.data) for m in BagReader(tmp_path / "second").messages()]
+    last_chatter = next(m for m in reversed(messages[:20]) if m[0] == "/chatter")
+    assert second[0] == ("/chatter", messages[19][1], last_chatter[2])  # at the split
+    assert second[1:] == messages[20:]
+    assert info["message_count"] == 11
+    assert {t["topic_metadata"]["name"] for t in info["topics_with_message_count"]} == {
+        "/chatter",
+        "/cmd_vel",
+    }
+
+
+def test_a_split_into_a_used_folder_stops_recording_with_the_reason(tmp_path):
+    (tmp_path / "used").mkdir()
+    (tmp_path / "used" / "x").write_text("")
+    queued = QueuedBagWriter(BagWriter(tmp_path / "first"))
+    with pytest.raises(BagError, match="already exists"):
+        queued.split(tmp_path / "used")
+    with pytest.raises(BagError, match="splitting the bag failed"):
+        queued.close()
+    assert (tmp_path / "first" / "metadata.yaml").is_file()  # the first bag is complete

@@ -303,6 +303,71 @@ def test_transient_local_topics_are_captured_and_replayed_latched(node, tmp_path
         player.stop()
 
 
+@pytest.mark.ros
+def test_setting_output_splits_into_a_new_bag_that_repeats_the_named_latched(node, tmp_path):
+    """`ros2 param set /bag_record output NEW`: the bag so far is closed complete and the
+    recorder goes on in NEW, which begins with /robot_description (repeated) and holds only the
+    ticks sent after the split; a used folder is refused with the reason."""
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+
+    first, second = tmp_path / "first", tmp_path / "second"
+    (tmp_path / "used").mkdir()
+    (tmp_path / "used" / "x").write_text("")
+    description = node.create_publisher(String, "/robot_description", LATCHED)
+    description.publish(String(data="<robot name='palm'/>"))
+    ticks = node.create_publisher(String, "/ticks", RELIABLE)
+    recorder = tool(
+        "bag_record",
+        tmp_path,
+        [
+            "-o",
+            str(first),
+            "/robot_description",
+            "/ticks",
+            "--repeat-transient-local",
+            "/robot_description",
+        ],
+    )
+    client = node.create_client(SetParameters, "/bag_record/set_parameters")
+
+    def set_output(folder: Path):
+        future = client.call_async(
+            SetParameters.Request(
+                parameters=[Parameter("output", value=str(folder)).to_parameter_msg()]
+            )
+        )
+        assert spin_until(node, future.done, 30), log(tmp_path, "bag_record")
+        return future.result().results[0]
+
+    try:
+        wait_subscribed(node, [description, ticks])
+        assert client.wait_for_service(timeout_sec=30)
+        for i in range(5):
+            ticks.publish(String(data=str(i)))
+        acked([ticks])
+        spin_until(node, lambda: False, 0.5)  # taken by the recorder (every 10 ms)
+        refused = set_output(tmp_path / "used")
+        assert not refused.successful and "already exists" in refused.reason
+        assert set_output(second).successful
+        assert (first / "metadata.yaml").is_file()  # closed complete at the split
+        for i in range(5, 8):
+            ticks.publish(String(data=str(i)))
+        acked([ticks])
+        assert stop(recorder) == 0, log(tmp_path, "bag_record")
+    finally:
+        recorder.stop()
+
+    def topics(bag: Path) -> list[tuple[str, str]]:
+        return [
+            (m.topic, deserialize_message(m.data, String).data) for m in BagReader(bag).messages()
+        ]
+
+    robot = ("/robot_description", "<robot name='palm'/>")
+    assert topics(first) == [robot] + [("/ticks", str(i)) for i in range(5)]
+    assert topics(second) == [robot] + [("/ticks", str(i)) for i in range(5, 8)]
+
+
 def sequence(data: bytes) -> int:
     return int(deserialize_message(data, String).data)
 
