@@ -220,3 +220,36 @@ def test_a_hidden_node_such_as_the_ros2_daemon_is_not_another_graph(tmp_path):
         context.try_shutdown()
     assert code == 0, bringup.text
     assert "started sim_bridge" in bringup.text and "in use" not in bringup.text
+
+
+def test_seeds_run_one_after_the_other_in_one_graph_each_with_its_own_bag(tmp_path):
+    """`--seeds 4,5`: one graph, the simulator reset between the trials, a bag per trial that
+    holds its trial only, from the seed's start pose on."""
+    from palm_bringup.analysis import read_trial
+
+    bringup = Bringup(["--scenario", "corner", "--seeds", "4,5"], tmp_path)
+    try:
+        code = bringup.finish(420)
+    finally:
+        bringup.finish()
+    (run_dir,) = tmp_path.iterdir()
+    summary = json.loads((run_dir / "summary.json").read_text())
+    trials = summary["trials"]
+    assert [t["seed"] for t in trials] == [4, 5], bringup.text
+    assert code == (0 if all(t["result"]["success"] for t in trials) else 1), bringup.text
+    started = re.findall(r"started (\S+) \(pid", bringup.text)
+    assert started.count("sim_bridge") == 1 and started.count("bag_recorder") == 2, started
+    reset = re.search(
+        r"next trial: trial seed 5 from t \S+ s: robot at x (\S+) y (\S+)", bringup.text
+    )
+    assert reset, bringup.text
+    first, second = (read_trial(t["bag"]) for t in trials)
+    for trial, data in zip(trials, (first, second)):
+        assert json.loads((Path(trial["run_dir"]) / "summary.json").read_text()) == trial
+        assert data.result == trial["result"] and not trial["bag_reindexed"]
+        assert trial["cpu_time"] > 0.0
+    # the second bag begins after the first ends, with the robot at seed 5's start
+    assert second.poses["base"].t[0] > first.poses["base"].t[-1]
+    assert second.poses["base"].values[0][:2] == pytest.approx(
+        [float(reset[1]), float(reset[2])], abs=0.005
+    )

@@ -682,25 +682,28 @@ def next_trial(
     args: argparse.Namespace,
 ) -> None:
     """The same graph, ready for the next trial: the simulator paused, the last trial's bag
-    closed and the next one's recorder subscribed to every stream, the world rebuilt from
-    `seed` (sim time keeps counting; the controller holds where the reset put the joints),
-    then resumed. Costs a fraction of a second where a new graph costs 10-13 CPU-s."""
+    closed and the next one begun by the recorder (its `output` parameter), the world rebuilt
+    from `seed` (sim time keeps counting; the controller holds where the reset put the
+    joints), then resumed. Costs a fraction of a second where a new graph costs 10-13 CPU-s."""
+    began, cpu = time.monotonic(), graph.cpu_seconds()
     ok, message = probe.call_trigger("/sim/pause", timeout=30.0)
     if not ok:
         raise RuntimeError(f"/sim/pause failed: {message}")
-    if not args.no_record:
-        graph.restart_recorder(folder / "bag", f"{RECORDER.name}.seed_{seed:03d}")
+    if not args.no_record:  # the recorder closes this trial's bag and goes on in the next one
+        probe.set_parameter(RECORDER.name, "output", str(folder / "bag"), timeout=30.0)
     sim_name = next(spec.name for spec in specs if spec.key == "sim")
     probe.set_parameter(sim_name, "seed", seed, timeout=30.0)
     ok, reset = probe.call_trigger("/sim/reset", timeout=30.0)
     if not ok:
         raise RuntimeError(f"/sim/reset for seed {seed} failed: {reset}")
-    if not args.no_record:
-        wait_recording(probe, graph, specs, args.startup_timeout)
     ok, message = probe.call_trigger("/sim/resume", timeout=30.0)
     if not ok:
         raise RuntimeError(f"/sim/resume failed: {message}")
-    print(f"[bringup] next trial: {reset}", flush=True)
+    print(
+        f"[bringup] next trial: {reset} (switched in {time.monotonic() - began:.1f} s, "
+        f"{graph.cpu_seconds() - cpu:.1f} CPU-s)",
+        flush=True,
+    )
 
 
 def bag_topic_counts(bag_dir: Path) -> dict[str, int] | str:

@@ -39,9 +39,15 @@ RECORDER = NodeSpec("recorder", "palm_bags", "bag_record", "bag_recorder")
 FOXGLOVE_RELAY = NodeSpec("foxglove", "palm_bags", "foxglove_relay", "foxglove_relay")
 
 
+# the latched topics a trial's bag needs when the recorder splits between trials (the policy's
+# latched state and result are the last trial's: a new bag begins without them)
+REPEATED_LATCHED = ("/robot_description", "/tf_static=10")
+
+
 def recorder_arguments(bag: Path) -> list[str]:
     """The recorder's command line: every topic to `bag`, logged on sim time."""
-    return ["-o", str(bag), "--all", "--use-sim-time"]
+    repeat = [arg for topic in REPEATED_LATCHED for arg in ("--repeat-transient-local", topic)]
+    return ["-o", str(bag), "--all", "--use-sim-time", *repeat]
 
 
 def _config_dir() -> Path:
@@ -119,7 +125,6 @@ class Graph:
         params_files: list[Path],
         arguments: list[str] | None = None,
         parameters: dict | None = None,
-        log_name: str | None = None,
     ) -> NodeProcess:
         child = NodeProcess(
             package=spec.package,
@@ -129,7 +134,7 @@ class Graph:
             parameters=parameters or {},
             arguments=arguments or [],
             env=self.env,
-            log_path=self.log_dir / f"{log_name or spec.name}.log",
+            log_path=self.log_dir / f"{spec.name}.log",
             gated=self.gated,
         )
         self.children.append(child.start())
@@ -152,15 +157,6 @@ class Graph:
         for child in self.children:
             child.open_gate()
         self.gated = False
-
-    def restart_recorder(self, bag: Path, log_name: str) -> None:
-        """Closes the running recorder's bag (a clean stop) and starts one recording to `bag`:
-        the next trial's, in a graph kept up across trials. The caller pauses the simulator
-        around it, so nothing of either trial falls between the two bags."""
-        old = self.nodes.pop(RECORDER.key)
-        self.children.remove(old)
-        stop_all([old])
-        self.start(RECORDER, [], arguments=recorder_arguments(bag), log_name=log_name)
 
     def cpu_seconds(self) -> float:
         """CPU seconds used so far by this process and every child it started, stopped ones
