@@ -225,6 +225,7 @@ def test_a_hidden_node_such_as_the_ros2_daemon_is_not_another_graph(tmp_path):
 def test_seeds_run_one_after_the_other_in_one_graph_each_with_its_own_bag(tmp_path):
     """`--seeds 4,5`: one graph, the simulator reset between the trials, a bag per trial that
     holds its trial only, from the seed's start pose on."""
+    from palm_bags.bag_reader import BagReader
     from palm_bringup.analysis import read_trial
 
     bringup = Bringup(["--scenario", "corner", "--seeds", "4,5"], tmp_path)
@@ -238,7 +239,7 @@ def test_seeds_run_one_after_the_other_in_one_graph_each_with_its_own_bag(tmp_pa
     assert [t["seed"] for t in trials] == [4, 5], bringup.text
     assert code == (0 if all(t["result"]["success"] for t in trials) else 1), bringup.text
     started = re.findall(r"started (\S+) \(pid", bringup.text)
-    assert started.count("sim_bridge") == 1 and started.count("bag_recorder") == 2, started
+    assert sorted(started) == sorted(set(started)), started  # one graph: each node once
     reset = re.search(
         r"next trial: trial seed 5 from t \S+ s: robot at x (\S+) y (\S+)", bringup.text
     )
@@ -248,8 +249,14 @@ def test_seeds_run_one_after_the_other_in_one_graph_each_with_its_own_bag(tmp_pa
         assert json.loads((Path(trial["run_dir"]) / "summary.json").read_text()) == trial
         assert data.result == trial["result"] and not trial["bag_reindexed"]
         assert trial["cpu_time"] > 0.0
-    # the second bag begins after the first ends, with the robot at seed 5's start
+    # the second bag begins after the first ends, with the robot at seed 5's start, and holds
+    # none of the first trial's (latched) states, but the latched robot description
     assert second.poses["base"].t[0] > first.poses["base"].t[-1]
+    assert min(t for _, t in second.states) >= second.poses["base"].t[0]
+    assert all(
+        BagReader(t["bag"]).summary().topics["/robot_description"].message_count == 1
+        for t in trials
+    )
     assert second.poses["base"].values[0][:2] == pytest.approx(
         [float(reset[1]), float(reset[2])], abs=0.005
     )
