@@ -481,7 +481,7 @@ class TrialRunner:
         self.batches: list[Batch] = []
         self.batch_records: list[list[int]] = []  # each batch's indices into self.records
         seeds = list(range(args.first_seed, args.first_seed + args.trials))
-        size = args.trials_per_graph or max(1, math.ceil(args.trials / (2 * args.workers)))
+        size = args.trials_per_graph or max(1, math.ceil(args.trials / args.workers))
         for cell, parameters in enumerate(self.cells):
             prefix = "" if not args.sweep else f"cell_{cell:03d}/"
             for start in range(0, len(seeds), size):
@@ -708,7 +708,7 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         default=None,
         metavar="K",
         help="trials of a cell run one after the other in one graph (one Ray task); default: "
-        "the cell's trials / (2 x workers), so each worker starts about two graphs",
+        "the cell's trials / workers, so each worker starts one graph per cell",
     )
     parser.add_argument(
         "--cpus-per-trial",

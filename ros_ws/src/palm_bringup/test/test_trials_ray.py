@@ -252,7 +252,7 @@ def test_a_batch_runs_the_seeds_a_dead_graph_left_in_a_new_one(tmp_path, monkeyp
     assert all(r.attempts == 1 and 225 <= r.domain_id <= 228 for r in records)
 
 
-def test_batches_are_about_two_per_worker_and_never_mix_cells(tmp_path):
+def test_batches_are_one_per_worker_and_cell_and_never_mix_cells(tmp_path):
     args = parse_args(
         [
             "--trials",
@@ -266,7 +266,9 @@ def test_batches_are_about_two_per_worker_and_never_mix_cells(tmp_path):
         ]
     )
     runner = TrialRunner(args)
-    assert [len(b.specs) for b in runner.batches] == [5] * 8
+    assert [len(b.specs) for b in runner.batches] == [10] * 4
     assert all(len({s.cell for s in b.specs}) == 1 for b in runner.batches)
-    assert runner.batches[4].folder == "cell_001/seeds_001-005"
-    assert [runner.records[i].seed for i in runner.batch_records[5]] == [6, 7, 8, 9, 10]
+    assert runner.batches[2].folder == "cell_001/seeds_001-010"
+    assert [runner.records[i].seed for i in runner.batch_records[3]] == list(range(11, 21))
+    args.trials_per_graph = 3  # the last batch of a cell takes the rest
+    assert [len(b.specs) for b in TrialRunner(args).batches] == [3, 3, 3, 3, 3, 3, 2] * 2
