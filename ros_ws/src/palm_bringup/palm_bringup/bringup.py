@@ -54,6 +54,12 @@ DISCOVERY_WAIT = 3.0
 # s of discovery more once the gated children are done importing: their imports take the cores
 # the probe's discovery needs (once a node on the domain went unseen for the whole 3 s)
 DISCOVERY_AFTER_IMPORTS = 1.0
+# s after which a stop still running prints every thread's traceback: longer than its bounded
+# steps (10 s for the nodes' SIGINT, 2 s SIGTERM, 3 s SIGKILL, the recorder's as much again)
+STOP_WATCH = 40.0
+# s the probe's leaving the graph may take before the bringup ends without it (exit code 1,
+# with every thread's traceback; the summary and the bag are written by then)
+PROBE_CLOSE_WATCH = 10.0
 # s between two /refining_policy/start calls while the policy has not heard every stream yet
 # (its controller status comes at 20 Hz sim once the controller has the robot and joint states)
 START_RETRY = 0.25
@@ -589,10 +595,22 @@ def run(args: argparse.Namespace) -> int:
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
-        if graph.joined and "sim" in graph.nodes and graph.nodes["sim"].poll() is None:
+        # where each thread is, should the stop take longer than it can (its steps are bounded)
+        faulthandler.dump_traceback_later(STOP_WATCH)
+        # the zero /cmd_vel before a clean stop; after a dead child every node gets SIGTERM at
+        # once, and the simulator stops stepping with it, so none is needed (nor a wait for the
+        # acknowledgement of a dead recorder's reader)
+        if (
+            recorder_lag is None
+            and graph.joined
+            and "sim" in graph.nodes
+            and graph.nodes["sim"].poll() is None
+        ):
             probe.stop_robot()  # (a dead simulator's reader would hold the wait to its bound)
         graph.stop(grace, recorder_lag)
-        probe.close()
+        faulthandler.cancel_dump_traceback_later()
+        if sys.exc_info()[1] is not None:  # leaving with an error (a refused parameter)
+            close_probe(probe)
 
     for trial in trials(summary):
         folder = Path(trial["run_dir"])
@@ -613,7 +631,15 @@ def run(args: argparse.Namespace) -> int:
             write_summary(folder, trial)
     write_summary(run_dir, summary)
     print_summary(summary)
+    close_probe(probe)  # last: everything is written should its DDS teardown hang
     return code
+
+
+def close_probe(probe: GraphProbe) -> None:
+    """The probe leaves the graph; if that hangs, the bringup ends without it, with the trace."""
+    faulthandler.dump_traceback_later(PROBE_CLOSE_WATCH, exit=True)
+    probe.close()
+    faulthandler.cancel_dump_traceback_later()
 
 
 def trial_folder(run_dir: Path, seed: int | None, several: bool) -> Path:
