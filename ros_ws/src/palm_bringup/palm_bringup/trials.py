@@ -60,6 +60,7 @@ DOMAIN_WAIT = 600.0  # s a trial waits for a free domain id on its host before i
 # loopback, so a local instance listens on localhost only (it is meant for macOS and Windows).
 LOOPBACK_VARIABLE = "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"
 NAMESPACE = "palm_pickup"
+LOCAL_RAY_ATTEMPTS = 3  # starts of the local Ray instance before giving up
 
 
 @dataclass
@@ -449,21 +450,42 @@ def start_ray(address: str | None, cpus: int, dashboard: bool):
     import ray
 
     if address is None:
-        ray.init(
-            address="local",
-            num_cpus=cpus,
-            include_dashboard=dashboard,
-            dashboard_host="127.0.0.1",
-            namespace=NAMESPACE,
-            log_to_driver=False,
-            logging_level=logging.WARNING,
-            object_store_memory=100 * 2**20,
-        )
+        for attempt in range(1, LOCAL_RAY_ATTEMPTS + 1):
+            try:
+                ray.init(
+                    address="local",
+                    num_cpus=cpus,
+                    include_dashboard=dashboard,
+                    dashboard_host="127.0.0.1",
+                    namespace=NAMESPACE,
+                    log_to_driver=False,
+                    logging_level=logging.WARNING,
+                    object_store_memory=100 * 2**20,
+                )
+                break
+            # Ray raises a bare Exception when its raylet does not register within its fixed
+            # 30 s: at load 20-30 on 2 cores it did not
+            except Exception as error:  # noqa: BLE001
+                ray.shutdown()
+                load = os.getloadavg()[0]
+                if attempt == LOCAL_RAY_ATTEMPTS:
+                    raise RayStartError(
+                        f"the local Ray instance did not start in {attempt} attempts at load "
+                        f"average {load:.0f}: {error}"
+                    ) from None
+                sys.stderr.write(
+                    f"[run_trials] the local Ray instance did not start (load average "
+                    f"{load:.0f}: {error}); trying again\n"
+                )
     else:
         ray.init(
             address=address, namespace=NAMESPACE, log_to_driver=False, logging_level=logging.WARNING
         )
     return ray
+
+
+class RayStartError(RuntimeError):
+    """The local Ray instance would not start."""
 
 
 class TrialRunner:
@@ -806,7 +828,11 @@ def main(argv: list[str] | None = None) -> None:
     # SIGTERM too stops the running trials cleanly (and SIGINT even when started in background).
     signal.signal(signal.SIGINT, _interrupt)
     signal.signal(signal.SIGTERM, _interrupt)
-    records = TrialRunner(args).run()
+    try:
+        records = TrialRunner(args).run()
+    except RayStartError as error:
+        print(f"run_trials: error: {error}", file=sys.stderr)
+        sys.exit(1)
     ok = sum(r.status == "succeeded" for r in records)
     print(f"{ok}/{len(records)} trials succeeded; index: {args.output.resolve() / 'trials.json'}")
     paces = [r.achieved_rtf for r in records if r.achieved_rtf > 0.0]

@@ -272,3 +272,19 @@ def test_batches_are_one_per_worker_and_cell_and_never_mix_cells(tmp_path):
     assert [runner.records[i].seed for i in runner.batch_records[3]] == list(range(11, 21))
     args.trials_per_graph = 3  # the last batch of a cell takes the rest
     assert [len(b.specs) for b in TrialRunner(args).batches] == [3, 3, 3, 3, 3, 3, 2] * 2
+
+
+def test_a_local_ray_that_will_not_start_is_tried_again_then_one_clear_error(monkeypatch):
+    from palm_bringup import trials
+
+    calls = []
+
+    def timed_out(**_kwargs):
+        calls.append(1)
+        raise Exception("The current node timed out during startup.")
+
+    monkeypatch.setattr(ray, "init", timed_out)
+    monkeypatch.setattr(ray, "shutdown", lambda: None)
+    with pytest.raises(trials.RayStartError, match="did not start in 3 attempts at load average"):
+        trials.start_ray(None, 2, dashboard=False)
+    assert len(calls) == trials.LOCAL_RAY_ATTEMPTS
