@@ -120,7 +120,7 @@ def main(argv: list[str] | None = None) -> int:
     if stop:  # stopped while starting: the bag is empty but complete
         name = signal.Signals(stop.signal).name
         print(f"bag_record: {name} before recording began: empty bag", file=sys.stderr)
-        return _close(writer, selection, output, subscribed=set())
+        return _close(writer, selection, subscribed=set())
     import rclpy  # noqa: PLC0415 - after the signal handlers and the bag exist (see module doc)
     from rclpy.signals import SignalHandlerOptions  # noqa: PLC0415
 
@@ -130,7 +130,7 @@ def main(argv: list[str] | None = None) -> int:
     from .recorder import BagRecorder  # noqa: PLC0415
 
     if not wait_for_start_gate():  # a gated start its parent called off: the bag stays empty
-        return _close(writer, selection, output, subscribed=set())
+        return _close(writer, selection, subscribed=set())
 
     rclpy.init(
         args=sys.argv if argv is None else argv, signal_handler_options=SignalHandlerOptions.NO
@@ -143,7 +143,7 @@ def main(argv: list[str] | None = None) -> int:
             node.record(stop)
     finally:
         subscribed = set(node.subscriptions_by_topic) if node is not None else set()
-        code = _close(writer, selection, output, subscribed)
+        code = _close(writer, selection, subscribed)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
@@ -163,9 +163,7 @@ def repeat_depths(entries: list[str]) -> dict[str, int]:
     return depths
 
 
-def _close(
-    writer: QueuedBagWriter, selection: TopicSelection, output: Path, subscribed: set[str]
-) -> int:
+def _close(writer: QueuedBagWriter, selection: TopicSelection, subscribed: set[str]) -> int:
     try:
         info = writer.close()
     except BagError as err:
@@ -177,9 +175,11 @@ def _close(
             f"bag_record: warning: requested topics never published: {', '.join(never)}",
             file=sys.stderr,
         )
+    for folder, count in writer.closed:  # the bags a split closed
+        print(f"bag_record: wrote {count} messages to {folder}", file=sys.stderr)
     print(
         f"bag_record: wrote {info['message_count']} of {writer.received} received messages on "
-        f"{len(info['topics_with_message_count'])} topics to {output} "
+        f"{len(info['topics_with_message_count'])} topics to {writer.writer.bag_dir} "
         f"({len(info['files'])} file(s))",
         file=sys.stderr,
     )

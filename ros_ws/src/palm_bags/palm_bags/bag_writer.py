@@ -206,8 +206,6 @@ class _Split:
 
     bag_dir: Path
     done: threading.Event = dataclasses.field(default_factory=threading.Event)
-    info: dict | None = None
-    error: str = ""
 
 
 class QueuedBagWriter:
@@ -229,6 +227,7 @@ class QueuedBagWriter:
         self.writer = writer
         self.chunk_interval = chunk_interval
         self.repeat = dict(repeat or {})
+        self.closed: list[tuple[Path, int]] = []  # the bags closed by splits: folder, messages
         self._latched: dict[str, deque] = {t: deque(maxlen=n) for t, n in self.repeat.items()}
         self.received = 0
         self.error: str | None = None
@@ -256,17 +255,14 @@ class QueuedBagWriter:
         self.received += sum(len(items) for _, items in batches)
         self._queue.put(batches)
 
-    def split(self, bag_dir: Path, timeout: float = 30.0) -> dict:
-        """Writes everything queued so far to the bag, closes it (complete, with metadata.yaml)
-        and goes on in a new bag at `bag_dir`; returns the closed bag's metadata. Raises
-        BagError when the new bag cannot be made (recording then stops) or on a write error."""
+    def split(self, bag_dir: Path) -> threading.Event:
+        """Everything queued so far goes to the bag, which is then closed (complete, with
+        metadata.yaml), and what is queued later to a new bag at `bag_dir`. Returns at once, with
+        the event the writer thread sets once it has split (it may be seconds behind under
+        load); if the new bag cannot be made, recording stops and `close` raises the BagError."""
         request = _Split(bag_dir)
         self._queue.put(request)
-        if not request.done.wait(timeout):
-            raise BagError(f"the bag writer did not split within {timeout:.0f} s")
-        if request.error:
-            raise BagError(request.error)
-        return request.info
+        return request.done
 
     def close(self, timeout: float = 60.0) -> dict:
         """Writes everything still queued, then closes the bag; raises BagError on a write error."""
@@ -308,14 +304,14 @@ class QueuedBagWriter:
 
     def _split(self, request: _Split) -> BagWriter | None:
         """In the writer thread: the old bag closed, the new one begun (None if it could not
-        be made: the error is the recorder's)."""
+        be made: recording stops, and `close` raises the error)."""
         old = self.writer
         end = old.end_ns
         try:
-            request.info = old.close()
+            info = old.close()
             self.writer = old.successor(request.bag_dir)
         except (BagError, OSError) as err:
-            request.error = self.error = f"splitting the bag failed: {err}"
+            self.error = f"splitting the bag into '{request.bag_dir}' failed: {err}"
             request.done.set()
             return None
         # the latched messages, logged as a recorder started at the split would have them
@@ -325,6 +321,7 @@ class QueuedBagWriter:
         )
         for (_, publish_time, data, sequence), topic in repeated:
             self.writer.write(topic, end, publish_time, data, sequence)
+        self.closed.append((old.bag_dir, info["message_count"]))
         request.done.set()
         return self.writer
 

@@ -179,14 +179,10 @@ class BagRecorder(ProjectNode):
     def _split(self, params) -> None:
         for param in params:
             if param.name == "output":
-                try:
-                    info = self.writer.split(Path(param.value))
-                except BagError as err:
-                    self.get_logger().error(f"{err}: recording stopped")
-                    return
-                self.get_logger().info(
-                    f"closed the bag ({info['message_count']} messages); recording to {param.value}"
-                )
+                # queued after every message taken so far; the writer closes the bag when it
+                # gets there (seconds later under load: the answer does not wait for it)
+                self.writer.split(Path(param.value))
+                self.get_logger().info(f"splitting: recording to {param.value}")
 
     def discover(self) -> None:
         """Subscribes to every newly seen selected topic that has a publisher (and, under sim

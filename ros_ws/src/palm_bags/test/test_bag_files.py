@@ -312,10 +312,11 @@ def test_a_split_closes_the_bag_and_the_next_begins_with_the_repeated_latched(tm
             queued.write_batches([(topic, [(stamp, stamp - 5, data, 0)])])
 
     write(messages[:20])
-    closed = queued.split(tmp_path / "second")
+    split = queued.split(tmp_path / "second")  # returns at once: the writer splits in order
     write(messages[20:])
+    assert split.wait(10)
     info = queued.close()
-    assert closed["message_count"] == 20
+    assert queued.closed == [(tmp_path / "first", 20)]
     first = [(m.topic, m.log_time, m.data) for m in BagReader(tmp_path / "first").messages()]
     assert first == messages[:20]
     second = [(m.topic, m.log_time, m.data) for m in BagReader(tmp_path / "second").messages()]
@@ -333,8 +334,7 @@ def test_a_split_into_a_used_folder_stops_recording_with_the_reason(tmp_path):
     (tmp_path / "used").mkdir()
     (tmp_path / "used" / "x").write_text("")
     queued = QueuedBagWriter(BagWriter(tmp_path / "first"))
-    with pytest.raises(BagError, match="already exists"):
-        queued.split(tmp_path / "used")
-    with pytest.raises(BagError, match="splitting the bag failed"):
+    assert queued.split(tmp_path / "used").wait(10)
+    with pytest.raises(BagError, match="splitting the bag into .* failed: .* already exists"):
         queued.close()
     assert (tmp_path / "first" / "metadata.yaml").is_file()  # the first bag is complete

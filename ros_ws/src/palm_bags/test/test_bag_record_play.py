@@ -38,7 +38,7 @@ from std_msgs.msg import Header, String
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
 
-from palm_common.process import NodeProcess, executable_path, isolated_environment
+from palm_common.process import NodeProcess, executable_path, isolated_environment, wait_until
 from palm_bags.bag_reader import BagReader
 
 COUNT = 20
@@ -349,8 +349,8 @@ def test_setting_output_splits_into_a_new_bag_that_repeats_the_named_latched(nod
         spin_until(node, lambda: False, 0.5)  # taken by the recorder (every 10 ms)
         refused = set_output(tmp_path / "used")
         assert not refused.successful and "already exists" in refused.reason
-        assert set_output(second).successful
-        assert (first / "metadata.yaml").is_file()  # closed complete at the split
+        assert set_output(second).successful  # at once; the writer closes the bag in order
+        assert wait_until(lambda: (first / "metadata.yaml").is_file(), 10)
         for i in range(5, 8):
             ticks.publish(String(data=str(i)))
         acked([ticks])
