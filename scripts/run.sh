@@ -7,5 +7,9 @@ ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 . "$ROOT/scripts/setup.sh"
 cd "$ROOT"
 # Seed 3 is the demonstration trial (docs/policy.md lists the success rate over seeds); a --seed
-# given on the command line comes later and wins.
-exec "$ROOT/ros_ws/install/palm_bringup/lib/palm_bringup/bringup" --trial --seed 3 --output "$ROOT/runs" "$@"
+# given on the command line comes later and wins, and --seeds S1,S2,... runs those instead.
+seed=(--seed 3)
+for arg in "$@"; do
+  if [[ $arg == --seeds* ]]; then seed=(); fi
+done
+exec "$ROOT/ros_ws/install/palm_bringup/lib/palm_bringup/bringup" --trial "${seed[@]}" --output "$ROOT/runs" "$@"
