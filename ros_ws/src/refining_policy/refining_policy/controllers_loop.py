@@ -229,9 +229,11 @@ class ControlLoop:
         if self.q is not None and np.abs(q - self.q).max() > TELEPORT_JUMP + TELEPORT_SPEED * abs(
             t - self.q_time
         ):
-            # Teleported: the running controller and every held pose start again from where the
-            # joints are now (held at the old pose, the arms would drive back to it after a reset).
-            self.q_out = None
+            # Teleported: the robot holds where the joints are now until a new mode comes. Held at
+            # the old pose, the arms drove back to it after a reset; a running arm or base
+            # controller would go on toward a reference of the old world (after a platform
+            # trial's success: its lift, whose arms then knocked the next trial's box).
+            self.mode, self.q_out = "hold", None
             self._restart()
         self.q, self.q_time, self.q_fault = q, t, ""
 

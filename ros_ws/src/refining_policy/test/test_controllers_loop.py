@@ -65,6 +65,22 @@ def test_a_teleport_restarts_the_hold_from_where_the_joints_are(loop):
     assert out.level == OK and np.allclose(out.joint_positions, start)
 
 
+def test_a_teleport_ends_a_running_arm_controller_in_hold(loop):
+    """After a platform trial's success the controller is still in lift: after a reset it must
+    not lift on from the new pose toward the old trial's target."""
+    lifted = np.full(loop.kin.dof, 0.6)
+    feed(loop, 0.0, lifted)
+    loop.set_mode("lift")
+    loop.set_target("odom", (0.6, 0.0, 1.1), (0, 0, 0, 1))
+    loop.step(0.0, DT)
+    start = np.full(loop.kin.dof, 0.1)
+    for i in range(1, 20):
+        feed(loop, i * DT, start)
+        out = loop.step(i * DT, DT)
+        assert np.allclose(out.joint_positions, start) and out.v == out.w == 0.0
+    assert loop.mode == "hold" and out.values["mode"] == "hold"
+
+
 def test_driven_joints_are_no_teleport(loop):
     """A joint at twice its speed limit over a stall of the stream keeps the held pose."""
     feed(loop, 0.0)
