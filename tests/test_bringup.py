@@ -133,6 +133,9 @@ def test_a_killed_node_stops_the_others_and_is_named(tmp_path, victim):
             "refining_policy",
             "bag_recorder",
         }, bringup.text
+        # the graph runs a moment first: killed at once, the simulator had not stepped after its
+        # resume, and its bag held no /clock (a CI run)
+        time.sleep(1.0)
         os.kill(pids[victim], signal.SIGKILL)
         code = bringup.finish(60)
     finally:

@@ -62,6 +62,7 @@ PARAMETERS: tuple[ParamSpec, ...] = (
         0.2,
     ),
 )
+SPLIT_WAIT = 10.0  # s the output parameter's answer waits for the take loop to split
 LAG_WARNING_NS = 1_000_000_000  # a message taken this long after DDS received it: falling behind
 WARNING_INTERVAL = 5.0  # s between two "falling behind" warnings
 
@@ -137,6 +138,7 @@ class BagRecorder(ProjectNode):
         self.subscriptions_by_topic: dict[str, object] = {}
         self._group = _TakenByRecorder()
         self._added: list[str] = []  # subscribed topics the take loop has not seen yet
+        self._split_to: tuple[Path, threading.Event] | None = None  # a split for the take loop
         self._added_lock = threading.Lock()
         self._wake = _rclpy.GuardCondition(self.context.handle)
         self._skipped: set[str] = set()
@@ -179,10 +181,24 @@ class BagRecorder(ProjectNode):
     def _split(self, params) -> None:
         for param in params:
             if param.name == "output":
-                # queued after every message taken so far; the writer closes the bag when it
-                # gets there (seconds later under load: the answer does not wait for it)
-                self.writer.split(Path(param.value))
+                # The take loop takes everything DDS received before this moment into the old
+                # bag, then queues the split; the writer closes the bag when it gets there
+                # (seconds later under load: the answer does not wait for that).
+                queued = threading.Event()
+                with self._added_lock:
+                    self._split_to = (Path(param.value), queued)
+                self._wake.trigger_guard_condition()
+                if not queued.wait(SPLIT_WAIT):
+                    self.get_logger().warning(
+                        f"the take loop has not split within {SPLIT_WAIT:.0f} s; it will"
+                    )
                 self.get_logger().info(f"splitting: recording to {param.value}")
+
+    def take_split(self) -> tuple[Path, threading.Event] | None:
+        """The split asked for since the last call (the take loop's), if any."""
+        with self._added_lock:
+            split, self._split_to = self._split_to, None
+        return split
 
     def discover(self) -> None:
         """Subscribes to every newly seen selected topic that has a publisher (and, under sim
@@ -307,6 +323,13 @@ class TakeLoop:
                 wait_set.add_subscription(subscription.handle)
             wait_set.add_guard_condition(recorder._wake)
             wait_set.wait(100_000_000)
+            split = recorder.take_split()
+            if split is not None:
+                # everything received until now to the old bag, then the split
+                self.take_all(None)
+                self.writer.split(split[0])
+                split[1].set()
+                continue
             ready = set(wait_set.get_ready_entities("subscription"))
             if ready:
                 self.take_all(ready)
