@@ -226,9 +226,8 @@ class QueuedBagWriter:
     ):
         self.writer = writer
         self.chunk_interval = chunk_interval
-        self.repeat = dict(repeat or {})
         self.closed: list[tuple[Path, int]] = []  # the bags closed by splits: folder, messages
-        self._latched: dict[str, deque] = {t: deque(maxlen=n) for t, n in self.repeat.items()}
+        self._latched: dict[str, deque] = {t: deque(maxlen=n) for t, n in (repeat or {}).items()}
         self.received = 0
         self.error: str | None = None
         self.losses: dict[str, TopicLoss] = {}

@@ -21,7 +21,6 @@ import sys
 import threading
 import time
 from concurrent.futures import Future, ThreadPoolExecutor
-
 from pathlib import Path
 
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult

@@ -574,8 +574,6 @@ def run(args: argparse.Namespace) -> int:
             flush=True,
         )
         summary["error"] = str(died)
-        if current is not None:
-            current["error"] = summary["error"]
         code = died.code if died.code > 0 else 1
         grace = DEAD_CHILD_GRACE
         recorder_lag = DEAD_CHILD_RECORDER_LAG
@@ -583,18 +581,16 @@ def run(args: argparse.Namespace) -> int:
         name = signal.Signals(stopping["signal"]).name if stopping["signal"] else "SIGINT"
         print(f"[bringup] {name}: stopping all nodes", flush=True)
         summary["error"] = f"interrupted by {name}"
-        if current is not None:
-            current["error"] = summary["error"]
         code = 130
     except (TimeoutError, RuntimeError) as error:
         print(f"[bringup] error: {error}", file=sys.stderr, flush=True)
         summary["error"] = str(error)
-        if current is not None:
-            current["error"] = summary["error"]
         code = 1
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        if current is not None and "error" in summary:  # the error ended the trial running
+            current["error"] = summary["error"]
         # where each thread is, should the stop take longer than it can (its steps are bounded)
         faulthandler.dump_traceback_later(STOP_WATCH)
         # the zero /cmd_vel before a clean stop; after a dead child every node gets SIGTERM at

@@ -37,7 +37,7 @@ from pathlib import Path
 
 import yaml
 
-from palm_bringup.bringup import SCENARIOS, load_graph
+from palm_bringup.bringup import SCENARIOS, load_graph, trial_folder
 from palm_bringup.graph import scenario_file
 from palm_common.process import NodeProcess, executable_path, isolated_environment
 
@@ -267,7 +267,9 @@ def _bringup_part(
     run_dir = runs[-1].parent if runs else None
     done: dict[int, dict] = {}
     for i, record in todo:
-        path = run_dir / f"seed_{record.seed:03d}" / "summary.json" if run_dir else None
+        path = (
+            trial_folder(run_dir, record.seed, several=True) / "summary.json" if run_dir else None
+        )
         if path is not None and path.is_file():
             done[i] = json.loads(path.read_text())
     if not done:  # nothing began (the start failed) or the first trial was stopped: it ends here
