@@ -5,8 +5,12 @@ main job runs it) at `--real-time-factor` (default 0: as fast as the machine goe
 samples every child's CPU time from /proc and the sim time from /clock every 0.1 s wall, and the
 graph (which node publishes and subscribes to which topic) once the trial runs. It prints per
 node: CPU seconds per simulated second over the trial (from the trial's start to its result) and
-over the whole run (start-up and shut-down included), messages received and published per
-simulated second (from the bag's counts and the graph), and the trial's wall RTF.
+over the whole run (start-up and shut-down included), the same for its main thread over the trial
+(the simulator's stepping loop; a node's executor and callbacks, without the DDS threads),
+messages received and published per simulated second (from the bag's counts and the graph), the
+trial's wall RTF, and the two bounds on it: one over the simulator's stepping thread's CPU per
+sim s (physics and publishing run in that one thread: PyBullet and rclpy's publish both hold the
+GIL) and two cores over the graph's.
 
 In the same run it measures the anchor the simulator is compared with: a bare PyBullet scene of
 similar size from pybullet_data (husky + two kuka_iiwa + a cube, a 360-ray scan at 10 Hz, 240 Hz
@@ -57,10 +61,13 @@ def children_of(pid: int) -> list[int]:
     return out
 
 
-def cpu_seconds(pid: int) -> float | None:
-    """User + system CPU of a process (threads included), None once it is gone."""
+def cpu_seconds(pid: int, main_thread: bool = False) -> float | None:
+    """User + system CPU of a process (threads included), or of its main thread only (the
+    simulator's stepping loop, a node's executor and callbacks; not the DDS threads), None once
+    it is gone."""
+    path = f"/proc/{pid}/task/{pid}/stat" if main_thread else f"/proc/{pid}/stat"
     try:
-        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        fields = Path(path).read_text().rsplit(")", 1)[1].split()
     except OSError:
         return None
     return (int(fields[11]) + int(fields[12])) / CLK_TCK
@@ -168,8 +175,8 @@ def run_trial(
     proc = subprocess.Popen(
         bringup, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
     )
-    marks: dict[str, tuple[float, dict[str, float]]] = {}
-    last: dict[str, float] = {}
+    marks: dict[str, tuple[float, dict[str, tuple[float, float]], float]] = {}
+    last: dict[str, tuple[float, float]] = {}  # per node: CPU of the process, of its main thread
     lines: list[str] = []
 
     def read_output() -> None:
@@ -196,9 +203,9 @@ def run_trial(
                 if label is None:
                     continue
                 labels[pid] = label
-            cpu = cpu_seconds(pid)
-            if cpu is not None:
-                last[labels[pid]] = cpu
+            cpu, main = cpu_seconds(pid), cpu_seconds(pid, main_thread=True)
+            if cpu is not None and main is not None:
+                last[labels[pid]] = (cpu, main)
         if (
             "start" in marks
             and not set(labels.values()) <= set(endpoints)  # until discovery shows every node
@@ -218,10 +225,12 @@ def run_trial(
     counts = summary.get("bag_topics", {})
     whole_sim = clock_now[0]
     nodes = {}
-    for name, total in last.items():
+    for name, (total, main) in last.items():
         ends = endpoints.get(name, {"pub": [], "sub": []})
+        end, begin = cpu1.get(name, (total, main)), cpu0.get(name, (0.0, 0.0))
         nodes[name] = {
-            "trial_cpu_per_sim_s": (cpu1.get(name, total) - cpu0.get(name, 0.0)) / trial_sim,
+            "trial_cpu_per_sim_s": (end[0] - begin[0]) / trial_sim,
+            "trial_main_thread_cpu_per_sim_s": (end[1] - begin[1]) / trial_sim,
             "whole_cpu_per_sim_s": total / max(whole_sim, 1e-9),
             "received_per_sim_s": sum(counts.get(t, 0) for t in ends["sub"]) / max(whole_sim, 1e-9),
             "published_per_sim_s": sum(counts.get(t, 0) for t in ends["pub"])
@@ -349,8 +358,8 @@ def main() -> None:
         )
         print(f"  simulator core CPU RTF {core:.1f}x = {core / anchor:.2f} of the anchor")
         print(
-            f"  {'node':<16} {'CPU s/sim s':>11} {'(whole run)':>11} {'recv/sim s':>10} "
-            f"{'pub/sim s':>10}"
+            f"  {'node':<16} {'CPU s/sim s':>11} {'(whole run)':>11} {'main thread':>11} "
+            f"{'recv/sim s':>10} {'pub/sim s':>10}"
         )
         totals = [0.0, 0.0]
         for name, row in sorted(
@@ -360,10 +369,19 @@ def main() -> None:
             totals[1] += row["whole_cpu_per_sim_s"]
             print(
                 f"  {name:<16} {row['trial_cpu_per_sim_s']:11.3f} "
-                f"{row['whole_cpu_per_sim_s']:11.3f} {row['received_per_sim_s']:10.0f} "
-                f"{row['published_per_sim_s']:10.0f}"
+                f"{row['whole_cpu_per_sim_s']:11.3f} "
+                f"{row['trial_main_thread_cpu_per_sim_s']:11.3f} "
+                f"{row['received_per_sim_s']:10.0f} {row['published_per_sim_s']:10.0f}"
             )
-        print(f"  {'graph':<16} {totals[0]:11.3f} {totals[1]:11.3f}", flush=True)
+        print(f"  {'graph':<16} {totals[0]:11.3f} {totals[1]:11.3f}")
+        stepping = trial["nodes"].get("sim_bridge", {}).get("trial_main_thread_cpu_per_sim_s")
+        if stepping:
+            print(
+                f"  bounds on one trial's wall RTF: {1.0 / stepping:.1f}x by the simulator's "
+                f"stepping thread (physics and publishing, one thread: both hold the GIL), "
+                f"{2.0 / totals[0]:.1f}x by the graph's CPU on 2 cores",
+                flush=True,
+            )
     load = os.getloadavg()
     print(f"\nload average at the end: {load[0]:.1f} {load[1]:.1f} {load[2]:.1f}")
     if args.json:
