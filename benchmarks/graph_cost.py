@@ -6,7 +6,8 @@ samples every child's CPU time from /proc and the sim time from /clock every 0.1
 graph (which node publishes and subscribes to which topic) once the trial runs. It prints per
 node: CPU seconds per simulated second over the trial (from the trial's start to its result) and
 over the whole run (start-up and shut-down included), the same for its main thread over the trial
-(the simulator's stepping loop; a node's executor and callbacks, without the DDS threads),
+(the simulator's stepping loop; a node's executor and callbacks, without the DDS threads) and
+of its other threads by kind (Fast DDS's event, shared-memory and UDP threads; Python's own),
 messages received and published per simulated second (from the bag's counts and the graph), the
 trial's wall RTF, and the two bounds on it: one over the simulator's stepping thread's CPU per
 sim s (physics and publishing run in that one thread: PyBullet and rclpy's publish both hold the
@@ -61,16 +62,36 @@ def children_of(pid: int) -> list[int]:
     return out
 
 
-def cpu_seconds(pid: int, main_thread: bool = False) -> float | None:
-    """User + system CPU of a process (threads included), or of its main thread only (the
-    simulator's stepping loop, a node's executor and callbacks; not the DDS threads), None once
-    it is gone."""
-    path = f"/proc/{pid}/task/{pid}/stat" if main_thread else f"/proc/{pid}/stat"
+def _stat_cpu(path: str) -> tuple[str, float] | None:
+    """(name, user + system CPU) from a /proc stat file, None once it is gone."""
     try:
-        fields = Path(path).read_text().rsplit(")", 1)[1].split()
+        text = Path(path).read_text()
     except OSError:
         return None
-    return (int(fields[11]) + int(fields[12])) / CLK_TCK
+    name, fields = text[text.index("(") + 1 : text.rindex(")")], text.rsplit(")", 1)[1].split()
+    return name, (int(fields[11]) + int(fields[12])) / CLK_TCK
+
+
+def thread_group(name: str) -> str:
+    """Fast DDS's threads by kind (dds.ev.0, dds.shm.7004 -> dds.ev, dds.shm); Python's own."""
+    head, _, tail = name.rpartition(".")
+    return head if head.startswith("dds") and tail.isdigit() else "other threads"
+
+
+def cpu_by_thread(pid: int) -> dict[str, float] | None:
+    """CPU of a process ("process", threads that ended included), of its main thread ("main":
+    the simulator's stepping loop, a node's executor and callbacks) and of its other live
+    threads by `thread_group`; None once it is gone."""
+    total = _stat_cpu(f"/proc/{pid}/stat")
+    if total is None:
+        return None
+    out = {"process": total[1], "main": 0.0}
+    for task in Path(f"/proc/{pid}/task").glob("*"):
+        stat = _stat_cpu(str(task / "stat"))
+        if stat is not None:
+            group = "main" if task.name == str(pid) else thread_group(stat[0])
+            out[group] = out.get(group, 0.0) + stat[1]
+    return out
 
 
 def label_of(pid: int) -> str | None:
@@ -175,8 +196,8 @@ def run_trial(
     proc = subprocess.Popen(
         bringup, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
     )
-    marks: dict[str, tuple[float, dict[str, tuple[float, float]], float]] = {}
-    last: dict[str, tuple[float, float]] = {}  # per node: CPU of the process, of its main thread
+    marks: dict[str, tuple[float, dict[str, dict[str, float]], float]] = {}
+    last: dict[str, dict[str, float]] = {}  # per node: cpu_by_thread
     lines: list[str] = []
 
     def read_output() -> None:
@@ -203,9 +224,9 @@ def run_trial(
                 if label is None:
                     continue
                 labels[pid] = label
-            cpu, main = cpu_seconds(pid), cpu_seconds(pid, main_thread=True)
-            if cpu is not None and main is not None:
-                last[labels[pid]] = (cpu, main)
+            cpu = cpu_by_thread(pid)
+            if cpu is not None:
+                last[labels[pid]] = cpu
         if (
             "start" in marks
             and not set(labels.values()) <= set(endpoints)  # until discovery shows every node
@@ -225,13 +246,19 @@ def run_trial(
     counts = summary.get("bag_topics", {})
     whole_sim = clock_now[0]
     nodes = {}
-    for name, (total, main) in last.items():
+    for name, total in last.items():
         ends = endpoints.get(name, {"pub": [], "sub": []})
-        end, begin = cpu1.get(name, (total, main)), cpu0.get(name, (0.0, 0.0))
+        end, begin = cpu1.get(name, total), cpu0.get(name, {})
+        per_thread = {
+            group: (cpu - begin.get(group, 0.0)) / trial_sim
+            for group, cpu in end.items()
+            if group != "process"
+        }
         nodes[name] = {
-            "trial_cpu_per_sim_s": (end[0] - begin[0]) / trial_sim,
-            "trial_main_thread_cpu_per_sim_s": (end[1] - begin[1]) / trial_sim,
-            "whole_cpu_per_sim_s": total / max(whole_sim, 1e-9),
+            "trial_cpu_per_sim_s": (end["process"] - begin.get("process", 0.0)) / trial_sim,
+            "trial_main_thread_cpu_per_sim_s": per_thread.pop("main"),
+            "trial_thread_cpu_per_sim_s": per_thread,
+            "whole_cpu_per_sim_s": total["process"] / max(whole_sim, 1e-9),
             "received_per_sim_s": sum(counts.get(t, 0) for t in ends["sub"]) / max(whole_sim, 1e-9),
             "published_per_sim_s": sum(counts.get(t, 0) for t in ends["pub"])
             / max(whole_sim, 1e-9),
@@ -374,6 +401,10 @@ def main() -> None:
                 f"{row['received_per_sim_s']:10.0f} {row['published_per_sim_s']:10.0f}"
             )
         print(f"  {'graph':<16} {totals[0]:11.3f} {totals[1]:11.3f}")
+        print("  the other threads over the trial (CPU-s per sim s):")
+        for name, row in sorted(trial["nodes"].items()):
+            threads = sorted(row["trial_thread_cpu_per_sim_s"].items(), key=lambda kv: -kv[1])
+            print(f"    {name:<16} " + ", ".join(f"{group} {cpu:.3f}" for group, cpu in threads))
         stepping = trial["nodes"].get("sim_bridge", {}).get("trial_main_thread_cpu_per_sim_s")
         if stepping:
             print(
