@@ -490,6 +490,33 @@ def test_a_stream_that_comes_back_after_one_silent_cycle_does_not_end_the_trial(
     assert scene.cycle().result is None and scene.core.running
 
 
+EVERY_STREAM = {"odom", "tf", "wrench", "scan", "detection", "status"}
+
+
+@pytest.mark.parametrize("back", [set(), {"odom"}])
+def test_a_silence_ends_the_trial_only_once_the_other_streams_delivered_again(back):
+    """A starved policy runs its queued cycles back to back, nothing taken in between, and after a
+    stall DDS hands over one stream's backlog a moment after another's (benchmarks/stream_stall.py):
+    finding the silence again on such a cycle is no evidence that the stream is gone."""
+    scene = platform(sensor_timeout=0.5)
+    scene.pose = (-0.6, 0.3, 0.0)
+    scene.start()
+    scene.into("approach_object")
+    scene.silent = {"odom"}
+    for _ in range(6):  # the 6th cycle is the first to find the odometry silent
+        assert scene.cycle().result is None
+    scene.silent = EVERY_STREAM  # back to back: nothing new from any stream
+    for _ in range(3):
+        assert scene.cycle().result is None
+    scene.silent = back  # the others deliver again, the odometry with them or not
+    out = scene.cycle()
+    if back:
+        assert out.result["outcome"] == "sensor_lost", out.result
+        assert "no odom data for" in out.result["reason"]
+    else:
+        assert out.result is None and scene.core.running
+
+
 def test_a_stream_not_needed_in_the_state_may_stay_silent():
     scene = platform(sensor_timeout=0.3)
     scene.pose = (-0.6, 0.3, 0.0)

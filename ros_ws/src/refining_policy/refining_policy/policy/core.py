@@ -273,13 +273,19 @@ class PolicyCore:
         stale = world.stale(
             current.needs if current else STARTING_NEEDS, name, t, trial.started, cfg
         )
-        # Silence ends the trial only when the next cycle still finds it: one cycle's silence is
-        # as likely this process or DDS delivery stalled under load; a stream really gone (the
-        # controller killed) is found one cycle later.
-        if stale and trial.stale_last_cycle:
+        # Silence ends the trial only when a later cycle still finds it after newer data of the
+        # other streams came in. A starved process runs its queued cycles back to back with
+        # nothing taken in between, and after a stall DDS hands over one stream's backlog a
+        # moment after another's (benchmarks/stream_stall.py): neither is the stream gone. A
+        # stream really gone (the controller killed) is found at the next delivery.
+        newest = world.newest_sensor_stamp(t)
+        if stale and trial.silent_at is not None and newest > trial.silent_at:
             self._finish(t, ctx.out, False, *stale)
             return
-        trial.stale_last_cycle = stale is not None
+        if stale is None:
+            trial.silent_at = None
+        elif trial.silent_at is None:
+            trial.silent_at = newest
         fault = self._controller_fault(ctx)
         if fault:
             self._finish(t, ctx.out, False, "controller_error", fault)

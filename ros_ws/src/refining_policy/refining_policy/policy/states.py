@@ -44,7 +44,9 @@ class Trial:
     states: list["StateBehaviour"]
     lift_start_z: float | None = None  # palms' mean height when the lift began (odom)
     plan_ready: bool = False  # /plan_pickup answered with a plan
-    stale_last_cycle: bool = False
+    # the newest sensor stamp when a silence was first found (None: none found): the silence
+    # ends the trial only once newer data of the other streams has come in (core._cycle)
+    silent_at: float | None = None
     sent_target: Target | None = None  # the last /controller/target and /controller/path sent,
     sent_path: PathCommand | None = None  # sent again to repair a refusal
     fault_logged: str = ""  # the controller error last logged (once per run of it)

@@ -231,7 +231,7 @@ class World:
         # age is taken against the newest stamp taken from any of them, not against this node's
         # clock, which lags and then catches up by seconds when this process falls behind (two
         # queued cycles run back to back, with nothing taken in between).
-        now = max((self.seen[n] for n in SENSOR_STREAMS if n in self.seen), default=t)
+        now = self.newest_sensor_stamp(t)
         for name in needs:
             age = now - self.seen.get(name, since)
             if age > cfg["detection_timeout" if name == "detection" else "sensor_timeout"]:
@@ -240,6 +240,10 @@ class World:
                     f"no {name} data for {age:.1f} s in state '{state}'{self.why(name)}",
                 )
         return None
+
+    def newest_sensor_stamp(self, t: float) -> float:
+        """The newest stamp taken from any of the simulator's streams (`t` before any)."""
+        return max((self.seen[n] for n in SENSOR_STREAMS if n in self.seen), default=t)
 
     # -- what the inputs say ------------------------------------------------------------------
     def object(self) -> Pose:
