@@ -74,8 +74,8 @@ def _stat_cpu(path: str) -> tuple[str, float] | None:
 
 def thread_group(name: str) -> str:
     """Fast DDS's threads by kind (dds.ev.0, dds.shm.7004 -> dds.ev, dds.shm); Python's own."""
-    head, _, tail = name.rpartition(".")
-    return head if head.startswith("dds") and tail.isdigit() else "other threads"
+    parts = name.split(".")
+    return ".".join(parts[:2]) if parts[0] == "dds" and len(parts) > 1 else "other threads"
 
 
 def cpu_by_thread(pid: int) -> dict[str, float] | None:
