@@ -111,6 +111,7 @@ class GraphProbe:
         self.executor.add_node(self.node)
         self.result: str | None = None
         self.states: list[str] = []
+        self.clients: dict[str, object] = {}  # service name: its client (`call`)
         latched = QoSProfile(
             depth=10,
             reliability=ReliabilityPolicy.RELIABLE,
@@ -173,20 +174,26 @@ class GraphProbe:
         )
 
     def call(self, service_type, service: str, request, timeout: float):
-        """The service's answer, or TimeoutError when it is not there or does not answer."""
-        client = self.node.create_client(service_type, service)
-        try:
-            if not client.wait_for_service(timeout_sec=timeout):
-                raise TimeoutError(f"service {service} not available after {timeout:.0f} s")
-            future = client.call_async(request)
-            deadline = time.monotonic() + timeout
-            while not future.done() and time.monotonic() < deadline:
-                self.executor.spin_once(timeout_sec=0.1)
-            if not future.done():
-                raise TimeoutError(f"service {service} did not answer within {timeout:.0f} s")
-            return future.result()
-        finally:
-            self.node.destroy_client(client)
+        """The service's answer, or TimeoutError when it is not there or does not answer.
+
+        One client per service for the probe's life, as a ROS node keeps its clients: a new
+        client is two new DDS endpoints that the server (and every other node) must discover
+        before an answer can reach it, which took seconds under heavy load. A batch makes four
+        calls per trial; at load 30-60 one /sim/pause through a client made for it went
+        unanswered for 30 s (docs/bringup.md, "Several trials in one graph")."""
+        client = self.clients.get(service)
+        if client is None:
+            client = self.clients[service] = self.node.create_client(service_type, service)
+        if not client.wait_for_service(timeout_sec=timeout):
+            raise TimeoutError(f"service {service} not available after {timeout:.0f} s")
+        future = client.call_async(request)
+        deadline = time.monotonic() + timeout
+        while not future.done() and time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.1)
+        if not future.done():
+            client.remove_pending_request(future)  # a late answer is not the next call's
+            raise TimeoutError(f"service {service} did not answer within {timeout:.0f} s")
+        return future.result()
 
     def call_trigger(self, service: str, timeout: float) -> tuple[bool, str]:
         from std_srvs.srv import Trigger
