@@ -178,7 +178,7 @@ class GraphProbe:
 
         One client per service for the probe's life, as a ROS node keeps its clients: a new
         client is two new DDS endpoints that the server (and every other node) must discover
-        before an answer can reach it, which took seconds under heavy load. A batch makes four
+        before an answer can reach it, which took seconds under heavy load. A batch makes six
         calls per trial; at load 30-60 one /sim/pause through a client made for it went
         unanswered for 30 s (docs/bringup.md, "Several trials in one graph")."""
         client = self.clients.get(service)
