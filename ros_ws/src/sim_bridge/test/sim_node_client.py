@@ -35,6 +35,11 @@ TOPICS = {
 
 
 CAUGHT_UP_STREAMS = ("/joint_states", "/palm/heel/wrench", "/palm/tips/wrench")
+# The reset's answer gives its time to 0.1 ms ("from t 373.2208 s"). The last step before the
+# reset published at that instant (373.220833), the first after it one step (4.2 ms) later: a
+# message stamped within the rounding of the answer's time is of the old world (a detection
+# 2 m off, 1 time in 40-80 of test_detection_spread_grows_with_distance_...).
+RESET_TIME_ROUNDING = 5e-5  # s
 STREAM_LAG = 0.05  # s of sim time: one period of the slowest of those streams (25 Hz) and a margin
 
 
@@ -70,9 +75,10 @@ class SimClient:
             header = getattr(msg, "header", None)
             if (
                 header is not None
-                and header.stamp.sec + 1e-9 * header.stamp.nanosec < self.reset_time
+                and header.stamp.sec + 1e-9 * header.stamp.nanosec
+                <= self.reset_time + RESET_TIME_ROUNDING
             ):
-                return  # in flight from before the last reset
+                return  # in flight from before the last reset, or of the step it came after
             self.latest[name] = msg
             self.seen.add(name)
             if name in self.history:
